@@ -1,0 +1,270 @@
+"""A Python API that assembles a :class:`tdem.model.Model` (in the style of Warp's ModelBuilder).
+
+Used by :func:`dsl.compile` and directly by sweep scripts and tests::
+
+    b = ModelBuilder()
+    b.set_contact("block", "slope", kn=1e8, friction_deg=30, restitution=0.4)
+    b.add_sphere("s1", radius=0.3, density=2650, position=[0, 0, 1])
+    b.add_facets(vertices, triangles, group="slope")
+    model = b.finalize()
+
+Errors are ValueError (programming errors); :mod:`dsl.compile` checks user input first and adds
+file/line context.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tdem.model import ContactLaw, Model
+
+from .geometry.clumps import ClumpShape
+from .geometry.rotations import matrix_from_quat, quat_from_euler_xyz_deg, quat_from_matrix, quat_multiply
+
+
+def damping_ratio_from_restitution(restitution: float) -> float:
+    """Damping ratio zeta [-] of a linear spring-dashpot with normal restitution e in (0, 1]:
+    zeta = -ln e / sqrt(pi^2 + ln^2 e); e = 1 gives 0."""
+    e = float(restitution)
+    if not 0.0 < e <= 1.0:
+        raise ValueError(f"restitution must be in (0, 1], got {e:g}")
+    if e == 1.0:
+        return 0.0
+    ln_e = math.log(e)
+    return -ln_e / math.sqrt(math.pi ** 2 + ln_e ** 2)
+
+
+def restitution_from_damping_ratio(damping_ratio: float) -> float:
+    """Inverse of :func:`damping_ratio_from_restitution`: e = exp(-zeta pi / sqrt(1 - zeta^2))."""
+    z = float(damping_ratio)
+    if not 0.0 <= z < 1.0:
+        raise ValueError(f"damping ratio must be in [0, 1), got {z:g}")
+    return math.exp(-z * math.pi / math.sqrt(1.0 - z * z))
+
+
+@dataclass
+class BodyInfo:
+    """What the builder derived for one body (for summaries): mass [kg], volume [m^3] of the
+    sphere union, principal moments [kg m^2], density [kg/m^3]."""
+
+    name: str
+    mass: float
+    volume: float
+    density: float
+    principal_inertia: np.ndarray
+
+
+class ModelBuilder:
+    """Accumulates groups, contact laws, bodies and facets, then builds a Model."""
+
+    def __init__(self) -> None:
+        self.group_names: list[str] = []
+        self._group_damping: list[float] = []
+        self._laws: dict[tuple[int, int], ContactLaw] = {}
+        self._bodies: list[dict] = []
+        self._spheres: list[np.ndarray] = []  # per body: (n,4) offsets in principal frame + r
+        self._vertices: list[np.ndarray] = []
+        self._facets: list[np.ndarray] = []
+        self._facet_group: list[np.ndarray] = []
+        self._n_vertices = 0
+        self.gravity = np.array([0.0, 0.0, -9.81])
+        self.body_info: list[BodyInfo] = []
+
+    # --- groups and contacts ----------------------------------------------------------------
+    def add_group(self, name: str, local_damping: float = 0.0) -> int:
+        """Add (or update) a group; local_damping is Cundall's coefficient in [0, 1). Returns its
+        index."""
+        if not isinstance(name, str) or not name or "-" in name:
+            raise ValueError(f"invalid group name {name!r} (non-empty, no '-')")
+        if not 0.0 <= float(local_damping) < 1.0:
+            raise ValueError(f"local damping must be in [0, 1), got {local_damping}")
+        if name in self.group_names:
+            i = self.group_names.index(name)
+            self._group_damping[i] = float(local_damping)
+            return i
+        self.group_names.append(name)
+        self._group_damping.append(float(local_damping))
+        return len(self.group_names) - 1
+
+    def group_index(self, group: str | int) -> int:
+        """Index of a group by name (created with default settings if new) or index."""
+        if isinstance(group, (int, np.integer)):
+            if not 0 <= int(group) < len(self.group_names):
+                raise ValueError(f"unknown group index {group}")
+            return int(group)
+        if group in self.group_names:
+            return self.group_names.index(group)
+        return self.add_group(group)
+
+    def set_contact(self, group_a: str | int, group_b: str | int, kn: float, kt: float | None = None,
+                    kt_over_kn: float = 0.3, friction_deg: float = 30.0,
+                    restitution: float | None = None, damping_ratio: float | None = None) -> None:
+        """Set the linear contact law between two groups.
+
+        kn: normal stiffness [N/m] > 0; kt: tangential stiffness [N/m] (default kt_over_kn·kn);
+        friction_deg: friction angle [deg] in [0, 90); restitution e in (0, 1] or damping_ratio
+        zeta in [0, 1) (at most one; none = no viscous damping).
+        """
+        a, b = self.group_index(group_a), self.group_index(group_b)
+        kn = float(kn)
+        if not (math.isfinite(kn) and kn > 0):
+            raise ValueError(f"normal stiffness must be positive, got {kn:g} N/m")
+        kt = kn * float(kt_over_kn) if kt is None else float(kt)
+        if not (math.isfinite(kt) and kt >= 0):
+            raise ValueError(f"tangential stiffness must not be negative, got {kt:g} N/m")
+        if not 0.0 <= float(friction_deg) < 90.0:
+            raise ValueError(f"friction angle must be in [0, 90) deg, got {friction_deg}")
+        if restitution is not None and damping_ratio is not None:
+            raise ValueError("give restitution or damping_ratio, not both")
+        if restitution is not None:
+            zeta = damping_ratio_from_restitution(restitution)
+        elif damping_ratio is not None:
+            zeta = float(damping_ratio)
+            if not 0.0 <= zeta < 1.0:
+                raise ValueError(f"damping ratio must be in [0, 1), got {zeta:g}")
+        else:
+            zeta = 0.0
+        self._laws[(min(a, b), max(a, b))] = ContactLaw(
+            normal_stiffness=kn, tangential_stiffness=kt,
+            friction_coefficient=math.tan(math.radians(float(friction_deg))), damping_ratio=zeta)
+
+    def set_gravity(self, gravity) -> None:
+        """Gravitational acceleration (3,) [m/s^2]."""
+        g = np.asarray(gravity, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(g)):
+            raise ValueError("gravity must be finite")
+        self.gravity = g
+
+    # --- bodies -----------------------------------------------------------------------------
+    def add_body(self, name: str, spheres_xyzr, density: float | None = None,
+                 mass: float | None = None, position=(0.0, 0.0, 0.0), orientation_quat=None,
+                 orientation_deg=None, velocity=(0.0, 0.0, 0.0), angular_velocity=(0.0, 0.0, 0.0),
+                 group: str | int = "block", fixed: bool = False) -> int:
+        """Add a rigid body made of spheres.
+
+        spheres_xyzr: (N,4) [x, y, z, r] [m] in the shape's own frame (or a ClumpShape);
+        density [kg/m^3] or mass [kg] (exactly one); position: world position of the centre of
+        mass [m]; orientation of the shape's own frame, as a quaternion (w, x, y, z) or intrinsic
+        x-y-z Euler angles [deg] (at most one; default identity); velocity [m/s];
+        angular_velocity [rad/s] (world frame). Returns the body index.
+
+        The stored orientation maps the body's principal frame to the world, so sphere world
+        positions are position + R(q) @ sphere_offset, equal to position + R_user @ (x - com).
+        """
+        if not isinstance(name, str) or not name:
+            raise ValueError("a body needs a non-empty name")
+        if name in (b["name"] for b in self._bodies):
+            raise ValueError(f"duplicate body name '{name}'")
+        shape = spheres_xyzr if isinstance(spheres_xyzr, ClumpShape) else ClumpShape(spheres_xyzr)
+        if (density is None) == (mass is None):
+            raise ValueError("give exactly one of density or mass")
+        props = shape.mass_properties
+        if density is not None:
+            density = float(density)
+            if not (math.isfinite(density) and density > 0):
+                raise ValueError(f"density must be positive, got {density:g} kg/m^3")
+            mass = density * props.volume
+        else:
+            mass = float(mass)
+            if not (math.isfinite(mass) and mass > 0):
+                raise ValueError(f"mass must be positive, got {mass:g} kg")
+            density = mass / props.volume
+        moments, rot_shape_from_principal, offsets = shape.principal()
+        if orientation_quat is not None and orientation_deg is not None:
+            raise ValueError("give orientation_quat or orientation_deg, not both")
+        if orientation_quat is not None:
+            q_user = np.asarray(orientation_quat, dtype=np.float64).reshape(4)
+            norm = np.linalg.norm(q_user)
+            if not norm > 0:
+                raise ValueError("orientation quaternion must not be zero")
+            q_user = q_user / norm
+        elif orientation_deg is not None:
+            q_user = quat_from_euler_xyz_deg(orientation_deg)
+        else:
+            q_user = np.array([1.0, 0.0, 0.0, 0.0])
+        q_principal = quat_from_matrix(rot_shape_from_principal)
+        q = quat_multiply(q_user, q_principal)
+        q /= np.linalg.norm(q)
+        inertia = density * np.maximum(moments, 0.0)
+        if np.any(inertia <= 0):
+            raise ValueError(f"body '{name}' has a non-positive principal moment of inertia")
+        self._bodies.append(dict(
+            name=name, mass=mass, inertia=inertia,
+            position=np.asarray(position, dtype=np.float64).reshape(3),
+            orientation=q,
+            velocity=np.asarray(velocity, dtype=np.float64).reshape(3),
+            angular_velocity=np.asarray(angular_velocity, dtype=np.float64).reshape(3),
+            group=self.group_index(group), fixed=int(bool(fixed))))
+        self._spheres.append(np.column_stack([offsets, shape.spheres[:, 3]]))
+        self.body_info.append(BodyInfo(name, mass, props.volume, density, inertia.copy()))
+        return len(self._bodies) - 1
+
+    def add_sphere(self, name: str, radius: float, density: float | None = None,
+                   mass: float | None = None, **kwargs) -> int:
+        """A single-sphere body of ``radius`` [m]; other arguments as :meth:`add_body`."""
+        if not float(radius) > 0:
+            raise ValueError(f"sphere radius must be positive, got {radius}")
+        return self.add_body(name, [[0.0, 0.0, 0.0, float(radius)]], density=density, mass=mass,
+                             **kwargs)
+
+    def body_world_spheres(self, body: int) -> np.ndarray:
+        """(N,4) world sphere centres and radii of a body at its initial pose [m]."""
+        b = self._bodies[body]
+        s = self._spheres[body]
+        centres = b["position"] + s[:, :3] @ matrix_from_quat(b["orientation"]).T
+        return np.column_stack([centres, s[:, 3]])
+
+    # --- facets -----------------------------------------------------------------------------
+    def add_facets(self, vertices, triangles, group: str | int = "slope") -> int:
+        """Add static triangles: vertices (V,3) [m], triangles (F,3) 0-based indices into these
+        vertices. Returns the group index."""
+        v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+        t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        if t.size and (t.min() < 0 or t.max() >= v.shape[0]):
+            raise ValueError("facet vertex index out of range")
+        g = self.group_index(group)
+        self._vertices.append(v)
+        self._facets.append(t + self._n_vertices)
+        self._facet_group.append(np.full(t.shape[0], g, dtype=np.int32))
+        self._n_vertices += v.shape[0]
+        return g
+
+    # --- build ------------------------------------------------------------------------------
+    def finalize(self) -> Model:
+        """Build the Model (arrays copied; the builder can keep being used)."""
+        counts = [s.shape[0] for s in self._spheres]
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int32) if counts else \
+            np.zeros(0, np.int32)
+        spheres = np.concatenate(self._spheres) if self._spheres else np.zeros((0, 4))
+        bodies = self._bodies
+
+        def col(key, width):
+            return np.array([b[key] for b in bodies], dtype=np.float64).reshape(-1, width)
+
+        return Model(
+            group_names=list(self.group_names),
+            group_local_damping=np.array(self._group_damping, dtype=np.float64),
+            contact_laws=dict(self._laws),
+            body_names=[b["name"] for b in bodies],
+            body_mass=np.array([b["mass"] for b in bodies], dtype=np.float64),
+            body_principal_inertia=col("inertia", 3),
+            body_position=col("position", 3),
+            body_orientation=col("orientation", 4),
+            body_velocity=col("velocity", 3),
+            body_angular_velocity=col("angular_velocity", 3),
+            body_group=np.array([b["group"] for b in bodies], dtype=np.int32),
+            body_fixed=np.array([b["fixed"] for b in bodies], dtype=np.int32),
+            body_sphere_start=starts,
+            body_sphere_count=np.array(counts, dtype=np.int32),
+            sphere_body=np.repeat(np.arange(len(bodies), dtype=np.int32), counts),
+            sphere_offset=spheres[:, :3],
+            sphere_radius=spheres[:, 3],
+            vertices=np.concatenate(self._vertices) if self._vertices else np.zeros((0, 3)),
+            facets=np.concatenate(self._facets) if self._facets else np.zeros((0, 3), np.int32),
+            facet_group=np.concatenate(self._facet_group) if self._facet_group else
+            np.zeros(0, np.int32),
+            gravity=self.gravity.copy(),
+        )

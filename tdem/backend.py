@@ -1,0 +1,42 @@
+"""Taichi start-up: one `ti.init` per process, f64 by default."""
+
+from __future__ import annotations
+
+import os
+
+import taichi as ti
+
+_ARCHS = {"cpu": "cpu", "cuda": "cuda", "gpu": "gpu", "vulkan": "vulkan"}
+_current: str | None = None
+
+
+def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> str:
+    """Initialise Taichi once (later calls with the same arch are no-ops).
+
+    arch: "cpu" or "cuda" (or "gpu"/"vulkan"); positions, velocities and all physics run in f64.
+    threads: CPU worker threads (default: all cores). Returns the arch in use.
+    """
+    global _current
+    if arch not in _ARCHS:
+        raise ValueError(f"unknown arch {arch!r}; choose one of {sorted(_ARCHS)}")
+    if _current is not None:
+        if _current != arch:
+            raise RuntimeError(f"Taichi already initialised for {_current!r}; one arch per process")
+        return _current
+    kwargs = dict(
+        arch=getattr(ti, _ARCHS[arch]),
+        default_fp=ti.f64,
+        default_ip=ti.i32,
+        offline_cache=True,
+        debug=debug,
+        log_level=ti.WARN if not os.environ.get("TDEM_TAICHI_LOG") else os.environ["TDEM_TAICHI_LOG"],
+    )
+    if threads:
+        kwargs["cpu_max_num_threads"] = int(threads)
+    ti.init(**kwargs)
+    _current = arch
+    return arch
+
+
+def current_arch() -> str | None:
+    return _current

@@ -1,0 +1,167 @@
+"""The static description of a simulation: plain numpy arrays, SI units.
+
+A :class:`Model` is what `dsl.compile` produces and what :class:`tdem.World` consumes. It is
+read-only during a run (MuJoCo's mjModel / Warp's Model); the mutable state lives in the World's
+Taichi fields. Every array is documented with its shape and unit.
+
+Bodies are rigid: a single sphere is a body with one sphere, a block is a clump of spheres. Body
+orientation is stored relative to the body's *principal* frame, so sphere offsets are given in that
+frame and the inertia tensor is diagonal there (Chrono DEM-Engine's clump templates work the same way).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class ContactLaw:
+    """Linear spring / incremental tangential spring / Coulomb law for one pair of groups.
+
+    normal_stiffness: k_n [N/m]; tangential_stiffness: k_t [N/m];
+    friction_coefficient: tan(phi) [-]; damping_ratio: zeta of the normal dashpot [-],
+    with c_n = 2 zeta sqrt(m_eff k_n) and m_eff the (reduced) body mass.
+    """
+
+    normal_stiffness: float
+    tangential_stiffness: float
+    friction_coefficient: float
+    damping_ratio: float = 0.0
+
+
+@dataclass
+class Model:
+    """Compiled, sized description of a world. Arrays are float64 / int32 numpy arrays."""
+
+    # --- groups -------------------------------------------------------------------------------
+    group_names: list[str]
+    """Names of all groups (body groups and facet groups share one index space)."""
+    group_local_damping: np.ndarray
+    """(G,) Cundall local non-viscous damping coefficient per group [-], 0 = none."""
+    contact_laws: dict[tuple[int, int], ContactLaw]
+    """Laws keyed by (group_a, group_b) with a <= b. A pair without a law never interacts."""
+
+    # --- bodies -------------------------------------------------------------------------------
+    body_names: list[str]
+    body_mass: np.ndarray
+    """(B,) mass [kg]."""
+    body_principal_inertia: np.ndarray
+    """(B,3) principal moments of inertia about the centre of mass [kg m^2]."""
+    body_position: np.ndarray
+    """(B,3) initial centre of mass [m]."""
+    body_orientation: np.ndarray
+    """(B,4) initial orientation quaternion (w, x, y, z): principal frame -> world."""
+    body_velocity: np.ndarray
+    """(B,3) initial velocity of the centre of mass [m/s]."""
+    body_angular_velocity: np.ndarray
+    """(B,3) initial angular velocity, world frame [rad/s]."""
+    body_group: np.ndarray
+    """(B,) int group index."""
+    body_fixed: np.ndarray
+    """(B,) int, 1 = the body is not integrated (anchors)."""
+    body_sphere_start: np.ndarray
+    """(B,) int index of the body's first sphere; a body's spheres are contiguous."""
+    body_sphere_count: np.ndarray
+    """(B,) int number of spheres of the body."""
+
+    # --- spheres ------------------------------------------------------------------------------
+    sphere_body: np.ndarray
+    """(S,) int owning body."""
+    sphere_offset: np.ndarray
+    """(S,3) sphere centre in the owner's principal frame [m]."""
+    sphere_radius: np.ndarray
+    """(S,) radius [m]."""
+
+    # --- static facets (the slope) -------------------------------------------------------------
+    vertices: np.ndarray
+    """(V,3) facet vertex positions [m]."""
+    facets: np.ndarray
+    """(F,3) int vertex indices of each triangle."""
+    facet_group: np.ndarray
+    """(F,) int group index of each facet."""
+
+    # --- global -------------------------------------------------------------------------------
+    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
+    """(3,) gravitational acceleration [m/s^2]."""
+
+    def __post_init__(self) -> None:
+        f8 = np.float64
+        i4 = np.int32
+        self.group_local_damping = np.asarray(self.group_local_damping, f8).reshape(-1)
+        self.body_mass = np.asarray(self.body_mass, f8).reshape(-1)
+        self.body_principal_inertia = np.asarray(self.body_principal_inertia, f8).reshape(-1, 3)
+        self.body_position = np.asarray(self.body_position, f8).reshape(-1, 3)
+        self.body_orientation = np.asarray(self.body_orientation, f8).reshape(-1, 4)
+        self.body_velocity = np.asarray(self.body_velocity, f8).reshape(-1, 3)
+        self.body_angular_velocity = np.asarray(self.body_angular_velocity, f8).reshape(-1, 3)
+        self.body_group = np.asarray(self.body_group, i4).reshape(-1)
+        self.body_fixed = np.asarray(self.body_fixed, i4).reshape(-1)
+        self.body_sphere_start = np.asarray(self.body_sphere_start, i4).reshape(-1)
+        self.body_sphere_count = np.asarray(self.body_sphere_count, i4).reshape(-1)
+        self.sphere_body = np.asarray(self.sphere_body, i4).reshape(-1)
+        self.sphere_offset = np.asarray(self.sphere_offset, f8).reshape(-1, 3)
+        self.sphere_radius = np.asarray(self.sphere_radius, f8).reshape(-1)
+        self.vertices = np.asarray(self.vertices, f8).reshape(-1, 3)
+        self.facets = np.asarray(self.facets, i4).reshape(-1, 3)
+        self.facet_group = np.asarray(self.facet_group, i4).reshape(-1)
+        self.gravity = np.asarray(self.gravity, f8).reshape(3)
+        self.contact_laws = {(min(a, b), max(a, b)): law for (a, b), law in self.contact_laws.items()}
+        self.check()
+
+    # counts -----------------------------------------------------------------------------------
+    @property
+    def body_count(self) -> int:
+        return int(self.body_mass.shape[0])
+
+    @property
+    def sphere_count(self) -> int:
+        return int(self.sphere_radius.shape[0])
+
+    @property
+    def facet_count(self) -> int:
+        return int(self.facets.shape[0])
+
+    @property
+    def group_count(self) -> int:
+        return len(self.group_names)
+
+    def law(self, group_a: int, group_b: int) -> ContactLaw | None:
+        return self.contact_laws.get((min(group_a, group_b), max(group_a, group_b)))
+
+    def check(self) -> None:
+        """Raise ValueError on inconsistent sizes or impossible values (a programming error:
+        user input is checked in dsl with file/line context before it gets here)."""
+        B, S, F, G = self.body_count, self.sphere_count, self.facet_count, self.group_count
+        for name in ("body_principal_inertia", "body_position", "body_orientation", "body_velocity",
+                     "body_angular_velocity", "body_group", "body_fixed", "body_sphere_start",
+                     "body_sphere_count"):
+            if getattr(self, name).shape[0] != B:
+                raise ValueError(f"Model.{name} has {getattr(self, name).shape[0]} rows, expected {B}")
+        if len(self.body_names) != B:
+            raise ValueError("Model.body_names must have one name per body")
+        for name in ("sphere_body", "sphere_offset"):
+            if getattr(self, name).shape[0] != S:
+                raise ValueError(f"Model.{name} has wrong length, expected {S}")
+        if self.facet_group.shape[0] != F:
+            raise ValueError("Model.facet_group must have one entry per facet")
+        if self.group_local_damping.shape[0] != G:
+            raise ValueError("Model.group_local_damping must have one entry per group")
+        if B and (np.any(self.body_mass <= 0) or np.any(self.body_principal_inertia <= 0)):
+            raise ValueError("body masses and principal inertias must be positive")
+        if S and np.any(self.sphere_radius <= 0):
+            raise ValueError("sphere radii must be positive")
+        for b in range(B):
+            s0, n = int(self.body_sphere_start[b]), int(self.body_sphere_count[b])
+            if n < 1 or np.any(self.sphere_body[s0:s0 + n] != b):
+                raise ValueError(f"spheres of body {b} are not contiguous")
+        if F and (self.facets.min() < 0 or self.facets.max() >= self.vertices.shape[0]):
+            raise ValueError("facet vertex index out of range")
+        for (a, b), law in self.contact_laws.items():
+            if not (0 <= a < G and 0 <= b < G):
+                raise ValueError(f"contact law for unknown group pair {(a, b)}")
+            if law.normal_stiffness <= 0 or law.tangential_stiffness < 0 or law.friction_coefficient < 0:
+                raise ValueError(f"contact law {(a, b)} has non-physical parameters")
+            if not 0.0 <= law.damping_ratio < 1.0:
+                raise ValueError(f"contact law {(a, b)} damping ratio must be in [0, 1)")

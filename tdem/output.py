@@ -1,0 +1,126 @@
+"""Writers of the output contract (DESIGN.md): trajectory.csv and summary.json.
+
+Files are written beside their final name with a `.part` suffix and renamed when closed, so a
+reader never sees a half-written file and a failed run never clobbers a good one with garbage; a run
+that diverges still closes its trajectory, keeping every good sample.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from tdem.simulation import Sample
+
+TRAJECTORY_COLUMNS = ["t", "body", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz"]
+
+
+class TrajectoryWriter:
+    """Streams one row per body per sample: t,body,x,y,z,vx,vy,vz,wx,wy,wz (SI units)."""
+
+    def __init__(self, path: str | os.PathLike, body_names: list[str], bodies: list[int] | None = None):
+        self.path = Path(path)
+        self.part = self.path.with_name(self.path.name + ".part")
+        self.names = body_names
+        self.bodies = list(range(len(body_names))) if bodies is None else list(bodies)
+        self._fh = open(self.part, "w", newline="")
+        self._fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+
+    def on_sample(self, s: Sample) -> None:
+        lines = []
+        for b in self.bodies:
+            x, v, w = s.position[b], s.velocity[b], s.angular_velocity[b]
+            lines.append(f"{s.time:.9g},{self.names[b]}," + ",".join(f"{val:.9g}" for val in (*x, *v, *w)))
+        self._fh.write("\n".join(lines) + "\n")
+        self._fh.flush()
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.close()
+            os.replace(self.part, self.path)
+
+
+class BlockStatistics:
+    """Per-body peaks over the run: speed [m/s], kinetic energy [J] (translation + rotation)."""
+
+    def __init__(self, body_mass: np.ndarray, principal_inertia: np.ndarray, bodies: list[int]):
+        self.mass = body_mass
+        self.inertia = principal_inertia
+        self.bodies = bodies
+        self.first: Sample | None = None
+        self.last: Sample | None = None
+        n = len(body_mass)
+        self.peak_speed = np.zeros(n)
+        self.peak_kinetic = np.zeros(n)
+        self.peak_speed_time = np.zeros(n)
+
+    def kinetic_energy(self, s: Sample) -> np.ndarray:
+        v2 = np.einsum("ij,ij->i", s.velocity, s.velocity)
+        ke = 0.5 * self.mass * v2
+        for b in self.bodies:
+            w, x, y, z = s.orientation[b]
+            R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                          [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                          [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+            wb = R.T @ s.angular_velocity[b]
+            ke[b] += 0.5 * float(np.dot(self.inertia[b] * wb, wb))
+        return ke
+
+    def on_sample(self, s: Sample) -> None:
+        if self.first is None:
+            self.first = s
+        self.last = s
+        speed = np.linalg.norm(s.velocity, axis=1)
+        better = speed > self.peak_speed
+        self.peak_speed = np.where(better, speed, self.peak_speed)
+        self.peak_speed_time = np.where(better, s.time, self.peak_speed_time)
+        self.peak_kinetic = np.maximum(self.peak_kinetic, self.kinetic_energy(s))
+
+    def per_block(self, names: list[str]) -> dict[str, dict]:
+        out = {}
+        if self.last is None:
+            return out
+        ke_final = self.kinetic_energy(self.last)
+        for b in self.bodies:
+            start, end = self.first.position[b], self.last.position[b]
+            out[names[b]] = {
+                "release_position": [float(v) for v in start],
+                "final_position": [float(v) for v in end],
+                "run_out": float(np.hypot(*(end[:2] - start[:2]))),
+                "drop_height": float(start[2] - end[2]),
+                "peak_speed": float(self.peak_speed[b]),
+                "peak_speed_time": float(self.peak_speed_time[b]),
+                "peak_kinetic_energy": float(self.peak_kinetic[b]),
+                "final_speed": float(np.linalg.norm(self.last.velocity[b])),
+                "final_kinetic_energy": float(ke_final[b]),
+                "gauge_crossings": [],
+            }
+        return out
+
+
+def _json_safe(value):
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _json_safe(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def write_json_atomic(path: str | os.PathLike, data: dict) -> None:
+    path = Path(path)
+    part = path.with_name(path.name + ".part")
+    with open(part, "w") as fh:
+        json.dump(_json_safe(data), fh, indent=2)
+        fh.write("\n")
+    os.replace(part, path)

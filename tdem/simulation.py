@@ -1,0 +1,113 @@
+"""The run loop: step a World for a duration, sample it every `output_every`, hand samples to
+observers (writers, recorders, progress bars), and stop with a clear error when the run blows up.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+
+@dataclass
+class Sample:
+    """World state at one output time. Arrays are per body, SI units."""
+
+    time: float
+    step: int
+    position: np.ndarray
+    orientation: np.ndarray
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+    energy: dict[str, float]
+    contacts: int
+
+
+class Observer(Protocol):
+    def on_sample(self, sample: Sample) -> None: ...
+
+
+class Diverged(RuntimeError):
+    """The integration became unstable (non-finite state or a sphere sunk deeper than its radius)."""
+
+    def __init__(self, time: float, step: int, dt: float, critical_dt: float, reason: str):
+        self.time, self.step, self.dt, self.critical_dt, self.reason = time, step, dt, critical_dt, reason
+        super().__init__(
+            f"the run became unstable at t = {time:.6g} s (step {step}): {reason}. The time step "
+            f"dt = {dt:.4g} s is too large for this model, whose critical time step is "
+            f"{critical_dt:.4g} s (sqrt(m/k) of the lightest body against the stiffest contact); "
+            f"use timestep: {{safety: 0.2}} or a fixed dt well below the critical one. Output up to "
+            f"the last good sample was kept.")
+
+
+@dataclass
+class RunResult:
+    steps: int
+    simulated_time: float
+    wall_time: float
+    samples: int
+    status: str  # "completed" or "diverged"
+    energy_initial: dict[str, float] = field(default_factory=dict)
+    energy_final: dict[str, float] = field(default_factory=dict)
+    max_energy_drift: float = 0.0
+    """max |total(t) - total(0)| over the samples [J]."""
+
+
+def sample_world(world) -> Sample:
+    s = world.body_state()
+    return Sample(world.time, world.step_count, s["position"], s["orientation"], s["velocity"],
+                  s["angular_velocity"], world.energy(), world.contact_count())
+
+
+def _check_sample(world, sample: Sample) -> str | None:
+    for name in ("position", "velocity", "angular_velocity"):
+        if not np.all(np.isfinite(getattr(sample, name))):
+            return f"body {name} is no longer finite"
+    ratio = world.max_overlap_ratio_since_check()
+    if not math.isfinite(ratio) or ratio > 1.0:
+        return f"a sphere overlapped its partner by {ratio:.3g} times its radius"
+    return None
+
+
+def run(world, duration: float, output_every: float, observers: list[Observer] = (),
+        progress: Callable[[float, float], None] | None = None,
+        stop: Callable[[Sample], bool] | None = None) -> RunResult:
+    """Advance `world` until `duration` [s], sampling every `output_every` [s].
+
+    Observers get every good sample (the first at the start). Raises Diverged (after observers saw
+    the last good sample) when the state blows up; observers are not closed here.
+    """
+    steps_total = max(0, int(round(duration / world.dt)))
+    per_sample = max(1, int(round(output_every / world.dt)))
+    wall0 = time.perf_counter()
+    first = sample_world(world)
+    world.max_overlap_ratio_since_check()
+    for obs in observers:
+        obs.on_sample(first)
+    e0 = first.energy
+    drift = 0.0
+    last = first
+    samples = 1
+    status = "completed"
+    while world.step_count < steps_total:
+        n = min(per_sample, steps_total - world.step_count)
+        world.step(n)
+        world.check()
+        sample = sample_world(world)
+        problem = _check_sample(world, sample)
+        if problem is not None:
+            raise Diverged(sample.time, sample.step, world.dt, world.critical.dt, problem)
+        drift = max(drift, abs(sample.energy["total"] - e0["total"]))
+        for obs in observers:
+            obs.on_sample(sample)
+        samples += 1
+        last = sample
+        if progress is not None:
+            progress(world.time, duration)
+        if stop is not None and stop(sample):
+            break
+    return RunResult(world.step_count, world.time, time.perf_counter() - wall0, samples, status,
+                     e0, last.energy, drift)

@@ -1,0 +1,57 @@
+"""Critical time step of the explicit integrator (numpy, from the Model).
+
+For a mass m on a spring k the explicit scheme is stable for dt < 2 sqrt(m/k); contacts stack and
+clumps have rotational modes, so the critical step we report is the smaller, conservative
+sqrt(m/k) of the lightest body against the stiffest spring it can meet, taken over translation and
+rotation (I / (k l^2), l the body's farthest sphere surface from its centre of mass). The step used is
+safety × that value; YADE's wire examples use 0.2 sqrt(m / 2k).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tdem.model import Model
+
+
+@dataclass
+class CriticalStep:
+    dt: float
+    """critical time step [s] (inf when no body can touch anything)."""
+    body: int
+    """the body that sets it (-1 when none)."""
+    stiffness: float
+    """the stiffest spring that body can meet [N/m]."""
+    mass: float
+    """that body's mass [kg]."""
+
+
+def critical_timestep(model: Model, extra_stiffness: np.ndarray | None = None) -> CriticalStep:
+    """Critical dt of `model`; extra_stiffness (B,) adds per-body springs (e.g. wires) [N/m]."""
+    G = model.group_count
+    k_group = np.zeros(G)
+    for (a, b), law in model.contact_laws.items():
+        k = max(law.normal_stiffness, law.tangential_stiffness)
+        # a body may touch several partners at once; count two springs for a pair of groups
+        k_group[a] = max(k_group[a], k)
+        k_group[b] = max(k_group[b], k)
+    best = CriticalStep(float("inf"), -1, 0.0, 0.0)
+    for b in range(model.body_count):
+        if model.body_fixed[b]:
+            continue
+        k = k_group[model.body_group[b]]
+        if extra_stiffness is not None:
+            k += float(extra_stiffness[b])
+        if k <= 0:
+            continue
+        m = model.body_mass[b]
+        s0, n = model.body_sphere_start[b], model.body_sphere_count[b]
+        reach = np.max(np.linalg.norm(model.sphere_offset[s0:s0 + n], axis=1) + model.sphere_radius[s0:s0 + n])
+        dt_trans = np.sqrt(m / k)
+        dt_rot = np.sqrt(np.min(model.body_principal_inertia[b]) / (k * reach * reach))
+        dt = min(dt_trans, dt_rot)
+        if dt < best.dt:
+            best = CriticalStep(float(dt), b, float(k), float(m))
+    return best

@@ -1,0 +1,482 @@
+"""The World: Taichi fields for one compiled Model and the explicit step.
+
+One `step()` is one kernel launch: contact forces per sphere (gathered, no float atomics, so runs are
+reproducible), rigid-body integration per body, sphere world positions rebuilt from the body pose, and
+the Verlet-list rebuild when a sphere has moved more than half the skin. Data flows one way:
+Model (numpy) -> fields -> step() x n -> numpy read-back.
+"""
+
+
+import numpy as np
+import taichi as ti
+
+from tdem import backend
+from tdem.broadphase import Broadphase
+from tdem.contact_law import linear_contact
+from tdem.integrator import integrate_body
+from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
+from tdem.model import Model
+from tdem.timestep import CriticalStep, critical_timestep
+from tdem.topology import facet_topology, weld_vertices
+
+
+class CapacityError(RuntimeError):
+    """A per-sphere list (neighbours, facets or contacts) overflowed its capacity."""
+
+
+@ti.data_oriented
+class World:
+    """Mutable simulation state of a Model on Taichi fields.
+
+    dt: fixed time step [s], or None for safety × the critical step (see tdem.timestep).
+    skin: Verlet skin [m] (default 0.2 × the smallest sphere radius).
+    neighbour_capacity / facet_capacity / contact_capacity: per-sphere list sizes.
+    """
+
+    def __init__(self, model: Model, dt: float | None = None, safety: float = 0.2,
+                 skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
+                 contact_capacity: int = 24):
+        if backend.current_arch() is None:
+            backend.init("cpu")
+        self.model = model
+        self.critical: CriticalStep = critical_timestep(model)
+        if dt is None:
+            if not np.isfinite(self.critical.dt):
+                raise ValueError("no contact can happen, so no automatic time step: give a fixed dt")
+            dt = safety * self.critical.dt
+        if not dt > 0:
+            raise ValueError(f"time step must be positive, got {dt}")
+        self.dt = float(dt)
+        self.time = 0.0
+        self.step_count = 0
+        self._parity = 0
+
+        B, S, F, G = model.body_count, model.sphere_count, model.facet_count, model.group_count
+        self.B, self.S, self.F, self.G = B, S, F, G
+        r_min = float(model.sphere_radius.min()) if S else 1.0
+        r_max = float(model.sphere_radius.max()) if S else 1.0
+        self.skin = float(skin) if skin is not None else 0.2 * r_min
+        self.contact_capacity = int(contact_capacity)
+        if not 1 <= self.contact_capacity <= 63:
+            raise ValueError("contact_capacity must be in [1, 63]")
+
+        self._allocate_bodies(model)
+        self._allocate_spheres(model)
+        self._allocate_facets(model)
+        self._allocate_laws(model)
+        self.grid = Broadphase(model, self.sphere_pos, self.sphere_body, self.sphere_radius,
+                               self.body_group, self.facet_vertex, self.vertex, self.facet_group,
+                               self.law_active, cell_size=2.0 * r_max + self.skin, skin=self.skin,
+                               neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity)
+        self.max_overlap_ratio = ti.field(ti.f64, shape=())
+        self.contact_overflow = ti.field(ti.i32, shape=())
+        self.dt_field = ti.field(ti.f64, shape=())
+        self.dt_field[None] = self.dt
+        self.gravity = ti.Vector.field(3, ti.f64, shape=())
+        self.gravity[None] = model.gravity.tolist()
+        self._place_spheres()
+        self.grid.rebuild_now()
+
+    # ---------------------------------------------------------------- allocation
+    def _allocate_bodies(self, m: Model) -> None:
+        n = max(m.body_count, 1)
+        self.body_pos = ti.Vector.field(3, ti.f64, shape=n)
+        self.body_vel = ti.Vector.field(3, ti.f64, shape=n)
+        self.body_quat = ti.Vector.field(4, ti.f64, shape=n)
+        self.body_angmom = ti.Vector.field(3, ti.f64, shape=n)  # world frame [kg m^2/s]
+        self.body_angvel = ti.Vector.field(3, ti.f64, shape=n)  # world frame [rad/s]
+        self.body_inv_inertia = ti.Vector.field(3, ti.f64, shape=n)  # principal [1/(kg m^2)]
+        self.body_mass = ti.field(ti.f64, shape=n)
+        self.body_group = ti.field(ti.i32, shape=n)
+        self.body_fixed = ti.field(ti.i32, shape=n)
+        self.body_sphere_start = ti.field(ti.i32, shape=n)
+        self.body_sphere_count = ti.field(ti.i32, shape=n)
+        self.body_damping_work = ti.field(ti.f64, shape=n)  # local damping, accumulated [J]
+        if m.body_count:
+            self.body_pos.from_numpy(m.body_position)
+            self.body_vel.from_numpy(m.body_velocity)
+            self.body_quat.from_numpy(m.body_orientation / np.linalg.norm(m.body_orientation, axis=1)[:, None])
+            self.body_inv_inertia.from_numpy(1.0 / m.body_principal_inertia)
+            self.body_mass.from_numpy(m.body_mass)
+            self.body_group.from_numpy(m.body_group)
+            self.body_fixed.from_numpy(m.body_fixed)
+            self.body_sphere_start.from_numpy(m.body_sphere_start)
+            self.body_sphere_count.from_numpy(m.body_sphere_count)
+            self.body_angvel.from_numpy(m.body_angular_velocity)
+            self.body_angmom.from_numpy(self._angular_momentum(m.body_orientation, m.body_angular_velocity))
+
+    def _angular_momentum(self, quat: np.ndarray, angvel: np.ndarray) -> np.ndarray:
+        """World angular momentum L = R I R^T w for each body."""
+        out = np.zeros_like(angvel)
+        for b in range(len(quat)):
+            R = _quat_matrix_np(quat[b])
+            out[b] = R @ (self.model.body_principal_inertia[b] * (R.T @ angvel[b]))
+        return out
+
+    def _allocate_spheres(self, m: Model) -> None:
+        n = max(m.sphere_count, 1)
+        self.sphere_body = ti.field(ti.i32, shape=n)
+        self.sphere_offset = ti.Vector.field(3, ti.f64, shape=n)
+        self.sphere_radius = ti.field(ti.f64, shape=n)
+        self.sphere_pos = ti.Vector.field(3, ti.f64, shape=n)
+        self.sphere_force = ti.Vector.field(3, ti.f64, shape=n)
+        self.sphere_torque = ti.Vector.field(3, ti.f64, shape=n)  # about the owner's centre of mass
+        self.sphere_elastic = ti.field(ti.f64, shape=n)  # energy stored in its contacts now [J]
+        self.sphere_friction_work = ti.field(ti.f64, shape=n)  # accumulated [J]
+        self.sphere_damping_work = ti.field(ti.f64, shape=n)  # dashpots, accumulated [J]
+        C = self.contact_capacity
+        # Contact history, double-buffered by step parity: partner key and stored shear force.
+        self.contact_slots = ti.field(ti.i32, shape=(2, n))
+        self.contact_key = ti.field(ti.i32, shape=(2, n, C))
+        self.contact_shear = ti.Vector.field(3, ti.f64, shape=(2, n, C))
+        self.contact_facet_count = ti.field(ti.i32, shape=n)
+        self.contact_facet = ti.field(ti.i32, shape=(n, C))  # facet of each facet contact (scratch)
+        self.contact_history = ti.field(ti.i32, shape=(n, C))  # old slot it inherits from (scratch)
+        if m.sphere_count:
+            self.sphere_body.from_numpy(m.sphere_body)
+            self.sphere_offset.from_numpy(m.sphere_offset)
+            self.sphere_radius.from_numpy(m.sphere_radius)
+
+    def _allocate_facets(self, m: Model) -> None:
+        welded = weld_vertices(m.vertices, m.facets)
+        topo = facet_topology(welded, m.vertices.shape[0])
+        self.topology = topo
+        self.E = int(len(topo.edges))
+        F = max(m.facet_count, 1)
+        V = max(m.vertices.shape[0], 1)
+        self.vertex = ti.Vector.field(3, ti.f64, shape=V)
+        self.facet_vertex = ti.field(ti.i32, shape=(F, 3))
+        self.facet_edge = ti.field(ti.i32, shape=(F, 3))
+        self.facet_group = ti.field(ti.i32, shape=F)
+        self.facet_normal = ti.Vector.field(3, ti.f64, shape=F)
+        self.edge_facet_start = ti.field(ti.i32, shape=max(len(topo.edge_facet_start), 1))
+        self.edge_facets = ti.field(ti.i32, shape=max(len(topo.edge_facets), 1))
+        self.vertex_facet_start = ti.field(ti.i32, shape=max(len(topo.vertex_facet_start), 1))
+        self.vertex_facets = ti.field(ti.i32, shape=max(len(topo.vertex_facets), 1))
+        if m.facet_count:
+            self.vertex.from_numpy(m.vertices)
+            self.facet_vertex.from_numpy(welded)
+            self.facet_edge.from_numpy(topo.facet_edges)
+            self.facet_group.from_numpy(m.facet_group)
+            tri = m.vertices[m.facets]
+            nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+            nrm /= np.maximum(np.linalg.norm(nrm, axis=1), 1e-300)[:, None]
+            self.facet_normal.from_numpy(nrm)
+            self.edge_facet_start.from_numpy(topo.edge_facet_start)
+            self.edge_facets.from_numpy(topo.edge_facets)
+            self.vertex_facet_start.from_numpy(topo.vertex_facet_start)
+            self.vertex_facets.from_numpy(topo.vertex_facets)
+
+    def _allocate_laws(self, m: Model) -> None:
+        G = max(m.group_count, 1)
+        self.law_active = ti.field(ti.i32, shape=(G, G))
+        self.law_kn = ti.field(ti.f64, shape=(G, G))
+        self.law_kt = ti.field(ti.f64, shape=(G, G))
+        self.law_mu = ti.field(ti.f64, shape=(G, G))
+        self.law_zeta = ti.field(ti.f64, shape=(G, G))
+        self.group_local_damping = ti.field(ti.f64, shape=G)
+        arrays = {k: np.zeros((G, G)) for k in ("active", "kn", "kt", "mu", "zeta")}
+        for (a, b), law in m.contact_laws.items():
+            for i, j in ((a, b), (b, a)):
+                arrays["active"][i, j] = 1
+                arrays["kn"][i, j] = law.normal_stiffness
+                arrays["kt"][i, j] = law.tangential_stiffness
+                arrays["mu"][i, j] = law.friction_coefficient
+                arrays["zeta"][i, j] = law.damping_ratio
+        self.law_active.from_numpy(arrays["active"].astype(np.int32))
+        self.law_kn.from_numpy(arrays["kn"])
+        self.law_kt.from_numpy(arrays["kt"])
+        self.law_mu.from_numpy(arrays["mu"])
+        self.law_zeta.from_numpy(arrays["zeta"])
+        if m.group_count:
+            self.group_local_damping.from_numpy(m.group_local_damping)
+
+    # ---------------------------------------------------------------- contact physics
+    @ti.func
+    def _shear_history(self, i, key, old):
+        ft = vec3(0.0, 0.0, 0.0)
+        for s in range(self.contact_slots[old, i]):
+            if self.contact_key[old, i, s] == key:
+                ft = self.contact_shear[old, i, s]
+        return ft
+
+    @ti.func
+    def _facet_region(self, x, f):
+        a = self.vertex[self.facet_vertex[f, 0]]
+        b = self.vertex[self.facet_vertex[f, 1]]
+        c = self.vertex[self.facet_vertex[f, 2]]
+        return closest_point_on_triangle(x, a, b, c)
+
+    @ti.func
+    def _is_distance_minimum(self, x, f, region, group) -> ti.i32:
+        """1 if the closest point of facet f (on an edge or vertex) is a local minimum of the distance
+        to the whole surface and f is the lowest-numbered facet owning that feature.
+
+        A point on an edge or vertex shared by several facets is the true contact only if every facet
+        owning that feature also finds it closest; otherwise a neighbour offers a nearer point and
+        that neighbour's contact stands. This gives one force on a ridge, a fan vertex or a
+        tessellated plane, and still two forces in a concave corner touched on both faces.
+        """
+        keep = 1
+        if region >= REGION_VERTEX0:
+            v = self.facet_vertex[f, region - REGION_VERTEX0]
+            for s in range(self.vertex_facet_start[v], self.vertex_facet_start[v + 1]):
+                g = self.vertex_facets[s]
+                if g != f and self.law_active[group, self.facet_group[g]] == 1:
+                    q, r2 = self._facet_region(x, g)
+                    if r2 < REGION_VERTEX0:
+                        keep = 0
+                    elif self.facet_vertex[g, r2 - REGION_VERTEX0] != v:
+                        keep = 0
+                    elif g < f:
+                        keep = 0
+        elif region >= REGION_EDGE0:
+            e = self.facet_edge[f, region - REGION_EDGE0]
+            for s in range(self.edge_facet_start[e], self.edge_facet_start[e + 1]):
+                g = self.edge_facets[s]
+                if g != f and self.law_active[group, self.facet_group[g]] == 1:
+                    q, r2 = self._facet_region(x, g)
+                    if r2 < REGION_EDGE0 or r2 >= REGION_VERTEX0:
+                        keep = 0
+                    elif self.facet_edge[g, r2 - REGION_EDGE0] != e:
+                        keep = 0
+                    elif g < f:
+                        keep = 0
+        return keep
+
+    @ti.func
+    def _feature_key(self, f, region) -> ti.i32:
+        """Negative contact key of a facet feature (face, edge or vertex); spheres use keys >= 0."""
+        code = f
+        if region >= REGION_VERTEX0:
+            code = self.F + self.E + self.facet_vertex[f, region - REGION_VERTEX0]
+        elif region >= REGION_EDGE0:
+            code = self.F + self.facet_edge[f, region - REGION_EDGE0]
+        return -1 - code
+
+    @ti.func
+    def _sphere_contacts(self, i, old, new):
+        b = self.sphere_body[i]
+        xi = self.sphere_pos[i]
+        ri = self.sphere_radius[i]
+        gi = self.body_group[b]
+        cb = self.body_pos[b]
+        vb = self.body_vel[b]
+        wb = self.body_angvel[b]
+        mb = self.body_mass[b]
+        dt = self.dt_field[None]
+        force = vec3(0.0, 0.0, 0.0)
+        torque = vec3(0.0, 0.0, 0.0)
+        elastic = 0.0
+        friction_work = 0.0
+        damping_work = 0.0
+        worst = 0.0
+        n_new = 0
+        n_facet = 0
+        for k in range(self.grid.neighbour_count[i]):
+            j = self.grid.neighbour[i, k]
+            d = self.sphere_pos[j] - xi
+            dist = d.norm()
+            rj = self.sphere_radius[j]
+            overlap = ri + rj - dist
+            if overlap > 0.0 and dist > 0.0:
+                bj = self.sphere_body[j]
+                gj = self.body_group[bj]
+                normal = d / dist
+                cp = xi + normal * (ri - 0.5 * overlap)
+                vi = vb + wb.cross(cp - cb)
+                vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
+                mj = self.body_mass[bj]
+                m_eff = mb * mj / (mb + mj)
+                if self.body_fixed[bj] == 1:
+                    m_eff = mb
+                elif self.body_fixed[b] == 1:
+                    m_eff = mj
+                spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
+                ft_old = self._shear_history(i, j, old)
+                f, ft, e_el, w_f, w_d = linear_contact(
+                    overlap, normal, vi - vj, spin, ft_old, self.law_kn[gi, gj], self.law_kt[gi, gj],
+                    self.law_mu[gi, gj], self.law_zeta[gi, gj], m_eff, dt)
+                if n_new < self.contact_capacity:
+                    self.contact_key[new, i, n_new] = j
+                    self.contact_shear[new, i, n_new] = ft
+                    n_new += 1
+                else:
+                    self.contact_overflow[None] = 1
+                force += f
+                torque += (cp - cb).cross(f)
+                # each sphere of the pair books half of the pair's energy
+                elastic += 0.5 * e_el
+                friction_work += 0.5 * w_f
+                damping_work += 0.5 * w_d
+                worst = ti.max(worst, overlap / ti.min(ri, rj))
+        # Facet contacts, in three passes: find the kept features, pair them with their shear
+        # history, then apply the law. A contact whose feature changed (a sphere rolling from a face
+        # over an edge onto the next face) inherits the history of the facet contact that vanished,
+        # so the tangential spring and its energy are not lost at facet boundaries.
+        facet_begin = n_new
+        for k in range(self.grid.facet_neighbour_count[i]):
+            f_id = self.grid.facet_neighbour[i, k]
+            q, region = self._facet_region(xi, f_id)
+            if (q - xi).norm() < ri:
+                if self._is_distance_minimum(xi, f_id, region, gi) == 1:
+                    if n_new < self.contact_capacity:
+                        self.contact_key[new, i, n_new] = self._feature_key(f_id, region)
+                        self.contact_facet[i, n_new] = f_id
+                        n_new += 1
+                    else:
+                        self.contact_overflow[None] = 1
+        claimed = ti.i64(0)
+        for s in range(facet_begin, n_new):
+            self.contact_history[i, s] = -1
+            for o in range(self.contact_slots[old, i]):
+                if self.contact_key[old, i, o] == self.contact_key[new, i, s]:
+                    self.contact_history[i, s] = o
+                    claimed |= ti.i64(1) << o
+        for s in range(facet_begin, n_new):
+            if self.contact_history[i, s] == -1:
+                for o in range(self.contact_slots[old, i]):
+                    if self.contact_history[i, s] == -1 and self.contact_key[old, i, o] < 0:
+                        if (claimed >> o) & 1 == 0:
+                            self.contact_history[i, s] = o
+                            claimed |= ti.i64(1) << o
+        for s in range(facet_begin, n_new):
+            f_id = self.contact_facet[i, s]
+            q, region = self._facet_region(xi, f_id)
+            d = q - xi
+            dist = d.norm()
+            overlap = ri - dist
+            gf = self.facet_group[f_id]
+            normal = -self.facet_normal[f_id]
+            if dist > 0.0:
+                normal = d / dist
+            cp = xi + normal * (ri - 0.5 * overlap)
+            vi = vb + wb.cross(cp - cb)
+            spin = normal * (0.5 * wb.dot(normal))
+            ft_old = vec3(0.0, 0.0, 0.0)
+            o = self.contact_history[i, s]
+            if o >= 0:
+                ft_old = self.contact_shear[old, i, o]
+            f, ft, e_el, w_f, w_d = linear_contact(
+                overlap, normal, vi, spin, ft_old, self.law_kn[gi, gf], self.law_kt[gi, gf],
+                self.law_mu[gi, gf], self.law_zeta[gi, gf], mb, dt)
+            self.contact_shear[new, i, s] = ft
+            n_facet += 1
+            force += f
+            torque += (cp - cb).cross(f)
+            elastic += e_el
+            friction_work += w_f
+            damping_work += w_d
+            worst = ti.max(worst, overlap / ri)
+        self.contact_slots[new, i] = n_new
+        self.contact_facet_count[i] = n_facet
+        self.sphere_force[i] = force
+        self.sphere_torque[i] = torque
+        self.sphere_elastic[i] = elastic
+        self.sphere_friction_work[i] += friction_work
+        self.sphere_damping_work[i] += damping_work
+        ti.atomic_max(self.max_overlap_ratio[None], worst)
+
+    # ---------------------------------------------------------------- kernels
+    @ti.func
+    def _place_sphere(self, i):
+        b = self.sphere_body[i]
+        R = quat_to_matrix(self.body_quat[b])
+        self.sphere_pos[i] = self.body_pos[b] + R @ self.sphere_offset[i]
+
+    @ti.kernel
+    def _place_spheres(self):
+        for i in range(self.S):
+            self._place_sphere(i)
+
+    @ti.kernel
+    def _step(self, old: ti.i32, new: ti.i32):
+        for i in range(self.S):
+            self._sphere_contacts(i, old, new)
+        for b in range(self.B):
+            if self.body_fixed[b] == 0:
+                integrate_body(b, self.dt_field[None], self.gravity[None], self.body_pos, self.body_vel,
+                               self.body_quat, self.body_angmom, self.body_angvel, self.body_inv_inertia,
+                               self.body_mass, self.body_group, self.group_local_damping,
+                               self.body_sphere_start, self.body_sphere_count, self.sphere_force,
+                               self.sphere_torque, self.body_damping_work)
+        for i in range(self.S):
+            self._place_sphere(i)
+        self.grid.update(self.S)
+
+    # ---------------------------------------------------------------- public API
+    def step(self, n: int = 1) -> None:
+        """Advance n time steps."""
+        for _ in range(int(n)):
+            old = self._parity
+            self._step(old, 1 - old)
+            self._parity = 1 - old
+        self.step_count += int(n)
+        self.time = self.step_count * self.dt
+
+    def check(self) -> None:
+        """Raise CapacityError if a per-sphere list overflowed since the last check."""
+        if self.contact_overflow[None] or self.grid.overflow[None]:
+            raise CapacityError(
+                "a per-sphere neighbour, facet or contact list overflowed; raise neighbour_capacity, "
+                "facet_capacity or contact_capacity (or use larger facets / fewer overlapping spheres)")
+
+    def body_state(self) -> dict[str, np.ndarray]:
+        """Current body state: position (B,3) [m], orientation (B,4) wxyz, velocity (B,3) [m/s],
+        angular_velocity (B,3) [rad/s, world]. Velocities are the leapfrog half-step values."""
+        B = self.B
+        return {
+            "position": self.body_pos.to_numpy()[:B],
+            "orientation": self.body_quat.to_numpy()[:B],
+            "velocity": self.body_vel.to_numpy()[:B],
+            "angular_velocity": self.body_angvel.to_numpy()[:B],
+        }
+
+    def set_body_velocity(self, body: int, velocity=None, angular_velocity=None) -> None:
+        """Set a body's velocity [m/s] and/or world angular velocity [rad/s]."""
+        if velocity is not None:
+            self.body_vel[body] = [float(v) for v in velocity]
+        if angular_velocity is not None:
+            w = np.asarray(angular_velocity, float)
+            q = self.body_quat.to_numpy()[body]
+            self.body_angvel[body] = w.tolist()
+            R = _quat_matrix_np(q)
+            L = R @ (self.model.body_principal_inertia[body] * (R.T @ w))
+            self.body_angmom[body] = L.tolist()
+
+    def sphere_state(self) -> dict[str, np.ndarray]:
+        S = self.S
+        return {
+            "position": self.sphere_pos.to_numpy()[:S],
+            "force": self.sphere_force.to_numpy()[:S],
+            "radius": self.model.sphere_radius,
+        }
+
+    def energy(self) -> dict[str, float]:
+        """Energy balance [J]: kinetic (translational + rotational), potential (gravity), elastic
+        (stored in contact springs), friction_work and damping_work (dissipated so far), total."""
+        from tdem.energy import energy_balance
+
+        return energy_balance(self)
+
+    def contact_count(self) -> int:
+        """Number of active contacts (a sphere pair counts once)."""
+        S = self.S
+        counts = self.contact_slots.to_numpy()[self._parity, :S]
+        facet = self.contact_facet_count.to_numpy()[:S]
+        return int(facet.sum() + (counts - facet).sum() // 2)
+
+    def max_overlap_ratio_since_check(self) -> float:
+        """Largest overlap / sphere radius seen since the last call (and reset it)."""
+        v = float(self.max_overlap_ratio[None])
+        self.max_overlap_ratio[None] = 0.0
+        return v
+
+
+def _quat_matrix_np(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])

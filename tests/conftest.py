@@ -1,0 +1,45 @@
+"""Shared helpers for the physics tests: one Taichi init per process, small model builders."""
+
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+G = 9.81
+
+
+@pytest.fixture(scope="session", autouse=True)
+def taichi_cpu():
+    import tdem
+
+    tdem.init("cpu")
+    yield
+
+
+def flat_square(half: float = 2.0, z: float = 0.0, n: int = 1):
+    """A square floor [-half, half]^2 at height z split into 2 n^2 triangles (vertices, triangles)."""
+    xs = np.linspace(-half, half, n + 1)
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    verts = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, z)])
+    tris = []
+    for i in range(n):
+        for j in range(n):
+            a = i * (n + 1) + j
+            b, c, d = a + (n + 1), a + (n + 1) + 1, a + 1
+            tris += [[a, b, c], [a, c, d]]
+    return verts, np.array(tris)
+
+
+def fit_slope(t, y):
+    """Least-squares slope dy/dt."""
+    return float(np.polyfit(np.asarray(t), np.asarray(y), 1)[0])
+
+
+def sphere_mass(radius, density):
+    return density * 4.0 / 3.0 * math.pi * radius ** 3

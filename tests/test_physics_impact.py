@@ -1,0 +1,93 @@
+"""Normal and oblique impacts on a facet against closed forms (one shared world, no gravity).
+
+- undamped linear spring: contact time pi sqrt(m/k) (tolerance 0.5 %), restitution 1 (0.5 %);
+- spring-dashpot: e = exp(-zeta pi / sqrt(1 - zeta^2)) for e = 0.1 ... 0.9 (tolerance 1 %);
+- oblique impact in the sliding regime (tan(theta) > 3.5 mu (1 + e)): tangential restitution
+  e_t = 1 - mu (1 + e) v_n / v_t and spin w' = 5 mu (1 + e) v_n / (2 R) (tolerance 2 %).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from dsl.builder import ModelBuilder, damping_ratio_from_restitution
+from tdem import World
+
+from conftest import flat_square, sphere_mass
+
+R = 0.1
+RHO = 2650.0
+KN = 1.0e6
+RESTITUTIONS = [1.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+OBLIQUE = [(0.5, 0.3), (1.0, 0.3)]  # (e, mu)
+V_N, V_T = 1.0, 4.0
+
+
+@pytest.fixture(scope="module")
+def impacts():
+    b = ModelBuilder()
+    b.set_gravity([0, 0, 0])
+    verts, tris = flat_square(half=8.0, n=4)
+    b.add_facets(verts, tris, group="floor")
+    for k, e in enumerate(RESTITUTIONS):
+        g = f"normal{k}"
+        b.set_contact(g, "floor", kn=KN, kt_over_kn=0.3, friction_deg=30, restitution=e)
+        b.add_sphere(f"n{k}", radius=R, density=RHO, position=[-6.0 + 1.3 * k, -3.0, R + 1e-3],
+                     velocity=[0, 0, -V_N], group=g)
+    for k, (e, mu) in enumerate(OBLIQUE):
+        g = f"oblique{k}"
+        b.set_contact(g, "floor", kn=KN, kt_over_kn=0.3, friction_deg=math.degrees(math.atan(mu)),
+                      restitution=e)
+        b.add_sphere(f"o{k}", radius=R, density=RHO, position=[-6.0, 2.0 + 2.0 * k, R + 1e-3],
+                     velocity=[V_T, 0, -V_N], group=g)
+    m = sphere_mass(R, RHO)
+    dt = math.sqrt(m / KN) / 300.0
+    w = World(b.finalize(), dt=dt)
+    n = len(RESTITUTIONS) + len(OBLIQUE)
+    t_in = np.full(n, np.nan)
+    t_out = np.full(n, np.nan)
+    steps = int(round(4e-3 / dt)) + int(round(math.pi * math.sqrt(m / KN) * 1.3 / dt))
+    for _ in range(steps):
+        w.step(1)
+        z = w.body_pos.to_numpy()[:n, 2]
+        inside = z < R
+        t_in = np.where(np.isnan(t_in) & inside, w.time, t_in)
+        t_out = np.where(~np.isnan(t_in) & np.isnan(t_out) & ~inside, w.time, t_out)
+    assert not np.any(np.isnan(t_out)), "some sphere never left the floor"
+    return dict(world=w, mass=m, dt=dt, contact_time=t_out - t_in, state=w.body_state())
+
+
+def test_undamped_contact_time_and_restitution(impacts):
+    m, dt = impacts["mass"], impacts["dt"]
+    expected = math.pi * math.sqrt(m / KN)
+    assert abs(impacts["contact_time"][0] - expected) / expected < 0.005
+    vz = impacts["state"]["velocity"][0, 2]
+    assert abs(vz / V_N - 1.0) < 0.005
+
+
+@pytest.mark.parametrize("k", range(1, len(RESTITUTIONS)))
+def test_spring_dashpot_restitution(impacts, k):
+    e = RESTITUTIONS[k]
+    zeta = damping_ratio_from_restitution(e)
+    assert abs(math.exp(-zeta * math.pi / math.sqrt(1 - zeta * zeta)) - e) < 1e-12
+    measured = impacts["state"]["velocity"][k, 2] / V_N
+    assert abs(measured - e) / e < 0.01, f"e = {e}: measured {measured:.4f}"
+    # damped contact lasts pi / (omega sqrt(1 - zeta^2))
+    expected_time = math.pi * math.sqrt(impacts["mass"] / KN) / math.sqrt(1 - zeta * zeta)
+    assert abs(impacts["contact_time"][k] - expected_time) / expected_time < 0.01
+
+
+@pytest.mark.parametrize("k", range(len(OBLIQUE)))
+def test_oblique_impact_sliding_regime(impacts, k):
+    e, mu = OBLIQUE[k]
+    assert V_T / V_N > 3.5 * mu * (1 + e)  # the sliding regime
+    idx = len(RESTITUTIONS) + k
+    v = impacts["state"]["velocity"][idx]
+    w = impacts["state"]["angular_velocity"][idx]
+    e_t = 1 - mu * (1 + e) * V_N / V_T
+    spin = 5 * mu * (1 + e) * V_N / (2 * R)
+    assert abs(v[2] / V_N - e) / e < 0.01
+    assert abs(v[0] / V_T - e_t) / e_t < 0.02
+    assert abs(w[1] - spin) / spin < 0.02
+    assert abs(w[0]) < 1e-9 and abs(w[2]) < 1e-9
