@@ -22,8 +22,9 @@ ivec3 = ti.types.vector(3, ti.i32)
 class Broadphase:
     def __init__(self, model: Model, sphere_pos, sphere_body, sphere_radius, body_group,
                  facet_vertex, vertex, facet_group, law_active, cell_size: float, skin: float,
-                 neighbour_capacity: int, facet_capacity: int):
+                 neighbour_capacity: int, facet_capacity: int, serial: bool = False):
         self.n_spheres = model.sphere_count
+        self.serial = bool(serial)
         S = max(self.n_spheres, 1)
         self.cell_size = float(cell_size)
         self.skin = float(skin)
@@ -47,7 +48,6 @@ class Broadphase:
         self.facet_neighbour = ti.field(ti.i32, shape=(S, self.facet_capacity))
         self.facet_neighbour_count = ti.field(ti.i32, shape=S)
         self.max_displacement = ti.field(ti.f64, shape=())
-        self.rebuild = ti.field(ti.i32, shape=())
         self.overflow = ti.field(ti.i32, shape=())
         self.rebuild_count = ti.field(ti.i32, shape=())
 
@@ -122,58 +122,51 @@ class Broadphase:
         self.facet_neighbour_count[i] = n_facets
         self.reference_pos[i] = xi
 
-    @ti.func
-    def _rebuild_if_flagged(self):
+    @ti.kernel
+    def rebuild(self):
+        """Re-bin all spheres (counting sort) and rebuild every sphere's Verlet lists."""
         for h in range(self.table_size):
-            if self.rebuild[None] == 1:
-                self.cell_count[h] = 0
+            self.cell_count[h] = 0
+        ti.loop_config(serialize=self.serial)
         for i in range(self.n_spheres):
-            if self.rebuild[None] == 1:
-                c = self._cell_of(self.sphere_pos[i])
-                self.sphere_cell[i] = c
-                h = self._hash(c, self.table_size)
-                self.sphere_hash[i] = h
-                ti.atomic_add(self.cell_count[h], 1)
-        for _ in range(1):
-            if self.rebuild[None] == 1:
+            c = self._cell_of(self.sphere_pos[i])
+            self.sphere_cell[i] = c
+            h = self._hash(c, self.table_size)
+            self.sphere_hash[i] = h
+            ti.atomic_add(self.cell_count[h], 1)
+        # exclusive prefix sum and the scatter run serially: Taichi has no CPU scan, and a fixed
+        # order keeps the lists (and so the force sums) identical run to run
+        ti.loop_config(serialize=True)
+        for h in range(self.table_size):
+            if h == 0:
                 running = 0
-                for h in range(self.table_size):
-                    self.cell_start[h] = running
-                    running += self.cell_count[h]
-                    self.cell_fill[h] = 0
+                for k in range(self.table_size):
+                    self.cell_start[k] = running
+                    running += self.cell_count[k]
+                    self.cell_fill[k] = 0
         ti.loop_config(serialize=True)
         for i in range(self.n_spheres):
-            if self.rebuild[None] == 1:
-                h = self.sphere_hash[i]
-                self.sorted_sphere[self.cell_start[h] + self.cell_fill[h]] = i
-                self.cell_fill[h] += 1
+            h = self.sphere_hash[i]
+            self.sorted_sphere[self.cell_start[h] + self.cell_fill[h]] = i
+            self.cell_fill[h] += 1
+        ti.loop_config(serialize=self.serial)
         for i in range(self.n_spheres):
-            if self.rebuild[None] == 1:
-                self._build_lists(i)
-        for _ in range(1):
-            if self.rebuild[None] == 1:
-                self.rebuild_count[None] += 1
-            self.rebuild[None] = 0
+            self._build_lists(i)
+        self.rebuild_count[None] += 1
 
     @ti.func
-    def update(self, n_spheres: ti.template()):
-        """Flag a rebuild when some sphere moved more than skin/2 since the last one, then do it."""
-        for i in range(n_spheres):
-            ti.atomic_max(self.max_displacement[None], (self.sphere_pos[i] - self.reference_pos[i]).norm())
-        for _ in range(1):
-            if self.max_displacement[None] > 0.5 * self.skin:
-                self.rebuild[None] = 1
-            self.max_displacement[None] = 0.0
-        self._rebuild_if_flagged()
+    def track_displacement(self, i):
+        """Fold sphere i's displacement since the last build into the running maximum."""
+        ti.atomic_max(self.max_displacement[None], (self.sphere_pos[i] - self.reference_pos[i]).norm())
 
-    @ti.kernel
-    def _rebuild_kernel(self):
-        for _ in range(1):
-            self.rebuild[None] = 1
-        self._rebuild_if_flagged()
-
-    def rebuild_now(self) -> None:
-        self._rebuild_kernel()
+    @ti.func
+    def take_rebuild_flag(self) -> ti.i32:
+        """1 when some sphere has moved more than half the skin since the last build; resets."""
+        flag = 0
+        if self.max_displacement[None] > 0.5 * self.skin:
+            flag = 1
+        self.max_displacement[None] = 0.0
+        return flag
 
     def stats(self) -> dict[str, float]:
         S = self.n_spheres

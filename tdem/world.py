@@ -31,11 +31,12 @@ class World:
     dt: fixed time step [s], or None for safety × the critical step (see tdem.timestep).
     skin: Verlet skin [m] (default 0.2 × the smallest sphere radius).
     neighbour_capacity / facet_capacity / contact_capacity: per-sphere list sizes.
+    parallel_threshold: worlds with fewer spheres run their loops serially (less overhead).
     """
 
     def __init__(self, model: Model, dt: float | None = None, safety: float = 0.2,
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
-                 contact_capacity: int = 24):
+                 contact_capacity: int = 24, parallel_threshold: int = 4096):
         if backend.current_arch() is None:
             backend.init("cpu")
         self.model = model
@@ -57,6 +58,9 @@ class World:
         r_max = float(model.sphere_radius.max()) if S else 1.0
         self.skin = float(skin) if skin is not None else 0.2 * r_min
         self.contact_capacity = int(contact_capacity)
+        # Thread-pool dispatch costs tens of microseconds per parallel loop on CPU: small worlds
+        # (a few blocks, a drapery of a few thousand nodes) run every loop on one thread.
+        self.serial = S < int(parallel_threshold)
         if not 1 <= self.contact_capacity <= 63:
             raise ValueError("contact_capacity must be in [1, 63]")
 
@@ -67,7 +71,8 @@ class World:
         self.grid = Broadphase(model, self.sphere_pos, self.sphere_body, self.sphere_radius,
                                self.body_group, self.facet_vertex, self.vertex, self.facet_group,
                                self.law_active, cell_size=2.0 * r_max + self.skin, skin=self.skin,
-                               neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity)
+                               neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity,
+                               serial=self.serial)
         self.max_overlap_ratio = ti.field(ti.f64, shape=())
         self.contact_overflow = ti.field(ti.i32, shape=())
         self.dt_field = ti.field(ti.f64, shape=())
@@ -75,7 +80,7 @@ class World:
         self.gravity = ti.Vector.field(3, ti.f64, shape=())
         self.gravity[None] = model.gravity.tolist()
         self._place_spheres()
-        self.grid.rebuild_now()
+        self.grid.rebuild()
 
     # ---------------------------------------------------------------- allocation
     def _allocate_bodies(self, m: Model) -> None:
@@ -390,9 +395,11 @@ class World:
             self._place_sphere(i)
 
     @ti.kernel
-    def _step(self, old: ti.i32, new: ti.i32):
+    def _step(self, old: ti.i32, new: ti.i32) -> ti.i32:
+        ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._sphere_contacts(i, old, new)
+        ti.loop_config(serialize=self.serial)
         for b in range(self.B):
             if self.body_fixed[b] == 0:
                 integrate_body(b, self.dt_field[None], self.gravity[None], self.body_pos, self.body_vel,
@@ -400,16 +407,50 @@ class World:
                                self.body_mass, self.body_group, self.group_local_damping,
                                self.body_sphere_start, self.body_sphere_count, self.sphere_force,
                                self.sphere_torque, self.body_damping_work)
+        ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._place_sphere(i)
-        self.grid.update(self.S)
+            self.grid.track_displacement(i)
+        return self.grid.take_rebuild_flag()
+
+    @ti.kernel
+    def _energy_terms(self) -> ti.types.vector(6, ti.f64):
+        """(translational, rotational, potential, elastic, friction work, damping work) [J],
+        summed serially so the numbers are the same every run."""
+        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        ti.loop_config(serialize=True)
+        for b in range(self.B):
+            if self.body_fixed[b] == 0:
+                m = self.body_mass[b]
+                v = self.body_vel[b]
+                out[0] += 0.5 * m * v.dot(v)
+                out[1] += 0.5 * self.body_angmom[b].dot(self.body_angvel[b])
+                out[2] -= m * self.gravity[None].dot(self.body_pos[b])
+            out[5] += self.body_damping_work[b]
+        ti.loop_config(serialize=True)
+        for i in range(self.S):
+            out[3] += self.sphere_elastic[i]
+            out[4] += self.sphere_friction_work[i]
+            out[5] += self.sphere_damping_work[i]
+        return out
+
+    @ti.kernel
+    def _pack_body_state(self, out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+        for b in range(self.B):
+            for k in ti.static(range(3)):
+                out[b, k] = self.body_pos[b][k]
+                out[b, 7 + k] = self.body_vel[b][k]
+                out[b, 10 + k] = self.body_angvel[b][k]
+            for k in ti.static(range(4)):
+                out[b, 3 + k] = self.body_quat[b][k]
 
     # ---------------------------------------------------------------- public API
     def step(self, n: int = 1) -> None:
         """Advance n time steps."""
         for _ in range(int(n)):
             old = self._parity
-            self._step(old, 1 - old)
+            if self._step(old, 1 - old):
+                self.grid.rebuild()
             self._parity = 1 - old
         self.step_count += int(n)
         self.time = self.step_count * self.dt
@@ -424,13 +465,11 @@ class World:
     def body_state(self) -> dict[str, np.ndarray]:
         """Current body state: position (B,3) [m], orientation (B,4) wxyz, velocity (B,3) [m/s],
         angular_velocity (B,3) [rad/s, world]. Velocities are the leapfrog half-step values."""
-        B = self.B
-        return {
-            "position": self.body_pos.to_numpy()[:B],
-            "orientation": self.body_quat.to_numpy()[:B],
-            "velocity": self.body_vel.to_numpy()[:B],
-            "angular_velocity": self.body_angvel.to_numpy()[:B],
-        }
+        packed = np.zeros((max(self.B, 1), 13))
+        self._pack_body_state(packed)
+        packed = packed[:self.B]
+        return {"position": packed[:, 0:3], "orientation": packed[:, 3:7],
+                "velocity": packed[:, 7:10], "angular_velocity": packed[:, 10:13]}
 
     def set_body_velocity(self, body: int, velocity=None, angular_velocity=None) -> None:
         """Set a body's velocity [m/s] and/or world angular velocity [rad/s]."""
@@ -454,10 +493,13 @@ class World:
 
     def energy(self) -> dict[str, float]:
         """Energy balance [J]: kinetic (translational + rotational), potential (gravity), elastic
-        (stored in contact springs), friction_work and damping_work (dissipated so far), total."""
-        from tdem.energy import energy_balance
-
-        return energy_balance(self)
+        (stored in contact springs), friction_work and damping_work (dissipated so far), and their
+        total, which stays constant up to the integration error. Velocities are leapfrog
+        half-step values, so the kinetic term carries an O(dt) error of its own."""
+        tr, rot, pot, el, fw, dw = (float(v) for v in self._energy_terms())
+        kin = tr + rot
+        return dict(kinetic=kin, translational=tr, rotational=rot, potential=pot, elastic=el,
+                    friction_work=fw, damping_work=dw, total=kin + pot + el + fw + dw)
 
     def contact_count(self) -> int:
         """Number of active contacts (a sphere pair counts once)."""

@@ -1,0 +1,201 @@
+"""Dense settling pile: tdem throughput in sphere-steps per second, against YADE when installed.
+
+    python benchmarks/bench_pile.py                  # 1k, 10k and 100k spheres
+    python benchmarks/bench_pile.py --quick          # 1k only
+    python benchmarks/bench_pile.py --sizes 1000,10000 --steps 2000 --threads 2
+    python benchmarks/bench_pile.py --engine yade    # YADE only (no Taichi needed)
+
+The case (benchmarks/pile_common.py) is the same for both codes: equal spheres r = 1 cm, 2650 kg/m^3,
+from a loose jittered cubic lattice into an open box of 10 facets, linear k_n = 1e5 N/m,
+k_t = 0.3 k_n, friction 30 deg, restitution 0.5 (normal dashpot), no local damping, the same fixed
+dt. Each code first runs the warm-up (until the pile is dense; this also absorbs Taichi's JIT
+compile), then runs `--steps` steps `--repeat` times; the fastest repeat is reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+import pile_common as pc  # noqa: E402
+
+
+def build_model(case: dict):
+    """The pile as a tdem Model: one body per sphere, groups 'grain' and 'wall'."""
+    from tdem.model import ContactLaw, Model
+
+    n, r, m = case["n"], case["radius"], case["mass"]
+    law = ContactLaw(
+        normal_stiffness=case["kn"],
+        tangential_stiffness=case["kt"],
+        friction_coefficient=math.tan(math.radians(case["friction_deg"])),
+        damping_ratio=case["damping_ratio"],
+    )
+    idx = np.arange(n)
+    return Model(
+        group_names=["grain", "wall"],
+        group_local_damping=[0.0, 0.0],
+        contact_laws={(0, 0): law, (0, 1): law},
+        body_names=[f"g{i}" for i in range(n)],
+        body_mass=np.full(n, m),
+        body_principal_inertia=np.full((n, 3), 0.4 * m * r * r),
+        body_position=case["centres"],
+        body_orientation=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+        body_velocity=np.zeros((n, 3)),
+        body_angular_velocity=np.zeros((n, 3)),
+        body_group=np.zeros(n, np.int32),
+        body_fixed=np.zeros(n, np.int32),
+        body_sphere_start=idx,
+        body_sphere_count=np.ones(n, np.int32),
+        sphere_body=idx,
+        sphere_offset=np.zeros((n, 3)),
+        sphere_radius=np.full(n, r),
+        vertices=case["box_vertices"],
+        facets=case["box_triangles"],
+        facet_group=np.ones(len(case["box_triangles"]), np.int32),
+        gravity=case["gravity"],
+    )
+
+
+def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, threads: int | None) -> dict:
+    import taichi as ti
+
+    import tdem
+
+    tdem.init(arch=arch, threads=threads)
+    t0 = time.perf_counter()
+    model = build_model(case)
+    world = tdem.World(model, dt=case["dt"])
+    setup_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    world.step(warmup)
+    ti.sync()
+    warm_s = time.perf_counter() - t0
+    world.check()
+    c0 = world.contact_count()
+    walls = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        world.step(steps)
+        ti.sync()
+        walls.append(time.perf_counter() - t0)
+    world.check()
+    c1 = world.contact_count()
+    wall = min(walls)
+    n = case["n"]
+    return dict(
+        engine="tdem",
+        arch=arch,
+        threads=threads,
+        spheres=n,
+        steps=steps,
+        warmup_steps=warmup,
+        dt=world.dt,
+        critical_dt=getattr(world, "critical_dt", None) or getattr(getattr(world, "critical", None), "dt", None),
+        setup_s=setup_s,
+        warmup_wall_s=warm_s,
+        wall_s=wall,
+        wall_s_all=walls,
+        sphere_steps_per_s=n * steps / wall,
+        contacts_start=c0,
+        contacts_end=c1,
+        contacts_per_s=0.5 * (c0 + c1) * steps / wall,
+        kinetic_energy=float(world.energy()["kinetic"]),
+    )
+
+
+def run_yade(n: int, steps: int, warmup: int, repeat: int, law: str, timeout: float | None) -> dict:
+    yade = shutil.which("yade")
+    if yade is None:
+        raise FileNotFoundError("yade is not on PATH")
+    cmd = [yade, "-j1", "-n", "-x", str(HERE / "yade_pile.py"), str(n), str(steps), str(warmup), law, str(repeat)]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, stdin=subprocess.DEVNULL)
+    for line in reversed(proc.stdout.splitlines()):
+        if line.startswith("YADE_PILE "):
+            return json.loads(line[len("YADE_PILE "):])
+    raise RuntimeError(f"YADE failed (rc {proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+
+
+def _fmt(x, spec):
+    return "-" if x is None else format(x, spec)
+
+
+def print_table(rows: list[dict]) -> None:
+    head = ("spheres", "steps", "wall [s]", "sphere-steps/s", "contacts", "contacts/s", "YADE sph-steps/s",
+            "YADE contacts", "tdem/YADE")
+    print(" | ".join(head))
+    print(" | ".join("-" * len(h) for h in head))
+    for r in rows:
+        t, y = r.get("tdem"), r.get("yade")
+        ratio = t["sphere_steps_per_s"] / y["sphere_steps_per_s"] if t and y else None
+        src = t or y
+        print(" | ".join([
+            f"{r['spheres']}",
+            f"{src['steps']}",
+            _fmt(t and t["wall_s"], ".3f"),
+            _fmt(t and t["sphere_steps_per_s"], ".3e"),
+            _fmt(t and t["contacts_end"], "d"),
+            _fmt(t and t["contacts_per_s"], ".3e"),
+            _fmt(y and y["sphere_steps_per_s"], ".3e"),
+            _fmt(y and y["contacts_end"], "d"),
+            _fmt(ratio, ".2f"),
+        ]))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sizes", default="1000,10000,100000", help="comma-separated sphere counts")
+    ap.add_argument("--quick", action="store_true", help="1k spheres only")
+    ap.add_argument("--steps", type=int, default=1000, help="timed steps per repeat")
+    ap.add_argument("--repeat", type=int, default=3, help="timed repeats; the fastest is reported")
+    ap.add_argument("--warmup", type=int, default=None,
+                    help="warm-up steps (default: until the pile is dense, pile_common.settle_time)")
+    ap.add_argument("--engine", choices=("both", "tdem", "yade"), default="both")
+    ap.add_argument("--arch", default="cpu", help="tdem arch: cpu or cuda")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="tdem CPU threads (default 1, like YADE -j1; 0 = all cores)")
+    ap.add_argument("--yade-law", choices=("viscel", "cundall"), default="viscel")
+    ap.add_argument("--yade-timeout", type=float, default=None, help="seconds per YADE run")
+    ap.add_argument("--json", type=Path, default=None, help="also write the results here")
+    args = ap.parse_args(argv)
+
+    sizes = [1000] if args.quick else [int(s) for s in args.sizes.split(",") if s.strip()]
+    have_yade = shutil.which("yade") is not None
+    rows = []
+    for n in sizes:
+        case = pc.pile(n)
+        warmup = args.warmup if args.warmup is not None else pc.warmup_steps(case)
+        row: dict = {"spheres": n}
+        if args.engine in ("both", "tdem"):
+            row["tdem"] = run_tdem(case, args.steps, warmup, args.repeat, args.arch, args.threads or None)
+            print(f"# tdem {n}: {json.dumps(row['tdem'])}", flush=True)
+        if args.engine in ("both", "yade"):
+            if have_yade:
+                row["yade"] = run_yade(n, args.steps, warmup, args.repeat, args.yade_law, args.yade_timeout)
+                print(f"# yade {n}: {json.dumps(row['yade'])}", flush=True)
+            elif args.engine == "yade":
+                print("yade is not on PATH", file=sys.stderr)
+                return 2
+        rows.append(row)
+    print()
+    print_table(rows)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

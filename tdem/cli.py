@@ -1,0 +1,263 @@
+"""The `tdem` command line and the scenario-run API built on it.
+
+This is the application layer: it is the one module of the package that joins dsl (scenario files),
+the engine (tdem.World, tdem.simulation) and viz (the Rerun recording). The engine modules never
+import dsl or viz.
+
+    tdem run SCENARIO.yaml --out DIR [--set key.path=value ...] [--arch cpu|cuda] [--no-recording]
+    tdem validate SCENARIO.yaml [--set ...]
+    tdem schema
+
+Bad input exits with code 2 and one paragraph naming the file, line and key; an unstable run stops
+with code 2 and a message naming dt and the critical dt, keeping what it had written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+
+
+class Progress:
+    """A one-line progress bar on stderr, shown only on a terminal and only once a run has taken
+    more than `after` seconds of wall time."""
+
+    def __init__(self, enabled: bool | None = None, after: float = 2.0, width: int = 30):
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.after = after
+        self.width = width
+        self.start = time.perf_counter()
+        self.shown = False
+        self._last = 0.0
+
+    def __call__(self, t: float, duration: float) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        elapsed = now - self.start
+        if elapsed < self.after or now - self._last < 0.1:
+            return
+        self._last = now
+        frac = min(1.0, t / duration) if duration > 0 else 1.0
+        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+        bar = "#" * int(frac * self.width)
+        sys.stderr.write(f"\r  [{bar:<{self.width}}] {frac * 100:5.1f}%  t = {t:7.3f} s  "
+                         f"elapsed {elapsed:6.1f} s  eta {eta:6.1f} s")
+        sys.stderr.flush()
+        self.shown = True
+
+    def done(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+class RecordingObserver:
+    """Feeds samples to a viz.recording.Recording written beside its final name, renamed on close."""
+
+    def __init__(self, path: Path, model):
+        from viz.recording import Recording
+
+        self.path = path
+        self.part = path.with_name(path.name + ".part")
+        self.recording = Recording(self.part, model)
+        self.recording.log_static()
+
+    def on_sample(self, s) -> None:
+        self.recording.log_sample(s.time, s.step, s.position, s.orientation, s.velocity,
+                                  s.angular_velocity, s.energy)
+
+    def close(self) -> None:
+        self.recording.close()
+        os.replace(self.part, self.path)
+
+
+@dataclass
+class RunOutcome:
+    summary: dict
+    out_dir: Path
+    exit_code: int
+    message: str = ""
+
+
+def _print_error(message: str) -> None:
+    sys.stderr.write(f"tdem: error: {message}\n")
+
+
+def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, overrides=(),
+                 arch: str = "cpu", recording: bool = True, progress: bool | None = None,
+                 quiet: bool = False) -> RunOutcome:
+    """Run one scenario file into out_dir (trajectory.csv, summary.json, recording.rrd).
+
+    Raises dsl.ScenarioError for bad input (before anything is written). An unstable run does not
+    raise: its outcome has exit_code 2, status "diverged" in the summary and the kept output.
+    """
+    import dsl
+    import tdem
+    from tdem import simulation
+    from tdem.output import BlockStatistics, TrajectoryWriter, write_json_atomic
+
+    scenario = dsl.load(scenario_path, overrides=list(overrides))
+    compiled = dsl.compile(scenario)
+    tdem.init(arch)
+    from tdem.world import World
+
+    model = compiled.model
+    try:
+        world = World(model, dt=compiled.timestep, safety=compiled.safety or 0.2)
+    except ValueError as exc:
+        raise dsl.ScenarioError(str(exc), file=str(scenario_path), key="timestep") from None
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    blocks = [b for b in range(model.body_count) if not model.body_fixed[b]]
+    writer = TrajectoryWriter(out / "trajectory.csv", model.body_names, blocks)
+    stats = BlockStatistics(model.body_mass, model.body_principal_inertia, blocks)
+    observers = [writer, stats]
+    rec = RecordingObserver(out / "recording.rrd", model) if recording else None
+    if rec is not None:
+        observers.append(rec)
+    bar = Progress(enabled=None if progress is None else progress)
+    if not quiet:
+        sys.stderr.write(
+            f"tdem: {compiled.name}: {model.body_count} bodies, {model.sphere_count} spheres, "
+            f"{model.facet_count} facets; dt = {world.dt:.4g} s (critical {world.critical.dt:.4g} s), "
+            f"{int(round(compiled.duration / world.dt))} steps\n")
+    status, message, exit_code = "completed", "", EXIT_OK
+    wall0 = time.perf_counter()
+    result = None
+    try:
+        result = simulation.run(world, compiled.duration, compiled.output_every, observers, progress=bar)
+    except simulation.Diverged as exc:
+        status, message, exit_code = "diverged", str(exc), EXIT_BAD_INPUT
+    finally:
+        bar.done()
+        writer.close()
+        if rec is not None:
+            rec.close()
+    wall = time.perf_counter() - wall0
+
+    e_first = stats.first.energy if stats.first else {}
+    e_last = stats.last.energy if stats.last else {}
+    released = 0.0
+    if stats.first is not None and stats.last is not None:
+        released = abs(e_first.get("potential", 0.0) - e_last.get("potential", 0.0)) + e_first.get("kinetic", 0.0)
+    drift = result.max_energy_drift if result else None
+    summary = {
+        "scenario": compiled.name,
+        "source": str(scenario_path),
+        "status": status,
+        "message": message,
+        "tdem_version": tdem.__version__,
+        "arch": arch,
+        "parameters": compiled.effective,
+        "dt": world.dt,
+        "critical_dt": world.critical.dt,
+        "dt_safety": world.dt / world.critical.dt if world.critical.dt > 0 else None,
+        "steps": world.step_count,
+        "simulated_time": world.time,
+        "duration": compiled.duration,
+        "wall_time": wall,
+        "steps_per_second": world.step_count / wall if wall > 0 else None,
+        "output_every": compiled.output_every,
+        "samples": result.samples if result else None,
+        "energy": {
+            "initial": e_first,
+            "final": e_last,
+            "max_drift": drift,
+            "max_drift_relative_to_released": (drift / released) if (drift is not None and released > 0) else None,
+        },
+        "broadphase": world.grid.stats(),
+        "blocks": stats.per_block(model.body_names),
+    }
+    write_json_atomic(out / "summary.json", summary)
+    return RunOutcome(summary, out, exit_code, message)
+
+
+def _cmd_run(args) -> int:
+    import dsl
+
+    try:
+        outcome = run_scenario(args.scenario, args.out, args.set or (), arch=args.arch,
+                               recording=not args.no_recording)
+    except dsl.ScenarioError as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
+    if outcome.exit_code != EXIT_OK:
+        _print_error(outcome.message)
+        return outcome.exit_code
+    s = outcome.summary
+    sys.stderr.write(f"tdem: {s['steps']} steps, {s['simulated_time']:.3f} s simulated in "
+                     f"{s['wall_time']:.1f} s; wrote {outcome.out_dir}/trajectory.csv, summary.json"
+                     f"{', recording.rrd' if not args.no_recording else ''}\n")
+    for name, b in s["blocks"].items():
+        sys.stderr.write(f"  {name}: final position [{', '.join(f'{v:.2f}' for v in b['final_position'])}] m, "
+                         f"run-out {b['run_out']:.2f} m, peak speed {b['peak_speed']:.2f} m/s, "
+                         f"peak kinetic energy {b['peak_kinetic_energy'] / 1e3:.2f} kJ\n")
+    return EXIT_OK
+
+
+def _cmd_validate(args) -> int:
+    import dsl
+
+    try:
+        compiled = dsl.compile(dsl.load(args.scenario, overrides=args.set or ()))
+    except dsl.ScenarioError as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
+    m = compiled.model
+    print(f"{args.scenario}: ok — scenario '{compiled.name}', {m.body_count} bodies, "
+          f"{m.sphere_count} spheres, {m.facet_count} facets, {compiled.duration:g} s")
+    return EXIT_OK
+
+
+def _cmd_schema(args) -> int:
+    import json
+
+    import dsl
+
+    print(json.dumps(dsl.json_schema(), indent=2))
+    return EXIT_OK
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # usage errors are bad input too: exit 2 with one line
+        self.print_usage(sys.stderr)
+        _print_error(message)
+        sys.exit(EXIT_BAD_INPUT)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="tdem", description="3-D DEM rockfall simulator (Thoeni et al. 2014 model) on Taichi")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="run a scenario: writes trajectory.csv, summary.json, recording.rrd")
+    r.add_argument("scenario", help="scenario YAML file")
+    r.add_argument("--out", required=True, help="output folder (created if missing)")
+    r.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                   help="override a scenario value, e.g. --set blocks.0.release.velocity=[2,0,0]")
+    r.add_argument("--arch", choices=["cpu", "cuda"], default="cpu", help="Taichi backend (default cpu)")
+    r.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
+    r.set_defaults(func=_cmd_run)
+    v = sub.add_parser("validate", help="check a scenario file without running it")
+    v.add_argument("scenario")
+    v.add_argument("--set", action="append", metavar="KEY.PATH=VALUE")
+    v.set_defaults(func=_cmd_validate)
+    s = sub.add_parser("schema", help="print the scenario JSON Schema")
+    s.set_defaults(func=_cmd_schema)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Visualisation of tdem runs (Rerun recordings). The engine never imports this package."""
