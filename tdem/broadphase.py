@@ -45,6 +45,13 @@ class Broadphase:
         self.reference_pos = ti.Vector.field(3, ti.f64, shape=S)  # positions at the last build [m]
         self.neighbour = ti.field(ti.i32, shape=(S, self.neighbour_capacity))
         self.neighbour_count = ti.field(ti.i32, shape=S)
+        # tangential spring of the pair (i, neighbour[i, k]), kept by the lower-numbered sphere and
+        # carried over when the lists are rebuilt; and where i sits in its neighbour's list
+        self.neighbour_shear = ti.Vector.field(3, ti.f64, shape=(S, self.neighbour_capacity))
+        self.neighbour_mirror = ti.field(ti.i32, shape=(S, self.neighbour_capacity))
+        self.previous_neighbour = ti.field(ti.i32, shape=(S, self.neighbour_capacity))
+        self.previous_shear = ti.Vector.field(3, ti.f64, shape=(S, self.neighbour_capacity))
+        self.previous_count = ti.field(ti.i32, shape=S)
         self.facet_neighbour = ti.field(ti.i32, shape=(S, self.facet_capacity))
         self.facet_neighbour_count = ti.field(ti.i32, shape=S)
         self.max_displacement = ti.field(ti.f64, shape=())
@@ -124,7 +131,14 @@ class Broadphase:
 
     @ti.kernel
     def rebuild(self):
-        """Re-bin all spheres (counting sort) and rebuild every sphere's Verlet lists."""
+        """Re-bin all spheres (counting sort) and rebuild every sphere's Verlet lists, keeping the
+        tangential springs of the pairs that stay listed."""
+        ti.loop_config(serialize=self.serial)
+        for i in range(self.n_spheres):
+            self.previous_count[i] = self.neighbour_count[i]
+            for k in range(self.neighbour_count[i]):
+                self.previous_neighbour[i, k] = self.neighbour[i, k]
+                self.previous_shear[i, k] = self.neighbour_shear[i, k]
         for h in range(self.table_size):
             self.cell_count[h] = 0
         ti.loop_config(serialize=self.serial)
@@ -152,7 +166,29 @@ class Broadphase:
         ti.loop_config(serialize=self.serial)
         for i in range(self.n_spheres):
             self._build_lists(i)
+        ti.loop_config(serialize=self.serial)
+        for i in range(self.n_spheres):
+            self._link_pairs(i)
         self.rebuild_count[None] += 1
+
+    @ti.func
+    def _link_pairs(self, i):
+        """Mirror slots of sphere i's list, and its owned pairs' springs from the previous list."""
+        for k in range(self.neighbour_count[i]):
+            j = self.neighbour[i, k]
+            mirror = -1
+            for m in range(self.neighbour_count[j]):
+                if self.neighbour[j, m] == i:
+                    mirror = m
+            if mirror < 0:
+                self.overflow[None] = 1  # only a full list can break the symmetry
+            self.neighbour_mirror[i, k] = mirror
+            shear = ti.Vector([0.0, 0.0, 0.0])
+            if j > i:
+                for m in range(self.previous_count[i]):
+                    if self.previous_neighbour[i, m] == j:
+                        shear = self.previous_shear[i, m]
+            self.neighbour_shear[i, k] = shear
 
     @ti.func
     def track_displacement(self, i):

@@ -125,6 +125,9 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     if rec is not None:
         observers.append(rec)
     bar = Progress(enabled=None if progress is None else progress)
+    if world.dt > world.critical.dt and not quiet:
+        sys.stderr.write(f"tdem: warning: dt = {world.dt:.4g} s is above the critical time step "
+                         f"{world.critical.dt:.4g} s; the run may become unstable\n")
     if not quiet:
         sys.stderr.write(
             f"tdem: {compiled.name}: {model.body_count} bodies, {model.sphere_count} spheres, "

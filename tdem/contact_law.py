@@ -20,6 +20,10 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
     """Force on the body whose velocity relative to its partner is `relative_velocity` [m/s].
 
     normal: unit vector from this body to the partner; overlap u_n [m] > 0;
+    relative_velocity: leapfrog half-step value, whose dt-multiple is exactly the last relative
+    displacement. (Extrapolating it to the current time for the dashpot was tried: it sharpens
+    the restitution at coarse steps but makes the stiff rocking modes of a resting clump chatter
+    and over-brake a sliding block, so the dashpot uses it too, as YADE does.)
     spin_about_normal: mean angular velocity of the pair projected on the normal [rad/s], which
     twists the stored shear force with the contact; shear_force_old: stored F_t [N].
     Returns (force [N], shear_force_new [N], elastic energy [J], friction work this step [J],

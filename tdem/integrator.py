@@ -27,20 +27,16 @@ def _world_angular_velocity(q, angular_momentum, inv_inertia):
 
 
 @ti.func
-def integrate_body(b, dt: ti.f64, gravity: vec3, body_pos: ti.template(), body_vel: ti.template(),
+def integrate_body(b, force_on_body: vec3, torque_on_body: vec3, dt: ti.f64, gravity: vec3,
+                   body_pos: ti.template(), body_vel: ti.template(),
                    body_quat: ti.template(), body_angmom: ti.template(), body_angvel: ti.template(),
                    body_inv_inertia: ti.template(), body_mass: ti.template(), body_group: ti.template(),
-                   group_local_damping: ti.template(), body_sphere_start: ti.template(),
-                   body_sphere_count: ti.template(), sphere_force: ti.template(),
-                   sphere_torque: ti.template(), body_damping_work: ti.template()):
-    """Advance body b by dt [s] from the forces its spheres gathered this step."""
+                   group_local_damping: ti.template(), body_damping_work: ti.template()):
+    """Advance body b by dt [s] under its contact load (force [N], torque about the centre of mass
+    [N m]) and gravity."""
     m = body_mass[b]
-    force = m * gravity
-    torque = vec3(0.0, 0.0, 0.0)
-    s0 = body_sphere_start[b]
-    for s in range(s0, s0 + body_sphere_count[b]):
-        force += sphere_force[s]
-        torque += sphere_torque[s]
+    force = force_on_body + m * gravity
+    torque = torque_on_body
     damping = group_local_damping[body_group[b]]
     v_old = body_vel[b]
     w_old = body_angvel[b]
@@ -56,15 +52,22 @@ def integrate_body(b, dt: ti.f64, gravity: vec3, body_pos: ti.template(), body_v
     q = body_quat[b]
     inv_inertia = body_inv_inertia[b]
     L_old = body_angmom[b]
-    L_now = L_old + damped_torque * (0.5 * dt)  # angular momentum at the start of the step
-    w_now = _world_angular_velocity(q, L_now, inv_inertia)
-    q_half = quat_mul(quat_from_rotation_vector(w_now * (0.5 * dt)), q).normalized()
     L_new = L_old + damped_torque * dt
-    w_half = _world_angular_velocity(q_half, L_new, inv_inertia)
-    q_new = quat_mul(quat_from_rotation_vector(w_half * dt), q).normalized()
-    body_quat[b] = q_new
+    w_half = vec3(0.0, 0.0, 0.0)
+    if inv_inertia[0] == inv_inertia[1] and inv_inertia[1] == inv_inertia[2]:
+        # isotropic body (a sphere): w = L / I in any frame, one exact rotation per step
+        w_half = L_new * inv_inertia[0]
+        body_quat[b] = quat_mul(quat_from_rotation_vector(w_half * dt), q).normalized()
+        body_angvel[b] = w_half
+    else:
+        L_now = L_old + damped_torque * (0.5 * dt)  # angular momentum at the start of the step
+        w_now = _world_angular_velocity(q, L_now, inv_inertia)
+        q_half = quat_mul(quat_from_rotation_vector(w_now * (0.5 * dt)), q).normalized()
+        w_half = _world_angular_velocity(q_half, L_new, inv_inertia)
+        q_new = quat_mul(quat_from_rotation_vector(w_half * dt), q).normalized()
+        body_quat[b] = q_new
+        body_angvel[b] = _world_angular_velocity(q_new, L_new, inv_inertia)
     body_angmom[b] = L_new
-    body_angvel[b] = _world_angular_velocity(q_new, L_new, inv_inertia)
 
     if damping > 0.0:
         body_damping_work[b] += ((force - damped_force).dot(v_new) + (torque - damped_torque).dot(w_half)) * dt

@@ -31,7 +31,8 @@ class Observer(Protocol):
 
 
 class Diverged(RuntimeError):
-    """The integration became unstable (non-finite state or a sphere sunk deeper than its radius)."""
+    """The integration became unstable: a non-finite state, a sphere sunk deeper than its radius, or
+    energy created (more than ENERGY_GAIN_LIMIT of the energy released so far)."""
 
     def __init__(self, time: float, step: int, dt: float, critical_dt: float, reason: str):
         self.time, self.step, self.dt, self.critical_dt, self.reason = time, step, dt, critical_dt, reason
@@ -62,13 +63,24 @@ def sample_world(world) -> Sample:
                   s["angular_velocity"], world.energy(), world.contact_count())
 
 
-def _check_sample(world, sample: Sample) -> str | None:
+# A run may gain energy only by integration error; more than this fraction of the energy released
+# so far (kinetic + elastic at the start plus the potential energy given up) is a blow-up.
+ENERGY_GAIN_LIMIT = 0.25
+
+
+def _check_sample(world, sample: Sample, first: Sample, lowest_potential: float) -> str | None:
     for name in ("position", "velocity", "angular_velocity"):
         if not np.all(np.isfinite(getattr(sample, name))):
             return f"body {name} is no longer finite"
     ratio = world.max_overlap_ratio_since_check()
     if not math.isfinite(ratio) or ratio > 1.0:
         return f"a sphere overlapped its partner by {ratio:.3g} times its radius"
+    e0, e = first.energy, sample.energy
+    released = e0["kinetic"] + e0["elastic"] + max(0.0, e0["potential"] - lowest_potential)
+    gain = e["total"] - e0["total"]
+    if not math.isfinite(gain) or gain > ENERGY_GAIN_LIMIT * released + 1e-9:
+        return (f"the total energy grew by {gain:.4g} J, more than {ENERGY_GAIN_LIMIT:.0%} of the "
+                f"{released:.4g} J released so far")
     return None
 
 
@@ -88,6 +100,7 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     for obs in observers:
         obs.on_sample(first)
     e0 = first.energy
+    lowest_potential = e0["potential"]
     drift = 0.0
     last = first
     samples = 1
@@ -97,7 +110,8 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
         world.step(n)
         world.check()
         sample = sample_world(world)
-        problem = _check_sample(world, sample)
+        lowest_potential = min(lowest_potential, sample.energy["potential"])
+        problem = _check_sample(world, sample, first, lowest_potential)
         if problem is not None:
             raise Diverged(sample.time, sample.step, world.dt, world.critical.dt, problem)
         drift = max(drift, abs(sample.energy["total"] - e0["total"]))

@@ -73,6 +73,9 @@ class World:
                                self.law_active, cell_size=2.0 * r_max + self.skin, skin=self.skin,
                                neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity,
                                serial=self.serial)
+        # force on sphere i from its k-th neighbour (owner i < neighbour) and the contact point
+        self.pair_force = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
+        self.pair_point = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
         self.max_overlap_ratio = ti.field(ti.f64, shape=())
         self.contact_overflow = ti.field(ti.i32, shape=())
         self.dt_field = ti.field(ti.f64, shape=())
@@ -135,6 +138,7 @@ class World:
         self.contact_key = ti.field(ti.i32, shape=(2, n, C))
         self.contact_shear = ti.Vector.field(3, ti.f64, shape=(2, n, C))
         self.contact_facet_count = ti.field(ti.i32, shape=n)
+        self.pair_contact_count = ti.field(ti.i32, shape=n)  # sphere pairs this sphere owns in contact
         self.contact_facet = ti.field(ti.i32, shape=(n, C))  # facet of each facet contact (scratch)
         self.contact_history = ti.field(ti.i32, shape=(n, C))  # old slot it inherits from (scratch)
         if m.sphere_count:
@@ -197,14 +201,6 @@ class World:
             self.group_local_damping.from_numpy(m.group_local_damping)
 
     # ---------------------------------------------------------------- contact physics
-    @ti.func
-    def _shear_history(self, i, key, old):
-        ft = vec3(0.0, 0.0, 0.0)
-        for s in range(self.contact_slots[old, i]):
-            if self.contact_key[old, i, s] == key:
-                ft = self.contact_shear[old, i, s]
-        return ft
-
     @ti.func
     def _facet_region(self, x, f):
         a = self.vertex[self.facet_vertex[f, 0]]
@@ -278,43 +274,49 @@ class World:
         worst = 0.0
         n_new = 0
         n_facet = 0
+        # Sphere pairs: the lower-numbered sphere computes the pair once and stores the force in
+        # its neighbour slot; the partner gathers it in _gather_pair_forces (no atomics).
+        pairs = 0
         for k in range(self.grid.neighbour_count[i]):
             j = self.grid.neighbour[i, k]
-            d = self.sphere_pos[j] - xi
-            dist = d.norm()
-            rj = self.sphere_radius[j]
-            overlap = ri + rj - dist
-            if overlap > 0.0 and dist > 0.0:
-                bj = self.sphere_body[j]
-                gj = self.body_group[bj]
-                normal = d / dist
-                cp = xi + normal * (ri - 0.5 * overlap)
-                vi = vb + wb.cross(cp - cb)
-                vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
-                mj = self.body_mass[bj]
-                m_eff = mb * mj / (mb + mj)
-                if self.body_fixed[bj] == 1:
-                    m_eff = mb
-                elif self.body_fixed[b] == 1:
-                    m_eff = mj
-                spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
-                ft_old = self._shear_history(i, j, old)
-                f, ft, e_el, w_f, w_d = linear_contact(
-                    overlap, normal, vi - vj, spin, ft_old, self.law_kn[gi, gj], self.law_kt[gi, gj],
-                    self.law_mu[gi, gj], self.law_zeta[gi, gj], m_eff, dt)
-                if n_new < self.contact_capacity:
-                    self.contact_key[new, i, n_new] = j
-                    self.contact_shear[new, i, n_new] = ft
-                    n_new += 1
-                else:
-                    self.contact_overflow[None] = 1
-                force += f
-                torque += (cp - cb).cross(f)
-                # each sphere of the pair books half of the pair's energy
-                elastic += 0.5 * e_el
-                friction_work += 0.5 * w_f
-                damping_work += 0.5 * w_d
-                worst = ti.max(worst, overlap / ti.min(ri, rj))
+            if j > i:
+                d = self.sphere_pos[j] - xi
+                dist = d.norm()
+                rj = self.sphere_radius[j]
+                overlap = ri + rj - dist
+                pair_force = vec3(0.0, 0.0, 0.0)
+                shear = vec3(0.0, 0.0, 0.0)
+                cp = xi
+                if overlap > 0.0 and dist > 0.0:
+                    bj = self.sphere_body[j]
+                    gj = self.body_group[bj]
+                    normal = d / dist
+                    cp = xi + normal * (ri - 0.5 * overlap)
+                    vi = vb + wb.cross(cp - cb)
+                    vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
+                    mj = self.body_mass[bj]
+                    m_eff = mb * mj / (mb + mj)
+                    if self.body_fixed[bj] == 1:
+                        m_eff = mb
+                    elif self.body_fixed[b] == 1:
+                        m_eff = mj
+                    spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
+                    f, ft, e_el, w_f, w_d = linear_contact(
+                        overlap, normal, vi - vj, spin, self.grid.neighbour_shear[i, k],
+                        self.law_kn[gi, gj], self.law_kt[gi, gj], self.law_mu[gi, gj],
+                        self.law_zeta[gi, gj], m_eff, dt)
+                    pair_force = f
+                    shear = ft
+                    force += f
+                    torque += (cp - cb).cross(f)
+                    elastic += e_el
+                    friction_work += w_f
+                    damping_work += w_d
+                    worst = ti.max(worst, overlap / ti.min(ri, rj))
+                    pairs += 1
+                self.grid.neighbour_shear[i, k] = shear
+                self.pair_force[i, k] = pair_force
+                self.pair_point[i, k] = cp
         # Facet contacts, in three passes: find the kept features, pair them with their shear
         # history, then apply the law. A contact whose feature changed (a sphere rolling from a face
         # over an edge onto the next face) inherits the history of the facet contact that vanished,
@@ -375,12 +377,29 @@ class World:
             worst = ti.max(worst, overlap / ri)
         self.contact_slots[new, i] = n_new
         self.contact_facet_count[i] = n_facet
+        self.pair_contact_count[i] = pairs
         self.sphere_force[i] = force
         self.sphere_torque[i] = torque
         self.sphere_elastic[i] = elastic
         self.sphere_friction_work[i] += friction_work
         self.sphere_damping_work[i] += damping_work
         ti.atomic_max(self.max_overlap_ratio[None], worst)
+
+    @ti.func
+    def _gather_pair_forces(self, i):
+        """Add to sphere i the forces of the pairs its lower-numbered neighbours computed."""
+        cb = self.body_pos[self.sphere_body[i]]
+        force = vec3(0.0, 0.0, 0.0)
+        torque = vec3(0.0, 0.0, 0.0)
+        for k in range(self.grid.neighbour_count[i]):
+            j = self.grid.neighbour[i, k]
+            if j < i:
+                slot = self.grid.neighbour_mirror[i, k]
+                f = -self.pair_force[j, slot]
+                force += f
+                torque += (self.pair_point[j, slot] - cb).cross(f)
+        self.sphere_force[i] += force
+        self.sphere_torque[i] += torque
 
     # ---------------------------------------------------------------- kernels
     @ti.func
@@ -400,13 +419,21 @@ class World:
         for i in range(self.S):
             self._sphere_contacts(i, old, new)
         ti.loop_config(serialize=self.serial)
+        for i in range(self.S):
+            self._gather_pair_forces(i)
+        ti.loop_config(serialize=self.serial)
         for b in range(self.B):
+            force = vec3(0.0, 0.0, 0.0)
+            torque = vec3(0.0, 0.0, 0.0)
+            s0 = self.body_sphere_start[b]
+            for s in range(s0, s0 + self.body_sphere_count[b]):
+                force += self.sphere_force[s]
+                torque += self.sphere_torque[s]
             if self.body_fixed[b] == 0:
-                integrate_body(b, self.dt_field[None], self.gravity[None], self.body_pos, self.body_vel,
+                integrate_body(b, force, torque, self.dt_field[None], self.gravity[None], self.body_pos, self.body_vel,
                                self.body_quat, self.body_angmom, self.body_angvel, self.body_inv_inertia,
                                self.body_mass, self.body_group, self.group_local_damping,
-                               self.body_sphere_start, self.body_sphere_count, self.sphere_force,
-                               self.sphere_torque, self.body_damping_work)
+                               self.body_damping_work)
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._place_sphere(i)
@@ -504,9 +531,7 @@ class World:
     def contact_count(self) -> int:
         """Number of active contacts (a sphere pair counts once)."""
         S = self.S
-        counts = self.contact_slots.to_numpy()[self._parity, :S]
-        facet = self.contact_facet_count.to_numpy()[:S]
-        return int(facet.sum() + (counts - facet).sum() // 2)
+        return int(self.contact_facet_count.to_numpy()[:S].sum() + self.pair_contact_count.to_numpy()[:S].sum())
 
     def max_overlap_ratio_since_check(self) -> float:
         """Largest overlap / sphere radius seen since the last call (and reset it)."""
