@@ -13,6 +13,7 @@ import taichi as ti
 from tdem import backend
 from tdem.broadphase import Broadphase
 from tdem.contact_law import linear_contact
+from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model
@@ -76,6 +77,7 @@ class World:
         # force on sphere i from its k-th neighbour (owner i < neighbour) and the contact point
         self.pair_force = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
         self.pair_point = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
+        self.impacts = ImpactLog(B)
         self.max_overlap_ratio = ti.field(ti.f64, shape=())
         self.contact_overflow = ti.field(ti.i32, shape=())
         self.dt_field = ti.field(ti.f64, shape=())
@@ -414,7 +416,7 @@ class World:
             self._place_sphere(i)
 
     @ti.kernel
-    def _step(self, old: ti.i32, new: ti.i32) -> ti.i32:
+    def _step(self, old: ti.i32, new: ti.i32, time: ti.f64) -> ti.i32:
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._sphere_contacts(i, old, new)
@@ -425,10 +427,13 @@ class World:
         for b in range(self.B):
             force = vec3(0.0, 0.0, 0.0)
             torque = vec3(0.0, 0.0, 0.0)
+            facet_contacts = 0
             s0 = self.body_sphere_start[b]
             for s in range(s0, s0 + self.body_sphere_count[b]):
                 force += self.sphere_force[s]
                 torque += self.sphere_torque[s]
+                facet_contacts += self.contact_facet_count[s]
+            self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b], self.body_angvel[b])
             if self.body_fixed[b] == 0:
                 integrate_body(b, force, torque, self.dt_field[None], self.gravity[None], self.body_pos, self.body_vel,
                                self.body_quat, self.body_angmom, self.body_angvel, self.body_inv_inertia,
@@ -474,9 +479,9 @@ class World:
     # ---------------------------------------------------------------- public API
     def step(self, n: int = 1) -> None:
         """Advance n time steps."""
-        for _ in range(int(n)):
+        for k in range(int(n)):
             old = self._parity
-            if self._step(old, 1 - old):
+            if self._step(old, 1 - old, (self.step_count + k) * self.dt):
                 self.grid.rebuild()
             self._parity = 1 - old
         self.step_count += int(n)

@@ -1,0 +1,68 @@
+"""Impacts of bodies with the slope, detected every step (a contact lasts a few ms, shorter than
+the output interval): an impact starts when a body's first sphere touches a facet and ends when its
+last one leaves. Each finished impact is logged with its incoming and outgoing velocities.
+"""
+
+import numpy as np
+import taichi as ti
+
+from tdem.math3d import vec3
+
+IMPACT_COLUMNS = ["body", "t_start", "t_end", "x", "y", "z", "vx_in", "vy_in", "vz_in",
+                  "vx_out", "vy_out", "vz_out", "wx_in", "wy_in", "wz_in", "wx_out", "wy_out", "wz_out"]
+
+
+@ti.data_oriented
+class ImpactLog:
+    """Per-body contact state and a buffer of finished impacts (drained by the run loop)."""
+
+    def __init__(self, body_count: int, capacity: int = 4096):
+        n = max(body_count, 1)
+        self.capacity = int(capacity)
+        self.in_contact = ti.field(ti.i32, shape=n)
+        self.start_time = ti.field(ti.f64, shape=n)
+        self.start_position = ti.Vector.field(3, ti.f64, shape=n)  # centre of mass at first touch [m]
+        self.incoming_velocity = ti.Vector.field(3, ti.f64, shape=n)  # [m/s]
+        self.incoming_angular_velocity = ti.Vector.field(3, ti.f64, shape=n)  # [rad/s]
+        self.count = ti.field(ti.i32, shape=())
+        self.lost = ti.field(ti.i32, shape=())
+        self.record = ti.field(ti.f64, shape=(self.capacity, len(IMPACT_COLUMNS)))
+
+    @ti.func
+    def track(self, b, facet_contacts, time, position: vec3, velocity: vec3, angular_velocity: vec3):
+        """Call once per body per step with its number of facet contacts, before integrating."""
+        if facet_contacts > 0 and self.in_contact[b] == 0:
+            self.in_contact[b] = 1
+            self.start_time[b] = time
+            self.start_position[b] = position
+            self.incoming_velocity[b] = velocity
+            self.incoming_angular_velocity[b] = angular_velocity
+        elif facet_contacts == 0 and self.in_contact[b] == 1:
+            self.in_contact[b] = 0
+            k = ti.atomic_add(self.count[None], 1)
+            if k < self.capacity:
+                self.record[k, 0] = ti.cast(b, ti.f64)
+                self.record[k, 1] = self.start_time[b]
+                self.record[k, 2] = time
+                for c in ti.static(range(3)):
+                    self.record[k, 3 + c] = self.start_position[b][c]
+                    self.record[k, 6 + c] = self.incoming_velocity[b][c]
+                    self.record[k, 9 + c] = velocity[c]
+                    self.record[k, 12 + c] = self.incoming_angular_velocity[b][c]
+                    self.record[k, 15 + c] = angular_velocity[c]
+            else:
+                ti.atomic_add(self.lost[None], 1)
+
+    def drain(self) -> np.ndarray:
+        """Finished impacts since the last drain, (N, len(IMPACT_COLUMNS)), sorted by end time."""
+        n = int(self.count[None])
+        if n == 0:
+            return np.zeros((0, len(IMPACT_COLUMNS)))
+        rows = self.record.to_numpy()[:min(n, self.capacity)].copy()
+        self.count[None] = 0
+        order = np.lexsort((rows[:, 0], rows[:, 2]))
+        return rows[order]
+
+    def open_contacts(self) -> np.ndarray:
+        """Bodies in contact with the slope now (rolling, sliding or resting): (B,) int."""
+        return self.in_contact.to_numpy()
