@@ -24,6 +24,9 @@ class Sample:
     angular_velocity: np.ndarray
     energy: dict[str, float]
     contacts: int
+    impacts: np.ndarray = field(default_factory=lambda: np.zeros((0, 18)))
+    """impacts with the slope that ended since the previous sample, rows as
+    tdem.impacts.IMPACT_COLUMNS (body index, t_start, t_end, position, v_in, v_out, w_in, w_out)."""
 
 
 class Observer(Protocol):
@@ -60,7 +63,7 @@ class RunResult:
 def sample_world(world) -> Sample:
     s = world.body_state()
     return Sample(world.time, world.step_count, s["position"], s["orientation"], s["velocity"],
-                  s["angular_velocity"], world.energy(), world.contact_count())
+                  s["angular_velocity"], world.energy(), world.contact_count(), world.impacts.drain())
 
 
 # A run may gain energy only by integration error; more than this fraction of the energy released
