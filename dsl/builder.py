@@ -233,6 +233,79 @@ class ModelBuilder:
         return g
 
     # --- build ------------------------------------------------------------------------------
+    # --- drapery: node bodies, wires and their force-strain curves ----------------------------
+    def add_nodes(self, prefix: str, positions, radius: float, masses, group: str | int = "drapery",
+                  fixed=None) -> np.ndarray:
+        """Add many single-sphere node bodies at once (mesh nodes carrying the wire mass).
+
+        positions (N,3) [m]; radius [m] of the contact sphere; masses (N,) [kg] > 0; fixed (N,)
+        bools (anchors). Names are f"{prefix}{i}". Returns the body indices (N,).
+        """
+        pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        mass = np.broadcast_to(np.asarray(masses, dtype=np.float64), (len(pos),))
+        fix = np.zeros(len(pos), bool) if fixed is None else np.asarray(fixed, bool).reshape(-1)
+        r = float(radius)
+        if not r > 0 or np.any(~(mass > 0)):
+            raise ValueError("node radius and masses must be positive")
+        g = self.group_index(group)
+        first = len(self._bodies)
+        sphere = np.array([[0.0, 0.0, 0.0, r]])
+        for i in range(len(pos)):
+            inertia = np.full(3, 0.4 * mass[i] * r * r)
+            self._bodies.append(dict(
+                name=f"{prefix}{i}", mass=float(mass[i]), inertia=inertia, position=pos[i],
+                orientation=np.array([1.0, 0.0, 0.0, 0.0]), velocity=np.zeros(3),
+                angular_velocity=np.zeros(3), group=g, fixed=int(fix[i])))
+            self._spheres.append(sphere)
+        return np.arange(first, first + len(pos), dtype=np.int32)
+
+    def add_curve(self, strain, force) -> int:
+        """A force-strain curve of a whole link: strains [-] increasing from above 0, forces [N]
+        (the point (0, 0) is implied; the link breaks past the last strain). Returns its index."""
+        e = np.asarray(strain, dtype=np.float64).reshape(-1)
+        f = np.asarray(force, dtype=np.float64).reshape(-1)
+        if e.size == 0 or e.size != f.size or np.any(np.diff(np.concatenate([[0.0], e])) <= 0) \
+                or np.any(f <= 0):
+            raise ValueError("a force-strain curve needs increasing positive strains and positive forces")
+        curves = self.__dict__.setdefault("_curves", [])
+        curves.append((e, f))
+        return len(curves) - 1
+
+    def add_wires(self, nodes, curve: int, rest_length=None, stiffness_factor=1.0) -> np.ndarray:
+        """Tension-only links between body pairs nodes (W,2) following curve `curve`.
+
+        rest_length (W,) [m] defaults to the current distance; stiffness_factor (W,) in (0, 1].
+        Returns the wire indices."""
+        pairs = np.asarray(nodes, dtype=np.int32).reshape(-1, 2)
+        wires = self.__dict__.setdefault("_wires", [])
+        if rest_length is None:
+            pos = np.array([self._bodies[i]["position"] for i in range(len(self._bodies))])
+            rest_length = np.linalg.norm(pos[pairs[:, 1]] - pos[pairs[:, 0]], axis=1)
+        rest = np.broadcast_to(np.asarray(rest_length, dtype=np.float64), (len(pairs),)).copy()
+        factor = np.broadcast_to(np.asarray(stiffness_factor, dtype=np.float64), (len(pairs),)).copy()
+        first = sum(len(w[0]) for w in wires)
+        wires.append((pairs, rest, np.full(len(pairs), int(curve), np.int32), factor))
+        return np.arange(first, first + len(pairs), dtype=np.int32)
+
+    def _wire_arrays(self) -> dict:
+        wires = self.__dict__.get("_wires", [])
+        curves = self.__dict__.get("_curves", [])
+        if not wires:
+            return {}
+        P = max(len(e) for e, _ in curves)
+        cs = np.zeros((len(curves), P))
+        cf = np.zeros((len(curves), P))
+        for c, (e, f) in enumerate(curves):
+            cs[c, :len(e)], cf[c, :len(f)] = e, f
+            cs[c, len(e):], cf[c, len(f):] = e[-1], f[-1]
+        return dict(
+            wire_nodes=np.concatenate([w[0] for w in wires]),
+            wire_rest_length=np.concatenate([w[1] for w in wires]),
+            wire_curve=np.concatenate([w[2] for w in wires]),
+            wire_stiffness_factor=np.concatenate([w[3] for w in wires]),
+            curve_strain=cs, curve_force=cf,
+            curve_points=np.array([len(e) for e, _ in curves], np.int32))
+
     def finalize(self) -> Model:
         """Build the Model (arrays copied; the builder can keep being used)."""
         counts = [s.shape[0] for s in self._spheres]
@@ -267,4 +340,5 @@ class ModelBuilder:
             facet_group=np.concatenate(self._facet_group) if self._facet_group else
             np.zeros(0, np.int32),
             gravity=self.gravity.copy(),
+            **self._wire_arrays(),
         )

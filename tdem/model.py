@@ -86,6 +86,23 @@ class Model:
     gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
     """(3,) gravitational acceleration [m/s^2]."""
 
+    # --- wires (the drapery): tension-only links between single-sphere node bodies --------------
+    wire_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int32))
+    """(W,2) int bodies linked by each wire."""
+    wire_rest_length: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(W,) unstrained length l0 [m] (any initial slack included)."""
+    wire_curve: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    """(W,) int index of the wire's force-strain curve."""
+    wire_stiffness_factor: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(W,) factor (0, 1] on the initial stiffness (distorted wire model); 1 = the curve's own."""
+    curve_strain: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)))
+    """(C,P) strain points of each force-strain curve, increasing; (0, 0) is implied [-]."""
+    curve_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)))
+    """(C,P) tensile force of the whole link at those strains [N] (a double twist has twice the
+    section, so twice the force); a curve with fewer points is padded by repeating its last one."""
+    curve_points: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    """(C,) number of points of each curve; the link ruptures beyond the last."""
+
     def __post_init__(self) -> None:
         f8 = np.float64
         i4 = np.int32
@@ -107,6 +124,16 @@ class Model:
         self.facets = np.asarray(self.facets, i4).reshape(-1, 3)
         self.facet_group = np.asarray(self.facet_group, i4).reshape(-1)
         self.gravity = np.asarray(self.gravity, f8).reshape(3)
+        self.wire_nodes = np.asarray(self.wire_nodes, i4).reshape(-1, 2)
+        self.wire_rest_length = np.asarray(self.wire_rest_length, f8).reshape(-1)
+        self.wire_curve = np.asarray(self.wire_curve, i4).reshape(-1)
+        W = self.wire_nodes.shape[0]
+        if np.asarray(self.wire_stiffness_factor).size == 0 and W:
+            self.wire_stiffness_factor = np.ones(W)
+        self.wire_stiffness_factor = np.asarray(self.wire_stiffness_factor, f8).reshape(-1)
+        self.curve_strain = np.atleast_2d(np.asarray(self.curve_strain, f8))
+        self.curve_force = np.atleast_2d(np.asarray(self.curve_force, f8))
+        self.curve_points = np.asarray(self.curve_points, i4).reshape(-1)
         self.contact_laws = {(min(a, b), max(a, b)): law for (a, b), law in self.contact_laws.items()}
         self.check()
 
@@ -122,6 +149,10 @@ class Model:
     @property
     def facet_count(self) -> int:
         return int(self.facets.shape[0])
+
+    @property
+    def wire_count(self) -> int:
+        return int(self.wire_nodes.shape[0])
 
     @property
     def group_count(self) -> int:
@@ -158,6 +189,27 @@ class Model:
                 raise ValueError(f"spheres of body {b} are not contiguous")
         if F and (self.facets.min() < 0 or self.facets.max() >= self.vertices.shape[0]):
             raise ValueError("facet vertex index out of range")
+        W = self.wire_count
+        if W:
+            for name in ("wire_rest_length", "wire_curve", "wire_stiffness_factor"):
+                if getattr(self, name).shape[0] != W:
+                    raise ValueError(f"Model.{name} must have one entry per wire")
+            if self.wire_nodes.min() < 0 or self.wire_nodes.max() >= B:
+                raise ValueError("wire node index out of range")
+            if np.any(self.wire_nodes[:, 0] == self.wire_nodes[:, 1]):
+                raise ValueError("a wire must link two different bodies")
+            if np.any(self.wire_rest_length <= 0):
+                raise ValueError("wire rest lengths must be positive")
+            if np.any(self.wire_stiffness_factor <= 0) or np.any(self.wire_stiffness_factor > 1):
+                raise ValueError("wire stiffness factors must be in (0, 1]")
+            C = self.curve_points.shape[0]
+            if self.wire_curve.min() < 0 or self.wire_curve.max() >= C:
+                raise ValueError("wire curve index out of range")
+            for c in range(C):
+                n = int(self.curve_points[c])
+                eps, F = self.curve_strain[c, :n], self.curve_force[c, :n]
+                if n < 1 or np.any(np.diff(np.concatenate([[0.0], eps])) <= 0) or np.any(F <= 0):
+                    raise ValueError(f"curve {c} must have increasing positive strains and positive forces")
         for (a, b), law in self.contact_laws.items():
             if not (0 <= a < G and 0 <= b < G):
                 raise ValueError(f"contact law for unknown group pair {(a, b)}")

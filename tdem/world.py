@@ -19,6 +19,7 @@ from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle,
 from tdem.model import Model
 from tdem.timestep import CriticalStep, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
+from tdem.wires import Wires, node_wire_stiffness
 
 
 class CapacityError(RuntimeError):
@@ -41,7 +42,7 @@ class World:
         if backend.current_arch() is None:
             backend.init("cpu")
         self.model = model
-        self.critical: CriticalStep = critical_timestep(model)
+        self.critical: CriticalStep = critical_timestep(model, node_wire_stiffness(model))
         if dt is None:
             if not np.isfinite(self.critical.dt):
                 raise ValueError("no contact can happen, so no automatic time step: give a fixed dt")
@@ -78,6 +79,10 @@ class World:
         self.pair_force = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
         self.pair_point = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
         self.impacts = ImpactLog(B)
+        self.has_wires = model.wire_count > 0
+        self.W = model.wire_count
+        self.wires = Wires(model)
+        self.body_load = ti.Vector.field(3, ti.f64, shape=max(B, 1))  # contact + wire force [N]
         self.max_overlap_ratio = ti.field(ti.f64, shape=())
         self.contact_overflow = ti.field(ti.i32, shape=())
         self.dt_field = ti.field(ti.f64, shape=())
@@ -423,6 +428,10 @@ class World:
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._gather_pair_forces(i)
+        if ti.static(self.has_wires):
+            ti.loop_config(serialize=self.serial)
+            for w in range(self.W):
+                self.wires.update(w, self.body_pos, time)
         ti.loop_config(serialize=self.serial)
         for b in range(self.B):
             force = vec3(0.0, 0.0, 0.0)
@@ -433,6 +442,9 @@ class World:
                 force += self.sphere_force[s]
                 torque += self.sphere_torque[s]
                 facet_contacts += self.contact_facet_count[s]
+            if ti.static(self.has_wires):
+                force += self.wires.force_on_node(b)
+            self.body_load[b] = force
             self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b], self.body_angvel[b])
             if self.body_fixed[b] == 0:
                 integrate_body(b, force, torque, self.dt_field[None], self.gravity[None], self.body_pos, self.body_vel,
@@ -446,10 +458,10 @@ class World:
         return self.grid.take_rebuild_flag()
 
     @ti.kernel
-    def _energy_terms(self) -> ti.types.vector(6, ti.f64):
-        """(translational, rotational, potential, elastic, friction work, damping work) [J],
-        summed serially so the numbers are the same every run."""
-        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    def _energy_terms(self) -> ti.types.vector(7, ti.f64):
+        """(translational, rotational, potential, elastic, friction work, damping work, wire plastic
+        work) [J], summed serially so the numbers are the same every run."""
+        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         ti.loop_config(serialize=True)
         for b in range(self.B):
             if self.body_fixed[b] == 0:
@@ -464,6 +476,11 @@ class World:
             out[3] += self.sphere_elastic[i]
             out[4] += self.sphere_friction_work[i]
             out[5] += self.sphere_damping_work[i]
+        if ti.static(self.has_wires):
+            ti.loop_config(serialize=True)
+            for w in range(self.W):
+                out[3] += self.wires.elastic_energy[w]
+                out[6] += self.wires.plastic_work[w]
         return out
 
     @ti.kernel
@@ -515,6 +532,24 @@ class World:
             L = R @ (self.model.body_principal_inertia[body] * (R.T @ w))
             self.body_angmom[body] = L.tolist()
 
+    def set_body_position(self, body: int, position) -> None:
+        """Move a body's centre of mass [m] (e.g. a fixed clamp driven in a test); its spheres follow
+        at the next step."""
+        self.body_pos[body] = [float(v) for v in position]
+
+    def set_body_fixed(self, body: int, fixed: bool) -> None:
+        """Hold (True) or release (False) a body; a held body keeps its pose and feels no load."""
+        self.body_fixed[body] = int(bool(fixed))
+        if fixed:
+            self.body_vel[body] = [0.0, 0.0, 0.0]
+            self.body_angvel[body] = [0.0, 0.0, 0.0]
+            self.body_angmom[body] = [0.0, 0.0, 0.0]
+
+    def body_loads(self) -> np.ndarray:
+        """(B,3) contact + wire force on each body at the last step [N], gravity excluded; for a
+        fixed body (an anchor) it is the force the mesh and contacts exert on it."""
+        return self.body_load.to_numpy()[:self.B]
+
     def sphere_state(self) -> dict[str, np.ndarray]:
         S = self.S
         return {
@@ -528,10 +563,11 @@ class World:
         (stored in contact springs), friction_work and damping_work (dissipated so far), and their
         total, which stays constant up to the integration error. Velocities are leapfrog
         half-step values, so the kinetic term carries an O(dt) error of its own."""
-        tr, rot, pot, el, fw, dw = (float(v) for v in self._energy_terms())
+        tr, rot, pot, el, fw, dw, pw = (float(v) for v in self._energy_terms())
         kin = tr + rot
         return dict(kinetic=kin, translational=tr, rotational=rot, potential=pot, elastic=el,
-                    friction_work=fw, damping_work=dw, total=kin + pot + el + fw + dw)
+                    friction_work=fw, damping_work=dw, plastic_work=pw,
+                    total=kin + pot + el + fw + dw + pw)
 
     def contact_count(self) -> int:
         """Number of active contacts (a sphere pair counts once)."""

@@ -1,0 +1,177 @@
+"""Wires of the drapery: tension-only, elasto-plastic links between node bodies.
+
+The force follows a piecewise-linear force-strain curve taken from a tensile test of the wire (the
+implied first point is (0, 0)); unloading and reloading run along the initial stiffness from a
+remembered plastic strain, and the link ruptures (for good) past the curve's last strain. The
+distorted wire model of Thoeni et al. (2013) lowers the initial stiffness by a factor alpha:
+the link then follows min(alpha k0 eps, curve(eps)), and initial slack enters through the rest
+length. Forces are computed per wire and gathered per node through a node -> wire list, so the sum
+order is fixed and runs are reproducible.
+"""
+
+import numpy as np
+import taichi as ti
+
+from tdem.math3d import vec3
+from tdem.model import Model
+
+RUPTURE_COLUMNS = ["wire", "t", "x", "y", "z", "strain"]
+
+
+def wire_axial_stiffness(model: Model) -> np.ndarray:
+    """(W,) initial axial stiffness alpha k0 / l0 of each wire [N/m]."""
+    k0 = model.curve_force[model.wire_curve, 0] / model.curve_strain[model.wire_curve, 0]
+    return model.wire_stiffness_factor * k0 / model.wire_rest_length
+
+
+def node_wire_stiffness(model: Model) -> np.ndarray:
+    """(B,) sum of the axial stiffnesses of the wires on each body [N/m] (for the time step)."""
+    out = np.zeros(model.body_count)
+    if model.wire_count:
+        k = wire_axial_stiffness(model)
+        np.add.at(out, model.wire_nodes[:, 0], k)
+        np.add.at(out, model.wire_nodes[:, 1], k)
+    return out
+
+
+@ti.data_oriented
+class Wires:
+    def __init__(self, model: Model, rupture_capacity: int = 65536):
+        W = model.wire_count
+        self.count = W
+        n = max(W, 1)
+        C = max(model.curve_points.shape[0], 1)
+        P = max(model.curve_strain.shape[1], 1)
+        self.points = P
+        self.node = ti.field(ti.i32, shape=(n, 2))
+        self.rest_length = ti.field(ti.f64, shape=n)
+        self.curve = ti.field(ti.i32, shape=n)
+        self.stiffness_factor = ti.field(ti.f64, shape=n)
+        self.curve_strain = ti.field(ti.f64, shape=(C, P))
+        self.curve_force = ti.field(ti.f64, shape=(C, P))
+        self.curve_points = ti.field(ti.i32, shape=C)
+        self.plastic_strain = ti.field(ti.f64, shape=n)
+        self.broken = ti.field(ti.i32, shape=n)
+        self.tension = ti.field(ti.f64, shape=n)  # [N], >= 0
+        self.strain = ti.field(ti.f64, shape=n)
+        self.direction = ti.Vector.field(3, ti.f64, shape=n)  # unit, node 0 -> node 1
+        self.elastic_energy = ti.field(ti.f64, shape=n)  # [J] now
+        self.plastic_work = ti.field(ti.f64, shape=n)  # [J] accumulated
+        self.peak_tension = ti.field(ti.f64, shape=n)  # [N] over the run
+        self.rupture_capacity = int(rupture_capacity)
+        self.rupture_count = ti.field(ti.i32, shape=())
+        self.rupture_record = ti.field(ti.f64, shape=(self.rupture_capacity, len(RUPTURE_COLUMNS)))
+        # node -> wires (CSR): wire index and +1 when the node is the wire's first end, -1 otherwise
+        B = max(model.body_count, 1)
+        self.node_wire_start = ti.field(ti.i32, shape=B + 1)
+        self.node_wire = ti.field(ti.i32, shape=max(2 * W, 1))
+        self.node_wire_sign = ti.field(ti.f64, shape=max(2 * W, 1))
+        start = np.zeros(B + 1, np.int32)
+        if W:
+            self.node.from_numpy(model.wire_nodes)
+            self.rest_length.from_numpy(model.wire_rest_length)
+            self.curve.from_numpy(model.wire_curve)
+            self.stiffness_factor.from_numpy(model.wire_stiffness_factor)
+            cs = np.zeros((C, P))
+            cf = np.zeros((C, P))
+            cs[:, :model.curve_strain.shape[1]] = model.curve_strain
+            cf[:, :model.curve_force.shape[1]] = model.curve_force
+            self.curve_strain.from_numpy(cs)
+            self.curve_force.from_numpy(cf)
+            self.curve_points.from_numpy(model.curve_points)
+            ends = model.wire_nodes.reshape(-1)
+            wires = np.repeat(np.arange(W, dtype=np.int32), 2)
+            signs = np.tile(np.array([1.0, -1.0]), W)
+            order = np.argsort(ends, kind="stable")
+            counts = np.bincount(ends, minlength=model.body_count)
+            np.cumsum(counts, out=start[1:model.body_count + 1])
+            start[model.body_count + 1:] = start[model.body_count]
+            self.node_wire.from_numpy(wires[order])
+            self.node_wire_sign.from_numpy(signs[order])
+        self.node_wire_start.from_numpy(start)
+
+    @ti.func
+    def _envelope(self, c, eps, factor):
+        """Force [N] of curve c at strain eps on the (possibly softened) first loading path."""
+        k0 = factor * self.curve_force[c, 0] / self.curve_strain[c, 0]
+        force = 0.0
+        prev_e = 0.0
+        prev_f = 0.0
+        for k in range(self.curve_points[c]):
+            e = self.curve_strain[c, k]
+            f = self.curve_force[c, k]
+            if eps > prev_e and eps <= e:
+                force = prev_f + (f - prev_f) * (eps - prev_e) / (e - prev_e)
+            prev_e = e
+            prev_f = f
+        return ti.min(force, k0 * eps)
+
+    @ti.func
+    def update(self, w, body_pos: ti.template(), time: ti.f64):
+        """Tension of wire w from its nodes' positions; books energy and logs a rupture."""
+        a = self.node[w, 0]
+        b = self.node[w, 1]
+        d = body_pos[b] - body_pos[a]
+        length = d.norm()
+        tension = 0.0
+        if self.broken[w] == 0 and length > 0.0:
+            l0 = self.rest_length[w]
+            c = self.curve[w]
+            factor = self.stiffness_factor[w]
+            eps = (length - l0) / l0
+            last = self.curve_points[c] - 1
+            if eps > self.curve_strain[c, last]:
+                self.broken[w] = 1
+                k = ti.atomic_add(self.rupture_count[None], 1)
+                if k < self.rupture_capacity:
+                    mid = 0.5 * (body_pos[a] + body_pos[b])
+                    self.rupture_record[k, 0] = ti.cast(w, ti.f64)
+                    self.rupture_record[k, 1] = time
+                    for q in ti.static(range(3)):
+                        self.rupture_record[k, 2 + q] = mid[q]
+                    self.rupture_record[k, 5] = eps
+                self.elastic_energy[w] = 0.0  # released into the rupture
+            else:
+                k0 = factor * self.curve_force[c, 0] / self.curve_strain[c, 0]
+                trial = k0 * (eps - self.plastic_strain[w])
+                envelope = self._envelope(c, eps, factor)
+                if trial > envelope:
+                    # plastic flow on the curve: the new plastic strain is where unloading would end
+                    new_plastic = eps - envelope / k0
+                    self.plastic_work[w] += envelope * (new_plastic - self.plastic_strain[w]) * l0
+                    self.plastic_strain[w] = new_plastic
+                    trial = envelope
+                tension = ti.max(trial, 0.0)
+                self.elastic_energy[w] = 0.5 * tension * tension * l0 / k0
+            self.strain[w] = eps
+            self.direction[w] = d / length
+        self.tension[w] = tension
+        ti.atomic_max(self.peak_tension[w], tension)
+
+    @ti.func
+    def force_on_node(self, b) -> vec3:
+        """Sum of the wire pulls on body b [N]."""
+        f = vec3(0.0, 0.0, 0.0)
+        for s in range(self.node_wire_start[b], self.node_wire_start[b + 1]):
+            w = self.node_wire[s]
+            f += self.node_wire_sign[s] * self.tension[w] * self.direction[w]
+        return f
+
+    def drain_ruptures(self) -> np.ndarray:
+        """Ruptures since the last drain, rows as RUPTURE_COLUMNS, sorted by time then wire."""
+        n = int(self.rupture_count[None])
+        if n == 0:
+            return np.zeros((0, len(RUPTURE_COLUMNS)))
+        rows = self.rupture_record.to_numpy()[:min(n, self.rupture_capacity)].copy()
+        self.rupture_count[None] = 0
+        return rows[np.lexsort((rows[:, 0], rows[:, 1]))]
+
+    def state(self) -> dict[str, np.ndarray]:
+        W = self.count
+        return {
+            "tension": self.tension.to_numpy()[:W],
+            "strain": self.strain.to_numpy()[:W],
+            "plastic_strain": self.plastic_strain.to_numpy()[:W],
+            "broken": self.broken.to_numpy()[:W].astype(bool),
+            "peak_tension": self.peak_tension.to_numpy()[:W],
+        }
