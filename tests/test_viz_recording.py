@@ -13,12 +13,13 @@ rr_chunk = pytest.importorskip("rerun.chunk")
 
 
 def tiny_model() -> Model:
-    """Two bodies (a single sphere and a two-sphere clump) above two facets (one square)."""
+    """Two bodies (a single sphere and a two-sphere clump) above two facets (one square), each facet
+    in its own slope region ("slope" and "toe")."""
     r = np.array([0.1, 0.2, 0.15])
     return Model(
-        group_names=["block", "slope"],
-        group_local_damping=[0.0, 0.0],
-        contact_laws={(0, 1): ContactLaw(1e6, 3e5, 0.5, 0.1)},
+        group_names=["block", "slope", "toe"],
+        group_local_damping=[0.0, 0.0, 0.0],
+        contact_laws={(0, 1): ContactLaw(1e6, 3e5, 0.5, 0.1), (0, 2): ContactLaw(1e6, 3e5, 0.7, 0.1)},
         body_names=["ball", "rock 1"],  # a space: entity path escaping is exercised
         body_mass=[10.0, 40.0],
         body_principal_inertia=[[0.04, 0.04, 0.04], [0.5, 0.8, 0.9]],
@@ -35,7 +36,7 @@ def tiny_model() -> Model:
         sphere_radius=r,
         vertices=[[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]],
         facets=[[0, 1, 2], [0, 2, 3]],
-        facet_group=[1, 1],
+        facet_group=[1, 2],
     )
 
 
@@ -48,7 +49,7 @@ def _samples(n: int):
         q /= np.linalg.norm(q, axis=1, keepdims=True)
         vel = rng.normal(size=(2, 3))
         omega = rng.normal(size=(2, 3))
-        energy = {"kinetic": float(k), "potential": -float(k), "total": 0.5}
+        energy = {"kinetic": float(k), "potential": -float(k), "total": 0.5 + 0.25 * k}
         yield t, 10 * k, pos, q, vel, omega, energy
 
 
@@ -91,17 +92,24 @@ def test_recording_roundtrip(tmp_path):
     assert len(reader.recordings()) == 1
     assert len(reader.blueprints()) == 1  # the default blueprint travels in the file
 
-    for e in ("/world/slope", "/world/bodies/ball", "/world/bodies/rock\\ 1", "/world/bodies/ball/spheres",
+    for e in ("/world/slope/slope", "/world/slope/toe", "/world/bodies/ball", "/world/bodies/rock\\ 1", "/world/bodies/ball/spheres",
               "/world/bodies/rock\\ 1/spheres", "/world/trails", "/plots/energy/kinetic",
               "/plots/energy/potential", "/plots/energy/total", "/plots/speed/ball",
-              "/plots/kinetic_energy/rock\\ 1", "/plots/height/ball"):
+              "/plots/kinetic_energy/rock\\ 1/total", "/plots/kinetic_energy/rock\\ 1/translational",
+              "/plots/kinetic_energy/rock\\ 1/rotational", "/plots/height/ball", "/plots/energy_drift/drift"):
         assert e in ents, f"missing entity {e}; have {sorted(ents)}"
 
-    # static geometry
-    assert all(static for static, _ in ents["/world/slope"])
-    slope = ents["/world/slope"][0][1]
-    tri = np.array(slope.column("Mesh3D:triangle_indices").to_pylist()[0])
-    np.testing.assert_array_equal(tri, model.facets)
+    # static geometry: one mesh per slope region, each holding its own facets, in their own colour
+    colors = set()
+    for group, facet in (("slope", 0), ("toe", 1)):
+        assert all(static for static, _ in ents[f"/world/slope/{group}"])
+        mesh = ents[f"/world/slope/{group}"][0][1]
+        verts = np.array(mesh.column("Mesh3D:vertex_positions").to_pylist()[0])
+        tri = np.array(mesh.column("Mesh3D:triangle_indices").to_pylist()[0])
+        assert tri.shape == (1, 3)
+        np.testing.assert_allclose(verts[tri[0]], model.vertices[model.facets[facet]], atol=1e-6)
+        colors.add(mesh.column("Mesh3D:albedo_factor").to_pylist()[0][0])
+    assert len(colors) == 2
     spheres = ents["/world/bodies/rock\\ 1/spheres"][0][1]
     np.testing.assert_allclose(spheres.column("Points3D:radii").to_pylist()[0], [0.2, 0.15], rtol=1e-6)
     np.testing.assert_allclose(spheres.column("Points3D:positions").to_pylist()[0], model.sphere_offset[1:],
@@ -130,7 +138,9 @@ def test_recording_roundtrip(tmp_path):
         assert height[step][1][0] == pytest.approx(pos[1, 2])
 
     # kinetic energy of the clump: translational + rotational in the principal frame
-    kec = _column(ents["/plots/kinetic_energy/rock\\ 1"], "Scalars:scalars")
+    kec = _column(ents["/plots/kinetic_energy/rock\\ 1/total"], "Scalars:scalars")
+    ket = _column(ents["/plots/kinetic_energy/rock\\ 1/translational"], "Scalars:scalars")
+    ker = _column(ents["/plots/kinetic_energy/rock\\ 1/rotational"], "Scalars:scalars")
     for t, step, pos, q, vel, omega, _ in samples:
         w, u = q[1, 0], q[1, 1:]
         R = np.array([  # principal -> world
@@ -141,6 +151,13 @@ def test_recording_roundtrip(tmp_path):
         wb = R.T @ omega[1]
         expected = 0.5 * 40.0 * vel[1] @ vel[1] + 0.5 * wb @ (model.body_principal_inertia[1] * wb)
         assert kec[step][1][0] == pytest.approx(expected, rel=1e-9)
+        assert ket[step][1][0] == pytest.approx(0.5 * 40.0 * vel[1] @ vel[1], rel=1e-9)
+        assert ker[step][1][0] == pytest.approx(expected - 0.5 * 40.0 * vel[1] @ vel[1], rel=1e-9, abs=1e-12)
+
+    # energy drift: total(t) - total(first sample)
+    drift = _column(ents["/plots/energy_drift/drift"], "Scalars:scalars")
+    assert sorted(drift) == [s[1] for s in samples]
+    assert [drift[s[1]][1][0] for s in samples] == [0.25 * k for k in range(len(samples))]
 
     # trails: one segment per body from the previous sample (none at the first sample)
     trails = _column(ents["/world/trails"], "LineStrips3D:strips")
@@ -180,9 +197,11 @@ def test_origin_shift_keeps_float32_precision(tmp_path):
         for t, step, pos, q, vel, omega, energy in _samples(3):
             rec.log_sample(t, step, pos + far, q, vel, omega, energy)
     ents, _ = _read(path)
-    slope = ents["/world/slope"][0][1]
-    np.testing.assert_allclose(slope.column("Mesh3D:vertex_positions").to_pylist()[0],
-                               model.vertices - far, atol=1e-6)
+    for group, facet in (("slope", 0), ("toe", 1)):
+        mesh = ents[f"/world/slope/{group}"][0][1]
+        verts = np.array(mesh.column("Mesh3D:vertex_positions").to_pylist()[0])
+        tri = np.array(mesh.column("Mesh3D:triangle_indices").to_pylist()[0])
+        np.testing.assert_allclose(verts[tri[0]], model.vertices[model.facets[facet]] - far, atol=1e-6)
     tr = _column(ents["/world/bodies/ball"], "Transform3D:translation")
     height = _column(ents["/plots/height/ball"], "Scalars:scalars")
     for t, step, pos, *_ in _samples(3):

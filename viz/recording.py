@@ -6,29 +6,52 @@ that streams into an ``.rrd`` file.
 
 Entity layout (all paths are absolute, world frame unless noted)::
 
-    world/slope                      Mesh3D, static: the slope facets
+    world/slope/<group>              Mesh3D, static: the slope facets of one group (region / contact
+                                     parameter set), one colour per group
     world/bodies/<name>              Transform3D per sample: the body pose (principal frame -> world)
     world/bodies/<name>/spheres      Points3D, static: the body's spheres in its principal frame
     world/particles                  Points3D per sample: world sphere centres of the bodies that
                                      are not logged as poses (only for big particle counts)
     world/trails                     LineStrips3D per sample: one segment per posed body from the
-                                     previous sample to this one; the default blueprint shows the
-                                     whole history up to the time cursor
+                                     previous sample to this one (history shown up to the cursor)
+    world/impacts                    Points3D at each impact with the slope (at its start time), labelled
+                                     "body: v_in -> v_out m/s"; history shown up to the cursor
+    world/impacts/incoming|outgoing  Arrows3D: the velocity before / after the impact, `arrow_seconds` long
+    world/drapery/wires              LineStrips3D per drapery frame: every intact wire, coloured by
+                                     tension / rupture force (one batch for all wires)
+    world/drapery/broken             LineStrips3D per drapery frame: the broken wires, red
+    world/drapery/anchors            Points3D: the anchored nodes
+    world/drapery/anchor_forces      Arrows3D per drapery frame: anchor reactions, `anchor_arrow_scale` m/N
+    world/gauges/<name>              LineStrips3D (+ translucent Mesh3D for planes), static
+    world/gauges/crossings           Points3D at each gauge crossing (history up to the cursor)
+    world/measured/<body>            Points3D per measured sample; .../path: the whole measured path
+    world/residuals/<body>           Arrows3D per measured sample: simulated -> measured position
+    events/impacts|drapery|gauges    TextLog: one line per impact, wire rupture, gauge crossing
     plots/energy/<term>              Scalars per sample [J]: the terms of ``World.energy()``
+    plots/energy_drift/drift         Scalars per sample [J]: total(t) - total(first sample)
     plots/speed/<name>               Scalars per sample [m/s]: |v| of the centre of mass
-    plots/kinetic_energy/<name>      Scalars per sample [J]: translational + rotational
+    plots/kinetic_energy/<name>/{translational,rotational,total}   Scalars per sample [J]
     plots/height/<name>              Scalars per sample [m]: centre of mass along -gravity
+    plots/impacts/<name>/{speed_in,speed_out}  Scalars (markers) per impact [m/s]
+    plots/drapery/{max_tension_ratio,broken_wires}  Scalars per drapery call [-]
+    plots/anchor_forces/{max,anchors}             Scalars per drapery call [N] (|F|; one series per anchor)
+    plots/gauges/<gauge>/<body>      Scalars (markers) per crossing [m/s]: speed at the crossing
+    plots/error/<body>               Scalars per measured sample [m]: |measured - simulated|
 
 Rerun stores positions, translations and quaternions as float32 (about 7 significant digits):
 for slopes in projected coordinates (e.g. UTM, 1e5-1e6 m) pass ``origin`` (a point near the site);
 every world-frame position is then logged relative to it (recorded as the ``tdem`` recording
 property ``world_origin``). Heights in ``plots/height`` stay absolute and in float64.
 
-Timelines: ``sim_time`` (a duration, seconds of simulated time) and ``step`` (a sequence).
+Timelines: ``sim_time`` (a duration, seconds of simulated time) and ``step`` (a sequence). Events
+(impacts, gauge crossings) are logged at the time they happened; their step is derived from the
+time step (``dt``, or estimated from the first two samples).
 
 Samples are buffered in numpy and sent as columns (``rr.send_columns``) every ``flush_every``
 samples and on :meth:`Recording.close`, so the cost per sample is a few array copies, not one
-logging call per body and per quantity.
+logging call per body and per quantity. Drapery geometry is one archetype per frame and is logged at
+most every ``drapery_every`` simulated seconds (plus a frame whenever a wire breaks); its plots get
+every call.
 
 Bodies with more than one sphere (blocks) are always logged as poses. Single-sphere bodies are
 logged as poses too while the model has at most ``max_posed_bodies`` bodies; beyond that they are
@@ -38,7 +61,7 @@ drawn as one ``world/particles`` point cloud and get no per-body plots or trails
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Mapping
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 
 import numpy as np
 import rerun as rr
@@ -47,7 +70,8 @@ import rerun.blueprint as rrb
 if TYPE_CHECKING:  # the model is plain numpy; no import of the engine at run time
     from tdem.model import Model
 
-__all__ = ["Recording", "default_blueprint", "body_entity", "quat_wxyz_to_xyzw"]
+__all__ = ["Recording", "default_blueprint", "body_entity", "quat_wxyz_to_xyzw", "tension_colors",
+           "HISTORY_ENTITIES"]
 
 _PALETTE = np.array(
     [
@@ -56,7 +80,23 @@ _PALETTE = np.array(
     ],
     dtype=np.uint8,
 )
-_SLOPE_COLOR = np.array([150, 140, 125, 255], dtype=np.uint8)
+# Slope regions: muted earth tones, one per facet group.
+_SLOPE_PALETTE = np.array(
+    [[150, 140, 125], [120, 150, 110], [175, 155, 110], [130, 130, 150], [165, 120, 100], [110, 140, 150]],
+    dtype=np.uint8,
+)
+_BROKEN_COLOR = np.array([255, 0, 40, 255], dtype=np.uint8)
+_ANCHOR_COLOR = np.array([40, 40, 40, 255], dtype=np.uint8)
+_MEASURED_COLOR = np.array([255, 255, 255, 255], dtype=np.uint8)
+_RESIDUAL_COLOR = np.array([255, 60, 200, 255], dtype=np.uint8)
+_GAUGE_COLOR = np.array([0, 200, 255, 255], dtype=np.uint8)
+# Tension ratio colour ramp (0 = slack ... 1 = rupture): dark blue, blue, green, amber, dark red.
+_RAMP_X = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
+_RAMP_RGB = np.array([[48, 18, 59], [70, 134, 251], [27, 229, 181], [251, 185, 56], [150, 10, 5]], dtype=float)
+
+# Entities whose whole history up to the time cursor is drawn in the 3-D view (not just the latest).
+HISTORY_ENTITIES = ("/world/trails", "/world/impacts", "/world/impacts/incoming", "/world/impacts/outgoing",
+                    "/world/gauges/crossings")
 
 
 def body_entity(name: str) -> str:
@@ -64,10 +104,23 @@ def body_entity(name: str) -> str:
     return f"world/bodies/{rr.escape_entity_path_part(name)}"
 
 
+def _part(name: object) -> str:
+    return rr.escape_entity_path_part(str(name))
+
+
 def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     """tdem stores quaternions (w, x, y, z); Rerun's ``Quaternion`` takes (x, y, z, w)."""
     q = np.asarray(q, dtype=np.float64)
     return q[..., [1, 2, 3, 0]]
+
+
+def tension_colors(ratio: np.ndarray) -> np.ndarray:
+    """RGBA (W,4) uint8 for tension / rupture force ratios, clipped to [0, 1]."""
+    r = np.clip(np.nan_to_num(np.asarray(ratio, dtype=np.float64).reshape(-1)), 0.0, 1.0)
+    rgb = np.stack([np.interp(r, _RAMP_X, _RAMP_RGB[:, c]) for c in range(3)], axis=1)
+    out = np.full((r.size, 4), 255, dtype=np.uint8)
+    out[:, :3] = np.round(rgb).astype(np.uint8)
+    return out
 
 
 def _rotate(q_wxyz: np.ndarray, v: np.ndarray, inverse: bool = False) -> np.ndarray:
@@ -93,35 +146,59 @@ def _vertex_normals(vertices: np.ndarray, facets: np.ndarray) -> np.ndarray:
     return vn.astype(np.float32)
 
 
-def default_blueprint(application_id: str | None = None) -> rrb.Blueprint:
-    """3-D view of ``world`` beside tabs of time-series plots (energy first)."""
-    trail_range = rrb.VisibleTimeRanges(
-        [
-            rrb.VisibleTimeRange(
-                "sim_time",
-                start=rrb.TimeRangeBoundary.infinite(),
-                end=rrb.TimeRangeBoundary.cursor_relative(),
-            ),
-            rrb.VisibleTimeRange(
-                "step",
-                start=rrb.TimeRangeBoundary.infinite(),
-                end=rrb.TimeRangeBoundary.cursor_relative(),
-            ),
+def default_blueprint(application_id: str | None = None, *, drapery: bool = False, gauges: bool = False,
+                      comparison: bool = False) -> rrb.Blueprint:
+    """The 3-D view of ``world`` beside tabs of time-series plots (energy balance first) above the
+    event log. The drapery, gauge and comparison tabs are added when asked for."""
+
+    def history() -> rrb.VisibleTimeRanges:
+        return rrb.VisibleTimeRanges(
+            [
+                rrb.VisibleTimeRange(tl, start=rrb.TimeRangeBoundary.infinite(),
+                                     end=rrb.TimeRangeBoundary.cursor_relative())
+                for tl in ("sim_time", "step")
+            ]
+        )
+
+    tabs = [
+        rrb.TimeSeriesView(name="energy balance [J]", origin="/plots/energy"),
+        rrb.TimeSeriesView(name="energy drift [J]", origin="/plots/energy_drift"),
+        rrb.TimeSeriesView(name="speed [m/s]", origin="/plots/speed"),
+        rrb.TimeSeriesView(name="kinetic energy [J]", origin="/plots/kinetic_energy"),
+        rrb.TimeSeriesView(name="height [m]", origin="/plots/height"),
+        rrb.TimeSeriesView(name="impacts [m/s]", origin="/plots/impacts"),
+    ]
+    if drapery:
+        tabs += [
+            rrb.TimeSeriesView(name="wire tension / rupture [-]", origin="/plots/drapery"),
+            rrb.TimeSeriesView(name="anchor forces [N]", origin="/plots/anchor_forces"),
         ]
-    )
+    if gauges:
+        tabs.append(rrb.TimeSeriesView(name="gauge crossings [m/s]", origin="/plots/gauges"))
+    if comparison:
+        tabs.append(rrb.TimeSeriesView(name="error |measured - model| [m]", origin="/plots/error"))
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="world", origin="/world", overrides={"/world/trails": trail_range}),
-            rrb.Tabs(
-                rrb.TimeSeriesView(name="energy [J]", origin="/plots/energy"),
-                rrb.TimeSeriesView(name="speed [m/s]", origin="/plots/speed"),
-                rrb.TimeSeriesView(name="kinetic energy [J]", origin="/plots/kinetic_energy"),
-                rrb.TimeSeriesView(name="height [m]", origin="/plots/height"),
+            rrb.Spatial3DView(name="world", origin="/world",
+                              overrides={e: history() for e in HISTORY_ENTITIES}),
+            rrb.Vertical(
+                rrb.Tabs(*tabs),
+                rrb.TextLogView(name="events", origin="/events"),
+                row_shares=[3, 1],
             ),
             column_shares=[3, 2],
         ),
         collapse_panels=False,
     )
+
+
+def _as3(a: Any, name: str) -> np.ndarray:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim == 1 and arr.size == 3:
+        arr = arr.reshape(1, 3)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must be an (n, 3) array, got shape {arr.shape}")
+    return arr
 
 
 class Recording:
@@ -138,6 +215,12 @@ class Recording:
     trails: log ``world/trails``.
     blueprint: send :func:`default_blueprint` as the file's default blueprint.
     origin: (3,) point subtracted from every world-frame position before logging (float32 range).
+    dt: the time step [s], used to put events on the ``step`` timeline (estimated from the samples
+        when not given).
+    drapery, gauges, comparison: add those plot tabs to the blueprint (the data can be logged anyway).
+    drapery_every: least simulated time [s] between two drapery geometry frames (0: every call).
+    anchor_arrow_scale: length of the anchor force arrows [m per N] (default 1 m per 10 kN).
+    arrow_seconds: the impact velocity arrows are the velocity times this [s].
     """
 
     def __init__(
@@ -152,18 +235,30 @@ class Recording:
         trails: bool = True,
         blueprint: bool = True,
         origin: np.ndarray | None = None,
+        dt: float | None = None,
+        drapery: bool = False,
+        gauges: bool = False,
+        comparison: bool = False,
+        drapery_every: float = 0.05,
+        anchor_arrow_scale: float = 1e-4,
+        arrow_seconds: float = 0.1,
     ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.model = model
         self.flush_every = max(1, int(flush_every))
         self.trails = bool(trails)
+        self.dt = float(dt) if dt else None
+        self.drapery_every = max(0.0, float(drapery_every))
+        self.anchor_arrow_scale = float(anchor_arrow_scale)
+        self.arrow_seconds = float(arrow_seconds)
         self._closed = False
 
         self.stream = rr.RecordingStream(application_id, recording_id=recording_id)
         # Only the simulation's own timelines; wall-clock log_time would be noise here.
         self.stream.set_log_time_enabled(False)
-        self.stream.save(str(self.path), default_blueprint=default_blueprint(application_id) if blueprint else None)
+        bp = default_blueprint(application_id, drapery=drapery, gauges=gauges, comparison=comparison)
+        self.stream.save(str(self.path), default_blueprint=bp if blueprint else None)
 
         self.origin = np.zeros(3) if origin is None else np.asarray(origin, dtype=np.float64).reshape(3)
         if origin is not None:
@@ -189,6 +284,18 @@ class Recording:
         self._up = -g / gn if gn > 0 else np.array([0.0, 0.0, 1.0])
 
         self._prev_position: np.ndarray | None = None
+        self._first_sample: tuple[float, int] | None = None
+        self._last_sample: tuple[float, int] | None = None
+        self._total0: float | None = None
+        # Posed-body positions of every sample (float64, world frame), for the comparison layer.
+        self._hist_t: list[float] = []
+        self._hist_pos: list[np.ndarray] = []
+        # Drapery state.
+        self._anchor_nodes = np.zeros(0, dtype=np.int64)
+        self._drapery_last_frame: float | None = None
+        self._prev_broken: np.ndarray | None = None
+        self._drapery_plot: dict[str, list] = {"t": [], "step": [], "max": [], "broken": [], "fmax": [], "f": []}
+        self._anchor_names_sent = False
         self._reset_buffers()
 
     # ------------------------------------------------------------------ context manager
@@ -200,20 +307,29 @@ class Recording:
 
     # ------------------------------------------------------------------ static data
     def log_static(self) -> None:
-        """Log the slope mesh and each posed body's spheres (in its body frame), once."""
+        """Log the slope (one mesh per facet group) and each posed body's spheres (body frame), once."""
         m = self.model
         rec = self.stream
         if m.facet_count:
-            rec.log(
-                "world/slope",
-                rr.Mesh3D(
-                    vertex_positions=(np.asarray(m.vertices) - self.origin).astype(np.float32),
-                    triangle_indices=np.asarray(m.facets, dtype=np.uint32),
-                    vertex_normals=_vertex_normals(m.vertices, m.facets),
-                    albedo_factor=_SLOPE_COLOR,
-                ),
-                static=True,
-            )
+            verts = np.asarray(m.vertices, dtype=np.float64)
+            facets = np.asarray(m.facets, dtype=np.int64)
+            normals = _vertex_normals(verts, facets)  # of the welded mesh: no seams between regions
+            groups = np.asarray(m.facet_group)
+            for k, g in enumerate(np.unique(groups)):
+                f = facets[groups == g]
+                used, inverse = np.unique(f, return_inverse=True)
+                name = m.group_names[g] if 0 <= g < len(m.group_names) else f"group{g}"
+                color = np.append(_SLOPE_PALETTE[k % len(_SLOPE_PALETTE)], 255).astype(np.uint8)
+                rec.log(
+                    f"world/slope/{_part(name)}",
+                    rr.Mesh3D(
+                        vertex_positions=(verts[used] - self.origin).astype(np.float32),
+                        triangle_indices=inverse.reshape(-1, 3).astype(np.uint32),
+                        vertex_normals=normals[used],
+                        albedo_factor=color,
+                    ),
+                    static=True,
+                )
         starts = np.asarray(m.body_sphere_start)
         counts = np.asarray(m.body_sphere_count)
         for b in self._posed:
@@ -237,6 +353,13 @@ class Recording:
                 ),
                 static=True,
             )
+        for b in self._posed:  # impact markers: one marker style per body's impact plots
+            name = _part(self._names[b])
+            for which, shape in (("speed_in", "down"), ("speed_out", "up")):
+                rec.log(f"plots/impacts/{name}/{which}",
+                        rr.SeriesPoints(colors=self._colors[b], markers=shape, marker_sizes=4.0,
+                                        names=f"{self._names[b]} {which.replace('_', ' ')}"),
+                        static=True)
 
     # ------------------------------------------------------------------ per sample
     def log_sample(
@@ -269,21 +392,28 @@ class Recording:
         # ``self.stream`` right after (events, annotations) lands at the same time.
         self.stream.set_time("sim_time", duration=float(t))
         self.stream.set_time("step", sequence=int(step))
+        if self._first_sample is None:
+            self._first_sample = (float(t), int(step))
+        elif self.dt is None and int(step) > self._first_sample[1]:
+            self.dt = (float(t) - self._first_sample[0]) / (int(step) - self._first_sample[1])
+        self._last_sample = (float(t), int(step))
 
         P = self._posed
         self._t.append(float(t))
         self._step.append(int(step))
         self._pos.append(pos[P] - self.origin)
         self._quat.append(quat_wxyz_to_xyzw(quat[P]))
+        self._hist_t.append(float(t))
+        self._hist_pos.append(pos[P].copy())
         if P.size:
             v = vel[P]
             speed = np.linalg.norm(v, axis=1)
             w_body = _rotate(quat[P], omega[P], inverse=True)  # world -> principal frame
-            ke = 0.5 * m.body_mass[P] * np.einsum("ij,ij->i", v, v) + 0.5 * np.einsum(
-                "ij,ij->i", m.body_principal_inertia[P] * w_body, w_body
-            )
+            ke_tr = 0.5 * m.body_mass[P] * np.einsum("ij,ij->i", v, v)
+            ke_rot = 0.5 * np.einsum("ij,ij->i", m.body_principal_inertia[P] * w_body, w_body)
             self._speed.append(speed)
-            self._ke.append(ke)
+            self._ke_tr.append(ke_tr)
+            self._ke_rot.append(ke_rot)
             self._height.append(pos[P] @ self._up)
         if self._particle_spheres.size:
             s = self._particle_spheres
@@ -296,13 +426,304 @@ class Recording:
             self._trail.append(None if prev is None else np.stack([prev, cur], axis=1))
             self._prev_position = cur
         row = len(self._t) - 1
-        for name, value in (energy or {}).items():
+        energy = dict(energy or {})
+        if "total" in energy:
+            if self._total0 is None:
+                self._total0 = float(energy["total"])
+            energy_drift = float(energy["total"]) - self._total0
+            self._drift.append((row, energy_drift))
+        for name, value in energy.items():
             rows, vals = self._energy.setdefault(str(name), ([], []))
             rows.append(row)
             vals.append(float(value))
 
         if len(self._t) >= self.flush_every:
             self.flush()
+
+    # ------------------------------------------------------------------ events
+    def _step_at(self, t: np.ndarray) -> np.ndarray:
+        """Step numbers of times t (from dt and the last sample; the last sample's step if unknown)."""
+        t = np.asarray(t, dtype=np.float64)
+        if self._last_sample is None:
+            return np.zeros(t.shape, dtype=np.int64)
+        t1, s1 = self._last_sample
+        if not self.dt:
+            return np.full(t.shape, s1, dtype=np.int64)
+        return np.maximum(0, np.round(s1 + (t - t1) / self.dt)).astype(np.int64)
+
+    def _event_indexes(self, t: np.ndarray, step: np.ndarray | None = None) -> list[rr.TimeColumn]:
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        step = self._step_at(t) if step is None else np.asarray(step, dtype=np.int64).reshape(-1)
+        return [rr.TimeColumn("sim_time", duration=t), rr.TimeColumn("step", sequence=step)]
+
+    def _body_index(self, body: int | str) -> int:
+        if isinstance(body, (int, np.integer)):
+            b = int(body)
+            if not 0 <= b < len(self._names):
+                raise ValueError(f"no body {b}")
+            return b
+        try:
+            return self._names.index(str(body))
+        except ValueError:
+            raise ValueError(f"no body named {body!r}; bodies are {self._names}") from None
+
+    def log_impacts(self, impacts: np.ndarray) -> None:
+        """Log finished impacts with the slope: rows as ``tdem.impacts.IMPACT_COLUMNS`` (body, t_start,
+        t_end, x, y, z, v_in(3), v_out(3), w_in(3), w_out(3)). Each is drawn at its start time where the
+        centre of mass was at first touch, with arrows for the incoming and outgoing velocity."""
+        rows = np.asarray(impacts, dtype=np.float64)
+        if rows.size == 0:
+            return
+        rows = rows.reshape(-1, 18)
+        body = rows[:, 0].astype(np.int64)
+        t0, t1 = rows[:, 1], rows[:, 2]
+        p = rows[:, 3:6] - self.origin
+        v_in, v_out = rows[:, 6:9], rows[:, 9:12]
+        s_in, s_out = np.linalg.norm(v_in, axis=1), np.linalg.norm(v_out, axis=1)
+        names = [self._names[b] if 0 <= b < len(self._names) else str(b) for b in body]
+        labels = [f"{n}: {a:.2f} -> {c:.2f} m/s" for n, a, c in zip(names, s_in, s_out)]
+        colors = self._colors[np.clip(body, 0, len(self._colors) - 1)] if len(self._colors) else None
+        idx = self._event_indexes(t0)
+        rec = self.stream
+        rec.send_columns("world/impacts", indexes=idx, columns=rr.Points3D.columns(
+            positions=p.astype(np.float32), colors=colors, labels=labels, radii=np.full(len(p), 0.08, np.float32)))
+        k = self.arrow_seconds
+        rec.send_columns("world/impacts/incoming", indexes=idx, columns=rr.Arrows3D.columns(
+            origins=(p - v_in * k).astype(np.float32), vectors=(v_in * k).astype(np.float32), colors=colors))
+        rec.send_columns("world/impacts/outgoing", indexes=idx, columns=rr.Arrows3D.columns(
+            origins=p.astype(np.float32), vectors=(v_out * k).astype(np.float32), colors=colors))
+        text = [f"impact {n} at t = {a:.4f}-{c:.4f} s, ({x:.2f}, {y:.2f}, {z:.2f}) m: speed {si:.2f} -> {so:.2f} m/s"
+                f" (ratio {so / si if si > 0 else float('nan'):.2f})"
+                for n, a, c, (x, y, z), si, so in zip(names, t0, t1, rows[:, 3:6], s_in, s_out)]
+        rec.send_columns("events/impacts", indexes=idx, columns=rr.TextLog.columns(text=text, level=["INFO"] * len(text)))
+        for b in np.unique(body):
+            sel = body == b
+            name = _part(self._names[b] if 0 <= b < len(self._names) else b)
+            bidx = self._event_indexes(t0[sel])
+            rec.send_columns(f"plots/impacts/{name}/speed_in", indexes=bidx,
+                             columns=rr.Scalars.columns(scalars=s_in[sel]))
+            rec.send_columns(f"plots/impacts/{name}/speed_out", indexes=bidx,
+                             columns=rr.Scalars.columns(scalars=s_out[sel]))
+
+    # ------------------------------------------------------------------ drapery
+    def log_drapery_static(self, anchor_nodes: np.ndarray, node_positions: np.ndarray) -> None:
+        """The anchored nodes (indices into the node array) and the initial node positions (N,3)."""
+        self._anchor_nodes = np.asarray(anchor_nodes, dtype=np.int64).reshape(-1)
+        nodes = _as3(node_positions, "node_positions")
+        if self._anchor_nodes.size:
+            self.stream.log("world/drapery/anchors", rr.Points3D(
+                (nodes[self._anchor_nodes] - self.origin).astype(np.float32), colors=_ANCHOR_COLOR,
+                radii=rr.Radius.ui_points(5.0)), static=True)
+            names = [f"anchor {a}" for a in range(self._anchor_nodes.size)]
+            self.stream.log("plots/anchor_forces/anchors", rr.SeriesLines(names=names), static=True)
+            self._anchor_names_sent = True
+
+    def log_drapery(
+        self,
+        t: float,
+        step: int,
+        node_positions: np.ndarray,
+        wire_nodes: np.ndarray,
+        tension_ratio: np.ndarray,
+        broken: np.ndarray,
+        anchor_forces: np.ndarray | None = None,
+    ) -> None:
+        """One drapery state: node positions (N,3) [m], wires as node pairs (W,2), tension / rupture
+        force (W,), broken flags (W,), anchor reaction forces (A,3) [N] in the order of
+        :meth:`log_drapery_static`'s anchors. Plots get every call; the 3-D geometry at most every
+        ``drapery_every`` seconds and whenever a wire breaks."""
+        if self._closed:
+            raise RuntimeError("Recording is closed")
+        nodes = _as3(node_positions, "node_positions")
+        wires = np.asarray(wire_nodes, dtype=np.int64).reshape(-1, 2)
+        ratio = np.asarray(tension_ratio, dtype=np.float64).reshape(-1)
+        brk = np.asarray(broken, dtype=bool).reshape(-1)
+        W = wires.shape[0]
+        if ratio.shape[0] != W or brk.shape[0] != W:
+            raise ValueError(f"tension_ratio and broken must have one entry per wire ({W})")
+        forces = None if anchor_forces is None else _as3(anchor_forces, "anchor_forces")
+        if forces is not None and forces.shape[0] != self._anchor_nodes.size:
+            raise ValueError(f"anchor_forces must have one row per anchor ({self._anchor_nodes.size}); "
+                             "call log_drapery_static first")
+        t, step = float(t), int(step)
+        idx = [rr.TimeColumn("sim_time", duration=[t]), rr.TimeColumn("step", sequence=[step])]
+        rec = self.stream
+
+        newly = brk & ~self._prev_broken if self._prev_broken is not None and self._prev_broken.shape == brk.shape \
+            else brk.copy()
+        if newly.any():
+            ids = np.flatnonzero(newly)
+            shown = ", ".join(f"{w} ({wires[w, 0]}-{wires[w, 1]})" for w in ids[:10])
+            more = f" and {ids.size - 10} more" if ids.size > 10 else ""
+            rec.send_columns("events/drapery", indexes=idx, columns=rr.TextLog.columns(
+                text=[f"{ids.size} wire(s) broke at t = {t:.4f} s: {shown}{more}; {int(brk.sum())} broken in all"],
+                level=["WARN"]))
+        self._prev_broken = brk.copy()
+
+        intact = ~brk
+        dp = self._drapery_plot
+        dp["t"].append(t)
+        dp["step"].append(step)
+        dp["max"].append(float(ratio[intact].max()) if intact.any() else 0.0)
+        dp["broken"].append(float(brk.sum()))
+        if forces is not None and forces.shape[0]:
+            mag = np.linalg.norm(forces, axis=1)
+            dp["fmax"].append(float(mag.max()))
+            dp["f"].append(mag)
+
+        due = (self._drapery_last_frame is None or newly.any()
+               or t - self._drapery_last_frame >= self.drapery_every * (1 - 1e-9))
+        if due:
+            self._drapery_last_frame = t
+            p = (nodes - self.origin).astype(np.float32)
+            seg = p[wires]  # (W, 2, 3)
+            rec.send_columns("world/drapery/wires", indexes=idx, columns=rr.LineStrips3D.columns(
+                strips=seg[intact], colors=tension_colors(ratio[intact])).partition([int(intact.sum())]))
+            rec.send_columns("world/drapery/broken", indexes=idx, columns=rr.LineStrips3D.columns(
+                strips=seg[brk], colors=np.tile(_BROKEN_COLOR, (int(brk.sum()), 1)),
+                radii=np.full(int(brk.sum()), rr.Radius.ui_points(2.5), np.float32)).partition([int(brk.sum())]))
+            if forces is not None and forces.shape[0]:
+                a = p[self._anchor_nodes]
+                rec.send_columns("world/drapery/anchor_forces", indexes=idx, columns=rr.Arrows3D.columns(
+                    origins=a, vectors=(forces * self.anchor_arrow_scale).astype(np.float32),
+                    colors=np.tile(_ANCHOR_COLOR, (a.shape[0], 1))).partition([a.shape[0]]))
+        if len(dp["t"]) >= self.flush_every:
+            self._flush_drapery()
+
+    def _flush_drapery(self) -> None:
+        dp = self._drapery_plot
+        if not dp["t"]:
+            return
+        rec = self.stream
+        idx = [rr.TimeColumn("sim_time", duration=np.asarray(dp["t"])),
+               rr.TimeColumn("step", sequence=np.asarray(dp["step"], dtype=np.int64))]
+        rec.send_columns("plots/drapery/max_tension_ratio", indexes=idx,
+                         columns=rr.Scalars.columns(scalars=np.asarray(dp["max"])))
+        rec.send_columns("plots/drapery/broken_wires", indexes=idx,
+                         columns=rr.Scalars.columns(scalars=np.asarray(dp["broken"])))
+        if dp["f"] and len(dp["f"]) == len(dp["t"]):
+            f = np.stack(dp["f"])  # (n, A)
+            rec.send_columns("plots/anchor_forces/max", indexes=idx,
+                             columns=rr.Scalars.columns(scalars=np.asarray(dp["fmax"])))
+            rec.send_columns("plots/anchor_forces/anchors", indexes=idx,
+                             columns=rr.Scalars.columns(scalars=f.reshape(-1)).partition([f.shape[1]] * f.shape[0]))
+        for key in dp:
+            dp[key] = []
+
+    # ------------------------------------------------------------------ gauges
+    def log_gauges(self, gauges: Iterable[Mapping[str, Any]]) -> None:
+        """Draw gauges, once: each ``{name, kind: 'plane' | 'polyline', points: (n,3)}``. A plane is the
+        polygon through its points (3 or more, in order); a polyline is drawn through its points."""
+        for gauge in gauges:
+            name = str(gauge["name"])
+            kind = str(gauge.get("kind", "polyline"))
+            pts = _as3(gauge["points"], f"gauge {name!r} points") - self.origin
+            ent = f"world/gauges/{_part(name)}"
+            if kind == "plane":
+                if pts.shape[0] < 3:
+                    raise ValueError(f"gauge {name!r}: a plane needs at least 3 points")
+                n = pts.shape[0]
+                tri = np.array([[0, k, k + 1] for k in range(1, n - 1)], dtype=np.uint32)
+                self.stream.log(ent + "/surface", rr.Mesh3D(
+                    vertex_positions=pts.astype(np.float32), triangle_indices=tri,
+                    albedo_factor=np.array([0, 200, 255, 60], np.uint8)), static=True)
+                outline = np.vstack([pts, pts[:1]])
+            elif kind == "polyline":
+                if pts.shape[0] < 2:
+                    raise ValueError(f"gauge {name!r}: a polyline needs at least 2 points")
+                outline = pts
+            else:
+                raise ValueError(f"gauge {name!r}: kind must be 'plane' or 'polyline', not {kind!r}")
+            self.stream.log(ent, rr.LineStrips3D([outline.astype(np.float32)], colors=_GAUGE_COLOR,
+                                                 radii=rr.Radius.ui_points(2.0), labels=[name], show_labels=True),
+                            static=True)
+
+    def log_gauge_crossings(self, crossings: Iterable[Mapping[str, Any]]) -> None:
+        """Gauge crossings, each ``{gauge, body (name or index), t, position (3,), velocity (3,)}`` with
+        optional ``step`` and ``kinetic_energy`` [J]: a marker at the crossing, a line in the event log
+        and the crossing speed in ``plots/gauges/<gauge>/<body>``."""
+        rows = list(crossings)
+        if not rows:
+            return
+        t = np.array([float(c["t"]) for c in rows])
+        step = np.array([int(c["step"]) if c.get("step") is not None else int(self._step_at(t[i]))
+                         for i, c in enumerate(rows)], dtype=np.int64)
+        body = [self._body_index(c["body"]) for c in rows]
+        pos = np.array([np.asarray(c["position"], dtype=np.float64).reshape(3) for c in rows])
+        vel = np.array([np.asarray(c.get("velocity", (np.nan,) * 3), dtype=np.float64).reshape(3) for c in rows])
+        speed = np.linalg.norm(vel, axis=1)
+        gauge = [str(c["gauge"]) for c in rows]
+        ke = [c.get("kinetic_energy") for c in rows]
+        labels = [f"{self._names[b]} @ {g}: {s:.2f} m/s" for b, g, s in zip(body, gauge, speed)]
+        idx = self._event_indexes(t, step)
+        rec = self.stream
+        rec.send_columns("world/gauges/crossings", indexes=idx, columns=rr.Points3D.columns(
+            positions=(pos - self.origin).astype(np.float32), colors=self._colors[body], labels=labels,
+            radii=np.full(len(rows), 0.1, np.float32)))
+        text = [f"{self._names[b]} crossed gauge {g} at t = {ti:.4f} s, ({x:.2f}, {y:.2f}, {z:.2f}) m, "
+                f"speed {s:.2f} m/s" + (f", kinetic energy {float(e) / 1e3:.2f} kJ" if e is not None else "")
+                for b, g, ti, (x, y, z), s, e in zip(body, gauge, t, pos, speed, ke)]
+        rec.send_columns("events/gauges", indexes=idx, columns=rr.TextLog.columns(text=text, level=["INFO"] * len(text)))
+        keys = sorted(set(zip(gauge, body)))
+        for g, b in keys:
+            sel = np.array([gg == g and bb == b for gg, bb in zip(gauge, body)])
+            rec.send_columns(f"plots/gauges/{_part(g)}/{_part(self._names[b])}",
+                             indexes=self._event_indexes(t[sel], step[sel]),
+                             columns=rr.Scalars.columns(scalars=speed[sel]))
+
+    # ------------------------------------------------------------------ comparison layer
+    def simulated_positions(self, body: int | str, t: np.ndarray) -> np.ndarray:
+        """The recorded (sampled) centre of mass of a posed body at times t, linearly interpolated
+        between samples; NaN outside the sampled time span. (n,3) float64, world frame."""
+        b = self._body_index(body)
+        j = np.flatnonzero(self._posed == b)
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        out = np.full((t.size, 3), np.nan)
+        if j.size == 0 or not self._hist_t:
+            return out
+        ts = np.asarray(self._hist_t)
+        ps = np.stack(self._hist_pos)[:, j[0]]  # (n_samples, 3)
+        inside = (t >= ts[0] - 1e-12) & (t <= ts[-1] + 1e-12)
+        for c in range(3):
+            out[inside, c] = np.interp(t[inside], ts, ps[:, c])
+        return out
+
+    def log_measured(self, body: int | str, t: np.ndarray, positions: np.ndarray,
+                     simulated: np.ndarray | None = None, label: str = "measured") -> np.ndarray:
+        """Measured positions of one body at times t (M,) beside the simulated ones: the measured
+        points (and whole path), residual vectors simulated -> measured at each measured sample, and the
+        error series |measured - simulated| [m]. ``simulated`` (M,3) defaults to the recorded samples
+        interpolated at t (so call this after the run's samples). Returns the residuals (M,3), NaN
+        where there is no simulated position."""
+        b = self._body_index(body)
+        name = _part(self._names[b])
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        meas = _as3(positions, "positions")
+        if meas.shape[0] != t.size:
+            raise ValueError("positions must have one row per time")
+        order = np.argsort(t, kind="stable")
+        t, meas = t[order], meas[order]
+        sim = self.simulated_positions(b, t) if simulated is None else _as3(simulated, "simulated")[order]
+        residual = meas - sim
+        idx = self._event_indexes(t)
+        rec = self.stream
+        rec.log(f"world/measured/{name}/path", rr.LineStrips3D(
+            [(meas - self.origin).astype(np.float32)], colors=_MEASURED_COLOR, radii=rr.Radius.ui_points(1.0),
+            labels=[f"{self._names[b]} {label}"]), static=True)
+        rec.send_columns(f"world/measured/{name}", indexes=idx, columns=rr.Points3D.columns(
+            positions=(meas - self.origin).astype(np.float32), colors=np.tile(_MEASURED_COLOR, (t.size, 1)),
+            radii=np.full(t.size, 0.06, np.float32)))
+        ok = np.all(np.isfinite(residual), axis=1)
+        if ok.any():
+            okidx = self._event_indexes(t[ok])
+            rec.send_columns(f"world/residuals/{name}", indexes=okidx, columns=rr.Arrows3D.columns(
+                origins=(sim[ok] - self.origin).astype(np.float32), vectors=residual[ok].astype(np.float32),
+                colors=np.tile(_RESIDUAL_COLOR, (int(ok.sum()), 1))))
+            rec.send_columns(f"plots/error/{name}", indexes=okidx,
+                             columns=rr.Scalars.columns(scalars=np.linalg.norm(residual[ok], axis=1)))
+        out = np.empty_like(residual)
+        out[order] = residual
+        return out
 
     # ------------------------------------------------------------------ output
     def _reset_buffers(self) -> None:
@@ -311,11 +732,13 @@ class Recording:
         self._pos: list[np.ndarray] = []
         self._quat: list[np.ndarray] = []
         self._speed: list[np.ndarray] = []
-        self._ke: list[np.ndarray] = []
+        self._ke_tr: list[np.ndarray] = []
+        self._ke_rot: list[np.ndarray] = []
         self._height: list[np.ndarray] = []
         self._particles: list[np.ndarray] = []
         self._trail: list[np.ndarray | None] = []
         self._energy: dict[str, tuple[list[int], list[float]]] = {}
+        self._drift: list[tuple[int, float]] = []
 
     def _indexes(self, rows: np.ndarray | slice = slice(None)) -> list[rr.TimeColumn]:
         t = np.asarray(self._t, dtype=np.float64)[rows]
@@ -324,6 +747,7 @@ class Recording:
 
     def flush(self) -> None:
         """Send the buffered samples to the file."""
+        self._flush_drapery()
         n = len(self._t)
         if n == 0:
             return
@@ -333,18 +757,20 @@ class Recording:
         if P.size:
             pos = np.stack(self._pos)  # (n, P, 3)
             quat = np.stack(self._quat)  # (n, P, 4) xyzw
-            speed, ke, height = np.stack(self._speed), np.stack(self._ke), np.stack(self._height)
+            speed, height = np.stack(self._speed), np.stack(self._height)
+            ke_tr, ke_rot = np.stack(self._ke_tr), np.stack(self._ke_rot)
             for j, b in enumerate(P):
-                name = rr.escape_entity_path_part(self._names[b])
+                name = _part(self._names[b])
                 rec.send_columns(
                     self._entities[b],
                     indexes=idx,
                     columns=rr.Transform3D.columns(translation=pos[:, j], quaternion=quat[:, j]),
                 )
                 rec.send_columns(f"plots/speed/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=speed[:, j]))
-                rec.send_columns(
-                    f"plots/kinetic_energy/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=ke[:, j])
-                )
+                for term, vals in (("translational", ke_tr[:, j]), ("rotational", ke_rot[:, j]),
+                                   ("total", ke_tr[:, j] + ke_rot[:, j])):
+                    rec.send_columns(f"plots/kinetic_energy/{name}/{term}", indexes=idx,
+                                     columns=rr.Scalars.columns(scalars=vals))
                 rec.send_columns(
                     f"plots/height/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=height[:, j])
                 )
@@ -363,16 +789,20 @@ class Recording:
                 rec.send_columns(
                     "world/trails",
                     indexes=self._indexes(rows),
-                    columns=rr.LineStrips3D.columns(strips=list(segs.astype(np.float32)), colors=colors).partition(
+                    columns=rr.LineStrips3D.columns(strips=segs.astype(np.float32), colors=colors).partition(
                         [P.size] * rows.size
                     ),
                 )
         for term, (rows, vals) in self._energy.items():
             rec.send_columns(
-                f"plots/energy/{rr.escape_entity_path_part(term)}",
+                f"plots/energy/{_part(term)}",
                 indexes=self._indexes(np.asarray(rows, dtype=np.int64)),
                 columns=rr.Scalars.columns(scalars=np.asarray(vals, dtype=np.float64)),
             )
+        if self._drift:
+            rows_d = np.array([r for r, _ in self._drift], dtype=np.int64)
+            rec.send_columns("plots/energy_drift/drift", indexes=self._indexes(rows_d),
+                             columns=rr.Scalars.columns(scalars=np.array([d for _, d in self._drift])))
         self._reset_buffers()
 
     def close(self) -> None:
