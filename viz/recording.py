@@ -71,7 +71,7 @@ if TYPE_CHECKING:  # the model is plain numpy; no import of the engine at run ti
     from tdem.model import Model
 
 __all__ = ["Recording", "default_blueprint", "body_entity", "quat_wxyz_to_xyzw", "tension_colors",
-           "HISTORY_ENTITIES"]
+           "gauge_drawing", "HISTORY_ENTITIES"]
 
 _PALETTE = np.array(
     [
@@ -86,6 +86,7 @@ _SLOPE_PALETTE = np.array(
     dtype=np.uint8,
 )
 _BROKEN_COLOR = np.array([255, 0, 40, 255], dtype=np.uint8)
+_UNKNOWN_COLOR = np.array([160, 160, 160, 255], dtype=np.uint8)
 _ANCHOR_COLOR = np.array([40, 40, 40, 255], dtype=np.uint8)
 _MEASURED_COLOR = np.array([255, 255, 255, 255], dtype=np.uint8)
 _RESIDUAL_COLOR = np.array([255, 60, 200, 255], dtype=np.uint8)
@@ -201,6 +202,46 @@ def _as3(a: Any, name: str) -> np.ndarray:
     return arr
 
 
+def _plane_in_box(point: np.ndarray, normal: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The convex polygon (k,3), in order, where the plane (point, normal) cuts the box [lo, hi];
+    empty (0,3) when it misses the box."""
+    n = np.asarray(normal, dtype=np.float64) / np.linalg.norm(normal)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    d = (corners - point) @ n
+    pts = []
+    for i in range(8):
+        for j in range(i + 1, 8):
+            if np.count_nonzero(corners[i] != corners[j]) != 1:
+                continue  # not a box edge
+            if d[i] == 0:
+                pts.append(corners[i])
+            if (d[i] < 0 < d[j]) or (d[j] < 0 < d[i]):
+                pts.append(corners[i] + (corners[j] - corners[i]) * d[i] / (d[i] - d[j]))
+    if len(pts) < 3:
+        return np.zeros((0, 3))
+    pts = np.unique(np.round(np.array(pts), 12), axis=0)
+    c = pts.mean(axis=0)
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    ang = np.arctan2((pts - c) @ v, (pts - c) @ u)
+    return pts[np.argsort(ang)]
+
+
+def gauge_drawing(gauge: Any, lo: np.ndarray, hi: np.ndarray) -> dict:
+    """A drawable ``{name, kind, points}`` from a gauge: a mapping with ``points`` is returned as it is;
+    a ``tdem.gauges.Gauge``-like object (kind 'plane' with point and normal, or 'polyline' with plan
+    points (P,2)) becomes the plane's polygon inside the box [lo, hi] (the slope's bounds), or a
+    vertical curtain over the polyline from lo[2] to hi[2]."""
+    if isinstance(gauge, Mapping):
+        return dict(gauge)
+    name, kind = str(gauge.name), str(gauge.kind)
+    if kind == "plane":
+        return {"name": name, "kind": "plane", "points": _plane_in_box(gauge.point, gauge.normal, lo, hi)}
+    pts = np.asarray(gauge.points, dtype=np.float64).reshape(-1, 2)
+    return {"name": name, "kind": "curtain", "points": pts, "bottom": float(lo[2]), "top": float(hi[2])}
+
+
 class Recording:
     """A Rerun ``.rrd`` recording of one run.
 
@@ -221,6 +262,8 @@ class Recording:
     drapery_every: least simulated time [s] between two drapery geometry frames (0: every call).
     anchor_arrow_scale: length of the anchor force arrows [m per N] (default 1 m per 10 kN).
     arrow_seconds: the impact velocity arrows are the velocity times this [s].
+    bodies: indices of the bodies drawn and plotted per sample (default: all); leave out the drapery's
+        node bodies, which :meth:`log_drapery` draws as wires.
     """
 
     def __init__(
@@ -242,6 +285,7 @@ class Recording:
         drapery_every: float = 0.05,
         anchor_arrow_scale: float = 1e-4,
         arrow_seconds: float = 0.1,
+        bodies: Sequence[int] | None = None,
     ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -266,9 +310,13 @@ class Recording:
 
         B = model.body_count
         counts = np.asarray(model.body_sphere_count)
-        posed = (counts > 1) | (B <= max_posed_bodies)
-        self._posed = np.flatnonzero(posed)
-        self._unposed = np.flatnonzero(~posed)
+        shown = np.ones(B, dtype=bool)
+        if bodies is not None:
+            shown[:] = False
+            shown[np.asarray(list(bodies), dtype=np.int64)] = True
+        posed = (counts > 1) | (int(shown.sum()) <= max_posed_bodies)
+        self._posed = np.flatnonzero(posed & shown)
+        self._unposed = np.flatnonzero(~posed & shown)
         self._names = [str(n) for n in model.body_names]
         self._entities = [body_entity(self._names[b]) for b in range(B)]
         self._colors = _PALETTE[np.arange(B) % len(_PALETTE)]
@@ -524,21 +572,23 @@ class Recording:
         step: int,
         node_positions: np.ndarray,
         wire_nodes: np.ndarray,
-        tension_ratio: np.ndarray,
-        broken: np.ndarray,
+        tension_ratio: np.ndarray | None,
+        broken: np.ndarray | None = None,
         anchor_forces: np.ndarray | None = None,
     ) -> None:
         """One drapery state: node positions (N,3) [m], wires as node pairs (W,2), tension / rupture
-        force (W,), broken flags (W,), anchor reaction forces (A,3) [N] in the order of
+        force (W,) (None: not known, wires drawn grey), broken flags (W,) (None: none broken), anchor
+        reaction forces (A,3) [N] in the order of
         :meth:`log_drapery_static`'s anchors. Plots get every call; the 3-D geometry at most every
         ``drapery_every`` seconds and whenever a wire breaks."""
         if self._closed:
             raise RuntimeError("Recording is closed")
         nodes = _as3(node_positions, "node_positions")
         wires = np.asarray(wire_nodes, dtype=np.int64).reshape(-1, 2)
-        ratio = np.asarray(tension_ratio, dtype=np.float64).reshape(-1)
-        brk = np.asarray(broken, dtype=bool).reshape(-1)
         W = wires.shape[0]
+        known = tension_ratio is not None
+        ratio = np.asarray(tension_ratio, dtype=np.float64).reshape(-1) if known else np.zeros(W)
+        brk = np.asarray(broken, dtype=bool).reshape(-1) if broken is not None else np.zeros(W, dtype=bool)
         if ratio.shape[0] != W or brk.shape[0] != W:
             raise ValueError(f"tension_ratio and broken must have one entry per wire ({W})")
         forces = None if anchor_forces is None else _as3(anchor_forces, "anchor_forces")
@@ -564,7 +614,7 @@ class Recording:
         dp = self._drapery_plot
         dp["t"].append(t)
         dp["step"].append(step)
-        dp["max"].append(float(ratio[intact].max()) if intact.any() else 0.0)
+        dp["max"].append(float(ratio[intact].max()) if (intact.any() and known) else np.nan)
         dp["broken"].append(float(brk.sum()))
         if forces is not None and forces.shape[0]:
             mag = np.linalg.norm(forces, axis=1)
@@ -577,8 +627,9 @@ class Recording:
             self._drapery_last_frame = t
             p = (nodes - self.origin).astype(np.float32)
             seg = p[wires]  # (W, 2, 3)
+            colors = tension_colors(ratio[intact]) if known else np.tile(_UNKNOWN_COLOR, (int(intact.sum()), 1))
             rec.send_columns("world/drapery/wires", indexes=idx, columns=rr.LineStrips3D.columns(
-                strips=seg[intact], colors=tension_colors(ratio[intact])).partition([int(intact.sum())]))
+                strips=seg[intact], colors=colors).partition([int(intact.sum())]))
             rec.send_columns("world/drapery/broken", indexes=idx, columns=rr.LineStrips3D.columns(
                 strips=seg[brk], colors=np.tile(_BROKEN_COLOR, (int(brk.sum()), 1)),
                 radii=np.full(int(brk.sum()), rr.Radius.ui_points(2.5), np.float32)).partition([int(brk.sum())]))
@@ -611,14 +662,45 @@ class Recording:
             dp[key] = []
 
     # ------------------------------------------------------------------ gauges
-    def log_gauges(self, gauges: Iterable[Mapping[str, Any]]) -> None:
-        """Draw gauges, once: each ``{name, kind: 'plane' | 'polyline', points: (n,3)}``. A plane is the
-        polygon through its points (3 or more, in order); a polyline is drawn through its points."""
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        m = self.model
+        pts = np.asarray(m.vertices) if m.facet_count else np.asarray(m.body_position).reshape(-1, 3)
+        if pts.size == 0:
+            return -np.ones(3), np.ones(3)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        pad = 0.02 * float(np.max(hi - lo)) + 0.5
+        return lo - pad, hi + pad
+
+    def log_gauges(self, gauges: Iterable[Any]) -> None:
+        """Draw gauges, once: each ``{name, kind: 'plane' | 'polyline', points: (n,3)}`` (a plane is the
+        polygon through its points, 3 or more in order; a polyline is drawn through its points), or
+        ``{name, kind: 'curtain', points: (n,2), bottom, top}`` (a vertical curtain over a plan
+        polyline), or a ``tdem.gauges.Gauge`` (see :func:`gauge_drawing`)."""
+        lo, hi = self._bounds()
         for gauge in gauges:
+            gauge = gauge_drawing(gauge, lo, hi)
             name = str(gauge["name"])
             kind = str(gauge.get("kind", "polyline"))
-            pts = _as3(gauge["points"], f"gauge {name!r} points") - self.origin
             ent = f"world/gauges/{_part(name)}"
+            if kind == "curtain":
+                plan = np.asarray(gauge["points"], dtype=np.float64)
+                plan = plan.reshape(-1, plan.shape[-1])[:, :2]
+                if plan.shape[0] < 2:
+                    raise ValueError(f"gauge {name!r}: a polyline needs at least 2 points")
+                z0, z1 = float(gauge.get("bottom", lo[2])), float(gauge.get("top", hi[2]))
+                n = plan.shape[0]
+                bottom = np.column_stack([plan, np.full(n, z0)]) - self.origin
+                top = np.column_stack([plan, np.full(n, z1)]) - self.origin
+                tri = np.array([[k, k + 1, n + k] for k in range(n - 1)]
+                               + [[k + 1, n + k + 1, n + k] for k in range(n - 1)], dtype=np.uint32)
+                self.stream.log(ent + "/surface", rr.Mesh3D(
+                    vertex_positions=np.vstack([bottom, top]).astype(np.float32), triangle_indices=tri,
+                    albedo_factor=np.array([0, 200, 255, 60], np.uint8)), static=True)
+                self.stream.log(ent, rr.LineStrips3D([bottom.astype(np.float32), top.astype(np.float32)],
+                                                     colors=_GAUGE_COLOR, radii=rr.Radius.ui_points(2.0),
+                                                     labels=[name, name], show_labels=True), static=True)
+                continue
+            pts = _as3(gauge["points"], f"gauge {name!r} points") - self.origin
             if kind == "plane":
                 if pts.shape[0] < 3:
                     raise ValueError(f"gauge {name!r}: a plane needs at least 3 points")
@@ -638,11 +720,11 @@ class Recording:
                                                  radii=rr.Radius.ui_points(2.0), labels=[name], show_labels=True),
                             static=True)
 
-    def log_gauge_crossings(self, crossings: Iterable[Mapping[str, Any]]) -> None:
+    def log_gauge_crossings(self, crossings: Iterable[Any]) -> None:
         """Gauge crossings, each ``{gauge, body (name or index), t, position (3,), velocity (3,)}`` with
-        optional ``step`` and ``kinetic_energy`` [J]: a marker at the crossing, a line in the event log
-        and the crossing speed in ``plots/gauges/<gauge>/<body>``."""
-        rows = list(crossings)
+        optional ``step`` and ``kinetic_energy`` [J] (or a ``tdem.gauges.Crossing``): a marker at the
+        crossing, a line in the event log and the crossing speed in ``plots/gauges/<gauge>/<body>``."""
+        rows = [c if isinstance(c, Mapping) else c.as_dict() for c in crossings]
         if not rows:
             return
         t = np.array([float(c["t"]) for c in rows])

@@ -1,0 +1,272 @@
+"""The recording's event, drapery, gauge and comparison layers and its blueprint, with synthetic data
+read back from the .rrd."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from test_viz_recording import _column, _read, tiny_model
+from viz.recording import Recording, tension_colors
+
+rr_chunk = pytest.importorskip("rerun.chunk")
+
+DT = 1e-3  # time step of the synthetic samples: 10 steps per 0.01 s sample
+
+
+def _rows(batches, name):
+    """[(sim_time_ns, step, value)] of one column over all chunks, in time order."""
+    out = []
+    for _, b in batches:
+        if name not in b.schema.names:
+            continue
+        vals = b.column(name).to_pylist()
+        if "step" in b.schema.names:  # static rows have no time
+            steps = b.column("step").to_pylist()
+            ns = b.column("sim_time").cast(pa.int64()).to_pylist()
+        else:
+            steps = ns = [-1] * len(vals)
+        out += list(zip(ns, steps, vals))
+    return sorted(out, key=lambda r: (r[0], r[1]))
+
+
+def _linear_samples(rec, n=6, v=(1.0, 0.0, -2.0)):
+    """Both bodies move at constant velocity v from their model positions; one sample per 0.01 s."""
+    model = rec.model
+    q = np.tile([1.0, 0, 0, 0], (2, 1))
+    for k in range(n):
+        t = 0.01 * k
+        pos = model.body_position + np.asarray(v) * t
+        rec.log_sample(t, 10 * k, pos, q, np.tile(v, (2, 1)), np.zeros((2, 3)), {"total": 1.0})
+
+
+def blueprint_views(path):
+    """{display name: (class identifier, space origin)} and the container kinds of the blueprint."""
+    reader = rr_chunk.RrdReader(path)
+    (bp,) = reader.blueprints()
+    views: dict[str, dict] = {}
+    kinds = []
+    for chunk in reader.stream(store=bp):
+        b = chunk.to_record_batch()
+        ent = chunk.entity_path
+        for name in b.schema.names:
+            if name.startswith("ViewBlueprint:"):
+                views.setdefault(ent, {})[name.split(":")[1]] = b.column(name).to_pylist()[0][0]
+            if name == "ContainerBlueprint:container_kind":
+                kinds.append(b.column(name).to_pylist()[0][0])
+    return {v["display_name"]: (v["class_identifier"], v["space_origin"]) for v in views.values()}, kinds
+
+
+def test_impacts_are_events_at_their_start_time(tmp_path):
+    path = tmp_path / "impacts.rrd"
+    with Recording(path, tiny_model(), dt=DT) as rec:
+        rec.log_static()
+        _linear_samples(rec, n=3)
+        impacts = np.zeros((2, 18))
+        impacts[0, :12] = [0, 0.0123, 0.0151, 0.5, 0.2, 1.0, 0, 0, -6, 1.5, 0, 2.0]
+        impacts[1, :12] = [1, 0.0170, 0.0190, 2.0, 0.0, 1.5, 3, 0, -4, 0, 0, 0]
+        rec.log_impacts(impacts)
+        rec.log_impacts(np.zeros((0, 18)))  # nothing ended since the last sample: nothing logged
+    ents, _ = _read(path)
+    pts = _rows(ents["/world/impacts"], "Points3D:positions")
+    assert [(ns, step) for ns, step, _ in pts] == [(12_300_000, 12), (17_000_000, 17)]
+    np.testing.assert_allclose([p[2][0] for p in pts], [[0.5, 0.2, 1.0], [2.0, 0.0, 1.5]], atol=1e-6)
+    labels = [r[2][0] for r in _rows(ents["/world/impacts"], "Points3D:labels")]
+    assert labels == ["ball: 6.00 -> 2.50 m/s", "rock 1: 5.00 -> 0.00 m/s"]
+    inc = _rows(ents["/world/impacts/incoming"], "Arrows3D:vectors")
+    out = _rows(ents["/world/impacts/outgoing"], "Arrows3D:vectors")
+    org = _rows(ents["/world/impacts/incoming"], "Arrows3D:origins")
+    np.testing.assert_allclose(inc[0][2][0], [0, 0, -0.6], atol=1e-6)  # 0.1 s of the incoming velocity
+    np.testing.assert_allclose(org[0][2][0], [0.5, 0.2, 1.6], atol=1e-6)  # ... ending at the impact point
+    np.testing.assert_allclose(out[0][2][0], [0.15, 0, 0.2], atol=1e-6)
+    text = [r[2][0] for r in _rows(ents["/events/impacts"], "TextLog:text")]
+    assert len(text) == 2 and "ball" in text[0] and "6.00 -> 2.50 m/s" in text[0]
+    s_in = _rows(ents["/plots/impacts/rock\\ 1/speed_in"], "Scalars:scalars")
+    s_out = _rows(ents["/plots/impacts/ball/speed_out"], "Scalars:scalars")
+    assert [r[2][0] for r in s_in] == [pytest.approx(5.0)] and s_in[0][:2] == (17_000_000, 17)
+    assert [r[2][0] for r in s_out] == [pytest.approx(2.5)]
+
+
+def _drapery_grid():
+    """A 3 x 2 node grid (x = 0, 1, 2; y = 0, 1) with 7 wires; nodes 0 and 1 are the anchors."""
+    nodes = np.array([[x, y, 5.0] for x in (0.0, 1.0, 2.0) for y in (0.0, 1.0)])
+    wires = np.array([[0, 1], [2, 3], [4, 5], [0, 2], [2, 4], [1, 3], [3, 5]])
+    return nodes, wires
+
+
+def test_drapery_wires_coloured_by_tension_with_breaks_and_anchor_forces(tmp_path):
+    path = tmp_path / "drapery.rrd"
+    nodes0, wires = _drapery_grid()
+    W = len(wires)
+    frames = []
+    with Recording(path, tiny_model(), drapery=True, drapery_every=0.02, anchor_arrow_scale=1e-3) as rec:
+        rec.log_static()
+        rec.log_drapery_static([0, 1], nodes0)
+        for k in range(5):  # t = 0, 0.01, ..., 0.04; wire 4 breaks at t = 0.03
+            t = 0.01 * k
+            nodes = nodes0 + np.array([0.0, 0.0, -0.1 * k])
+            ratio = np.linspace(0.0, 1.2, W) * (k + 1) / 5
+            broken = np.zeros(W, bool)
+            broken[4] = k >= 3
+            forces = np.array([[0.0, 0.0, 100.0 * k], [10.0 * k, 0.0, 0.0]])
+            rec.log_drapery(t, 10 * k, nodes, wires, ratio, broken, forces)
+            frames.append((t, nodes, ratio, broken, forces))
+    ents, _ = _read(path)
+    for e in ("/world/drapery/wires", "/world/drapery/broken", "/world/drapery/anchors",
+              "/world/drapery/anchor_forces", "/plots/drapery/max_tension_ratio", "/plots/drapery/broken_wires",
+              "/plots/anchor_forces/max", "/plots/anchor_forces/anchors", "/events/drapery"):
+        assert e in ents, e
+    # geometry: frames at t = 0, 0.02 (drapery_every) and 0.03 (a wire broke; t = 0.04 is only 0.01
+    # after that frame): one batch of all intact wires per frame
+    strips = _rows(ents["/world/drapery/wires"], "LineStrips3D:strips")
+    colors = _rows(ents["/world/drapery/wires"], "LineStrips3D:colors")
+    assert [r[1] for r in strips] == [0, 20, 30]
+    for (ns, step, segs), (_, _, cols) in zip(strips, colors):
+        t, nodes, ratio, broken, _ = frames[step // 10]
+        intact = np.flatnonzero(~broken)
+        assert len(segs) == intact.size
+        np.testing.assert_allclose(np.array(segs), nodes[wires[intact]], atol=1e-6)
+        rgba = [int.from_bytes(bytes(c), "big") for c in tension_colors(ratio[intact])]
+        assert [int(c) for c in cols] == rgba
+    brk = _rows(ents["/world/drapery/broken"], "LineStrips3D:strips")
+    assert [len(r[2]) for r in brk] == [0, 0, 1]
+    np.testing.assert_allclose(np.array(brk[2][2][0]), frames[3][1][wires[4]], atol=1e-6)
+    # the tension colour ramp runs from dark blue (slack) to dark red (rupture), clipped beyond
+    c = tension_colors([0.0, 0.5, 1.0, 2.0])
+    assert c[0, 2] > c[0, 0] and c[2, 0] > c[2, 2] and np.array_equal(c[2], c[3])
+    # anchors and their force arrows (1 mm per N)
+    anchors = _rows(ents["/world/drapery/anchors"], "Points3D:positions")
+    np.testing.assert_allclose(anchors[0][2], nodes0[:2], atol=1e-6)
+    arrows = _rows(ents["/world/drapery/anchor_forces"], "Arrows3D:vectors")
+    np.testing.assert_allclose(arrows[1][2], frames[2][4] * 1e-3, atol=1e-6)
+    origins = _rows(ents["/world/drapery/anchor_forces"], "Arrows3D:origins")
+    np.testing.assert_allclose(origins[1][2], frames[2][1][:2], atol=1e-6)
+    # plots get every call: the largest ratio of the intact wires, the number broken, anchor forces
+    mx = _rows(ents["/plots/drapery/max_tension_ratio"], "Scalars:scalars")
+    assert [r[1] for r in mx] == [0, 10, 20, 30, 40]
+    for (_, step, v), (t, _, ratio, broken, forces) in zip(mx, frames):
+        assert v[0] == pytest.approx(ratio[~broken].max())
+    assert [r[2][0] for r in _rows(ents["/plots/drapery/broken_wires"], "Scalars:scalars")] == [0, 0, 0, 1, 1]
+    fa = _rows(ents["/plots/anchor_forces/anchors"], "Scalars:scalars")
+    np.testing.assert_allclose(fa[4][2], [400.0, 40.0])
+    fmax = _rows(ents["/plots/anchor_forces/max"], "Scalars:scalars")
+    assert [r[2][0] for r in fmax] == [0.0, 100.0, 200.0, 300.0, 400.0]
+    # the rupture is an event at the time it was seen
+    ev = _rows(ents["/events/drapery"], "TextLog:text")
+    assert len(ev) == 1 and ev[0][1] == 30 and "1 wire(s) broke" in ev[0][2][0] and "4 (2-4)" in ev[0][2][0]
+
+
+def test_drapery_input_errors(tmp_path):
+    nodes, wires = _drapery_grid()
+    with Recording(tmp_path / "x.rrd", tiny_model(), blueprint=False) as rec:
+        with pytest.raises(ValueError, match="one entry per wire"):
+            rec.log_drapery(0.0, 0, nodes, wires, np.zeros(3), np.zeros(7, bool))
+        with pytest.raises(ValueError, match="one row per anchor"):
+            rec.log_drapery(0.0, 0, nodes, wires, np.zeros(7), np.zeros(7, bool), np.zeros((2, 3)))
+        rec.log_drapery(0.0, 0, nodes, wires, None)  # tension not known yet: grey wires, no maximum
+    ents, _ = _read(tmp_path / "x.rrd")
+    cols = _rows(ents["/world/drapery/wires"], "LineStrips3D:colors")[0][2]
+    assert len(set(cols)) == 1
+
+
+def test_gauges_and_crossings(tmp_path):
+    path = tmp_path / "gauges.rrd"
+    model = tiny_model()  # slope bounds: x, y in [-2, 2], z = 0
+    plane = SimpleNamespace(name="toe", kind="plane", point=np.array([1.0, 0, 0]), normal=np.array([1.0, 0, 0]))
+    curtain = SimpleNamespace(name="barrier", kind="polyline", points=np.array([[-1.0, 1.0], [1.0, 1.0]]))
+    with Recording(path, model, gauges=True, dt=DT) as rec:
+        rec.log_static()
+        _linear_samples(rec, n=3)
+        rec.log_gauges([
+            {"name": "portal", "kind": "plane", "points": [[0, -1, 0], [0, 1, 0], [0, 1, 2], [0, -1, 2]]},
+            {"name": "ditch", "kind": "polyline", "points": [[-2, 1.5, 0], [2, 1.5, 0]]},
+            plane, curtain,
+        ])
+        rec.log_gauge_crossings([
+            {"gauge": "portal", "body": "rock 1", "t": 0.0155, "position": [0, 0, 1.2], "velocity": [3, 0, -4],
+             "kinetic_energy": 500.0},
+            SimpleNamespace(as_dict=lambda: {"gauge": "toe", "body": 0, "t": 0.018, "position": [1, 0, 0.3],
+                                             "velocity": [1, 0, 0]}),
+        ])
+        with pytest.raises(ValueError, match="kind must be"):
+            rec.log_gauges([{"name": "x", "kind": "circle", "points": [[0, 0, 0]] * 3}])
+    ents, _ = _read(path)
+    for e in ("/world/gauges/portal", "/world/gauges/portal/surface", "/world/gauges/ditch", "/world/gauges/toe",
+              "/world/gauges/barrier", "/world/gauges/barrier/surface", "/world/gauges/crossings",
+              "/events/gauges", "/plots/gauges/portal/rock\\ 1", "/plots/gauges/toe/ball"):
+        assert e in ents, e
+    portal = np.array(_rows(ents["/world/gauges/portal"], "LineStrips3D:strips")[0][2][0])
+    assert portal.shape == (5, 3) and np.allclose(portal[0], portal[-1])  # a closed outline
+    ditch = np.array(_rows(ents["/world/gauges/ditch"], "LineStrips3D:strips")[0][2][0])
+    np.testing.assert_allclose(ditch, [[-2, 1.5, 0], [2, 1.5, 0]])
+    # a tdem Gauge plane becomes its polygon inside the slope's (padded) bounds
+    toe = np.array(_rows(ents["/world/gauges/toe/surface"], "Mesh3D:vertex_positions")[0][2])
+    assert toe.shape[0] == 4 and np.allclose(toe[:, 0], 1.0, atol=1e-6)
+    assert toe[:, 1].min() < -2 and toe[:, 1].max() > 2 and toe[:, 2].min() < 0 < toe[:, 2].max()
+    curtain_v = np.array(_rows(ents["/world/gauges/barrier/surface"], "Mesh3D:vertex_positions")[0][2])
+    assert curtain_v.shape == (4, 3) and np.allclose(curtain_v[:, 1], 1.0)
+    cross = _rows(ents["/world/gauges/crossings"], "Points3D:positions")
+    assert [(r[0], r[1]) for r in cross] == [(15_500_000, 16), (18_000_000, 18)]
+    np.testing.assert_allclose(cross[0][2][0], [0, 0, 1.2], atol=1e-6)
+    text = [r[2][0] for r in _rows(ents["/events/gauges"], "TextLog:text")]
+    assert "rock 1 crossed gauge portal" in text[0] and "5.00 m/s" in text[0] and "0.50 kJ" in text[0]
+    assert _rows(ents["/plots/gauges/portal/rock\\ 1"], "Scalars:scalars")[0][2][0] == pytest.approx(5.0)
+
+
+def test_measured_beside_model_with_residuals_and_error(tmp_path):
+    path = tmp_path / "compare.rrd"
+    v = np.array([1.0, 0.0, -2.0])
+    offset = np.array([0.03, -0.04, 0.0])  # |offset| = 5 cm
+    with Recording(path, tiny_model(), comparison=True, dt=DT) as rec:
+        rec.log_static()
+        _linear_samples(rec, n=6, v=v)  # samples at 0 ... 0.05 s
+        t = np.array([0.025, 0.005, 0.0375, 0.2])  # unsorted; the last is past the run
+        truth = rec.model.body_position[1] + v * t[:, None]
+        res = rec.log_measured("rock 1", t, truth + offset)
+        sim = rec.simulated_positions(1, [0.0125])
+    np.testing.assert_allclose(sim[0], rec.model.body_position[1] + v * 0.0125, atol=1e-12)
+    np.testing.assert_allclose(res[:3], np.tile(offset, (3, 1)), atol=1e-12)  # linear motion: exact
+    assert np.all(np.isnan(res[3]))
+    ents, _ = _read(path)
+    for e in ("/world/measured/rock\\ 1", "/world/measured/rock\\ 1/path", "/world/residuals/rock\\ 1",
+              "/plots/error/rock\\ 1"):
+        assert e in ents, e
+    meas = _rows(ents["/world/measured/rock\\ 1"], "Points3D:positions")
+    assert [r[1] for r in meas] == [5, 25, 38, 200]  # steps from dt, in time order
+    arrows = _rows(ents["/world/residuals/rock\\ 1"], "Arrows3D:vectors")
+    origins = _rows(ents["/world/residuals/rock\\ 1"], "Arrows3D:origins")
+    assert len(arrows) == 3  # none where there is no simulated position
+    for (ns, step, vec), (_, _, org) in zip(arrows, origins):
+        tt = ns * 1e-9
+        np.testing.assert_allclose(vec[0], offset, atol=1e-6)
+        np.testing.assert_allclose(org[0], rec.model.body_position[1] + v * tt, atol=1e-5)
+    err = _rows(ents["/plots/error/rock\\ 1"], "Scalars:scalars")
+    assert [r[2][0] for r in err] == [pytest.approx(0.05)] * 3
+    path_pts = np.array(_rows(ents["/world/measured/rock\\ 1/path"], "LineStrips3D:strips")[0][2][0])
+    assert path_pts.shape == (4, 3)
+    with pytest.raises(ValueError, match="no body named"):
+        Recording(tmp_path / "y.rrd", tiny_model(), blueprint=False).log_measured("nope", [0.0], [[0, 0, 0]])
+
+
+def test_blueprint_opens_on_the_3d_view_beside_the_plots(tmp_path):
+    plain, full = tmp_path / "plain.rrd", tmp_path / "full.rrd"
+    for path, flags in ((plain, {}), (full, dict(drapery=True, gauges=True, comparison=True))):
+        with Recording(path, tiny_model(), **flags) as rec:
+            rec.log_static()
+    views, kinds = blueprint_views(plain)
+    assert views["world"] == ("3D", "/world")
+    assert views["events"] == ("TextLog", "/events")
+    for name, origin in (("energy balance [J]", "/plots/energy"), ("energy drift [J]", "/plots/energy_drift"),
+                         ("speed [m/s]", "/plots/speed"), ("kinetic energy [J]", "/plots/kinetic_energy"),
+                         ("height [m]", "/plots/height"), ("impacts [m/s]", "/plots/impacts")):
+        assert views[name] == ("TimeSeries", origin)
+    assert not any("anchor" in v or "error" in v for v in views)
+    assert sorted(set(kinds)) == [1, 2, 3]  # tabs, horizontal (3-D | plots), vertical (plots / events)
+    views, _ = blueprint_views(full)
+    assert views["anchor forces [N]"] == ("TimeSeries", "/plots/anchor_forces")
+    assert views["wire tension / rupture [-]"] == ("TimeSeries", "/plots/drapery")
+    assert views["gauge crossings [m/s]"] == ("TimeSeries", "/plots/gauges")
+    assert views["error |measured - model| [m]"] == ("TimeSeries", "/plots/error")
