@@ -446,7 +446,9 @@ class World:
                 force += self.wires.force_on_node(b)
             self.body_load[b] = force
             self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b], self.body_angvel[b])
-            if self.body_fixed[b] == 0:
+            if self.body_fixed[b] == 2:  # kinematic: moves at its set velocity, feels nothing
+                self.body_pos[b] += self.body_vel[b] * self.dt_field[None]
+            elif self.body_fixed[b] == 0:
                 integrate_body(b, force, torque, self.dt_field[None], self.gravity[None], self.body_pos, self.body_vel,
                                self.body_quat, self.body_angmom, self.body_angvel, self.body_inv_inertia,
                                self.body_mass, self.body_group, self.group_local_damping,
@@ -544,6 +546,14 @@ class World:
             self.body_vel[body] = [0.0, 0.0, 0.0]
             self.body_angvel[body] = [0.0, 0.0, 0.0]
             self.body_angmom[body] = [0.0, 0.0, 0.0]
+
+    def set_body_kinematic(self, body: int, velocity) -> None:
+        """Drive a body at a constant velocity [m/s], whatever the loads (a test clamp, a moving
+        boundary); set_body_fixed releases or holds it again."""
+        self.body_fixed[body] = 2
+        self.body_vel[body] = [float(v) for v in velocity]
+        self.body_angvel[body] = [0.0, 0.0, 0.0]
+        self.body_angmom[body] = [0.0, 0.0, 0.0]
 
     def body_loads(self) -> np.ndarray:
         """(B,3) contact + wire force on each body at the last step [N], gravity excluded; for a

@@ -1,0 +1,235 @@
+"""A drapery panel laid over the slope and added to a ModelBuilder (numpy only).
+
+The panel pattern (dsl.geometry.mesh_patterns) is draped over the slope's profile: the slope is cut
+by vertical planes y = const, the upper surface z(x) of each cut is walked from the panel's top edge
+(`top_x`) downwards by arc length, and every node sits `offset` above the surface along its normal.
+Slopes are expected to dip towards +x, as the highwall generator builds them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .builder import ModelBuilder
+from .geometry.mesh_patterns import PATTERNS, SELVEDGE, SINGLE, TWIST, MeshPattern
+
+
+class DraperyError(ValueError):
+    """A drapery that cannot be built; `key` names the offending scenario key (relative)."""
+
+    def __init__(self, message: str, key: tuple = ()):
+        super().__init__(message)
+        self.key = key
+
+
+@dataclass
+class WireSpec:
+    diameter: float
+    """[m]"""
+    curve: np.ndarray
+    """(P,2) rows (strain [-], stress [Pa] or force [N])."""
+    curve_is_force: bool = False
+    density: float = 7850.0
+    """[kg/m^3]"""
+
+    @property
+    def area(self) -> float:
+        return math.pi * self.diameter ** 2 / 4
+
+    def force_curve(self, sections: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """(strains, forces [N]) of a link made of `sections` such wires."""
+        c = np.asarray(self.curve, dtype=np.float64)
+        scale = 1.0 if self.curve_is_force else self.area
+        return c[:, 0], c[:, 1] * scale * sections
+
+
+@dataclass
+class DraperySpec:
+    pattern: str
+    opening: float
+    wire: WireSpec
+    width: float
+    top_x: float = -1.0
+    down_to: float | str = "toe"
+    center_y: float = 0.0
+    mesh_height: float | None = None
+    twist_length: float | None = None
+    selvedge: WireSpec | None = None
+    offset: float = 0.02
+    node_radius: float = 0.01
+    anchor_spacing: float = 1.0
+    bolts: list = field(default_factory=list)
+    slack: float = 0.0
+    stiffness_factor: float = 1.0
+    seed: int = 0
+    group: str = "drapery"
+
+
+@dataclass
+class Drapery:
+    """What was added: node bodies (N,), anchor bodies (A,), wire indices (W,), link kinds (W,),
+    the panel's pattern, and its rupture forces per wire [N]."""
+
+    nodes: np.ndarray
+    anchors: np.ndarray
+    wires: np.ndarray
+    kind: np.ndarray
+    pattern: MeshPattern
+    rupture_force: np.ndarray
+    node_positions: np.ndarray
+
+
+def surface_profile(vertices: np.ndarray, triangles: np.ndarray, y: float, step: float = 0.02):
+    """Upper surface z(x) of the slope along the line y = const: (x (n,), z (n,)) [m].
+
+    Each facet crossing the plane y = const gives a segment; z(x) is their upper envelope sampled
+    every `step` metres.
+    """
+    tri = vertices[triangles]
+    segs = []
+    for t in tri:
+        pts = []
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            ya, yb = t[a, 1] - y, t[b, 1] - y
+            if ya == 0.0:
+                pts.append(t[a])
+            if ya * yb < 0:
+                s = ya / (ya - yb)
+                pts.append(t[a] + s * (t[b] - t[a]))
+        if len(pts) >= 2:
+            p = np.array(pts)
+            lo, hi = p[np.argmin(p[:, 0])], p[np.argmax(p[:, 0])]
+            segs.append((lo[0], lo[2], hi[0], hi[2]))
+    if not segs:
+        raise DraperyError(f"the slope does not reach y = {y:g} m", ("center_y",))
+    segs = np.array(segs)
+    x = np.arange(segs[:, 0].min(), segs[:, 2].max() + step / 2, step)
+    z = np.full(len(x), -np.inf)
+    for x0, z0, x1, z1 in segs:
+        inside = (x >= x0 - 1e-12) & (x <= x1 + 1e-12)
+        if x1 - x0 < 1e-12:
+            zz = np.full(inside.sum(), max(z0, z1))
+        else:
+            zz = z0 + (z1 - z0) * (x[inside] - x0) / (x1 - x0)
+        z[inside] = np.maximum(z[inside], zz)
+    keep = np.isfinite(z)
+    return x[keep], z[keep]
+
+
+def _walk(x: np.ndarray, z: np.ndarray, top_x: float):
+    """Arc length s(x) from top_x along the profile, with unit outward normals."""
+    if not (x[0] <= top_x <= x[-1]):
+        raise DraperyError(f"top_x = {top_x:g} m is off the slope (x from {x[0]:.3g} to {x[-1]:.3g} m)",
+                           ("cover", "top_x"))
+    i0 = int(np.searchsorted(x, top_x))
+    xs = np.concatenate([[top_x], x[i0:]])
+    zs = np.concatenate([[np.interp(top_x, x, z)], z[i0:]])
+    ds = np.hypot(np.diff(xs), np.diff(zs))
+    s = np.concatenate([[0.0], np.cumsum(ds)])
+    tx = np.gradient(xs)
+    tz = np.gradient(zs)
+    norm = np.hypot(tx, tz)
+    nx, nz = -tz / norm, tx / norm  # up and away from the slope for a profile dipping to +x
+    return s, xs, zs, nx, nz
+
+
+def build_drapery(builder: ModelBuilder, spec: DraperySpec, vertices: np.ndarray,
+                  triangles: np.ndarray) -> Drapery:
+    """Lay the panel of `spec` over the slope (vertices, triangles) and add it to `builder`."""
+    if len(triangles) == 0:
+        raise DraperyError("a drapery needs a slope to lie on", ())
+    ys = vertices[:, 1]
+    half = spec.width / 2
+    if spec.center_y - half < ys.min() - 1e-9 or spec.center_y + half > ys.max() + 1e-9:
+        raise DraperyError(
+            f"the panel (width {spec.width:g} m at y = {spec.center_y:g} m) does not fit on the slope, "
+            f"which spans y from {ys.min():.3g} to {ys.max():.3g} m", ("cover", "width"))
+    x, z = surface_profile(vertices, triangles, spec.center_y)
+    s, xs, zs, nx, nz = _walk(x, z, spec.top_x)
+    if spec.down_to == "toe":
+        # the toe: where the profile first reaches (within 1 cm) its lowest elevation
+        end = int(np.argmax(zs <= zs.min() + 0.01))
+    else:
+        below = np.flatnonzero(zs <= float(spec.down_to))
+        if len(below) == 0:
+            raise DraperyError(f"down_to = {spec.down_to} m is below the slope under the panel "
+                               f"(lowest {zs.min():.3g} m)", ("cover", "down_to"))
+        end = int(below[0])
+    length = float(s[end])
+    if length <= 0:
+        raise DraperyError("the panel has no length between top_x and down_to", ("cover",))
+    make = PATTERNS[spec.pattern]
+    kwargs = {}
+    if spec.pattern == "hexagonal":
+        kwargs = dict(mesh_height=spec.mesh_height, twist_length=spec.twist_length)
+    try:
+        pattern = make(spec.width, length, spec.opening, **kwargs)
+    except ValueError as exc:
+        raise DraperyError(str(exc), ("opening",)) from None
+    if spec.anchor_spacing > pattern.width + 1e-9:
+        raise DraperyError(f"anchor spacing {spec.anchor_spacing:g} m is larger than the panel "
+                           f"({pattern.width:.3g} m wide)", ("anchors", "spacing"))
+
+    u, v = pattern.nodes[:, 0], pattern.nodes[:, 1]
+    sx = np.interp(v, s, xs)
+    sz = np.interp(v, s, zs)
+    snx = np.interp(v, s, nx)
+    snz = np.interp(v, s, nz)
+    pos = np.column_stack([sx + spec.offset * snx, spec.center_y - pattern.width / 2 + u,
+                           sz + spec.offset * snz])
+
+    # anchors along the top edge at the spacing, plus bolts (nearest nodes)
+    top = pattern.top
+    fixed = np.zeros(len(pos), bool)
+    targets = np.arange(u[top].min(), u[top].max() + 1e-9, spec.anchor_spacing)
+    for ut in targets:
+        fixed[top[np.argmin(np.abs(u[top] - ut))]] = True
+    fixed[top[-1]] = True
+    for k, bolt in enumerate(spec.bolts):
+        d = np.linalg.norm(pos - np.asarray(bolt, float), axis=1)
+        if d.min() > 2 * spec.opening:
+            raise DraperyError(f"bolt {k} at {list(bolt)} is not on the panel", ("bolts", k))
+        fixed[int(np.argmin(d))] = True
+
+    return add_mesh(builder, spec, pattern, pos, fixed)
+
+
+def add_mesh(builder: ModelBuilder, spec: DraperySpec, pattern: MeshPattern, pos: np.ndarray,
+             fixed: np.ndarray) -> Drapery:
+    """Add the nodes (at pos (N,3) [m], `fixed` ones anchored) and wires of `pattern`: node masses
+    lumped from the wires, double section on twists, the selvedge of its own wire, slack and
+    softened initial stiffness as in spec."""
+    # sections and masses of the links
+    selvedge = spec.selvedge or spec.wire
+    sections = np.where(pattern.kind == TWIST, 2.0, 1.0)
+    link_len = np.linalg.norm(pos[pattern.links[:, 1]] - pos[pattern.links[:, 0]], axis=1)
+    area = np.where(pattern.kind == SELVEDGE, selvedge.area, spec.wire.area) * sections
+    dens = np.where(pattern.kind == SELVEDGE, selvedge.density, spec.wire.density)
+    link_mass = dens * area * link_len
+    node_mass = np.zeros(len(pos))
+    np.add.at(node_mass, pattern.links[:, 0], 0.5 * link_mass)
+    np.add.at(node_mass, pattern.links[:, 1], 0.5 * link_mass)
+    node_mass = np.maximum(node_mass, 1e-9)
+
+    nodes = builder.add_nodes(f"{spec.group}_node", pos, spec.node_radius, node_mass, group=spec.group,
+                              fixed=fixed)
+    rng = np.random.default_rng(spec.seed)
+    rest = link_len.copy()
+    if spec.slack > 0:
+        rest = link_len * (1 + spec.slack * rng.triangular(0.0, 0.5, 1.0, size=len(link_len)))
+    wires = np.zeros(len(pattern.links), np.int32)
+    rupture = np.zeros(len(pattern.links))
+    for kind_id, (wire_spec, n_sections) in {SINGLE: (spec.wire, 1.0), TWIST: (spec.wire, 2.0),
+                                             SELVEDGE: (selvedge, 1.0)}.items():
+        sel = np.flatnonzero(pattern.kind == kind_id)
+        if len(sel) == 0:
+            continue
+        strain, force = wire_spec.force_curve(n_sections)
+        curve = builder.add_curve(strain, force)
+        wires[sel] = builder.add_wires(nodes[pattern.links[sel]], curve, rest_length=rest[sel],
+                                       stiffness_factor=spec.stiffness_factor)
+        rupture[sel] = force[-1]
+    return Drapery(nodes, nodes[fixed], wires, pattern.kind.copy(), pattern, rupture, pos)
