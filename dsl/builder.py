@@ -218,17 +218,25 @@ class ModelBuilder:
         return np.column_stack([centres, s[:, 3]])
 
     # --- facets -----------------------------------------------------------------------------
-    def add_facets(self, vertices, triangles, group: str | int = "slope") -> int:
+    def add_facets(self, vertices, triangles, group="slope") -> int:
         """Add static triangles: vertices (V,3) [m], triangles (F,3) 0-based indices into these
-        vertices. Returns the group index."""
+        vertices; group: one group (name or index) for all, or a sequence with one group name per
+        triangle (slope regions). Returns the group index (of the first triangle)."""
         v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
         t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         if t.size and (t.min() < 0 or t.max() >= v.shape[0]):
             raise ValueError("facet vertex index out of range")
-        g = self.group_index(group)
+        if isinstance(group, (str, int, np.integer)):
+            groups = np.full(t.shape[0], self.group_index(group), dtype=np.int32)
+        else:
+            names = list(group)
+            if len(names) != t.shape[0]:
+                raise ValueError("give one group per triangle")
+            groups = np.array([self.group_index(n) for n in names], dtype=np.int32)
+        g = int(groups[0]) if groups.size else self.group_index("slope")
         self._vertices.append(v)
         self._facets.append(t + self._n_vertices)
-        self._facet_group.append(np.full(t.shape[0], g, dtype=np.int32))
+        self._facet_group.append(groups)
         self._n_vertices += v.shape[0]
         return g
 

@@ -10,13 +10,19 @@ from typing import Any
 
 import numpy as np
 
+from tdem.gauges import Gauge
 from tdem.model import Model
+from tdem.stopping import StopRule
+from tdem.surface import closest_distance, surface_above, surface_below
 
 from .builder import ModelBuilder
 from .errors import ScenarioError
 from .geometry import clumps
-from .geometry.slopes import (GeometryError, facets_from_arrays, highwall, incline,
-                              load_mesh_file)
+from .geometry.fill import mesh_block
+from .geometry.raster import load_raster
+from .geometry.rotations import quat_from_euler_xyz_deg
+from .geometry.slopes import GeometryError, facets_from_arrays, highwall, incline
+from .geometry.terrain import highwall_parts, load_mesh_parts, roughen, select_facets
 from .scenario import Scenario, declared_groups
 
 
@@ -29,7 +35,9 @@ class CompiledScenario:
     automatic dt [-] (None when dt is fixed); output_every: sampling interval [s];
     effective: the fully resolved scenario (JSON-serialisable, for summary.json), with a
     'derived' section (block mass/volume/inertia, contact stiffness/damping ratio, facet count);
-    source: the scenario file; block_names: names of the bodies, in Model order.
+    source: the scenario file; block_names: names of the bodies, in Model order;
+    bodies: per body {name, block, test (or None), index (Monte Carlo draw or None)};
+    gauges: the gauges (tdem.gauges.Gauge); stop: the stop rule (tdem.stopping.StopRule).
     """
 
     name: str
@@ -41,6 +49,9 @@ class CompiledScenario:
     effective: dict
     source: str
     block_names: list[str] = field(default_factory=list)
+    bodies: list[dict] = field(default_factory=list)
+    gauges: list[Gauge] = field(default_factory=list)
+    stop: StopRule = field(default_factory=StopRule)
 
 
 @contextlib.contextmanager
@@ -81,33 +92,65 @@ def compile(scenario: Scenario) -> CompiledScenario:  # noqa: A001 - the public 
             "kn": law.normal_stiffness, "kt": law.tangential_stiffness,
             "friction_coefficient": law.friction_coefficient, "damping_ratio": law.damping_ratio}
 
+    vertices = np.zeros((0, 3))
+    triangles = np.zeros((0, 3), np.int32)
     if "slope" in t:
-        vertices, triangles = _slope_geometry(scenario)
-        b.add_facets(vertices, triangles, group=t["slope"]["group"])
+        vertices, triangles, groups, parts = _slope(scenario)
+        b.add_facets(vertices, triangles, group=list(groups))
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         derived["slope"] = {"vertex_count": int(vertices.shape[0]),
                             "facet_count": int(triangles.shape[0]),
-                            "bounds": [lo.tolist(), hi.tolist()]}
+                            "bounds": [lo.tolist(), hi.tolist()],
+                            "facets_per_group": {g: int(np.sum(groups == g))
+                                                 for g in dict.fromkeys(groups.tolist())}}
+        if parts is not None:
+            derived["slope"]["parts"] = sorted(set(parts.tolist()))
 
+    bodies: list[dict] = []
+    releases: list[tuple[tuple, np.ndarray, float]] = []  # (key path, position, speed)
     for i, block in enumerate(t.get("blocks", [])):
-        shape = _block_shape(scenario, i)
-        rel = block["release"]
+        shape, report = _block_shape(scenario, i)
         density = None
         if "material" in block:
             density = t["materials"][block["material"]]["density"]
-        with _at(scenario, ("blocks", i)):
-            b.add_body(block["name"], shape, density=density, mass=block.get("mass"),
-                       position=rel["position"], orientation_deg=rel["orientation_deg"],
-                       velocity=rel["velocity"], angular_velocity=rel["angular_velocity"],
-                       group=block["group"], fixed=block["fixed"])
-        info = b.body_info[-1]
-        derived["blocks"][block["name"]] = {
+        first_body = len(b.body_info)
+        for spec in _releases(scenario, i, shape, vertices, triangles):
+            with _at(scenario, spec["path"]):
+                body_shape = shape if spec["scale"] == 1.0 else _scaled(shape, spec["scale"])
+                mass = block.get("mass")
+                b.add_body(spec["name"], body_shape, density=density,
+                           mass=None if mass is None else mass * spec["scale"] ** 3,
+                           position=spec["position"], orientation_quat=spec["orientation"],
+                           velocity=spec["velocity"], angular_velocity=spec["angular_velocity"],
+                           group=block["group"], fixed=block["fixed"])
+            if triangles.shape[0]:
+                _check_clear_of_slope(scenario, spec, b.body_world_spheres(len(b.body_info) - 1),
+                                      vertices, triangles)
+            releases.append((spec["path"], np.asarray(spec["position"], float),
+                             float(np.linalg.norm(spec["velocity"]))))
+            bodies.append({"name": spec["name"], "block": block["name"], "test": spec.get("test"),
+                           "index": spec.get("index"), "scale": spec["scale"]})
+        info = b.body_info[first_body]
+        entry = {
             "mass": info.mass, "volume": info.volume, "density": info.density,
             "principal_inertia": info.principal_inertia.tolist(),
             "sphere_count": int(shape.spheres.shape[0]),
-            "bounding_radius": float(np.max(np.linalg.norm(
-                shape.spheres[:, :3] - shape.mass_properties.centre, axis=1) + shape.spheres[:, 3])),
+            "bounding_radius": _bounding_radius(shape),
+            "bodies": [bd["name"] for bd in bodies if bd["block"] == block["name"]],
         }
+        if len(entry["bodies"]) > 1:
+            masses = [bi.mass for bi in b.body_info[first_body:]]
+            entry["mass_range"] = [float(min(masses)), float(max(masses))]
+        if report is not None:
+            rep = report.as_dict()
+            rep["solid_mass"] = info.density * report.solid_volume
+            rep["clump_mass"] = info.density * report.clump_volume
+            entry["filled_mesh"] = rep
+        derived["blocks"][block["name"]] = entry
+    derived["bodies"] = {bd["name"]: {k: v for k, v in bd.items() if k != "name"} for bd in bodies}
+
+    gauges = _gauges(scenario, vertices, triangles, releases)
+    stop = _stop_rule(scenario, vertices)
 
     model = b.finalize()
     for gi, name in enumerate(model.group_names):
@@ -121,10 +164,55 @@ def compile(scenario: Scenario) -> CompiledScenario:  # noqa: A001 - the public 
         timestep=float(step["dt"]) if "dt" in step else None,
         safety=float(step["safety"]) if "safety" in step else None,
         output_every=float(t["output"]["every"]), effective=effective, source=scenario.file,
-        block_names=list(model.body_names))
+        block_names=list(model.body_names), bodies=bodies, gauges=gauges, stop=stop)
 
 
-def _slope_geometry(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+def _slope(scenario: Scenario):
+    """(vertices, triangles, group name per facet, part name per facet or None)."""
+    slope = scenario.tree["slope"]
+    vertices, triangles, parts = _slope_geometry(scenario)
+    if "roughness" in slope:
+        r = slope["roughness"]
+        vertices = roughen(vertices, triangles, r["amplitude"], r["correlation_length"], r["seed"])
+        try:
+            vertices, triangles = facets_from_arrays(vertices, triangles)
+        except GeometryError as exc:
+            raise scenario.error(("slope", "roughness", "amplitude"), f"the roughened surface is "
+                                 f"degenerate ({exc}); use a smaller amplitude") from None
+    groups = np.array([slope["group"]] * triangles.shape[0], dtype=object)
+    for k, region in enumerate(slope.get("regions", [])):
+        path = ("slope", "regions", k)
+        if "part" in region:
+            known = sorted(set(parts.tolist())) if parts is not None else []
+            if region["part"] not in known:
+                raise scenario.error(path + ("part",), f"unknown part '{region['part']}'"
+                                     f"{_did_you_mean(region['part'], known)}; parts of this "
+                                     "slope: " + (", ".join(f"'{p}'" for p in known) or
+                                                  "none (only generated highwalls and mesh files "
+                                                  "have named parts)"))
+        if "box" in region:
+            lo, hi = np.asarray(region["box"][0]), np.asarray(region["box"][1])
+            if np.any(lo > hi):
+                raise scenario.error(path + ("box",), "box min corner must not exceed its max corner")
+        if "elevation" in region and region["elevation"][0] > region["elevation"][1]:
+            raise scenario.error(path + ("elevation",), "elevation range must be [zmin, zmax] "
+                                 "with zmin <= zmax")
+        sel = select_facets(vertices, triangles, parts, part=region.get("part"),
+                            box=region.get("box"), elevation=region.get("elevation"))
+        if not np.any(sel):
+            raise scenario.error(path, f"region for group '{region['group']}' selects no facet "
+                                 "of the slope")
+        groups[sel] = region["group"]
+    return vertices, triangles, groups, parts
+
+
+def _did_you_mean(word, options) -> str:
+    from .errors import did_you_mean
+
+    return did_you_mean(word, options)
+
+
+def _slope_geometry(scenario: Scenario):
     slope = scenario.tree["slope"]
     if "generate" in slope:
         gen = slope["generate"]
@@ -136,48 +224,250 @@ def _slope_geometry(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
                         raise scenario.error(path + ("benches", k, "at"),
                                              f"bench at {bench['at']:g} m is not below the crest "
                                              f"(height {gen['height']:g} m)")
-                return highwall(gen["height"], gen["face_angle_deg"], gen["width"],
+                v, t = highwall(gen["height"], gen["face_angle_deg"], gen["width"],
                                 crest_length=gen["crest_length"], toe_length=gen["toe_length"],
                                 benches=gen.get("benches", []), facet_size=gen["facet_size"])
-            return incline(gen["angle_deg"], gen["length"], gen["width"],
+                parts = highwall_parts(gen["height"], gen["face_angle_deg"], gen["crest_length"],
+                                       gen["toe_length"], gen.get("benches", []), v, t)
+                return v, t, parts
+            v, t = incline(gen["angle_deg"], gen["length"], gen["width"],
                            facet_size=gen["facet_size"], origin=gen["origin"])
+            return v, t, None
+    tr = slope.get("transform", {})
+    transform = dict(scale=tr.get("scale", 1.0), rotate_deg=tr.get("rotate_deg", (0.0, 0.0, 0.0)),
+                     translate=tr.get("translate", (0.0, 0.0, 0.0)))
     if "mesh" in slope:
-        file = Path(slope["mesh"])
-        if not file.is_absolute():
-            file = scenario.base_dir / file
-        tr = slope.get("transform", {})
+        file = _resolve(scenario, slope["mesh"])
         try:
-            return load_mesh_file(file, scale=tr.get("scale", 1.0),
-                                  rotate_deg=tr.get("rotate_deg", (0.0, 0.0, 0.0)),
-                                  translate=tr.get("translate", (0.0, 0.0, 0.0)))
+            return load_mesh_parts(file, **transform)
         except FileNotFoundError:
             raise scenario.error(("slope", "mesh"), f"mesh file not found: {file}") from None
         except (GeometryError, ValueError, OSError) as exc:
             raise scenario.error(("slope", "mesh"), str(exc)) from None
+    if "grid" in slope:
+        grid = slope["grid"]
+        file = _resolve(scenario, grid["file"])
+        try:
+            v, t = load_raster(file, coarsen=grid["coarsen"], fmt=grid["format"])
+        except FileNotFoundError:
+            raise scenario.error(("slope", "grid", "file"), f"raster file not found: {file}") from None
+        except (GeometryError, ValueError, OSError) as exc:
+            raise scenario.error(("slope", "grid", "file"), f"malformed raster: {exc}") from None
+        from .geometry.slopes import transform_vertices
+
+        return transform_vertices(v, **transform), t, None
     facets = slope["facets"]
     try:
-        return facets_from_arrays(facets["vertices"], facets["triangles"])
+        v, t = facets_from_arrays(facets["vertices"], facets["triangles"])
+        return v, t, None
     except GeometryError as exc:
         raise scenario.error(("slope", "facets") + exc.subpath, str(exc)) from None
 
 
-def _block_shape(scenario: Scenario, i: int) -> clumps.ClumpShape:
+def _resolve(scenario: Scenario, name: str) -> Path:
+    file = Path(name)
+    return file if file.is_absolute() else scenario.base_dir / file
+
+
+def _block_shape(scenario: Scenario, i: int):
+    """(ClumpShape, FillReport or None) of block i."""
     shape = scenario.tree["blocks"][i]["shape"]
     path = ("blocks", i, "shape")
     kind = shape["kind"]
     if kind == "sphere":
-        return clumps.sphere(shape["radius"])
+        return clumps.sphere(shape["radius"]), None
     if kind == "clump":
         spheres = np.asarray(shape["spheres"], dtype=np.float64)
         for k, row in enumerate(spheres):
             if not row[3] > 0:
                 raise scenario.error(path + ("spheres", k),
                                      f"sphere {k} has radius {row[3]:g} m: radii must be > 0 m")
-        return clumps.clump(spheres)
+        return clumps.clump(spheres), None
+    if kind == "mesh":
+        file = _resolve(scenario, shape["file"])
+        try:
+            return mesh_block(file, shape["spheres"], scale=shape["scale"],
+                              mass_from=shape["mass_from"], fit=shape["fit"])
+        except FileNotFoundError:
+            raise scenario.error(path + ("file",), f"block mesh file not found: {file}") from None
+        except (GeometryError, ValueError, OSError) as exc:
+            raise scenario.error(path + ("file",), str(exc)) from None
     size = np.asarray(shape["size"], dtype=np.float64)
     for k in range(3):
         if not size[k] > 0:
             raise scenario.error(path + ("size", k), f"box edge {'xyz'[k]} is {size[k]:g} m: "
                                  "edges must be > 0 m")
     with _at(scenario, path + (("sphere_radius",) if "sphere_radius" in shape else ())):
-        return clumps.box(size, shape.get("sphere_radius"))
+        return clumps.box(size, shape.get("sphere_radius")), None
+
+
+def _scaled(shape: clumps.ClumpShape, s: float) -> clumps.ClumpShape:
+    """The shape scaled by s about its own origin: mass properties scale as s^3 (volume), s
+    (centre) and s^5 (unit-density inertia)."""
+    p = shape.mass_properties
+    spheres = shape.spheres * s
+    props = clumps.MassProperties(p.volume * s ** 3, p.centre * s, p.inertia * s ** 5)
+    return clumps.ClumpShape(spheres, kind=shape.kind, _props=props)
+
+
+def _bounding_radius(shape: clumps.ClumpShape) -> float:
+    return float(np.max(np.linalg.norm(shape.spheres[:, :3] - shape.mass_properties.centre, axis=1)
+                        + shape.spheres[:, 3]))
+
+
+def random_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
+    """(n,4) uniformly distributed unit quaternions (w, x, y, z) (Shoemake's method)."""
+    u1, u2, u3 = rng.random(n), rng.random(n), rng.random(n)
+    a, b = np.sqrt(1.0 - u1), np.sqrt(u1)
+    q = np.column_stack([b * np.cos(2 * np.pi * u3), a * np.sin(2 * np.pi * u2),
+                         a * np.cos(2 * np.pi * u2), b * np.sin(2 * np.pi * u3)])
+    return q * np.where(q[:, :1] < 0, -1.0, 1.0)
+
+
+def _releases(scenario: Scenario, i: int, shape: clumps.ClumpShape, vertices, triangles):
+    """The bodies of block i: dicts of name, position, orientation (quaternion), velocity,
+    angular_velocity, scale and the key path to blame."""
+    t = scenario.tree
+    block = t["blocks"][i]
+    rng = np.random.default_rng([int(t["seed"]), i])
+
+    def one(rel: dict, path: tuple, name: str, **extra) -> dict:
+        q = random_quaternions(rng, 1)[0] if rel.get("random_orientation") else \
+            quat_from_euler_xyz_deg(rel.get("orientation_deg", [0.0, 0.0, 0.0]))
+        return dict(name=name, path=path, position=rel["position"], orientation=q,
+                    velocity=rel["velocity"], angular_velocity=rel["angular_velocity"], scale=1.0,
+                    **extra)
+
+    if "release" in block:
+        return [one(block["release"], ("blocks", i, "release", "position"), block["name"])]
+    if "tests" in block:
+        return [one(test, ("blocks", i, "tests", k, "position"), f"{block['name']}.{test['name']}",
+                    test=test["name"]) for k, test in enumerate(block["tests"])]
+    mc = block["monte_carlo"]
+    base = ("blocks", i, "monte_carlo")
+    n = int(mc["count"])
+    for key in ("velocity", "angular_velocity", "size_scale"):
+        if key in mc and np.any(np.asarray(mc[key]["min"]) > np.asarray(mc[key]["max"])):
+            raise scenario.error(base + (key, "min"), f"{key}.min exceeds {key}.max")
+    where = "line" if "line" in mc else "area"
+    a, c = np.asarray(mc[where][0], float), np.asarray(mc[where][1], float)
+    if where == "line":
+        pos = a + rng.random((n, 1)) * (c - a)
+    else:
+        if np.any(a > c):
+            raise scenario.error(base + ("area",), "area min corner must not exceed its max corner")
+        pos = a + rng.random((n, 3)) * (c - a)
+    vel = [np.asarray(mc["velocity"][k], float) for k in ("min", "max")]
+    spin = [np.asarray(mc["angular_velocity"][k], float) for k in ("min", "max")]
+    velocity = vel[0] + rng.random((n, 3)) * (vel[1] - vel[0])
+    angular = spin[0] + rng.random((n, 3)) * (spin[1] - spin[0])
+    if mc["orientation"] == "random":
+        quats = random_quaternions(rng, n)
+    else:
+        quats = np.tile(quat_from_euler_xyz_deg(mc["orientation_deg"]), (n, 1))
+    lo, hi = mc["size_scale"]["min"], mc["size_scale"]["max"]
+    scale = lo + rng.random(n) * (hi - lo)
+    if "clearance" in mc:
+        if triangles.shape[0] == 0:
+            raise scenario.error(base + ("clearance",), "clearance needs a slope to stand on")
+        top = np.column_stack([pos[:, :2], np.full(n, 1e12)])
+        ground = surface_below(top, vertices, triangles)
+        bad = np.nonzero(np.isnan(ground))[0]
+        if bad.size:
+            k = int(bad[0])
+            raise scenario.error(base + (where,), f"release {k} drawn at (x, y) = "
+                                 f"({pos[k, 0]:.3g}, {pos[k, 1]:.3g}) m is not above the slope")
+        pos[:, 2] = ground + _bounding_radius(shape) * scale + mc["clearance"]
+    width = len(str(n - 1))
+    return [dict(name=f"{block['name']}.{k:0{width}d}", path=base + (where,), position=pos[k],
+                 orientation=quats[k], velocity=velocity[k], angular_velocity=angular[k],
+                 scale=float(scale[k]), index=k) for k in range(n)]
+
+
+def _check_clear_of_slope(scenario: Scenario, spec: dict, spheres: np.ndarray, vertices,
+                          triangles) -> None:
+    """A release must be above the slope and clear of it."""
+    centre = np.asarray(spec["position"], float)
+    what = f"release of '{spec['name']}' at ({', '.join(f'{v:.3g}' for v in centre)}) m"
+    above = surface_above(centre[None], vertices, triangles)[0]
+    below = surface_below(centre[None], vertices, triangles)[0]
+    if np.isfinite(above) and not np.isfinite(below):
+        raise scenario.error(spec["path"], f"{what} is below the slope: the surface is "
+                             f"{above - centre[2]:.3g} m above it (z = {above:.4g} m); release "
+                             "blocks above the slope surface")
+    gap = closest_distance(spheres[:, :3], vertices, triangles) - spheres[:, 3]
+    if gap.min() < 0:
+        raise scenario.error(spec["path"], f"{what} overlaps the slope by {-gap.min():.3g} m; "
+                             "release blocks clear of the slope surface")
+
+
+def _domain(vertices, releases) -> tuple[np.ndarray, np.ndarray]:
+    """Box a block can reach: the slope's bounds, the release points and, upwards, the highest
+    point a release can reach with its initial speed."""
+    pts = [vertices] + [r[1][None] for r in releases]
+    allp = np.concatenate(pts)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    for _, p, speed in releases:
+        hi[2] = max(hi[2], p[2] + speed * speed / (2 * 9.81))
+    return lo, hi
+
+
+def _gauges(scenario: Scenario, vertices, triangles, releases) -> list[Gauge]:
+    t = scenario.tree
+    out = []
+    for k, g in enumerate(t.get("gauges", [])):
+        path = ("gauges", k)
+        with _at(scenario, path):
+            if "plane" in g:
+                gauge = Gauge(g["name"], "plane", point=g["plane"]["point"],
+                              normal=g["plane"]["normal"])
+            else:
+                gauge = Gauge(g["name"], "polyline", points=g["polyline"])
+        if triangles.shape[0] and releases:
+            lo, hi = _domain(vertices, releases)
+            if "plane" in g:
+                corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                    for z in (lo[2], hi[2])])
+                side = (corners - gauge.point) @ gauge.normal
+                if np.all(side > 0) or np.all(side < 0):
+                    raise scenario.error(path + ("plane",), f"gauge '{g['name']}' lies outside the "
+                                         "region blocks can reach (the slope's bounds x "
+                                         f"{lo[0]:.3g}..{hi[0]:.3g}, y {lo[1]:.3g}..{hi[1]:.3g}, z "
+                                         f"{lo[2]:.3g}..{hi[2]:.3g} m and the releases): no block "
+                                         "can cross it")
+            elif not any(_segment_meets_box(a, b, lo[:2], hi[:2])
+                         for a, b in zip(gauge.points[:-1], gauge.points[1:])):
+                raise scenario.error(path + ("polyline",), f"gauge '{g['name']}' lies outside the "
+                                     f"slope in plan (x {lo[0]:.3g}..{hi[0]:.3g}, y "
+                                     f"{lo[1]:.3g}..{hi[1]:.3g} m): no block can cross it")
+        out.append(gauge)
+    return out
+
+
+def _segment_meets_box(a, b, lo, hi) -> bool:
+    """Liang-Barsky: does the 2-D segment a-b meet the box [lo, hi]?"""
+    t0, t1 = 0.0, 1.0
+    d = b - a
+    for k in range(2):
+        if abs(d[k]) < 1e-300:
+            if a[k] < lo[k] or a[k] > hi[k]:
+                return False
+            continue
+        ta, tb = (lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]
+        t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
+        if t0 > t1:
+            return False
+    return True
+
+
+def _stop_rule(scenario: Scenario, vertices) -> StopRule:
+    stop = scenario.tree["stop"]
+    lo = hi = None
+    if vertices.shape[0]:
+        m = stop["domain_margin"]
+        lo = vertices.min(axis=0) - m
+        hi = vertices.max(axis=0) + m
+        hi[2] = np.inf  # blocks may fly above the slope
+    return StopRule(when=tuple(dict.fromkeys(stop["when"])), rest_speed=stop["rest_speed"],
+                    rest_angular_speed=stop["rest_angular_speed"], rest_time=stop["rest_time"],
+                    gauge=stop.get("gauge"), domain_lo=lo, domain_hi=hi)

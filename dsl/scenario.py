@@ -81,6 +81,7 @@ def declared_groups(scenario: Scenario) -> list[str]:
         names.append(block["group"])
     if "slope" in t:
         names.append(t["slope"]["group"])
+        names += [r["group"] for r in t["slope"].get("regions", [])]
     return list(dict.fromkeys(names))
 
 
@@ -97,6 +98,11 @@ def check_references(scenario: Scenario) -> None:
                                  f"blocks[{seen[name]}], line "
                                  f"{scenario.source.line(('blocks', seen[name], 'name'))})")
         seen[name] = i
+        for k, test in enumerate(block.get("tests", [])):
+            first = next(j for j, o in enumerate(block["tests"]) if o["name"] == test["name"])
+            if first != k:
+                raise scenario.error(("blocks", i, "tests", k, "name"), f"duplicate test name "
+                                     f"'{test['name']}' (also tests[{first}])")
         if not name.strip():
             raise scenario.error(("blocks", i, "name"), "block name must not be empty")
         if "material" in block and block["material"] not in materials:
@@ -104,6 +110,22 @@ def check_references(scenario: Scenario) -> None:
             known = ", ".join(f"'{k}'" for k in materials) or "none defined"
             raise scenario.error(("blocks", i, "material"), f"unknown material '{m}'"
                                  f"{did_you_mean(m, materials)}; materials: {known}")
+    gauges: dict[str, int] = {}
+    for k, g in enumerate(t.get("gauges", [])):
+        if g["name"] in gauges:
+            raise scenario.error(("gauges", k, "name"), f"duplicate gauge name '{g['name']}' "
+                                 f"(also gauges[{gauges[g['name']]}])")
+        gauges[g["name"]] = k
+    stop = t["stop"]
+    if "gauge" in stop and stop["gauge"] not in gauges:
+        raise scenario.error(("stop", "gauge"), f"unknown gauge '{stop['gauge']}'"
+                             f"{did_you_mean(stop['gauge'], gauges)}; gauges: "
+                             + (", ".join(f"'{g}'" for g in gauges) or "none defined"))
+    if "past_gauge" in stop["when"] and "gauge" not in stop:
+        raise scenario.error(("stop", "when"), "'past_gauge' needs stop.gauge, the name of a gauge")
+    if "left_domain" in stop["when"] and "slope" not in t:
+        raise scenario.error(("stop", "when"), "'left_domain' needs a slope (the domain is the "
+                             "slope's bounding box)")
     groups = declared_groups(scenario)
     pairs: dict[tuple[str, str], str] = {}
     for key in t.get("contacts", {}):

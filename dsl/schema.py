@@ -139,6 +139,10 @@ _BENCH = Section(
                     unit="m", required=True, exclusive_minimum=0.0),
         "width": Value("number", "Horizontal width of the bench (along x).", unit="m",
                        required=True, exclusive_minimum=0.0),
+        "face_angle_deg": Value("number", "Dip of the face below this bench (default: the "
+                                "wall's face_angle_deg); benches with their own angles make a wall "
+                                "of several faces.", unit="deg", exclusive_minimum=0.0,
+                                maximum=90.0),
     },
 )
 
@@ -153,7 +157,8 @@ _GENERATE = Tagged(
             "A benched highwall: x points away from the wall (downslope), y runs along the wall "
             "centred on 0, z is up. Crest ground at z = height from x = -crest_length to x = 0, "
             "then the face dips at face_angle_deg down to z = 0 (interrupted by benches), then "
-            "toe ground at z = 0 for toe_length. Extruded over width in y.",
+            "toe ground at z = 0 for toe_length. Extruded over width in y. Its facets are named "
+            "by part for `regions`: crest, face, bench, toe.",
             {
                 "height": Value("number", "Height of the crest above the toe.", unit="m",
                                 required=True, exclusive_minimum=0.0),
@@ -200,20 +205,74 @@ _FACETS = Section(
     },
 )
 
+_GRID = Section(
+    "An elevation raster triangulated at its resolution or a coarser one: an ESRI ASCII grid "
+    "(.asc: ncols, nrows, xllcorner/xllcenter, yllcorner/yllcenter, cellsize, NODATA_value, then "
+    "the rows, north first) or an XYZ point grid (one 'x y z' per line, a complete regular grid "
+    "in any order). Each grid cell becomes two triangles through its four nodes; cells touching "
+    "NODATA are left out.",
+    {
+        "file": Value("string", "Raster file, relative to the scenario file.", required=True,
+                      example="rasters/gully.asc"),
+        "format": Value("string", "File format; auto: .asc/.grd are ESRI ASCII grids, anything "
+                        "else an XYZ point grid.", default="auto", choices=("auto", "asc", "xyz")),
+        "coarsen": Value("integer", "Keep every n-th node along x and y (and the last row and "
+                         "column); 1 = the raster's own resolution.", unit="-", default=1,
+                         minimum=1),
+    },
+)
+
+_ROUGHNESS = Section(
+    "Seeded surface roughness: every vertex moves along its normal by a smooth random field "
+    "(sum of random cosine modes, Gaussian correlation exp(-r^2/(2 l^2))). Needs facets smaller "
+    "than the correlation length to show.",
+    {
+        "amplitude": Value("number", "Standard deviation of the displacement.", unit="m",
+                           required=True, minimum=0.0),
+        "correlation_length": Value("number", "Correlation length l of the field.", unit="m",
+                                    required=True, exclusive_minimum=0.0),
+        "seed": Value("integer", "Seed of the random field (the same seed gives the same "
+                      "surface).", unit="-", default=0, minimum=0),
+    },
+    fill_default=False,
+)
+
+_REGION = Section(
+    "A region of the slope with its own group (and so its own contact laws): the facets of a "
+    "named part, or whose centroid lies in a box or an elevation range. Later regions override "
+    "earlier ones; facets in no region keep the slope's group.",
+    {
+        "group": Value("string", "Group of the selected facets (name it in `contacts`, e.g. "
+                       "block-toe).", required=True, pattern=GROUP_NAME),
+        "part": Value("string", "Named part: crest, face, bench or toe of a generated highwall; "
+                      "an object/group name of a mesh file."),
+        "box": Value("number", "Box [[xmin, ymin, zmin], [xmax, ymax, zmax]] holding the facet "
+                     "centroids.", unit="m", shape=(2, 3)),
+        "elevation": Value("number", "Elevation range [zmin, zmax] of the facet centroids.",
+                           unit="m", shape=(2,)),
+    },
+    one_of=[("part", "box", "elevation")],
+)
+
 _SLOPE = Section(
-    "The static terrain, made of triangle facets. Exactly one of generate, mesh or facets. "
+    "The static terrain, made of triangle facets. Exactly one of generate, mesh, grid or facets. "
     "Omit the whole section for free flight.",
     {
         "group": Value("string", "Group of the slope facets (used in contacts).", default="slope",
                        pattern=GROUP_NAME),
         "generate": _GENERATE,
         "mesh": Value("string", "Mesh file of any format trimesh reads (STL, OBJ, PLY, OFF, GLB...),"
-                      " relative to the scenario file.", example="meshes/site.stl"),
+                      " relative to the scenario file. Its objects/groups are parts for "
+                      "`regions`.", example="meshes/site.stl"),
+        "grid": _GRID,
         "transform": _TRANSFORM,
         "facets": _FACETS,
+        "roughness": _ROUGHNESS,
+        "regions": ListOf("Regions with their own groups (rock face, toe ground, muck pile...).",
+                          _REGION),
     },
-    one_of=[("generate", "mesh", "facets")],
-    requires={"transform": "mesh"},
+    one_of=[("generate", "mesh", "grid", "facets")],
+    requires={"transform": ("mesh", "grid")},
     fill_default=False,
 )
 
@@ -239,21 +298,101 @@ _SHAPE = Tagged(
                                    "min(size)/4, at most min(size)/2.", unit="m",
                                    exclusive_minimum=0.0),
         }),
+        "mesh": Section("A closed (watertight) rock mesh, any format trimesh reads, filled with "
+                        "overlapping spheres by greedy coverage of inscribed spheres. The shape's "
+                        "own frame is the mesh's (after scale). summary.json reports the clump's "
+                        "volume and principal inertias against the solid's.", {
+            "file": Value("string", "Mesh file, relative to the scenario file.", required=True,
+                          example="meshes/rock.obj"),
+            "spheres": Value("integer", "Number of filling spheres N.", unit="-", default=30,
+                             minimum=1, maximum=500),
+            "scale": Value("number", "Uniform scale of the mesh coordinates.", unit="-",
+                           default=1.0, exclusive_minimum=0.0),
+            "fit": Value("string", "volume: radii scaled so the union of the spheres has the "
+                         "solid's volume; inscribed: spheres stay inside the solid.",
+                         default="volume", choices=("volume", "inscribed")),
+            "mass_from": Value("string", "solid: mass, centre and inertia of the solid mesh (the "
+                               "spheres only give the contact surface); spheres: those of the "
+                               "union of the spheres.", default="solid",
+                               choices=("solid", "spheres")),
+        }),
     },
     required=True,
 )
 
-_RELEASE = Section(
-    "Initial state of the block.",
-    {
-        "position": _vec3("Initial position of the block's centre of mass.", "m", required=True),
+def _release_keys() -> dict:
+    return {
+        "position": _vec3("Initial position of the block's centre of mass (must be above the "
+                          "slope, clear of it).", "m", required=True),
         "velocity": _vec3("Initial velocity of the centre of mass.", "m/s", default=[0.0, 0.0, 0.0]),
         "angular_velocity": _vec3("Initial angular velocity, world frame.", "rad/s",
                                   default=[0.0, 0.0, 0.0]),
         "orientation_deg": _vec3("Initial orientation of the shape's own frame as intrinsic x-y-z "
                                  "Euler angles.", "deg", default=[0.0, 0.0, 0.0]),
+        "random_orientation": Value("boolean", "Draw the orientation uniformly at random "
+                                    "(from the scenario's `seed`) instead of orientation_deg.",
+                                    default=False),
+    }
+
+
+_RELEASE = Section(
+    "One release: the initial state of the block (one body named after the block).",
+    _release_keys(),
+    one_of=[("orientation_deg", "random_orientation")],
+    one_of_default={0: "orientation_deg"},
+    fill_default=False,
+)
+
+_TEST = Section(
+    "A named test: one release of the block, as a field campaign repeats drops. Each test is a "
+    "body of the one world, named '<block>.<test>' in the outputs.",
+    {"name": Value("string", "Test name (unique within the block).", required=True,
+                   pattern=r"^[A-Za-z0-9_]+$"), **_release_keys()},
+    one_of=[("orientation_deg", "random_orientation")],
+    one_of_default={0: "orientation_deg"},
+)
+
+
+def _range3(doc: str, unit: str) -> Section:
+    return Section(doc + " Each component is drawn uniformly between min and max.", {
+        "min": _vec3("Lower bound.", unit, default=[0.0, 0.0, 0.0]),
+        "max": _vec3("Upper bound.", unit, default=[0.0, 0.0, 0.0]),
+    })
+
+
+_MONTE_CARLO = Section(
+    "Monte Carlo releases: `count` bodies of this block in one world (they do not touch each "
+    "other unless a contact law names the block's group with itself), each drawn from the "
+    "distributions below with the scenario's `seed`; the same seed gives the same releases. "
+    "Bodies are named '<block>.<k>' (k = 0 .. count-1, zero-padded).",
+    {
+        "count": Value("integer", "Number of releases N.", unit="-", required=True, minimum=1,
+                       maximum=100000),
+        "line": Value("number", "Release points drawn uniformly on the segment [[x, y, z], "
+                      "[x, y, z]] (e.g. along the crest).", unit="m", shape=(2, 3)),
+        "area": Value("number", "Release points drawn uniformly in the box [[xmin, ymin, zmin], "
+                      "[xmax, ymax, zmax]] (an area of the crest when zmin = zmax).", unit="m",
+                      shape=(2, 3)),
+        "clearance": Value("number", "If given, each release height is the slope surface below "
+                           "the drawn point plus the block's bounding radius plus this clearance "
+                           "(the drawn z is ignored).", unit="m", minimum=0.0),
+        "velocity": _range3("Initial velocity.", "m/s"),
+        "angular_velocity": _range3("Initial angular velocity (world frame).", "rad/s"),
+        "orientation": Value("string", "random: uniform random orientations; fixed: every "
+                             "body at orientation_deg.", default="random",
+                             choices=("random", "fixed")),
+        "orientation_deg": _vec3("Orientation of every body when orientation is fixed.", "deg",
+                                 default=[0.0, 0.0, 0.0]),
+        "size_scale": Section("Block size factor s, drawn uniformly in [min, max]: the shape is "
+                              "scaled by s and its mass by s^3.", {
+            "min": Value("number", "Smallest factor.", unit="-", default=1.0,
+                         exclusive_minimum=0.0),
+            "max": Value("number", "Largest factor.", unit="-", default=1.0,
+                         exclusive_minimum=0.0),
+        }),
     },
-    required=True,
+    one_of=[("line", "area")],
+    fill_default=False,
 )
 
 _BLOCK = Section(
@@ -268,8 +407,55 @@ _BLOCK = Section(
                        default="block", pattern=GROUP_NAME),
         "fixed": Value("boolean", "A fixed block is not integrated.", default=False),
         "release": _RELEASE,
+        "tests": ListOf("Named tests: several releases of this block, each a body.", _TEST,
+                        min_items=1),
+        "monte_carlo": _MONTE_CARLO,
     },
-    one_of=[("material", "mass")],
+    one_of=[("material", "mass"), ("release", "tests", "monte_carlo")],
+)
+
+_GAUGE = Section(
+    "A gauge recording every block crossing (time, position, velocity, speed, rotational speed, "
+    "kinetic energy and passing height of the centre of mass above the slope), interpolated "
+    "between samples on the cubic Hermite path through both positions and velocities. Exactly "
+    "one of plane or polyline.",
+    {
+        "name": Value("string", "Unique gauge name (used in events.csv and summary.json).",
+                      required=True, pattern=r"^[A-Za-z0-9_]+$"),
+        "plane": Section("An unbounded plane through `point` with normal `normal` (a portal, "
+                         "a barrier line...). Direction +1 means crossing along the normal.", {
+            "point": _vec3("A point of the plane.", "m", required=True),
+            "normal": _vec3("Normal of the plane (need not be unit length).", "-", required=True),
+        }, fill_default=False),
+        "polyline": Value("number", "A vertical curtain standing on a polyline in plan "
+                          "[[x, y], ...] (the toe line, a barrier's foot...). Direction +1 means "
+                          "crossing from right to left, walking from the first point.", unit="m",
+                          shape=(None, 2)),
+    },
+    one_of=[("plane", "polyline")],
+)
+
+_STOP = Section(
+    "When a block's part in the run is over, and when the run stops early: once every block "
+    "satisfies one of the conditions in `when` (the duration always ends the run). The rest "
+    "thresholds also decide each block's state (at_rest / moving / left_domain) in "
+    "summary.json.",
+    {
+        "when": Value("string", "Conditions: at_rest (slow for rest_time), past_gauge (crossed "
+                      "`gauge`), left_domain (outside the slope's bounds grown by domain_margin). "
+                      "Empty: run to the duration.", default=[], shape=(None,),
+                      choices=("at_rest", "past_gauge", "left_domain")),
+        "gauge": Value("string", "Gauge name for past_gauge."),
+        "rest_speed": Value("number", "A block is slow below this speed...", unit="m/s",
+                            default=0.05, exclusive_minimum=0.0),
+        "rest_angular_speed": Value("number", "...and below this rotational speed.",
+                                    unit="rad/s", default=0.5, exclusive_minimum=0.0),
+        "rest_time": Value("number", "A block is at rest once slow at every sample for this "
+                           "long.", unit="s", default=0.2, minimum=0.0),
+        "domain_margin": Value("number", "Margin added to the slope's bounding box to make the "
+                               "domain (the floor is its lowest point minus the margin).",
+                               unit="m", default=1.0, minimum=0.0),
+    },
 )
 
 _DAMPING = Section(
@@ -313,6 +499,9 @@ SCENARIO = Section(
         "gravity": _vec3("Gravitational acceleration.", "m/s^2", default=[0.0, 0.0, -9.81]),
         "duration": Value("number", "Simulated time.", unit="s", required=True,
                           exclusive_minimum=0.0),
+        "seed": Value("integer", "Seed of the random release draws (Monte Carlo releases, random "
+                      "orientations); the same seed gives the same releases.", unit="-",
+                      default=0, minimum=0),
         "timestep": Section(
             "Time step: automatic (safety x critical step) or fixed (exactly one).",
             {
@@ -357,6 +546,9 @@ SCENARIO = Section(
             {},
             closed_message="no effects beyond the base model exist yet",
         ),
+        "gauges": ListOf("Gauges (planes or plan polylines) recording block crossings.",
+                         _GAUGE),
+        "stop": _STOP,
         "output": Section("Output sampling.", {
             "every": Value("number", "Sampling interval of the trajectory and the recording.",
                            unit="s", default=0.01, exclusive_minimum=0.0),

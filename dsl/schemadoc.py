@@ -67,7 +67,9 @@ def _json_section(s: Section, extra: dict | None = None) -> dict:
     if constraints:
         out["allOf"] = constraints
     if s.requires:
-        out["dependentRequired"] = {k: [v] for k, v in s.requires.items()}
+        out["dependentSchemas"] = {
+            k: {"anyOf": [{"required": [n]} for n in ((v,) if isinstance(v, str) else v)]}
+            for k, v in s.requires.items()}
     return out
 
 
@@ -184,8 +186,9 @@ def _md_table(section: Section, prefix: str, tag: tuple[str, str] | None = None)
                     f"{_default_text(child, key, section)} | {cons} | {doc} |")
     extra = []
     if section.requires:
-        extra.append("Only together: " + "; ".join(f"`{k}` needs `{v}`"
-                                                   for k, v in section.requires.items()) + ".")
+        extra.append("Only together: " + "; ".join(
+            f"`{k}` needs " + " or ".join(f"`{n}`" for n in ((v,) if isinstance(v, str) else v))
+            for k, v in section.requires.items()) + ".")
     if section.closed_message:
         extra.append(f"No keys are accepted: {section.closed_message}.")
     return rows + ([""] + extra if extra else [])

@@ -128,8 +128,10 @@ def _section(node: Section, data: Any, path: tuple, source: SourceMap,
                                f"{did_you_mean(key, list(node.keys) + list(extra_keys))}; valid keys: "
                                + ", ".join(list(extra_keys) + list(node.keys)))
     for key, needed in node.requires.items():
-        if key in data and needed not in data:
-            raise source.error(path + (key,), f"'{key}' is only valid together with '{needed}'")
+        options = (needed,) if isinstance(needed, str) else tuple(needed)
+        if key in data and not any(n in data for n in options):
+            raise source.error(path + (key,), f"'{key}' is only valid together with "
+                               + " or ".join(f"'{n}'" for n in options))
     out: dict = {}
     in_groups: set[str] = set()
     chosen: set[str] = set()

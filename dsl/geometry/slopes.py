@@ -76,7 +76,10 @@ def highwall_profile(height: float, face_angle_deg: float, crest_length: float =
                      toe_length: float = 15.0, benches=()) -> list[tuple[float, float]]:
     """Corner points (x, z) [m] of a benched highwall profile, crest first.
 
-    benches: iterable of (at [m], width [m]) or mappings {at, width}; 0 < at < height.
+    benches: iterable of (at [m], width [m]) or mappings {at, width, face_angle_deg}; 0 < at <
+    height. A bench's optional face_angle_deg [deg] is the dip of the face below it (default the
+    wall's face_angle_deg), so a wall of several faces with their own angles and heights is a
+    list of benches.
     """
     if not height > 0:
         raise GeometryError("height must be positive")
@@ -86,31 +89,41 @@ def highwall_profile(height: float, face_angle_deg: float, crest_length: float =
         raise GeometryError("crest_length and toe_length must not be negative")
     rows = []
     for k, b in enumerate(benches):
-        at, w = (b["at"], b["width"]) if isinstance(b, dict) else b
+        if isinstance(b, dict):
+            at, w, below = b["at"], b["width"], b.get("face_angle_deg", face_angle_deg)
+        else:
+            at, w, below = (tuple(b) + (face_angle_deg,))[:3]
+        if not 0 < below <= 90:
+            raise GeometryError("face_angle_deg must be in (0, 90]",
+                                subpath=("benches", k, "face_angle_deg"))
         if not 0 < at < height:
             raise GeometryError(f"bench at {at:g} m is not strictly between the toe (0 m) and the "
                                 f"crest ({height:g} m)", subpath=("benches", k, "at"))
         if not w > 0:
             raise GeometryError("bench width must be positive", subpath=("benches", k, "width"))
-        rows.append((float(at), float(w), k))
+        rows.append((float(at), float(w), k, float(below)))
     rows.sort(key=lambda r: -r[0])
-    for (a0, _, _), (a1, _, k1) in zip(rows[:-1], rows[1:]):
+    for (a0, _, _, _), (a1, _, k1, _) in zip(rows[:-1], rows[1:]):
         if a0 == a1:
             raise GeometryError(f"two benches at the same elevation {a0:g} m", subpath=("benches", k1, "at"))
-    angle = math.radians(face_angle_deg)
-    run_per_drop = math.cos(angle) / math.sin(angle)  # 0 for a vertical face
+    def run_per_drop(angle_deg: float) -> float:
+        angle = math.radians(angle_deg)
+        return math.cos(angle) / math.sin(angle)  # 0 for a vertical face
+
     pts = []
     if crest_length > 0:
         pts.append((-float(crest_length), float(height)))
     x, z = 0.0, float(height)
     pts.append((x, z))
-    for at, w, _ in rows:
-        x += (z - at) * run_per_drop
+    angle = face_angle_deg
+    for at, w, _, below in rows:
+        x += (z - at) * run_per_drop(angle)
         z = at
         pts.append((x, z))
         x += w
         pts.append((x, z))
-    x += z * run_per_drop
+        angle = below
+    x += z * run_per_drop(angle)
     pts.append((x, 0.0))
     if toe_length > 0:
         pts.append((x + float(toe_length), 0.0))
