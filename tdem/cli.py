@@ -6,6 +6,7 @@ import dsl or viz.
 
     tdem run SCENARIO.yaml --out DIR [--set key.path=value ...] [--arch cpu|cuda] [--no-recording]
     tdem validate SCENARIO.yaml [--set ...]
+    tdem view OUT_DIR [--print-command]
     tdem schema
 
 Bad input exits with code 2 and one paragraph naming the file, line and key; an unstable run stops
@@ -60,19 +61,53 @@ class Progress:
 
 
 class RecordingObserver:
-    """Feeds samples to a viz.recording.Recording written beside its final name, renamed on close."""
+    """Feeds samples to a viz.recording.Recording written beside its final name, renamed on close.
 
-    def __init__(self, path: Path, model):
+    Blocks are logged as poses with their plots; the impacts each sample carries become events; the
+    drapery's node bodies (the ends of the model's wires) are drawn as wires, coloured by tension /
+    rupture force when the sample carries the wire state (``Sample.wires``: a dict with ``tension``
+    (W,) [N], ``broken`` (W,) and optionally ``anchor_forces`` (A,3) [N], anchors in node order)."""
+
+    def __init__(self, path: Path, model, dt: float | None = None):
+        import numpy as np
+
         from viz.recording import Recording
 
         self.path = path
         self.part = path.with_name(path.name + ".part")
-        self.recording = Recording(self.part, model)
+        wires = np.asarray(getattr(model, "wire_nodes", np.zeros((0, 2))), dtype=np.int64).reshape(-1, 2)
+        self.nodes = np.unique(wires)  # drapery node bodies
+        bodies = np.setdiff1d(np.arange(model.body_count), self.nodes)
+        self.recording = Recording(self.part, model, dt=dt, bodies=bodies, drapery=self.nodes.size > 0)
         self.recording.log_static()
+        if self.nodes.size:
+            self.wires = np.searchsorted(self.nodes, wires)  # wire ends as indices into self.nodes
+            c = np.asarray(model.wire_curve, dtype=np.int64)
+            last = np.asarray(model.curve_points, dtype=np.int64)[c] - 1
+            self.rupture_force = np.asarray(model.curve_force)[c, last]
+            anchors = np.flatnonzero(np.asarray(model.body_fixed)[self.nodes] != 0)
+            self.recording.log_drapery_static(anchors, model.body_position[self.nodes])
 
     def on_sample(self, s) -> None:
-        self.recording.log_sample(s.time, s.step, s.position, s.orientation, s.velocity,
-                                  s.angular_velocity, s.energy)
+        rec = self.recording
+        rec.log_sample(s.time, s.step, s.position, s.orientation, s.velocity, s.angular_velocity, s.energy)
+        impacts = getattr(s, "impacts", None)
+        if impacts is not None and len(impacts):
+            rec.log_impacts(impacts)
+        if self.nodes.size:
+            state = getattr(s, "wires", None) or {}
+            tension = state.get("tension")
+            ratio = None if tension is None else tension / self.rupture_force
+            rec.log_drapery(s.time, s.step, s.position[self.nodes], self.wires, ratio, state.get("broken"),
+                            state.get("anchor_forces"))
+
+    def log_gauges(self, gauges) -> None:
+        """Draw gauges (tdem.gauges.Gauge objects or {name, kind, points} dicts)."""
+        self.recording.log_gauges(gauges)
+
+    def log_crossings(self, crossings) -> None:
+        """Log gauge crossings (tdem.gauges.Crossing objects or dicts) as events."""
+        self.recording.log_gauge_crossings(crossings)
 
     def close(self) -> None:
         self.recording.close()
@@ -102,6 +137,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     import dsl
     import tdem
     from tdem import simulation
+    from tdem.events import RockfallMonitor
     from tdem.output import BlockStatistics, TrajectoryWriter, write_json_atomic
 
     scenario = dsl.load(scenario_path, overrides=list(overrides))
@@ -120,7 +156,8 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     blocks = [b for b in range(model.body_count) if not model.body_fixed[b]]
     writer = TrajectoryWriter(out / "trajectory.csv", model.body_names, blocks)
     stats = BlockStatistics(model.body_mass, model.body_principal_inertia, blocks)
-    observers = [writer, stats]
+    monitor = RockfallMonitor(model, model.body_names, blocks, compiled.gauges, compiled.stop)
+    observers = [writer, stats, monitor]
     rec = RecordingObserver(out / "recording.rrd", model) if recording else None
     if rec is not None:
         observers.append(rec)
@@ -137,13 +174,18 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     wall0 = time.perf_counter()
     result = None
     try:
-        result = simulation.run(world, compiled.duration, compiled.output_every, observers, progress=bar)
+        result = simulation.run(world, compiled.duration, compiled.output_every, observers, progress=bar,
+                                stop=monitor.stop)
     except simulation.Diverged as exc:
         status, message, exit_code = "diverged", str(exc), EXIT_BAD_INPUT
     finally:
         bar.done()
         writer.close()
+        monitor.write_events(out / "events.csv")
         if rec is not None:
+            if hasattr(rec, "log_gauges") and compiled.gauges:
+                rec.log_gauges(compiled.gauges)
+                rec.log_crossings(monitor.gauges.crossings)
             rec.close()
     wall = time.perf_counter() - wall0
 
@@ -178,7 +220,10 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
             "max_drift_relative_to_released": (drift / released) if (drift is not None and released > 0) else None,
         },
         "broadphase": world.grid.stats(),
-        "blocks": stats.per_block(model.body_names),
+        "blocks": monitor.summarize(stats.per_block(model.body_names), compiled.bodies),
+        "gauges": monitor.gauge_summary(),
+        "stop": {"when": list(compiled.stop.when), "stopped_early": bool(
+            result is not None and world.step_count < int(round(compiled.duration / world.dt)))},
     }
     write_json_atomic(out / "summary.json", summary)
     return RunOutcome(summary, out, exit_code, message)
@@ -221,6 +266,21 @@ def _cmd_validate(args) -> int:
     return EXIT_OK
 
 
+def _cmd_view(args) -> int:
+    from viz.viewer import ViewerError, open_viewer, viewer_command
+
+    try:
+        if args.print_command:
+            import shlex
+
+            print(shlex.join(viewer_command(args.out_dir)))
+            return EXIT_OK
+        return open_viewer(args.out_dir)
+    except ViewerError as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
+
+
 def _cmd_schema(args) -> int:
     import json
 
@@ -252,6 +312,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("scenario")
     v.add_argument("--set", action="append", metavar="KEY.PATH=VALUE")
     v.set_defaults(func=_cmd_validate)
+    w = sub.add_parser("view", help="open OUT_DIR/recording.rrd in the Rerun viewer")
+    w.add_argument("out_dir", metavar="OUT_DIR", help="a folder written by tdem run --out")
+    w.add_argument("--print-command", action="store_true", help="print the viewer command instead of running it")
+    w.set_defaults(func=_cmd_view)
     s = sub.add_parser("schema", help="print the scenario JSON Schema")
     s.set_defaults(func=_cmd_schema)
     return p
