@@ -377,7 +377,15 @@ def _releases(scenario: Scenario, i: int, shape: clumps.ClumpShape, vertices, tr
             k = int(bad[0])
             raise scenario.error(base + (where,), f"release {k} drawn at (x, y) = "
                                  f"({pos[k, 0]:.3g}, {pos[k, 1]:.3g}) m is not above the slope")
-        pos[:, 2] = ground + _bounding_radius(shape) * scale + mc["clearance"]
+        # start at the surface below plus the bounding radius, then rise until the bounding
+        # sphere is clear of the whole surface (on a steep slope the nearest point is not below)
+        need = _bounding_radius(shape) * scale + mc["clearance"]
+        pos[:, 2] = ground + need
+        for _ in range(20):
+            deficit = need - closest_distance(pos, vertices, triangles)
+            if np.all(deficit <= 1e-9):
+                break
+            pos[:, 2] += np.maximum(deficit, 0.0) * 1.5 + 1e-9
     width = len(str(n - 1))
     return [dict(name=f"{block['name']}.{k:0{width}d}", path=base + (where,), position=pos[k],
                  orientation=quats[k], velocity=velocity[k], angular_velocity=angular[k],

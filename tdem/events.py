@@ -140,3 +140,16 @@ class RockfallMonitor:
                 entry[f"p95_{key}"] = float(np.percentile(vals, 95)) if vals.size else None
             out[g.name] = entry
         return out
+
+    def summarize(self, blocks: dict[str, dict], bodies: list[dict] | None = None) -> dict:
+        """Add the rockfall results to the per-block summary entries (keyed by body name; from
+        tdem.output.BlockStatistics.per_block) in place: state, rest_position, impacts,
+        gauge_crossings, and from ``bodies`` (dicts with name, block, test, index) which block,
+        test or Monte Carlo draw each body is. Returns ``blocks``."""
+        info = {b["name"]: b for b in (bodies or [])}
+        for name, extra in self.per_block().items():
+            entry = blocks.setdefault(name, {})
+            entry.update(extra)
+            if name in info:
+                entry.update({k: info[name].get(k) for k in ("block", "test", "index")})
+        return blocks

@@ -37,7 +37,8 @@ def test_quick_start_rockfall_writes_the_output_contract(tmp_path):
     proc = subprocess.run([shutil.which("tdem") or "tdem", "run", str(SCEN / "highwall_rockfall.yaml"),
                            "--out", str(out)], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["recording.rrd", "summary.json", "trajectory.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["events.csv", "recording.rrd", "summary.json",
+                                                    "trajectory.csv"]
     t, bodies, data = read_trajectory(out / "trajectory.csv")
     assert set(bodies) == {"b1"} and t[0] == 0.0 and abs(t[-1] - 8.0) < 0.011
     assert np.all(np.diff(t) > 0)

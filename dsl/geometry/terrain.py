@@ -86,7 +86,9 @@ def load_mesh_parts(path: str | Path, scale: float = 1.0, rotate_deg=(0.0, 0.0, 
     if not path.is_file():
         raise FileNotFoundError(f"mesh file not found: {path}")
     try:
-        loaded = trimesh.load(str(path), process=False)
+        kwargs = ({"split_objects": True, "split_groups": True, "group_material": False,
+                   "maintain_order": True} if path.suffix.lower() == ".obj" else {})
+        loaded = trimesh.load(str(path), process=False, **kwargs)
     except Exception as exc:  # trimesh raises many types for unreadable files
         raise GeometryError(f"cannot read mesh file {path}: {exc}") from None
     pieces = []
