@@ -29,7 +29,8 @@ class CriticalStep:
 
 
 def critical_timestep(model: Model, extra_stiffness: np.ndarray | None = None) -> CriticalStep:
-    """Critical dt of `model`; extra_stiffness (B,) adds per-body springs (e.g. wires) [N/m]."""
+    """Critical dt of `model`; extra_stiffness (B,) adds per-body springs acting on the centre of
+    mass (the wires on a drapery node) [N/m]."""
     G = model.group_count
     k_group = np.zeros(G)
     for (a, b), law in model.contact_laws.items():
@@ -41,17 +42,16 @@ def critical_timestep(model: Model, extra_stiffness: np.ndarray | None = None) -
     for b in range(model.body_count):
         if model.body_fixed[b]:
             continue
-        k = k_group[model.body_group[b]]
-        if extra_stiffness is not None:
-            k += float(extra_stiffness[b])
+        k_contact = k_group[model.body_group[b]]
+        k = k_contact + (float(extra_stiffness[b]) if extra_stiffness is not None else 0.0)
         if k <= 0:
             continue
         m = model.body_mass[b]
         s0, n = model.body_sphere_start[b], model.body_sphere_count[b]
         reach = np.max(np.linalg.norm(model.sphere_offset[s0:s0 + n], axis=1) + model.sphere_radius[s0:s0 + n])
-        dt_trans = np.sqrt(m / k)
-        dt_rot = np.sqrt(np.min(model.body_principal_inertia[b]) / (k * reach * reach))
-        dt = min(dt_trans, dt_rot)
+        dt = np.sqrt(m / k)
+        if k_contact > 0:  # contacts act at the surface and turn the body; wires pull on its centre
+            dt = min(dt, np.sqrt(np.min(model.body_principal_inertia[b]) / (k_contact * reach * reach)))
         if dt < best.dt:
             best = CriticalStep(float(dt), b, float(k), float(m))
     return best

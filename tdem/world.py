@@ -547,6 +547,20 @@ class World:
             self.body_angvel[body] = [0.0, 0.0, 0.0]
             self.body_angmom[body] = [0.0, 0.0, 0.0]
 
+    def place_spheres_and_rebuild(self) -> None:
+        """Rebuild sphere positions and the Verlet lists after body poses were set from outside."""
+        self._place_spheres()
+        self.grid.rebuild()
+
+    def restart_clock(self) -> None:
+        """Time and step back to 0 and the dissipated-work books emptied (after an installation
+        phase), keeping the state."""
+        self.time = 0.0
+        self.step_count = 0
+        for f in (self.sphere_friction_work, self.sphere_damping_work, self.body_damping_work,
+                  self.wires.plastic_work):
+            f.fill(0.0)
+
     def set_body_kinematic(self, body: int, velocity) -> None:
         """Drive a body at a constant velocity [m/s], whatever the loads (a test clamp, a moving
         boundary); set_body_fixed releases or holds it again."""

@@ -1,0 +1,146 @@
+"""Installing a drapery: before any block is released, the mesh settles under gravity onto the slope
+until its kinetic energy falls below a threshold. The settled state is saved to a cache file keyed
+by everything that shapes it (slope, mesh, wires, contact laws, gravity, damping) and reused for
+every later release of the same scenario instead of being recomputed.
+
+Blocks are held in place while the mesh settles (they keep their release pose) and are released
+afterwards; their release parameters are not part of the key, so Monte Carlo releases share one
+installation.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+CACHE_VERSION = 1
+
+
+@dataclass
+class InstallResult:
+    settled: bool
+    """kinetic energy fell below the threshold (else max_time was reached)."""
+    simulated_time: float
+    """[s] of settling (0 when loaded from the cache)."""
+    kinetic_energy: float
+    """[J] of the mesh at the end."""
+    steps: int
+    wall_time: float
+    from_cache: bool
+    cache_file: str | None
+
+
+def default_cache_dir() -> Path:
+    return Path(os.environ.get("TDEM_CACHE", Path.home() / ".cache" / "tdem")) / "installed"
+
+
+def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float, dt: float) -> str:
+    """Hash of what the settled mesh depends on (not the blocks)."""
+    h = hashlib.sha256()
+    h.update(f"v{CACHE_VERSION} thr={threshold!r} tmax={max_time!r} dt={dt!r}".encode())
+    for arr in (model.vertices, model.facets, model.facet_group, model.wire_nodes, model.wire_rest_length,
+                model.wire_curve, model.wire_stiffness_factor, model.curve_strain, model.curve_force,
+                model.curve_points, model.gravity, model.group_local_damping, nodes,
+                model.body_position[nodes], model.body_mass[nodes], model.body_fixed[nodes],
+                model.body_group[nodes], model.sphere_radius[model.body_sphere_start[nodes]]):
+        a = np.ascontiguousarray(arr)
+        h.update(str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
+    for pair in sorted(model.contact_laws):
+        law = model.contact_laws[pair]
+        h.update(repr((pair, law.normal_stiffness, law.tangential_stiffness, law.friction_coefficient,
+                       law.damping_ratio)).encode())
+    return h.hexdigest()[:24]
+
+
+def _mesh_kinetic_energy(world, nodes: np.ndarray) -> float:
+    v = world.body_vel.to_numpy()[nodes]
+    return float(0.5 * np.sum(world.model.body_mass[nodes] * np.einsum("ij,ij->i", v, v)))
+
+
+def _save(path: Path, world, nodes: np.ndarray) -> None:
+    spheres = world.model.body_sphere_start[nodes]
+    p = world._parity
+    part = path.with_name(path.name + ".part.npz")
+    np.savez(part, position=world.body_pos.to_numpy()[nodes],
+             plastic_strain=world.wires.plastic_strain.to_numpy(), broken=world.wires.broken.to_numpy(),
+             peak=world.wires.peak_tension.to_numpy(),
+             slots=world.contact_slots.to_numpy()[p, spheres], keys=world.contact_key.to_numpy()[p, spheres],
+             shear=world.contact_shear.to_numpy()[p, spheres])
+    os.replace(part, path)
+
+
+def _load(path: Path, world, nodes: np.ndarray) -> None:
+    data = np.load(path)
+    pos = world.body_pos.to_numpy()
+    vel = world.body_vel.to_numpy()
+    pos[nodes] = data["position"]
+    vel[nodes] = 0.0
+    world.body_pos.from_numpy(pos)
+    world.body_vel.from_numpy(vel)
+    world.wires.plastic_strain.from_numpy(data["plastic_strain"])
+    world.wires.broken.from_numpy(data["broken"])
+    world.wires.peak_tension.from_numpy(data["peak"])
+    spheres = world.model.body_sphere_start[nodes]
+    p = world._parity
+    for field, name in ((world.contact_slots, "slots"), (world.contact_key, "keys"), (world.contact_shear, "shear")):
+        arr = field.to_numpy()
+        arr[p, spheres] = data[name]
+        field.from_numpy(arr)
+    world.place_spheres_and_rebuild()
+
+
+def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float = 1e-3,
+            max_time: float = 5.0, check_every: float = 0.01, cache_dir: str | os.PathLike | None = None,
+            use_cache: bool = True) -> InstallResult:
+    """Settle the mesh (bodies `nodes`) with the bodies `hold` held still; then release them.
+
+    kinetic_threshold [J]: the mesh is settled when its kinetic energy is below it;
+    max_time [s]: give up settling (the result says settled=False). The world's clock is reset to 0
+    and its energy books restart, so a run starts from the installed mesh.
+    """
+    wall0 = time.perf_counter()
+    nodes = np.asarray(nodes, dtype=np.int64)
+    hold = np.asarray(hold, dtype=np.int64)
+    held_fixed = world.model.body_fixed[hold].copy()
+    for b in hold:
+        world.set_body_fixed(int(b), True)
+    path = None
+    if use_cache:
+        folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{installation_key(world.model, nodes, kinetic_threshold, max_time, world.dt)}.npz"
+    if path is not None and path.exists():
+        _load(path, world, nodes)
+        result = InstallResult(True, 0.0, 0.0, 0, time.perf_counter() - wall0, True, str(path))
+    else:
+        per_check = max(1, int(round(check_every / world.dt)))
+        ke = float("inf")
+        settled = False
+        while world.time < max_time:
+            world.step(per_check)
+            world.check()
+            ke = _mesh_kinetic_energy(world, nodes)
+            if not np.isfinite(ke):
+                raise RuntimeError("the drapery became unstable while settling; lower the time step")
+            # at least a few checks, so a mesh released at rest is not taken as settled at once
+            if ke < kinetic_threshold and world.time > 10 * check_every:
+                settled = True
+                break
+        steps = world.step_count
+        if path is not None and settled:
+            _save(path, world, nodes)
+        result = InstallResult(settled, world.time, ke, steps, time.perf_counter() - wall0, False,
+                               str(path) if (path is not None and settled) else None)
+    for b, was in zip(hold, held_fixed):
+        world.set_body_fixed(int(b), bool(was))
+        if not was:  # released with its scenario velocity and spin
+            world.set_body_velocity(int(b), world.model.body_velocity[b], world.model.body_angular_velocity[b])
+    world.wires.drain_ruptures()
+    world.impacts.drain()
+    world.restart_clock()
+    return result
