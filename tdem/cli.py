@@ -68,7 +68,7 @@ class RecordingObserver:
     rupture force when the sample carries the wire state (``Sample.wires``: a dict with ``tension``
     (W,) [N], ``broken`` (W,) and optionally ``anchor_forces`` (A,3) [N], anchors in node order)."""
 
-    def __init__(self, path: Path, model, dt: float | None = None):
+    def __init__(self, path: Path, model, dt: float | None = None, gauges=()):
         import numpy as np
 
         from viz.recording import Recording
@@ -78,8 +78,13 @@ class RecordingObserver:
         wires = np.asarray(getattr(model, "wire_nodes", np.zeros((0, 2))), dtype=np.int64).reshape(-1, 2)
         self.nodes = np.unique(wires)  # drapery node bodies
         bodies = np.setdiff1d(np.arange(model.body_count), self.nodes)
-        self.recording = Recording(self.part, model, dt=dt, bodies=bodies, drapery=self.nodes.size > 0)
+        gauges = list(gauges or ())
+        self.recording = Recording(self.part, model, dt=dt, bodies=bodies, drapery=self.nodes.size > 0,
+                                   gauges=bool(gauges))
         self.recording.log_static()
+        self._gauges_drawn = False
+        if gauges:
+            self.log_gauges(gauges)
         if self.nodes.size:
             self.wires = np.searchsorted(self.nodes, wires)  # wire ends as indices into self.nodes
             c = np.asarray(model.wire_curve, dtype=np.int64)
@@ -102,8 +107,10 @@ class RecordingObserver:
                             state.get("anchor_forces"))
 
     def log_gauges(self, gauges) -> None:
-        """Draw gauges (tdem.gauges.Gauge objects or {name, kind, points} dicts)."""
-        self.recording.log_gauges(gauges)
+        """Draw gauges (tdem.gauges.Gauge objects or {name, kind, points} dicts), once."""
+        if not self._gauges_drawn:
+            self.recording.log_gauges(gauges)
+            self._gauges_drawn = True
 
     def log_crossings(self, crossings) -> None:
         """Log gauge crossings (tdem.gauges.Crossing objects or dicts) as events."""
@@ -158,7 +165,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     stats = BlockStatistics(model.body_mass, model.body_principal_inertia, blocks)
     monitor = RockfallMonitor(model, model.body_names, blocks, compiled.gauges, compiled.stop)
     observers = [writer, stats, monitor]
-    rec = RecordingObserver(out / "recording.rrd", model) if recording else None
+    rec = RecordingObserver(out / "recording.rrd", model, gauges=compiled.gauges) if recording else None
     if rec is not None:
         observers.append(rec)
     bar = Progress(enabled=None if progress is None else progress)

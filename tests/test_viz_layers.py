@@ -270,3 +270,60 @@ def test_blueprint_opens_on_the_3d_view_beside_the_plots(tmp_path):
     assert views["wire tension / rupture [-]"] == ("TimeSeries", "/plots/drapery")
     assert views["gauge crossings [m/s]"] == ("TimeSeries", "/plots/gauges")
     assert views["error |measured - model| [m]"] == ("TimeSeries", "/plots/error")
+
+
+def test_recording_observer_draws_wire_nodes_as_drapery(tmp_path):
+    """The application layer's observer: wire-node bodies become the drapery (not posed bodies), the
+    tension ratio is tension / the force at the curve's last point, the impacts become events."""
+    from tdem.cli import RecordingObserver
+    from tdem.model import Model
+    from tdem.simulation import Sample
+
+    base = tiny_model()
+    nodes, wires = _drapery_grid()
+    B0, N = base.body_count, len(nodes)
+    model = Model(
+        group_names=base.group_names + ["drapery"], group_local_damping=[0.0, 0.0, 0.0, 0.2],
+        contact_laws=base.contact_laws, body_names=base.body_names + [f"n{i}" for i in range(N)],
+        body_mass=np.r_[base.body_mass, np.full(N, 0.1)],
+        body_principal_inertia=np.r_[base.body_principal_inertia, np.full((N, 3), 1e-5)],
+        body_position=np.r_[base.body_position, nodes], body_orientation=np.tile([1.0, 0, 0, 0], (B0 + N, 1)),
+        body_velocity=np.zeros((B0 + N, 3)), body_angular_velocity=np.zeros((B0 + N, 3)),
+        body_group=np.r_[base.body_group, np.full(N, 3)], body_fixed=np.r_[[0, 0], [1, 1], np.zeros(N - 2)],
+        body_sphere_start=np.r_[base.body_sphere_start, 3 + np.arange(N)], body_sphere_count=np.r_[[1, 2], np.ones(N)],
+        sphere_body=np.r_[base.sphere_body, B0 + np.arange(N)], sphere_offset=np.r_[base.sphere_offset, np.zeros((N, 3))],
+        sphere_radius=np.r_[base.sphere_radius, np.full(N, 0.01)], vertices=base.vertices, facets=base.facets,
+        facet_group=base.facet_group, wire_nodes=wires + B0, wire_rest_length=np.ones(len(wires)),
+        wire_curve=np.r_[np.zeros(4), np.ones(3)].astype(int),
+        curve_strain=[[0.01, 0.05], [0.02, 0.02]], curve_force=[[1000.0, 2000.0], [500.0, 500.0]],
+        curve_points=[2, 1],
+    )
+    path = tmp_path / "recording.rrd"
+    obs = RecordingObserver(path, model)
+    q = model.body_orientation
+    tension = np.array([0, 500, 1000, 2000, 0, 250, 500.0])
+    for k in range(2):
+        impacts = np.zeros((1 - k, 18))
+        if k == 0:
+            impacts[0, :12] = [1, 0.001, 0.004, 1, 0, 2, 0, 0, -3, 0, 0, 1]
+        obs.on_sample(Sample(0.01 * k, 10 * k, model.body_position, q, model.body_velocity,
+                             model.body_angular_velocity, {"total": 0.0}, 0, impacts))
+    s = Sample(0.05, 50, model.body_position, q, model.body_velocity, model.body_angular_velocity, {"total": 0.0}, 0)
+    s.wires = {"tension": tension, "broken": np.array([0, 0, 0, 0, 1, 0, 0], bool),
+               "anchor_forces": np.array([[0, 0, 10.0], [0, 0, 20.0]])}
+    obs.on_sample(s)
+    obs.close()
+    ents, _ = _read(path)
+    assert "/world/bodies/ball" in ents and "/world/bodies/rock\\ 1" in ents
+    assert not any(e.startswith("/world/bodies/n") for e in ents) and "/world/particles" not in ents
+    anchors = _rows(ents["/world/drapery/anchors"], "Points3D:positions")[0][2]
+    np.testing.assert_allclose(anchors, nodes[:2], atol=1e-6)
+    mx = _rows(ents["/plots/drapery/max_tension_ratio"], "Scalars:scalars")
+    assert np.isnan(mx[0][2][0]) and mx[-1][1] == 50 and mx[-1][2][0] == pytest.approx(1.0)
+    last = _rows(ents["/world/drapery/wires"], "LineStrips3D:colors")[-1]
+    ratio = tension / np.array([2000.0] * 4 + [500.0] * 3)
+    expected = [int.from_bytes(bytes(c), "big") for c in tension_colors(np.delete(ratio, 4))]
+    assert last[1] == 50 and [int(c) for c in last[2]] == expected
+    assert len(_rows(ents["/world/impacts"], "Points3D:positions")) == 1
+    assert len(_rows(ents["/events/drapery"], "TextLog:text")) == 1
+    assert path.is_file() and not path.with_name("recording.rrd.part").exists()
