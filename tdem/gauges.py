@@ -8,8 +8,10 @@ A :class:`Gauge` is either
   passes through one of its segments.
 
 Between two samples the centre's path is the cubic Hermite curve through both positions with both
-velocities (exact for free flight, a parabola), so the crossing time, position and velocity are
-interpolated to well below the sampling interval; the angular velocity is interpolated linearly.
+velocities (exact for free flight, a parabola), so the crossing time and position are interpolated
+to well below the sampling interval; the velocity and angular velocity are interpolated linearly in
+time between the samples' (exact under constant acceleration, and consistent with the velocities
+trajectory.csv reports, whatever the integrator's staggering of positions and velocities).
 At the crossing the :class:`GaugeMonitor` records time, position, velocity, speed, rotational
 speed, kinetic energy (translation + rotation) and the passing height of the centre of mass above
 the slope surface below the crossing point.
@@ -179,7 +181,8 @@ class GaugeMonitor:
                     c = np.array([2 * a0 + m0 - 2 * a1 + m1, -3 * a0 - 2 * m0 + 3 * a1 - m1, m0, a0])
                     tau = _first_root(a0, a1, c)
                     pos, vel = hermite(p0[k], v0[k], p1[k], v1[k], h, tau)
-                    pos, vel = pos[0], vel[0]
+                    pos = pos[0]
+                    vel = (1 - tau) * v0[k] + tau * v1[k]
                     if planar:
                         d = np.array([-n[1], n[0]])  # along the segment
                         along = float((pos[:2] - q[:2]) @ d)
