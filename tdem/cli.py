@@ -98,6 +98,10 @@ class RecordingObserver:
         rec.log_sample(s.time, s.step, s.position, s.orientation, s.velocity, s.angular_velocity, s.energy)
         impacts = getattr(s, "impacts", None)
         if impacts is not None and len(impacts):
+            if self.nodes.size:  # mesh nodes touching the slope are not rockfall impacts
+                import numpy as np
+
+                impacts = impacts[~np.isin(impacts[:, 0].astype(np.int64), self.nodes)]
             rec.log_impacts(impacts)
         if self.nodes.size:
             state = getattr(s, "wires", None) or {}

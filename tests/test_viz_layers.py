@@ -303,9 +303,10 @@ def test_recording_observer_draws_wire_nodes_as_drapery(tmp_path):
     q = model.body_orientation
     tension = np.array([0, 500, 1000, 2000, 0, 250, 500.0])
     for k in range(2):
-        impacts = np.zeros((1 - k, 18))
-        if k == 0:
+        impacts = np.zeros((2 * (1 - k), 18))
+        if k == 0:  # the block's impact, and a mesh node touching the slope (not an impact to show)
             impacts[0, :12] = [1, 0.001, 0.004, 1, 0, 2, 0, 0, -3, 0, 0, 1]
+            impacts[1, :12] = [B0 + 3, 0.002, 0.003, 1, 1, 5, 0, 0, -1, 0, 0, 0]
         obs.on_sample(Sample(0.01 * k, 10 * k, model.body_position, q, model.body_velocity,
                              model.body_angular_velocity, {"total": 0.0}, 0, impacts))
     s = Sample(0.05, 50, model.body_position, q, model.body_velocity, model.body_angular_velocity, {"total": 0.0}, 0)
