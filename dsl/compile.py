@@ -52,6 +52,9 @@ class CompiledScenario:
     bodies: list[dict] = field(default_factory=list)
     gauges: list[Gauge] = field(default_factory=list)
     stop: StopRule = field(default_factory=StopRule)
+    drapery: dict | None = None
+    """The drapery, when there is one: node bodies, anchor bodies, wire indices, link kinds,
+    rupture force per wire [N], total mass [kg], install settings."""
 
 
 @contextlib.contextmanager
@@ -149,6 +152,13 @@ def compile(scenario: Scenario) -> CompiledScenario:  # noqa: A001 - the public 
         derived["blocks"][block["name"]] = entry
     derived["bodies"] = {bd["name"]: {k: v for k, v in bd.items() if k != "name"} for bd in bodies}
 
+    drapery = _drapery(scenario, b, vertices, triangles)
+    if drapery is not None:
+        derived["drapery"] = {"nodes": int(len(drapery["nodes"])), "wires": int(len(drapery["wires"])),
+                              "anchors": int(len(drapery["anchors"])),
+                              "mass": float(drapery["mass"]),
+                              "panel_length": float(drapery["panel_length"])}
+
     gauges = _gauges(scenario, vertices, triangles, releases)
     stop = _stop_rule(scenario, vertices)
 
@@ -164,7 +174,61 @@ def compile(scenario: Scenario) -> CompiledScenario:  # noqa: A001 - the public 
         timestep=float(step["dt"]) if "dt" in step else None,
         safety=float(step["safety"]) if "safety" in step else None,
         output_every=float(t["output"]["every"]), effective=effective, source=scenario.file,
-        block_names=list(model.body_names), bodies=bodies, gauges=gauges, stop=stop)
+        block_names=[bd["name"] for bd in bodies], bodies=bodies, gauges=gauges, stop=stop,
+        drapery=drapery)
+
+
+def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> dict | None:
+    """Lay the scenario's drapery over the slope (see dsl.drapery); None without one."""
+    from .drapery import DraperyError, DraperySpec, WireSpec, build_drapery
+
+    t = scenario.tree
+    if "drapery" not in t:
+        return None
+    d = t["drapery"]
+
+    def wire(key, fallback=None):
+        w = d.get(key)
+        if w is None:
+            return fallback
+        curve = w.get("curve", None)
+        if curve is None:
+            curve = fallback.curve if fallback is not None else None
+            is_force = fallback.curve_is_force if fallback is not None else False
+        else:
+            is_force = w["curve_units"] == "force"
+            c = np.asarray(curve, dtype=np.float64)
+            steps = np.diff(np.concatenate([[0.0], c[:, 0]]))
+            if np.any(steps <= 0):
+                k = int(np.argmax(steps <= 0))
+                raise scenario.error(("drapery", key, "curve", k),
+                                     f"the curve's strains must increase from above 0: row {k} has "
+                                     f"strain {c[k, 0]:g} after {0.0 if k == 0 else c[k - 1, 0]:g}")
+            if np.any(c[:, 1] <= 0):
+                raise scenario.error(("drapery", key, "curve"), "the curve's values must be positive")
+        return WireSpec(float(w["diameter"]), np.asarray(curve, dtype=np.float64), is_force,
+                        float(w["density"]))
+
+    mesh_wire = wire("wire")
+    spec = DraperySpec(
+        pattern=d["pattern"], opening=float(d["opening"]), wire=mesh_wire,
+        width=float(d["cover"]["width"]), top_x=float(d["cover"]["top_x"]),
+        down_to=d["cover"].get("down_to_z", "toe"), center_y=float(d["cover"]["center_y"]),
+        mesh_height=d.get("mesh_height"), twist_length=d.get("twist_length"),
+        selvedge=wire("selvedge", None if "selvedge" not in d else mesh_wire),
+        offset=float(d["offset"]), node_radius=float(d["node_radius"]),
+        anchor_spacing=float(d["anchors"]["spacing"]), bolts=list(d["anchors"]["bolts"]),
+        slack=float(d["slack"]["lambda"]), stiffness_factor=float(d["initial_stiffness_factor"]),
+        seed=int(d["slack"]["seed"]), group=d["group"])
+    try:
+        built = build_drapery(builder, spec, vertices, triangles)
+    except DraperyError as exc:
+        raise scenario.error(("drapery",) + tuple(exc.key), str(exc)) from None
+    masses = [builder._bodies[int(n)]["mass"] for n in built.nodes]
+    return {"nodes": built.nodes, "anchors": built.anchors, "wires": built.wires, "kind": built.kind,
+            "rupture_force": built.rupture_force, "mass": float(np.sum(masses)),
+            "panel_length": built.pattern.length, "install": dict(d["install"]),
+            "wire_nodes_local": built.pattern.links}
 
 
 def _slope(scenario: Scenario):

@@ -82,6 +82,8 @@ def declared_groups(scenario: Scenario) -> list[str]:
     if "slope" in t:
         names.append(t["slope"]["group"])
         names += [r["group"] for r in t["slope"].get("regions", [])]
+    if "drapery" in t:
+        names.append(t["drapery"]["group"])
     return list(dict.fromkeys(names))
 
 

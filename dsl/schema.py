@@ -472,6 +472,87 @@ _DAMPING = Section(
     fill_default=False,
 )
 
+def _wire_section(doc: str, required_curve: bool) -> Section:
+    keys = {
+        "diameter": Value("number", "Wire diameter.", unit="m", required=True, exclusive_minimum=0.0),
+        "density": Value("number", "Density of the wire steel.", unit="kg/m^3", default=7850.0,
+                         exclusive_minimum=0.0),
+        "curve": Value("number", "Tensile test of one wire: rows [strain, value], strain increasing "
+                       "from above 0; (0, 0) is implied, the wire breaks past the last row. Values "
+                       "are stresses (curve_units: stress, F = sigma A) or forces.", unit="-, Pa or N",
+                       required=required_curve, shape=(None, 2),
+                       example=[[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]),
+        "curve_units": Value("string", "What the curve's second column is.", default="stress",
+                             choices=("stress", "force")),
+    }
+    return Section(doc, keys, fill_default=False)
+
+
+_DRAPERY = Section(
+    "A wire-mesh drapery hanging over the slope, anchored along its top edge: nodes are small "
+    "spheres carrying the wire mass, linked by tension-only wires (Thoeni et al. 2014). The panel "
+    "is draped over the slope's profile at y = center_y (slopes dipping towards +x), from top_x "
+    "down to the toe or to down_to_z. Its nodes form the group `group`; give contact laws "
+    "'block-drapery' and 'drapery-slope' (nodes never touch each other). Before the blocks are "
+    "released the mesh settles under gravity (install); the settled mesh is cached and reused.",
+    {
+        "group": Value("string", "Group of the mesh nodes.", default="drapery", pattern=GROUP_NAME),
+        "pattern": Value("string", "Mesh type: double-twisted hexagonal (EN 10223-3), square "
+                         "(welded) or diamond (chain-link).", required=True,
+                         choices=("hexagonal", "square", "diamond")),
+        "opening": Value("number", "Mesh opening: hexagonal D (distance between neighbouring "
+                         "twists, 0.08 for 8x10), square/diamond mesh side.", unit="m",
+                         required=True, exclusive_minimum=0.0),
+        "mesh_height": Value("number", "Hexagonal mesh height H (0.10 for 8x10); default 1.25 "
+                             "opening.", unit="m", exclusive_minimum=0.0),
+        "twist_length": Value("number", "Hexagonal twist length; default 0.4 opening.", unit="m",
+                              exclusive_minimum=0.0),
+        "wire": _wire_section("The mesh wire (twists carry two of them).", True),
+        "selvedge": _wire_section("The border wire along the panel's sides (default: the mesh "
+                                  "wire; its curve defaults to the mesh wire's).", False),
+        "cover": Section("Where the panel lies.", {
+            "width": Value("number", "Panel width across the slope (along y).", unit="m",
+                           required=True, exclusive_minimum=0.0),
+            "center_y": Value("number", "y of the panel's centre line.", unit="m", default=0.0),
+            "top_x": Value("number", "x of the top edge (the anchor line), behind the crest.",
+                           unit="m", default=-1.0),
+            "down_to_z": Value("number", "Lowest elevation the panel reaches; omit to hang down "
+                               "to the toe.", unit="m"),
+        }, required=True),
+        "offset": Value("number", "Distance of the laid mesh above the slope surface.", unit="m",
+                        default=0.02, minimum=0.0),
+        "node_radius": Value("number", "Contact radius of the mesh nodes.", unit="m", default=0.01,
+                             exclusive_minimum=0.0),
+        "anchors": Section("Anchoring along the top edge, and bolts.", {
+            "spacing": Value("number", "Spacing of the anchored nodes along the top edge (both "
+                             "corners are always anchored).", unit="m", default=1.0,
+                             exclusive_minimum=0.0),
+            "bolts": Value("number", "Extra anchor points [x, y, z]: the nearest node is fixed.",
+                           unit="m", default=[], shape=(None, 3)),
+        }),
+        "slack": Section("Stochastic initial slack of the wires (distorted wire model): rest "
+                         "length l0 (1 + lambda r), r triangular on [0, 1] with mode 0.5.", {
+            "lambda": Value("number", "lambda_u, relative slack.", unit="-", default=0.0,
+                            minimum=0.0, maximum=1.0),
+            "seed": Value("integer", "Random seed of the slack.", default=0, minimum=0),
+        }),
+        "initial_stiffness_factor": Value("number", "Factor on the wires' initial stiffness "
+                                          "(distorted wire model); 1 keeps the curve's.", unit="-",
+                                          default=1.0, exclusive_minimum=0.0, maximum=1.0),
+        "install": Section("Settling before the release.", {
+            "kinetic_threshold": Value("number", "The mesh is installed when its kinetic energy "
+                                       "falls below this.", unit="J", default=1e-3,
+                                       exclusive_minimum=0.0),
+            "max_time": Value("number", "Longest settling time.", unit="s", default=5.0,
+                              exclusive_minimum=0.0),
+            "cache": Value("boolean", "Save the settled mesh and reuse it for later runs of the "
+                           "same slope and mesh ($TDEM_CACHE or ~/.cache/tdem).", default=True),
+        }),
+    },
+    fill_default=False,
+)
+
+
 _CONTACT = Section(
     "Contact law between two groups: F_n = k_n u_n (compression only), incremental tangential "
     "spring k_t, Coulomb cap |F_t| <= |F_n| tan(friction).",
@@ -540,6 +621,7 @@ SCENARIO = Section(
             name_pattern_doc="two group names joined by '-'",
         ),
         "slope": _SLOPE,
+        "drapery": _DRAPERY,
         "blocks": ListOf("The blocks.", _BLOCK),
         "effects": Section(
             "Physics beyond the base model (air drag, rolling resistance...). None exist yet.",

@@ -151,6 +151,8 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     from tdem.events import RockfallMonitor
     from tdem.output import BlockStatistics, TrajectoryWriter, write_json_atomic
 
+    import numpy as np
+
     scenario = dsl.load(scenario_path, overrides=list(overrides))
     compiled = dsl.compile(scenario)
     tdem.init(arch)
@@ -164,11 +166,34 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    blocks = [b for b in range(model.body_count) if not model.body_fixed[b]]
+    block_set = set(compiled.block_names)
+    blocks = [b for b in range(model.body_count) if not model.body_fixed[b] and model.body_names[b] in block_set]
+    installation = None
+    drapery_monitor = None
+    if compiled.drapery is not None:
+        from tdem.drapery_monitor import DraperyMonitor
+        from tdem.installation import install
+
+        inst = compiled.drapery["install"]
+        if not quiet:
+            sys.stderr.write(f"tdem: installing the drapery ({len(compiled.drapery['nodes'])} nodes, "
+                             f"{model.wire_count} wires): settling under gravity...\n")
+        installation = install(world, compiled.drapery["nodes"], np.asarray(blocks, dtype=np.int64),
+                               kinetic_threshold=inst["kinetic_threshold"], max_time=inst["max_time"],
+                               use_cache=inst["cache"])
+        if not quiet:
+            how = "from the cache" if installation.from_cache else (
+                f"in {installation.simulated_time:.2f} s simulated ({installation.wall_time:.1f} s)")
+            sys.stderr.write(f"tdem: drapery installed {how}"
+                             f"{'' if installation.settled else ' (NOT settled: max_time reached)'}\n")
+        drapery_monitor = DraperyMonitor(compiled.drapery["rupture_force"], world.anchor_bodies)
     writer = TrajectoryWriter(out / "trajectory.csv", model.body_names, blocks)
     stats = BlockStatistics(model.body_mass, model.body_principal_inertia, blocks)
     monitor = RockfallMonitor(model, model.body_names, blocks, compiled.gauges, compiled.stop)
     observers = [writer, stats, monitor]
+    if drapery_monitor is not None:
+        observers.append(drapery_monitor)
+        monitor.event_sources = [drapery_monitor.events]
     rec = RecordingObserver(out / "recording.rrd", model, gauges=compiled.gauges) if recording else None
     if rec is not None:
         observers.append(rec)
@@ -233,6 +258,9 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         "broadphase": world.grid.stats(),
         "blocks": monitor.summarize(stats.per_block(model.body_names), compiled.bodies),
         "gauges": monitor.gauge_summary(),
+        "drapery": None if drapery_monitor is None else {
+            **drapery_monitor.summary(model.wire_count),
+            "installation": vars(installation)},
         "stop": {"when": list(compiled.stop.when), "stopped_early": bool(
             result is not None and world.step_count < int(round(compiled.duration / world.dt)))},
     }

@@ -90,8 +90,11 @@ class RockfallMonitor:
         for e in self.fates.events:
             out.append({"t": e["t"], "type": e["type"], "body": self.names[e["body"]],
                         **dict(zip(("x", "y", "z"), e["position"]))})
+        for source in getattr(self, "event_sources", ()):  # e.g. the drapery's wire ruptures
+            out.extend(source())
         order = {"impact": 0, "gauge": 1, "rest": 2, "left_domain": 3}
-        out.sort(key=lambda e: (e["t"], self.names.index(e["body"]), order[e["type"]]))
+        out.sort(key=lambda e: (e["t"], self.names.index(e["body"]) if e["body"] in self.names else -1,
+                                order.get(e["type"], 9), str(e.get("name", ""))))
         return out
 
     def write_events(self, path: str | os.PathLike) -> Path:

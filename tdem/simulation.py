@@ -27,6 +27,8 @@ class Sample:
     impacts: np.ndarray = field(default_factory=lambda: np.zeros((0, 18)))
     """impacts with the slope that ended since the previous sample, rows as
     tdem.impacts.IMPACT_COLUMNS (body index, t_start, t_end, position, v_in, v_out, w_in, w_out)."""
+    wires: dict | None = None
+    """the drapery's state (World.wire_state): tension, broken, anchor_forces, ruptures."""
 
 
 class Observer(Protocol):
@@ -63,7 +65,8 @@ class RunResult:
 def sample_world(world) -> Sample:
     s = world.body_state()
     return Sample(world.time, world.step_count, s["position"], s["orientation"], s["velocity"],
-                  s["angular_velocity"], world.energy(), world.contact_count(), world.impacts.drain())
+                  s["angular_velocity"], world.energy(), world.contact_count(), world.impacts.drain(),
+                  world.wire_state())
 
 
 # A run may gain energy only by integration error; more than this fraction of the energy released

@@ -82,6 +82,8 @@ class World:
         self.has_wires = model.wire_count > 0
         self.W = model.wire_count
         self.wires = Wires(model)
+        self.drapery_nodes = np.unique(model.wire_nodes)  # bodies at the ends of wires
+        self.anchor_bodies = self.drapery_nodes[model.body_fixed[self.drapery_nodes] != 0]
         self.body_load = ti.Vector.field(3, ti.f64, shape=max(B, 1))  # contact + wire force [N]
         self.max_overlap_ratio = ti.field(ti.f64, shape=())
         self.contact_overflow = ti.field(ti.i32, shape=())
@@ -573,6 +575,17 @@ class World:
         """(B,3) contact + wire force on each body at the last step [N], gravity excluded; for a
         fixed body (an anchor) it is the force the mesh and contacts exert on it."""
         return self.body_load.to_numpy()[:self.B]
+
+    def wire_state(self) -> dict[str, np.ndarray] | None:
+        """Wire tensions (W,) [N], broken (W,) flags, peak tensions, the force of the mesh on each
+        anchor (A,3) [N] (anchors = fixed wire-end bodies, in body order) and the ruptures since
+        the last call; None without wires."""
+        if not self.has_wires:
+            return None
+        state = self.wires.state()
+        state["anchor_forces"] = self.body_loads()[self.anchor_bodies]
+        state["ruptures"] = self.wires.drain_ruptures()
+        return state
 
     def sphere_state(self) -> dict[str, np.ndarray]:
         S = self.S

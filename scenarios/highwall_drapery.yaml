@@ -1,0 +1,65 @@
+# A 24 m benched highwall with a drapery over its face, and a block that breaks loose at the crest
+# behind the mesh (between mesh and rock), as in the field tests behind Thoeni et al. (2014).
+#
+# The drapery here is a coarse *equivalent* mesh: a square mesh of 0.4 m with 6.7 mm wire, which
+# carries about the 50 kN/m of a real 8x10 double-twisted mesh (2.7 mm wire) but has ~1/40 of its
+# nodes, so the Quick start runs in minutes on two cores. For the real 8x10 hexagonal mesh use
+#   --set drapery.pattern=hexagonal --set drapery.opening=0.08 --set drapery.wire.diameter=2.7e-3
+# (about 0.25 million nodes and wires here: see benchmarks/bench_drapery.py for what that costs).
+# The twin without the drapery is highwall_no_drapery.yaml.
+#
+# STATUS (work in progress, issue 4): in the last run the mesh had not settled within
+# install.max_time and the block left the 3 m panel sideways and fell freely (peak 23.9 m/s), so
+# this file does not yet show the drapery's effect. The Quick start still runs highwall_rockfall.
+scenario: highwall-drapery
+description: >
+  Block of ~0.6 m (clump of 7 spheres, 2650 kg/m^3) released at the crest of a 24 m, 72 deg
+  highwall with a 3 m bench at 12 m, behind a 3 m wide drapery anchored 1.5 m behind the crest.
+gravity: [0, 0, -9.81]
+duration: 7.0                    # s
+timestep: {safety: 0.2}
+materials:
+  rock: {density: 2650}          # kg/m^3
+groups:
+  block: {local_damping: 0.0}    # the falling block is undamped (as in the paper)
+  drapery: {local_damping: 0.2}  # the mesh is damped at 0.2 (as in the paper)
+contacts:
+  block-slope:   {kn: 5.0e7, kt_over_kn: 0.3, friction_deg: 32, damping: {restitution: 0.4}}
+  block-drapery: {kn: 2.0e6, kt_over_kn: 0.3, friction_deg: 30}
+  drapery-slope: {kn: 1.0e6, kt_over_kn: 0.3, friction_deg: 35, damping: {restitution: 0.3}}
+slope:
+  generate:
+    kind: highwall
+    height: 24.0                 # m
+    face_angle_deg: 72
+    width: 8.0                   # m, y in [-4, 4]
+    crest_length: 4.0
+    toe_length: 12.0
+    benches: [{at: 12.0, width: 3.0}]
+    facet_size: 1.0
+drapery:
+  pattern: square
+  opening: 0.4                   # m
+  wire: {diameter: 6.7e-3, curve: [[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]}
+  cover: {width: 3.0, center_y: 0.0, top_x: -1.5}   # down to the toe
+  offset: 0.8                    # m: laid clear of the block, then it settles onto face and block
+  node_radius: 0.03
+  anchors: {spacing: 1.0}
+  install: {kinetic_threshold: 0.05, max_time: 4.0}
+blocks:
+  - name: b1
+    shape:
+      kind: clump
+      spheres:
+        - [0.00, 0.00, 0.00, 0.22]
+        - [0.16, 0.00, 0.00, 0.18]
+        - [-0.16, 0.03, 0.00, 0.18]
+        - [0.00, 0.16, 0.02, 0.18]
+        - [0.00, -0.15, 0.00, 0.18]
+        - [0.02, 0.00, 0.14, 0.17]
+        - [0.00, 0.00, -0.14, 0.17]
+    material: rock
+    release:
+      position: [0.60, 0.0, 23.5]    # m: at the face just below the crest edge, behind the mesh
+      velocity: [0.0, 0.0, 0.0]
+output: {every: 0.01}

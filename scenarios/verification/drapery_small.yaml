@@ -1,0 +1,25 @@
+# A small drapery for the tests: a 3 m wide square mesh (0.25 m, 5.3 mm wire) hanging over an 8 m
+# highwall face, anchored 1 m behind the crest, settling onto the slope before the block is released.
+scenario: drapery-small
+duration: 1.0
+materials: {rock: {density: 2650}}
+groups: {drapery: {local_damping: 0.2}}
+contacts:
+  block-slope: {kn: 5.0e7, friction_deg: 32, damping: {restitution: 0.4}}
+  block-drapery: {kn: 1.0e6, friction_deg: 30}
+  drapery-slope: {kn: 5.0e5, friction_deg: 35, damping: {restitution: 0.3}}
+slope:
+  generate: {kind: highwall, height: 8, face_angle_deg: 72, width: 6, crest_length: 3, toe_length: 8, facet_size: 1.0}
+drapery:
+  pattern: square
+  opening: 0.25
+  wire: {diameter: 5.3e-3, curve: [[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]}
+  cover: {width: 3.0, top_x: -1.0}
+  node_radius: 0.02
+  offset: 0.05
+  install: {kinetic_threshold: 1.0e-3, max_time: 3.0, cache: false}
+blocks:
+  - name: b1
+    shape: {kind: sphere, radius: 0.25}
+    material: rock
+    release: {position: [0.4, 0, 8.4], velocity: [0.5, 0, 0]}
