@@ -38,7 +38,9 @@ def test_shipped_scenario_loads_and_compiles(path):
     assert compiled.source == str(path)
     assert compiled.duration > 0 and compiled.output_every > 0
     assert (compiled.timestep is None) != (compiled.safety is None)
-    assert compiled.block_names == m.body_names and m.body_count >= 1
+    # blocks come first; drapery nodes (if any) follow and are not blocks
+    drapery = 0 if compiled.drapery is None else len(compiled.drapery["nodes"])
+    assert compiled.block_names == m.body_names[:m.body_count - drapery] and m.body_count >= 1
     json.dumps(compiled.effective)  # JSON-serialisable for summary.json
     assert compiled.effective["scenario"] == compiled.name
     # every block starts clear of the slope (no initial overlap beyond 1 mm)
