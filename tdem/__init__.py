@@ -6,7 +6,7 @@ that `dsl` (which must not import Taichi) can use the Model dataclass.
 
 from tdem.model import ContactLaw, Model
 
-__all__ = ["ContactLaw", "Model", "World", "init"]
+__all__ = ["ContactLaw", "Model", "World", "init", "sweep"]
 __version__ = "0.1.0"
 
 
@@ -19,4 +19,8 @@ def __getattr__(name):
         from tdem.backend import init
 
         return init
+    if name == "sweep":  # tdem.sweep(path, out, ...) -> results table (tdem.sweeps.run)
+        from tdem.sweeps import run
+
+        return run
     raise AttributeError(f"module 'tdem' has no attribute {name!r}")

@@ -19,8 +19,8 @@ def imported_modules(path: Path) -> set[str]:
 
 def test_engine_reads_no_yaml_and_knows_no_dsl_or_viz():
     for path in (ROOT / "tdem").rglob("*.py"):
-        if path.name == "cli.py":  # the application layer joins the three
-            continue
+        if path.name == "cli.py" or "sweeps" in path.relative_to(ROOT).parts:
+            continue  # the application layer (the CLI, sweeps) joins the three
         bad = imported_modules(path) & {"yaml", "dsl", "viz", "rerun"}
         assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
 

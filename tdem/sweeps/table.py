@@ -1,0 +1,176 @@
+"""The results table of a sweep (one row per release: per run and block body; a failed run is
+one row with its error) and the hazard statistics computed from it."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+PERCENTILES = (50, 95, 99)
+
+
+def _num(x):
+    if x is None:
+        return math.nan
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _value(v):
+    return json.dumps(v) if isinstance(v, (list, dict)) else v
+
+
+def rows(record: dict, columns: list[str]) -> list[dict]:
+    """Table rows of one run record."""
+    head = {"run_id": record["run_id"], "index": record["index"], "point": record["point"],
+            "replicate": record["replicate"],
+            "seed": -1 if record.get("seed") is None else int(record["seed"]),
+            "status": record["status"], "error": record.get("error") or ""}
+    head.update({c: _value(record["values"].get(c)) for c in columns})
+    head.update({"dt": _num(record.get("dt")), "batch_size": record.get("batch_size", 0) or 0,
+                 "simulated_time": _num(record.get("simulated_time")),
+                 "wall_time": _num(record.get("wall_time"))})
+    d = record.get("drapery")
+    head["broken_wires"] = (int(d["broken_wires"]) if d else -1)
+    head["max_tension_ratio"] = _num(d["max_tension_ratio"]) if d else math.nan
+    if not record.get("bodies"):
+        return [{**head, "body": "", "block": ""}]
+    out = []
+    for b in record["bodies"]:
+        row = dict(head)
+        row.update({"body": b["body"], "block": b.get("block") or "",
+                    "mc_index": -1 if b.get("mc_index") is None else int(b["mc_index"]),
+                    "mass": b["mass"], "state": b["state"], "run_out": b["run_out"],
+                    "drop_height": b["drop_height"], "peak_speed": b["peak_speed"],
+                    "peak_kinetic_energy": b["peak_kinetic_energy"], "impacts": b["impacts"],
+                    "crossings": b.get("crossings", 0)})
+        for name, key in (("release", "release_position"), ("final", "final_position"),
+                          ("rest", "rest_position")):
+            p = b.get(key) or [math.nan] * 3
+            for axis, v in zip("xyz", p):
+                row[f"{name}_{axis}"] = _num(v)
+        for g, c in b.get("gauges", {}).items():
+            row[f"{g}.crossed"] = c is not None
+            for k in ("t", "speed", "kinetic_energy", "passing_height"):
+                row[f"{g}.{k}"] = _num(c[k]) if c else math.nan
+        for p, v in b.get("points", {}).items():
+            row[f"{p}.reached"] = bool(v["reached"])
+            row[f"{p}.min_distance"] = _num(v["min_distance"])
+            row[f"{p}.kinetic_energy"] = _num(v["kinetic_energy_closest"])
+        out.append(row)
+    return out
+
+
+def frame(records: list[dict], columns: list[str]):
+    """A pandas DataFrame of every record's rows, sorted by run index then body."""
+    import pandas as pd
+
+    data = [r for rec in records for r in rows(rec, columns)]
+    df = pd.DataFrame(data)
+    if len(df):
+        df = df.sort_values(["index", "body"], kind="stable").reset_index(drop=True)
+    return df
+
+
+def gauge_names(df) -> list[str]:
+    return [c[: -len(".crossed")] for c in df.columns if c.endswith(".crossed")
+            and f"{c[: -len('.crossed')]}.kinetic_energy" in df.columns]
+
+
+def point_names(df) -> list[str]:
+    return [c[: -len(".reached")] for c in df.columns if c.endswith(".reached")]
+
+
+def _pct(values: np.ndarray) -> dict:
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    out = {f"p{p}": (float(np.percentile(v, p)) if v.size else None) for p in PERCENTILES}
+    out.update({"mean": float(v.mean()) if v.size else None, "max": float(v.max()) if v.size else None,
+                "count": int(v.size)})
+    return out
+
+
+def hazard(df) -> dict:
+    """Hazard statistics over the successful releases of a results table: per gauge the
+    probability of crossing it and percentiles of kinetic energy [J], speed [m/s] and passing
+    height [m] of the releases that crossed; per point of interest the probability of reaching it;
+    the run-out [m] distribution with its exceedance curve; the impact zone (percentiles of the
+    final positions); broken wires when there is a drapery. Percentiles are numpy's (linear)."""
+    ok = df[df["status"] == "ok"] if len(df) else df
+    runs = df.drop_duplicates("run_id") if len(df) else df
+    out: dict = {"runs": int(len(runs)),
+                 "runs_ok": int((runs["status"] == "ok").sum()) if len(runs) else 0,
+                 "runs_failed": int((runs["status"] != "ok").sum()) if len(runs) else 0,
+                 "releases": int(len(ok)), "gauges": {}, "points": {}}
+    n = len(ok)
+    for g in gauge_names(df):
+        crossed = ok[f"{g}.crossed"].astype(bool).to_numpy() if n else np.zeros(0, bool)
+        sel = ok[crossed] if n else ok
+        out["gauges"][g] = {
+            "probability": float(crossed.mean()) if n else None,
+            "crossed": int(crossed.sum()),
+            "kinetic_energy": _pct(sel[f"{g}.kinetic_energy"].to_numpy() if n else []),
+            "passing_height": _pct(sel[f"{g}.passing_height"].to_numpy() if n else []),
+            "speed": _pct(sel[f"{g}.speed"].to_numpy() if n else []),
+        }
+    for p in point_names(df):
+        reached = ok[f"{p}.reached"].astype(bool).to_numpy() if n else np.zeros(0, bool)
+        out["points"][p] = {"probability": float(reached.mean()) if n else None,
+                            "reached": int(reached.sum()),
+                            "min_distance": _pct(ok[f"{p}.min_distance"].to_numpy() if n else [])}
+    if n:
+        ro = np.sort(ok["run_out"].to_numpy(dtype=np.float64))
+        out["run_out"] = {**_pct(ro), "std": float(ro.std()),
+                          "exceedance": {"distance": ro.tolist(),
+                                         "probability": (1.0 - np.arange(ro.size) / ro.size).tolist()}}
+        out["impact_zone"] = {f"final_{a}": _pct(ok[f"final_{a}"].to_numpy()) for a in "xy"}
+        out["impact_zone"]["x_range_p5_p95"] = [float(np.percentile(ok["final_x"], 5)),
+                                                float(np.percentile(ok["final_x"], 95))]
+        out["impact_zone"]["y_range_p5_p95"] = [float(np.percentile(ok["final_y"], 5)),
+                                                float(np.percentile(ok["final_y"], 95))]
+        out["states"] = {str(k): int(v) for k, v in ok["state"].value_counts().items()}
+        bw = ok.drop_duplicates("run_id")["broken_wires"].to_numpy()
+        if np.any(bw >= 0):
+            bw = bw[bw >= 0]
+            out["drapery"] = {"broken_wires": _pct(bw), "probability_any_broken": float(np.mean(bw > 0))}
+    return out
+
+
+def efficiency(with_h: dict, without_h: dict) -> dict:
+    """Drapery efficiency from the hazard statistics of a sweep with the drapery and one
+    without: per gauge the relative reduction 1 - with/without of the kinetic energy and passing
+    height percentiles and of the crossing probability; the reduction of the run-out percentiles
+    and of the impact zone's x extent (P95 of the final x minus P5)."""
+
+    def red(a, b):
+        return None if a is None or b in (None, 0) else float(1.0 - a / b)
+
+    out: dict = {"gauges": {}, "points": {}}
+    for g, w in with_h.get("gauges", {}).items():
+        o = without_h.get("gauges", {}).get(g)
+        if o is None:
+            continue
+        e = {"probability": {"with": w["probability"], "without": o["probability"],
+                             "reduction": red(w["probability"], o["probability"])}}
+        for key in ("kinetic_energy", "passing_height"):
+            e[key] = {f"p{p}": {"with": w[key][f"p{p}"], "without": o[key][f"p{p}"],
+                                "reduction": red(w[key][f"p{p}"], o[key][f"p{p}"])} for p in PERCENTILES}
+        out["gauges"][g] = e
+    for p, w in with_h.get("points", {}).items():
+        o = without_h.get("points", {}).get(p)
+        if o is not None:
+            out["points"][p] = {"with": w["probability"], "without": o["probability"],
+                                "reduction": red(w["probability"], o["probability"])}
+    if "run_out" in with_h and "run_out" in without_h:
+        out["run_out"] = {f"p{p}": {"with": with_h["run_out"][f"p{p}"], "without": without_h["run_out"][f"p{p}"],
+                                    "reduction": red(with_h["run_out"][f"p{p}"], without_h["run_out"][f"p{p}"])}
+                          for p in PERCENTILES}
+        zw = with_h["impact_zone"]["x_range_p5_p95"]
+        zo = without_h["impact_zone"]["x_range_p5_p95"]
+        out["impact_zone_x_extent"] = {"with": zw[1] - zw[0], "without": zo[1] - zo[0],
+                                       "reduction": red(zw[1] - zw[0], zo[1] - zo[0])}
+    return out

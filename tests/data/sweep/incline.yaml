@@ -1,0 +1,19 @@
+# Tiny scenario for the sweep tests: a 0.2 m sphere released on a short 25° incline, 1 s.
+scenario: sweep-incline
+duration: 1.0
+timestep: {safety: 0.2}
+materials:
+  rock: {density: 2650}
+contacts:
+  block-slope: {kn: 1.0e7, kt_over_kn: 0.3, friction_deg: 30, damping: {restitution: 0.5}}
+slope:
+  generate: {kind: incline, angle_deg: 25, length: 8.0, width: 4.0, facet_size: 2.0}
+blocks:
+  - name: ball
+    shape: {kind: sphere, radius: 0.2}
+    material: rock
+    release: {position: [-2.0, 0.0, 1.6], velocity: [1.0, 0.0, 0.0]}
+gauges:
+  - name: toe
+    plane: {point: [0.0, 0, 0], normal: [1, 0, 0]}
+output: {every: 0.01}
