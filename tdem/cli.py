@@ -8,6 +8,8 @@ import dsl or viz.
     tdem validate SCENARIO.yaml [--set ...]
     tdem view OUT_DIR [--print-command]
     tdem schema
+    tdem sweep SWEEP.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--batch N] [--csv]
+    tdem sweep-compare WITH_DIR WITHOUT_DIR [--out DIR]
 
 Bad input exits with code 2 and one paragraph naming the file, line and key; an unstable run stops
 with code 2 and a message naming dt and the critical dt, keeping what it had written.
@@ -320,6 +322,50 @@ def _cmd_view(args) -> int:
         return EXIT_BAD_INPUT
 
 
+def _cmd_sweep(args) -> int:
+    import dsl
+    from tdem import sweeps
+
+    try:
+        df = sweeps.run(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
+                        batch=args.batch, arch=args.arch, csv=True if args.csv else None,
+                        plots=False if args.no_plots else None, quiet=False,
+                        max_runs=args.max_runs)
+    except dsl.ScenarioError as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
+    except sweeps.SweepError as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        _print_error(f"interrupted: finished runs are in {args.out}/runs; run the same command "
+                     "again to continue")
+        return 130
+    runs = df.drop_duplicates("run_id") if len(df) else df
+    failed = int((runs["status"] != "ok").sum()) if len(runs) else 0
+    sys.stderr.write(f"tdem sweep: {len(runs)} runs ({failed} failed), {len(df)} releases; wrote "
+                     f"{args.out}/results.parquet, hazard.json\n")
+    return EXIT_OK
+
+
+def _cmd_sweep_compare(args) -> int:
+    from tdem import sweeps
+
+    try:
+        eff = sweeps.compare(args.with_dir, args.without_dir, args.out)
+    except (OSError, KeyError, ValueError) as exc:
+        _print_error(f"cannot compare {args.with_dir} with {args.without_dir}: {exc}")
+        return EXIT_BAD_INPUT
+    out = args.out or args.with_dir
+    for g, e in eff["gauges"].items():
+        r = e["kinetic_energy"]["p95"]["reduction"]
+        sys.stderr.write(f"  gauge {g}: P95 kinetic energy reduced by "
+                         f"{'n/a' if r is None else f'{r * 100:.0f} %'}, crossing probability "
+                         f"{e['probability']['without']} -> {e['probability']['with']}\n")
+    sys.stderr.write(f"tdem sweep-compare: wrote {out}/efficiency.json\n")
+    return EXIT_OK
+
+
 def _cmd_schema(args) -> int:
     import json
 
@@ -355,6 +401,28 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("out_dir", metavar="OUT_DIR", help="a folder written by tdem run --out")
     w.add_argument("--print-command", action="store_true", help="print the viewer command instead of running it")
     w.set_defaults(func=_cmd_view)
+    sw = sub.add_parser("sweep", help="run a parameter sweep / Monte Carlo study (continues an "
+                        "interrupted one): results.parquet, hazard.json, plots/")
+    sw.add_argument("sweep", help="sweep YAML file (see docs/sweep-reference.md)")
+    sw.add_argument("--out", required=True, help="output folder (created if missing; an existing "
+                    "one of the same sweep is continued)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. "
+                    "tcp://10.0.0.5:8786 (default: a local cluster)")
+    sw.add_argument("--workers", type=int, default=None, help="local cluster worker processes "
+                    "(default: the CPU count); 0 runs in this process without Dask")
+    sw.add_argument("--batch", type=int, default=None, help="runs per world (default: the sweep "
+                    "file's batch)")
+    sw.add_argument("--csv", action="store_true", help="also write results.csv")
+    sw.add_argument("--no-plots", action="store_true", help="do not write plots/*.png")
+    sw.add_argument("--max-runs", type=int, default=None, help="start at most this many runs now")
+    sw.add_argument("--arch", choices=["cpu", "cuda"], default="cpu")
+    sw.set_defaults(func=_cmd_sweep)
+    sc = sub.add_parser("sweep-compare", help="drapery efficiency from a sweep with and one "
+                        "without the drapery: efficiency.json and plots")
+    sc.add_argument("with_dir", metavar="WITH_DIR")
+    sc.add_argument("without_dir", metavar="WITHOUT_DIR")
+    sc.add_argument("--out", default=None, help="output folder (default: WITH_DIR)")
+    sc.set_defaults(func=_cmd_sweep_compare)
     s = sub.add_parser("schema", help="print the scenario JSON Schema")
     s.set_defaults(func=_cmd_schema)
     return p

@@ -30,7 +30,7 @@ from pathlib import Path
 
 from tdem.output import write_json_atomic
 
-__all__ = ["run", "plan", "collect", "compare", "load_records"]
+__all__ = ["SweepError", "collect", "compare", "load_records", "plan", "run"]
 
 PLAN_VERSION = 1
 
