@@ -17,3 +17,4 @@ gauges:
   - name: toe
     plane: {point: [0.0, 0, 0], normal: [1, 0, 0]}
 output: {every: 0.01}
+stop: {when: [past_gauge, at_rest], gauge: toe}   # runs end at different times within a batch

@@ -1,0 +1,187 @@
+"""Sweeps: the sweep file, batched vs one-by-one runs, kill and restart, a local Dask cluster,
+hazard statistics against numpy, failed runs, and the CLI's error handling."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import dsl
+from dsl.sweep import load_sweep, loads_sweep
+from tdem import sweeps
+from tdem.cli import main
+
+DATA = Path(__file__).resolve().parent / "data" / "sweep"
+SWEEP = DATA / "incline_sweep.yaml"
+ROOT = Path(__file__).resolve().parents[1]
+
+# outcomes compared between batched and one-by-one runs; the blocks cannot touch, the dt is the
+# same, only the order of the sums over a sphere's contacts may differ: 1e-9 relative, 1e-9 abs
+OUTCOMES = ["run_out", "final_x", "final_y", "final_z", "peak_speed", "peak_kinetic_energy",
+            "toe.crossed", "toe.kinetic_energy", "toe.passing_height", "toe.speed", "toe.t",
+            "toe_centre.min_distance", "toe_centre.reached", "impacts", "simulated_time", "dt"]
+
+
+def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    a = a.set_index("run_id").sort_index()
+    b = b.set_index("run_id").sort_index()
+    assert list(a.index) == list(b.index)
+    for col in OUTCOMES:
+        x, y = a[col].to_numpy(dtype=float), b[col].to_numpy(dtype=float)
+        np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9, equal_nan=True, err_msg=col)
+
+
+@pytest.fixture(scope="module")
+def batched(tmp_path_factory):
+    out = tmp_path_factory.mktemp("batched")
+    df = sweeps.run(SWEEP, out, workers=0, batch=3)
+    return out, df
+
+
+# --- the sweep file ---------------------------------------------------------------------------
+
+def test_latin_hypercube_one_draw_per_stratum_and_grid_product(tmp_path):
+    shutil.copy(DATA / "incline.yaml", tmp_path / "incline.yaml")
+    s = loads_sweep("""
+sweep: lhs
+scenario: incline.yaml
+method: latin_hypercube
+samples: 20
+vary:
+  - {key: blocks.0.release.velocity.0, distribution: {kind: uniform, min: 0.0, max: 2.0}}
+  - {key: contacts.block-slope.friction_deg, distribution: {kind: normal, mean: 30, std: 2}}
+replicates: 2
+""", base_dir=tmp_path)
+    assert len(s.runs) == 40
+    vx = np.array([r.values["blocks.0.release.velocity.0"] for r in s.runs[::2]])
+    strata = np.floor(vx / 2.0 * 20).astype(int)
+    assert sorted(strata.tolist()) == list(range(20))  # one draw in each of the 20 strata
+    assert [r.seed for r in s.runs[:4]] == [0, 1, 0, 1]
+    assert s.runs[0].overrides[-1] == "seed=0"
+    g = loads_sweep("""
+sweep: grid
+scenario: incline.yaml
+vary:
+  - {key: blocks.0.release.velocity, values: [[1, 0, 0], [2, 0, 0]]}
+  - {key: contacts.block-slope.friction_deg, values: [25, 30, 35]}
+""", base_dir=tmp_path)
+    assert len(g.runs) == 6
+    assert g.runs[5].values == {"blocks.0.release.velocity": [2, 0, 0],
+                                "contacts.block-slope.friction_deg": 35}
+    assert "blocks.0.release.velocity=[2, 0, 0]" in g.runs[5].overrides
+
+
+def test_sweep_file_errors_name_file_line_and_key(tmp_path):
+    shutil.copy(DATA / "incline.yaml", tmp_path / "incline.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sweep: b\nscenario: incline.yaml\nvary:\n  - key: duration\n    valuse: [1, 2]\n")
+    with pytest.raises(dsl.ScenarioError) as e:
+        load_sweep(bad)
+    assert e.value.line == 5 and e.value.key == "vary[0].valuse" and "values" in str(e.value)
+    bad.write_text("sweep: b\nscenario: incline.yaml\nvary:\n  - key: duration\n    values: [1, -2]\n")
+    s = load_sweep(bad)
+    with pytest.raises(dsl.ScenarioError) as e:  # the bad value is blamed on the vary entry
+        sweeps.plan(s)
+    assert e.value.file == str(bad) and e.value.line == 4 and "r000001" in str(e.value)
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "o"), "--workers", "0"]) == 2
+    bad.write_text("sweep: b\nscenario: incline.yaml\nmethod: random\nvary:\n"
+                   "  - {key: duration, distribution: {kind: uniform, min: 1, max: 2}}\n")
+    with pytest.raises(dsl.ScenarioError, match="needs `samples`"):
+        load_sweep(bad)
+
+
+# --- runs -------------------------------------------------------------------------------------
+
+def test_batched_runs_give_the_same_results_as_one_by_one(batched, tmp_path):
+    out, df = batched
+    assert (df["status"] == "ok").all() and len(df) == 3
+    assert set(df["batch_size"]) == {3}
+    single = sweeps.run(SWEEP, tmp_path / "single", workers=0, batch=1)
+    assert set(single["batch_size"]) == {1}
+    assert single["toe.crossed"].any() and not single["toe.crossed"].all()  # the gauge matters
+    _same(df, single)
+    for name in ("results.parquet", "results.csv", "hazard.json", "plots/gauge_toe.png",
+                 "plots/run_out.png", "plots/final_positions.png"):
+        assert (out / name).is_file(), name
+
+
+def test_statistics_match_numpy_on_the_results_table(batched):
+    out, _ = batched
+    df = pd.read_parquet(out / "results.parquet")
+    hz = json.loads((out / "hazard.json").read_text())
+    crossed = df["toe.crossed"].to_numpy(dtype=bool)
+    assert hz["gauges"]["toe"]["probability"] == pytest.approx(crossed.mean())
+    for key in ("kinetic_energy", "passing_height", "speed"):
+        v = df.loc[crossed, f"toe.{key}"].to_numpy(dtype=float)
+        for p in (50, 95, 99):
+            assert hz["gauges"]["toe"][key][f"p{p}"] == pytest.approx(np.percentile(v, p), rel=1e-12)
+    ro = df["run_out"].to_numpy(dtype=float)
+    for p in (50, 95, 99):
+        assert hz["run_out"][f"p{p}"] == pytest.approx(np.percentile(ro, p), rel=1e-12)
+    assert hz["points"]["toe_centre"]["probability"] == pytest.approx(df["toe_centre.reached"].mean())
+    # the table's own outcomes are physical: a ball that crossed the toe gauge passed x = 0
+    assert np.all(df.loc[crossed, "final_x"] > -0.5)
+    assert np.all(df.loc[crossed, "toe.kinetic_energy"] > 0)
+
+
+def test_killed_sweep_restarts_with_exactly_one_result_per_run(batched, tmp_path):
+    out = tmp_path / "killed"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "tdem.cli", "sweep", str(SWEEP), "--out", str(out),
+                             "--workers", "0", "--batch", "1"], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    runs = out / "runs"
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None:
+        if runs.is_dir() and len(list(runs.glob("*.json"))) >= 1:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    first = {p.name: p.read_bytes() for p in runs.glob("*.json")}
+    assert 1 <= len(first) < 3, "the sweep was to be killed mid-way"
+    df = sweeps.run(SWEEP, out, workers=0, batch=3)
+    records = sorted(p.name for p in runs.glob("*.json"))
+    assert records == ["r000000.json", "r000001.json", "r000002.json"]
+    assert not list(runs.glob("*.part"))
+    for name, data in first.items():  # finished runs were not run again
+        assert (runs / name).read_bytes() == data
+    assert sorted(df["run_id"]) == ["r000000", "r000001", "r000002"]
+    _same(df, batched[1])
+
+
+def test_local_dask_cluster_runs_a_sweep(batched, tmp_path):
+    df = sweeps.run(SWEEP, tmp_path / "dask", workers=1, batch=2)
+    assert len(df) == 3 and (df["status"] == "ok").all()
+    assert sorted(df["batch_size"].tolist()) == [1, 2, 2]
+    recs = sweeps.load_records(tmp_path / "dask")
+    assert {r["pid"] for r in recs.values()} != {os.getpid()}  # ran in a worker process
+    _same(df, batched[1])
+
+
+def test_a_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    shutil.copy(DATA / "incline.yaml", tmp_path / "incline.yaml")
+    f = tmp_path / "s.yaml"
+    # z = 0.2 m at x = -2 m is inside the incline (its surface is at z = 0.93 m there)
+    f.write_text("sweep: f\nscenario: incline.yaml\nvary:\n"
+                 "  - {key: blocks.0.release.position.2, values: [1.6, 0.2]}\n"
+                 "set: ['duration=0.3']\noutputs: {plots: false}\n")
+    df = sweeps.run(f, tmp_path / "o", workers=0)
+    assert df["status"].tolist() == ["ok", "failed"]
+    assert "r000001" in df["run_id"].tolist()
+    err = df.loc[df["status"] == "failed", "error"].iloc[0]
+    assert "slope" in err
+    hz = json.loads((tmp_path / "o" / "hazard.json").read_text())
+    assert hz["runs_failed"] == 1 and hz["runs_ok"] == 1
+    # a different sweep cannot write into this folder
+    f.write_text(f.read_text().replace("0.2]", "0.3]"))
+    with pytest.raises(sweeps.SweepError):
+        sweeps.run(f, tmp_path / "o", workers=0)
