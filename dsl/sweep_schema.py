@@ -104,3 +104,88 @@ SWEEP = Section(
     },
 )
 """The whole sweep language."""
+
+
+SWEEP_REFERENCE_INTRO = """# Sweep reference
+
+Generated from `dsl/sweep_schema.py` by `python -m dsl.sweep_schema`; do not edit by hand.
+
+A sweep file runs one base scenario many times: `tdem sweep SWEEP.yaml --out DIR` (or
+`tdem.sweep("SWEEP.yaml", "DIR")` from Python, which returns the results table). Each run is the
+base scenario with the `set` overrides, then one value per varied key, then (with replicates)
+`seed=<seed>`, exactly as `tdem run --set` would apply them. Key paths are those of
+[the scenario reference](scenario-reference.md); a vector component is addressed by its index
+(`blocks.0.release.position.1`).
+
+`vary[].values` holds any YAML values the key accepts (numbers, vectors such as `[1, 0, 0]`,
+names); the type column below says "numbers" only because the schema table has one type per key.
+
+Example (a Monte Carlo of the default scenario, 200 releases along the crest):
+
+```yaml
+sweep: highwall-mc
+scenario: ../scenarios/highwall_rockfall.yaml
+method: latin_hypercube
+samples: 200
+seed: 1
+vary:
+  - {key: blocks.0.release.position.1, name: y0, distribution: {kind: uniform, min: -8, max: 8}}
+  - {key: blocks.0.release.velocity.0, name: vx, distribution: {kind: triangular, min: 0.2, mode: 1, max: 3}}
+  - {key: contacts.block-slope.friction_deg, values: [28, 32, 36]}
+points:
+  - {name: road, position: [20, 0], radius: 2}
+batch: 16
+outputs: {csv: true}
+```
+
+What the output folder holds:
+
+- `plan.json`: the sweep's digest, every run (id, values, seed, overrides, world group) and the
+  time step of each world group (safety × the smallest critical step over the group's runs, or the
+  scenario's fixed dt; the same whatever the batch size, so batched and single runs agree);
+- `runs/<run_id>.json`: one record per run, written atomically (`.part`, then renamed) as the run
+  ends, with `status` ok or failed (and its `error`). Starting the same sweep again with the same
+  `--out` skips every run that has a record: no run is lost or counted twice. A folder holding a
+  different sweep (another digest) is refused;
+- `results.parquet` (and `results.csv`): one row per release (run × block body): `run_id`,
+  `index`, `point`, `replicate`, `seed`, `status`, `error`, the varied values (a column per key,
+  named by `name` or the key; vectors as JSON text), `body`, `block`, `mc_index`, `mass`, `state`
+  (at_rest / moving / left_domain), `release_x/y/z`, `final_x/y/z`, `rest_x/y/z`, `run_out`,
+  `drop_height`, `peak_speed`, `peak_kinetic_energy`, `impacts`, per gauge `<gauge>.crossed`,
+  `<gauge>.t`, `<gauge>.speed`, `<gauge>.kinetic_energy`, `<gauge>.passing_height` (first crossing),
+  per point `<point>.reached`, `<point>.min_distance`, `<point>.kinetic_energy` (at the closest
+  sample), `broken_wires` and `max_tension_ratio` (-1 / NaN without a drapery), `dt`, `batch_size`,
+  `simulated_time`, `wall_time`;
+- `hazard.json`: per gauge the crossing probability and P50/P95/P99, mean and max of kinetic
+  energy, passing height and speed over the releases that crossed; per point the probability of
+  reaching it; the run-out distribution and its exceedance curve; the impact zone (percentiles of
+  the final positions); broken wires; failed and pending run counts;
+- `plots/`: `gauge_<name>.png`, `run_out.png`, `final_positions.png`.
+
+`tdem sweep-compare WITH_DIR WITHOUT_DIR` writes `efficiency.json` (the reduction 1 − with/without
+of each gauge's energy and passing-height percentiles and crossing probability, of the run-out
+percentiles, of the impact zone's extent and of the points' reach probability) and comparison plots.
+"""
+
+
+def sweep_reference_markdown() -> str:
+    """The Markdown reference of every sweep key (docs/sweep-reference.md)."""
+    from .schemadoc import _md
+
+    out = [SWEEP_REFERENCE_INTRO]
+    _md(SWEEP, "", out, 2)
+    return "\n".join(out).rstrip() + "\n"
+
+
+if __name__ == "__main__":
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "docs" / "sweep-reference.md"
+    text = sweep_reference_markdown()
+    if "--check" in sys.argv[1:]:
+        ok = path.is_file() and path.read_text(encoding="utf-8") == text
+        print("up to date" if ok else f"{path} is stale: run python -m dsl.sweep_schema")
+        raise SystemExit(0 if ok else 1)
+    path.write_text(text, encoding="utf-8")
+    print(path)

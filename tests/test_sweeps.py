@@ -185,3 +185,28 @@ def test_a_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     f.write_text(f.read_text().replace("0.2]", "0.3]"))
     with pytest.raises(sweeps.SweepError):
         sweeps.run(f, tmp_path / "o", workers=0)
+
+
+def test_sweep_reference_is_generated_from_the_schema():
+    from dsl.sweep_schema import sweep_reference_markdown
+
+    text = (ROOT / "docs" / "sweep-reference.md").read_text(encoding="utf-8")
+    assert text == sweep_reference_markdown(), "run python -m dsl.sweep_schema"
+
+
+def test_drapery_efficiency_is_the_relative_reduction():
+    from tdem.sweeps.table import efficiency
+
+    def hz(p95, prob, ro):
+        return {"gauges": {"toe": {"probability": prob,
+                                   "kinetic_energy": {"p50": p95 / 2, "p95": p95, "p99": p95 * 1.1},
+                                   "passing_height": {"p50": 1.0, "p95": 2.0, "p99": 2.5}}},
+                "points": {}, "run_out": {"p50": ro / 2, "p95": ro, "p99": ro},
+                "impact_zone": {"x_range_p5_p95": [0.0, ro]}}
+
+    e = efficiency(hz(25e3, 0.2, 10.0), hz(100e3, 0.8, 40.0))
+    assert e["gauges"]["toe"]["kinetic_energy"]["p95"]["reduction"] == pytest.approx(0.75)
+    assert e["gauges"]["toe"]["probability"]["reduction"] == pytest.approx(0.75)
+    assert e["gauges"]["toe"]["passing_height"]["p95"]["reduction"] == pytest.approx(0.0)
+    assert e["run_out"]["p95"]["reduction"] == pytest.approx(0.75)
+    assert e["impact_zone_x_extent"]["reduction"] == pytest.approx(0.75)
