@@ -1,0 +1,96 @@
+"""Runs per hour of a Monte Carlo of scenarios/highwall_rockfall.yaml: batched in one world at
+several batch sizes (one process, tdem.sweep with workers=0) against one run per process
+(`tdem run --no-recording`, a fresh Python and Taichi each time).
+
+    python benchmarks/bench_sweep.py [--runs 16] [--batches 1,4,16] [--per-process 3] [--duration 8]
+
+Every release is drawn along the crest (y uniform in [-8, 8] m, push-off speed uniform in
+[0.5, 2] m/s, Latin hypercube); the scenario is otherwise unchanged. Wall time includes planning,
+world compilation and writing the results; runs per hour = runs / wall time * 3600.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "highwall_rockfall.yaml"
+
+
+def sweep_file(folder: Path, runs: int, duration: float) -> Path:
+    f = folder / "highwall_mc.yaml"
+    f.write_text(f"""sweep: highwall-mc
+scenario: {SCENARIO}
+set: ["duration={duration}"]
+method: latin_hypercube
+samples: {runs}
+seed: 3
+vary:
+  - {{key: blocks.0.release.position.1, name: y0, distribution: {{kind: uniform, min: -8, max: 8}}}}
+  - {{key: blocks.0.release.velocity.0, name: vx, distribution: {{kind: uniform, min: 0.5, max: 2.0}}}}
+outputs: {{plots: false}}
+""")
+    return f
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=16)
+    ap.add_argument("--batches", default="1,4,16")
+    ap.add_argument("--per-process", type=int, default=3, help="runs timed one per process")
+    ap.add_argument("--duration", type=float, default=8.0)
+    args = ap.parse_args()
+    import tdem
+
+    tmp = Path(tempfile.mkdtemp(prefix="tdem-bench-sweep-"))
+    f = sweep_file(tmp, args.runs, args.duration)
+    rows = []
+    tables = {}
+    for b in [int(x) for x in args.batches.split(",")]:
+        n = args.runs if b > 1 else min(args.runs, max(2, args.per_process))
+        t0 = time.perf_counter()
+        df = tdem.sweep(f, tmp / f"batch{b}", workers=0, batch=b, max_runs=n, plots=False)
+        wall = time.perf_counter() - t0
+        tables[b] = df
+        rows.append((f"batched, batch {b}", n, wall))
+        print(f"batch {b:4d}: {n} runs in {wall:7.1f} s -> {n / wall * 3600:8.0f} runs/hour", flush=True)
+    # one run per process: what a shell loop over `tdem run` costs
+    import json
+
+    from dsl.sweep import load_sweep
+
+    sw = load_sweep(f)
+    n = args.per_process
+    t0 = time.perf_counter()
+    for r in sw.runs[:n]:
+        cmd = [sys.executable, "-m", "tdem.cli", "run", str(SCENARIO), "--out", str(tmp / "proc" / r.run_id),
+               "--no-recording"] + sum((["--set", o] for o in r.overrides), [])
+        subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                       env=dict(os.environ))
+    wall = time.perf_counter() - t0
+    rows.append(("one run per process", n, wall))
+    print(f"one run per process: {n} runs in {wall:7.1f} s -> {n / wall * 3600:8.0f} runs/hour", flush=True)
+    # the batched runs give what the single runs give (same dt in both: the group's)
+    big = max(tables)
+    ref = tables[big].set_index("run_id")
+    for r in sw.runs[:min(n, len(ref))]:
+        s = json.loads((tmp / "proc" / r.run_id / "summary.json").read_text())
+        b = s["blocks"]["b1"]
+        print(f"  {r.run_id}: run-out batched {ref.loc[r.run_id, 'run_out']:.3f} m, alone (tdem run, "
+              f"own dt {s['dt']:.4g} s) {b['run_out']:.3f} m")
+    print("\n| mode | runs | wall [s] | runs/hour |\n|---|---|---|---|")
+    for mode, n, wall in rows:
+        print(f"| {mode} | {n} | {wall:.1f} | {n / wall * 3600:.0f} |")
+    print(f"\n(scenario {SCENARIO.name}, duration {args.duration:g} s, {os.cpu_count()} CPU cores; "
+          f"outputs in {tmp})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
