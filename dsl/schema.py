@@ -17,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Union
 
+from tdem.effects.params import BUILTIN as BUILTIN_EFFECTS
+
 
 class _Missing:
     def __repr__(self) -> str:
@@ -572,6 +574,42 @@ _CONTACT = Section(
     one_of_default={0: "kt_over_kn"},
 )
 
+def _effect_section(name: str) -> Section:
+    spec = BUILTIN_EFFECTS[name]
+    keys = {}
+    for p, prm in spec.params.items():
+        keys[p] = Value("number", prm.doc, unit=prm.unit,
+                        default=list(prm.default) if prm.size else prm.default,
+                        shape=(prm.size,) if prm.size else None,
+                        minimum=None if prm.size else prm.minimum,
+                        maximum=None if prm.size else prm.maximum)
+    return Section(spec.doc + " Off unless given.", keys, fill_default=False)
+
+
+_PLUGIN = Section(
+    "An effect of your own: a Python file registering an Effect subclass (see "
+    "docs/tutorial-missing-physics.md). Its parameters are checked against the bounds the file "
+    "declares when the scenario is run.",
+    {
+        "file": Value("string", "The plugin file, relative to the scenario file.", required=True),
+        "name": Value("string", "Which registered effect of the file (needed when it registers several)."),
+        "params": MapOf("Parameter values by name (numbers, in the units the plugin declares); "
+                        "missing ones take the plugin's defaults.",
+                        Value("number", "A parameter value, in the unit the plugin declares.",
+                              unit="as declared"), name_doc="parameter"),
+    },
+)
+
+_EFFECTS = Section(
+    "Physics beyond the base model, each off unless listed here, with its parameters. Vector "
+    "parameters are bounded per component: " + "; ".join(
+        f"{n}.{p} in [{prm.minimum:g}, {prm.maximum:g}] {prm.unit}"
+        for n, spec in BUILTIN_EFFECTS.items() for p, prm in spec.params.items() if prm.size) + ".",
+    {**{name: _effect_section(name) for name in BUILTIN_EFFECTS},
+     "plugins": ListOf("Effects from your own Python files.", _PLUGIN)},
+)
+
+
 SCENARIO = Section(
     "A tdem scenario file.",
     {
@@ -623,11 +661,7 @@ SCENARIO = Section(
         "slope": _SLOPE,
         "drapery": _DRAPERY,
         "blocks": ListOf("The blocks.", _BLOCK),
-        "effects": Section(
-            "Physics beyond the base model (air drag, rolling resistance...). None exist yet.",
-            {},
-            closed_message="no effects beyond the base model exist yet",
-        ),
+        "effects": _EFFECTS,
         "gauges": ListOf("Gauges (planes or plan polylines) recording block crossings.",
                          _GAUGE),
         "stop": _STOP,

@@ -34,11 +34,14 @@ class World:
     skin: Verlet skin [m] (default 0.2 × the smallest sphere radius).
     neighbour_capacity / facet_capacity / contact_capacity: per-sphere list sizes.
     parallel_threshold: worlds with fewer spheres run their loops serially (less overhead).
+    effects: tdem.effects Effect instances compiled into the step kernel (each can be switched on
+      and off and have its parameters changed between steps without recompiling); none by default,
+      and a World without effects compiles exactly the base kernel.
     """
 
     def __init__(self, model: Model, dt: float | None = None, safety: float = 0.2,
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
-                 contact_capacity: int = 24, parallel_threshold: int = 4096):
+                 contact_capacity: int = 24, parallel_threshold: int = 4096, effects=()):
         if backend.current_arch() is None:
             backend.init("cpu")
         self.model = model
@@ -91,8 +94,32 @@ class World:
         self.dt_field[None] = self.dt
         self.gravity = ti.Vector.field(3, ti.f64, shape=())
         self.gravity[None] = model.gravity.tolist()
+        self._bind_effects(effects)
         self._place_spheres()
         self.grid.rebuild()
+
+    # ---------------------------------------------------------------- effects
+    def _bind_effects(self, effects) -> None:
+        self.effects = list(effects)
+        names = [e.name for e in self.effects]
+        if len(set(names)) != len(names):
+            raise ValueError(f"an effect is listed twice: {names}")
+        self.has_effects = bool(self.effects)
+        self._body_effects = [e for e in self.effects if e.has_body_force]
+        self._damping_effects = [e for e in self.effects if e.has_contact_damping]
+        self._torque_effects = [e for e in self.effects if e.has_contact_torque]
+        if self.has_effects:  # work done against the effects' forces and torques [J]
+            self.body_effect_work = ti.field(ti.f64, shape=max(self.B, 1))
+            self.sphere_effect_work = ti.field(ti.f64, shape=max(self.S, 1))
+        for e in self.effects:
+            e.bind(self)
+
+    def effect(self, name: str):
+        """The effect called name (KeyError if the World was not built with it)."""
+        for e in self.effects:
+            if e.name == name:
+                return e
+        raise KeyError(f"this World has no effect {name!r} (it has {[e.name for e in self.effects]})")
 
     # ---------------------------------------------------------------- allocation
     def _allocate_bodies(self, m: Model) -> None:
@@ -280,6 +307,7 @@ class World:
         elastic = 0.0
         friction_work = 0.0
         damping_work = 0.0
+        effect_work = 0.0
         worst = 0.0
         n_new = 0
         n_facet = 0
@@ -373,13 +401,25 @@ class World:
             o = self.contact_history[i, s]
             if o >= 0:
                 ft_old = self.contact_shear[old, i, o]
+            zeta = self.law_zeta[gi, gf]
+            if ti.static(len(self._damping_effects) > 0):
+                for e in ti.static(self._damping_effects):
+                    if e.active[None] == 1:
+                        zeta = e.contact_damping(i, b, normal, vb, zeta)
             f, ft, e_el, w_f, w_d = linear_contact(
                 overlap, normal, vi, spin, ft_old, self.law_kn[gi, gf], self.law_kt[gi, gf],
-                self.law_mu[gi, gf], self.law_zeta[gi, gf], mb, dt)
+                self.law_mu[gi, gf], zeta, mb, dt)
             self.contact_shear[new, i, s] = ft
             n_facet += 1
             force += f
             torque += (cp - cb).cross(f)
+            if ti.static(len(self._torque_effects) > 0):
+                fn = -f.dot(normal)
+                for e in ti.static(self._torque_effects):
+                    if e.active[None] == 1:
+                        extra = e.contact_torque(i, b, normal, fn, ri, dt)
+                        torque += extra
+                        effect_work -= extra.dot(wb) * dt
             elastic += e_el
             friction_work += w_f
             damping_work += w_d
@@ -392,6 +432,8 @@ class World:
         self.sphere_elastic[i] = elastic
         self.sphere_friction_work[i] += friction_work
         self.sphere_damping_work[i] += damping_work
+        if ti.static(len(self._torque_effects) > 0):
+            self.sphere_effect_work[i] += effect_work
         ti.atomic_max(self.max_overlap_ratio[None], worst)
 
     @ti.func
@@ -451,10 +493,25 @@ class World:
             if self.body_fixed[b] == 2:  # kinematic: moves at its set velocity, feels nothing
                 self.body_pos[b] += self.body_vel[b] * self.dt_field[None]
             elif self.body_fixed[b] == 0:
-                integrate_body(b, force, torque, self.dt_field[None], self.gravity[None], self.body_pos, self.body_vel,
-                               self.body_quat, self.body_angmom, self.body_angvel, self.body_inv_inertia,
-                               self.body_mass, self.body_group, self.group_local_damping,
-                               self.body_damping_work)
+                if ti.static(len(self._body_effects) > 0):
+                    extra_f = vec3(0.0, 0.0, 0.0)
+                    extra_t = vec3(0.0, 0.0, 0.0)
+                    for e in ti.static(self._body_effects):
+                        if e.active[None] == 1:
+                            fe, te = e.body_force(b, time)
+                            extra_f += fe
+                            extra_t += te
+                    integrate_body(b, force + extra_f, torque + extra_t, self.dt_field[None], self.gravity[None],
+                                   self.body_pos, self.body_vel, self.body_quat, self.body_angmom,
+                                   self.body_angvel, self.body_inv_inertia, self.body_mass, self.body_group,
+                                   self.group_local_damping, self.body_damping_work)
+                    self.body_effect_work[b] -= (extra_f.dot(self.body_vel[b])
+                                                 + extra_t.dot(self.body_angvel[b])) * self.dt_field[None]
+                else:
+                    integrate_body(b, force, torque, self.dt_field[None], self.gravity[None], self.body_pos,
+                                   self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
+                                   self.body_inv_inertia, self.body_mass, self.body_group,
+                                   self.group_local_damping, self.body_damping_work)
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._place_sphere(i)
@@ -563,6 +620,46 @@ class World:
                   self.wires.plastic_work):
             f.fill(0.0)
 
+    def reset(self) -> None:
+        """Back to the Model's initial state, exactly as a fresh World of the same Model and effects
+        starts: body poses and velocities, contact histories, neighbour lists, energy books, the
+        impact log and the wires. Effect parameters are kept (set them for the next trial)."""
+        m = self.model
+        self.time = 0.0
+        self.step_count = 0
+        self._parity = 0
+        state = [self.body_pos, self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
+                 self.body_damping_work, self.body_load, self.body_fixed,
+                 self.sphere_pos, self.sphere_force, self.sphere_torque, self.sphere_elastic,
+                 self.sphere_friction_work, self.sphere_damping_work, self.contact_slots, self.contact_key,
+                 self.contact_shear, self.contact_facet_count, self.pair_contact_count, self.contact_facet,
+                 self.contact_history, self.pair_force, self.pair_point, self.max_overlap_ratio,
+                 self.contact_overflow]
+        g = self.grid
+        state += [g.cell_count, g.cell_start, g.cell_fill, g.sorted_sphere, g.sphere_cell, g.sphere_hash,
+                  g.reference_pos, g.neighbour, g.neighbour_count, g.neighbour_shear, g.neighbour_mirror,
+                  g.previous_neighbour, g.previous_shear, g.previous_count, g.facet_neighbour,
+                  g.facet_neighbour_count, g.max_displacement, g.overflow, g.rebuild_count]
+        im = self.impacts
+        state += [im.in_contact, im.start_time, im.start_position, im.incoming_velocity,
+                  im.incoming_angular_velocity, im.count, im.lost, im.record]
+        w = self.wires
+        state += [w.plastic_strain, w.broken, w.tension, w.strain, w.direction, w.elastic_energy,
+                  w.plastic_work, w.peak_tension, w.rupture_count, w.rupture_record]
+        if self.has_effects:
+            state += [self.body_effect_work, self.sphere_effect_work]
+        for f in state:
+            f.fill(0)
+        if m.body_count:
+            self.body_pos.from_numpy(m.body_position)
+            self.body_vel.from_numpy(m.body_velocity)
+            self.body_quat.from_numpy(m.body_orientation / np.linalg.norm(m.body_orientation, axis=1)[:, None])
+            self.body_fixed.from_numpy(m.body_fixed)
+            self.body_angvel.from_numpy(m.body_angular_velocity)
+            self.body_angmom.from_numpy(self._angular_momentum(m.body_orientation, m.body_angular_velocity))
+        self._place_spheres()
+        self.grid.rebuild()
+
     def set_body_kinematic(self, body: int, velocity) -> None:
         """Drive a body at a constant velocity [m/s], whatever the loads (a test clamp, a moving
         boundary); set_body_fixed releases or holds it again."""
@@ -602,9 +699,32 @@ class World:
         half-step values, so the kinetic term carries an O(dt) error of its own."""
         tr, rot, pot, el, fw, dw, pw = (float(v) for v in self._energy_terms())
         kin = tr + rot
-        return dict(kinetic=kin, translational=tr, rotational=rot, potential=pot, elastic=el,
-                    friction_work=fw, damping_work=dw, plastic_work=pw,
-                    total=kin + pot + el + fw + dw + pw)
+        out = dict(kinetic=kin, translational=tr, rotational=rot, potential=pot, elastic=el,
+                   friction_work=fw, damping_work=dw, plastic_work=pw,
+                   total=kin + pot + el + fw + dw + pw)
+        if self.has_effects:  # work against the effects (drag, rolling resistance, body force)
+            ew = float(self.body_effect_work.to_numpy()[:self.B].sum()
+                       + self.sphere_effect_work.to_numpy()[:self.S].sum())
+            out["effect_work"] = ew
+            out["total"] += ew
+        return out
+
+    def body_pair_contacts(self) -> np.ndarray:
+        """(B,) bool: bodies touching another body (a block or the drapery) at the last step."""
+        S = self.S
+        out = np.zeros(self.B, dtype=bool)
+        if S == 0:
+            return out
+        force = np.abs(self.pair_force.to_numpy()[:S]).sum(axis=2) > 0
+        count = self.grid.neighbour_count.to_numpy()[:S]
+        slot = np.arange(force.shape[1])[None, :] < count[:, None]
+        i, k = np.nonzero(force & slot)
+        if i.size:
+            body = self.model.sphere_body
+            j = self.grid.neighbour.to_numpy()[i, k]
+            out[body[i]] = True
+            out[body[j]] = True
+        return out
 
     def contact_count(self) -> int:
         """Number of active contacts (a sphere pair counts once)."""

@@ -1,0 +1,33 @@
+"""Quadratic air drag: F = -1/2 rho cd A |v - wind| (v - wind) on every free body, A = pi R^2 with R
+the body's bounding radius (see tdem.effects.params for the parameters)."""
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from .base import Effect, body_bounding_radius
+from .params import BUILTIN
+from tdem.math3d import vec3
+
+SPEC = BUILTIN["air_drag"]
+
+
+@ti.data_oriented
+class AirDrag(Effect):
+    name = "air_drag"
+    doc = SPEC.doc
+    params = SPEC.params
+    fit = SPEC.fit
+    hint = SPEC.hint
+
+    def setup(self, world) -> None:
+        self.area = ti.field(ti.f64, shape=max(world.B, 1))
+        if world.B:
+            self.area.from_numpy(math.pi * body_bounding_radius(world.model) ** 2)
+
+    @ti.func
+    def body_force(self, b, time):
+        rel = self.world.body_vel[b] - self.wind[None]
+        k = 0.5 * self.air_density[None] * self.cd[None] * self.area[b]
+        return -k * rel.norm() * rel, vec3(0.0, 0.0, 0.0)

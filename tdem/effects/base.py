@@ -1,0 +1,160 @@
+"""The Effect base class, the plugin registry and the plugin loader.
+
+An effect declares ``name``, ``doc``, ``params`` (name -> :class:`~tdem.effects.params.Param`) and
+``fit`` (the parameters diagnose fits), and implements any of three Taichi hooks, which the World
+compiles into its step kernel only when the effect is in the World's list:
+
+``body_force(self, b, time) -> (force, torque)``
+    added to body b's load before integration (world frame, [N], [N m] about the centre of mass);
+    the World books their work so the energy balance closes.
+``contact_damping(self, i, b, normal, velocity, zeta) -> zeta``
+    the damping ratio of the normal dashpot of sphere i's contact with a slope facet.
+``contact_torque(self, i, b, normal, normal_force, radius, dt) -> torque``
+    an extra torque on sphere i's body from a slope contact (e.g. rolling resistance).
+
+Inside a hook, ``self.world`` is the World (its fields: ``body_pos``, ``body_vel``,
+``body_angvel``, ``body_mass``, ``body_inv_inertia``, ``body_fixed``...), each parameter is a 0-d
+Taichi field (``self.cd[None]``) and ``self.active[None]`` is 1 while the effect is on (the World
+checks it; a hook need not). ``setup(self, world)`` may allocate per-body fields.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import taichi as ti
+
+from .params import Param
+
+RESERVED = {"active", "world", "name", "params", "fit", "doc", "hint", "values"}
+_REGISTRY: dict[str, type] = {}
+
+
+@ti.data_oriented
+class Effect:
+    name: str = ""
+    doc: str = ""
+    params: dict[str, Param] = {}
+    fit: tuple[str, ...] = ()
+    hint: str = ""
+
+    def __init__(self, values: dict | None = None, active: bool = True):
+        for p in self.params:
+            if p in RESERVED or not p.isidentifier():
+                raise ValueError(f"effect {self.name!r}: parameter name {p!r} is not allowed")
+        self.active = ti.field(ti.i32, shape=())
+        for p, spec in self.params.items():
+            field = ti.field(ti.f64, shape=()) if spec.size is None else ti.Vector.field(spec.size, ti.f64, shape=())
+            setattr(self, p, field)
+        self.values: dict = {}
+        self.set(**{p: spec.default for p, spec in self.params.items()})
+        self.set(**(values or {}))
+        self.enable(active)
+        self.world = None
+
+    # flags the World reads (a hook is compiled in only when the class defines it)
+    @property
+    def has_body_force(self) -> bool:
+        return type(self).body_force is not Effect.body_force
+
+    @property
+    def has_contact_damping(self) -> bool:
+        return type(self).contact_damping is not Effect.contact_damping
+
+    @property
+    def has_contact_torque(self) -> bool:
+        return type(self).contact_torque is not Effect.contact_torque
+
+    def bind(self, world) -> None:
+        self.world = world
+        self.setup(world)
+
+    def setup(self, world) -> None:
+        """Allocate and fill per-body fields (called once by the World)."""
+
+    def set(self, **values) -> None:
+        """Set parameters (checked against their bounds); takes effect at the next step."""
+        for p, v in values.items():
+            if p not in self.params:
+                raise ValueError(f"effect {self.name!r} has no parameter {p!r}; it has "
+                                 f"{', '.join(self.params) or 'none'}")
+            v = self.params[p].check(p, v)
+            self.values[p] = v
+            getattr(self, p)[None] = list(v) if isinstance(v, tuple) else v
+
+    def enable(self, on: bool = True) -> None:
+        self.active[None] = int(bool(on))
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.active[None])
+
+    def body_force(self, b, time):  # pragma: no cover - placeholder, never compiled
+        raise NotImplementedError
+
+    def contact_damping(self, i, b, normal, velocity, zeta):  # pragma: no cover
+        raise NotImplementedError
+
+    def contact_torque(self, i, b, normal, normal_force, radius, dt):  # pragma: no cover
+        raise NotImplementedError
+
+
+def body_bounding_radius(model) -> np.ndarray:
+    """(B,) largest distance from each body's centre of mass to its spheres' surfaces [m]."""
+    reach = np.linalg.norm(model.sphere_offset, axis=1) + model.sphere_radius
+    out = np.zeros(model.body_count)
+    np.maximum.at(out, model.sphere_body, reach)
+    return out
+
+
+def register(cls):
+    """Class decorator: make an Effect subclass available by its ``name``."""
+    if not (isinstance(cls, type) and issubclass(cls, Effect)):
+        raise TypeError("register() takes a subclass of tdem.effects.base.Effect")
+    if not cls.name or not str(cls.name).isidentifier():
+        raise ValueError(f"effect class {cls.__name__} needs a name (an identifier)")
+    for p, spec in cls.params.items():
+        if not isinstance(spec, Param):
+            raise TypeError(f"effect {cls.name!r}: parameter {p!r} must be a tdem.effects.Param")
+    if not any(getattr(cls, h) is not getattr(Effect, h)
+               for h in ("body_force", "contact_damping", "contact_torque")):
+        raise ValueError(f"effect {cls.name!r} defines none of body_force, contact_damping, contact_torque")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+_LOADED: dict[str, dict[str, type]] = {}
+
+
+def load_plugin(path, name: str | None = None) -> type:
+    """Execute a user's effect file (once per process) and return the effect class it registers
+    (the one called ``name`` when it registers several). Raises ValueError with a clear message."""
+    path = Path(path).resolve()
+    if not path.is_file():
+        raise ValueError(f"effect plugin file {path} does not exist")
+    key = str(path)
+    if key not in _LOADED:
+        before = dict(_REGISTRY)
+        mod_name = f"tdem_plugin_{abs(hash(key)):x}"
+        spec = importlib.util.spec_from_file_location(mod_name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[mod_name] = module
+        try:
+            spec.loader.exec_module(module)
+        except Exception as exc:  # a user's file: report what went wrong, where
+            raise ValueError(f"effect plugin {path} failed to load: {type(exc).__name__}: {exc}") from None
+        _LOADED[key] = {n: c for n, c in _REGISTRY.items() if before.get(n) is not c}
+    found = _LOADED[key]
+    if not found:
+        raise ValueError(f"effect plugin {path} registers no effect (decorate an Effect subclass "
+                         f"with @tdem.effects.register)")
+    if name is None:
+        if len(found) > 1:
+            raise ValueError(f"effect plugin {path} registers {', '.join(found)}: say which with name:")
+        return next(iter(found.values()))
+    if name not in found:
+        raise ValueError(f"effect plugin {path} registers {', '.join(found)}, not {name!r}")
+    return found[name]
