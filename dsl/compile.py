@@ -220,8 +220,10 @@ def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> 
         anchor_spacing=float(d["anchors"]["spacing"]), bolts=list(d["anchors"]["bolts"]),
         slack=float(d["slack"]["lambda"]), stiffness_factor=float(d["initial_stiffness_factor"]),
         seed=int(d["slack"]["seed"]), group=d["group"])
+    blocks = [builder.body_world_spheres(i) for i in range(len(builder.body_info))]
+    clear_of = np.concatenate(blocks) if blocks else None
     try:
-        built = build_drapery(builder, spec, vertices, triangles)
+        built = build_drapery(builder, spec, vertices, triangles, clear_of=clear_of)
     except DraperyError as exc:
         raise scenario.error(("drapery",) + tuple(exc.key), str(exc)) from None
     masses = [builder._bodies[int(n)]["mass"] for n in built.nodes]

@@ -137,8 +137,12 @@ def _walk(x: np.ndarray, z: np.ndarray, top_x: float):
 
 
 def build_drapery(builder: ModelBuilder, spec: DraperySpec, vertices: np.ndarray,
-                  triangles: np.ndarray) -> Drapery:
-    """Lay the panel of `spec` over the slope (vertices, triangles) and add it to `builder`."""
+                  triangles: np.ndarray, clear_of: np.ndarray | None = None) -> Drapery:
+    """Lay the panel of `spec` over the slope (vertices, triangles) and add it to `builder`.
+
+    clear_of (K,4): spheres [x, y, z, r] of blocks lying against the slope behind the mesh; nodes
+    that would cut into them are lifted along the slope normal to clear them by node_radius +
+    offset, so the panel starts draped over the block (the installation then settles it)."""
     if len(triangles) == 0:
         raise DraperyError("a drapery needs a slope to lie on", ())
     ys = vertices[:, 1]
@@ -180,6 +184,20 @@ def build_drapery(builder: ModelBuilder, spec: DraperySpec, vertices: np.ndarray
     snz = np.interp(v, s, nz)
     pos = np.column_stack([sx + spec.offset * snx, spec.center_y - pattern.width / 2 + u,
                            sz + spec.offset * snz])
+    if clear_of is not None:
+        # lift nodes along the slope normal until they clear every block sphere: the panel then
+        # passes in front of (over) a block lying against the slope, which ends up behind the mesh
+        normal = np.column_stack([snx, np.zeros(len(snx)), snz])
+        spheres = np.asarray(clear_of, dtype=np.float64).reshape(-1, 4)
+        for _ in range(3):
+            for x, y, zc, r in spheres:
+                reach = r + spec.node_radius + spec.offset
+                rel = pos - [x, y, zc]
+                b = np.einsum("ij,ij->i", rel, normal)
+                disc = b * b - (np.einsum("ij,ij->i", rel, rel) - reach * reach)
+                lift = np.where(disc > 0, -b + np.sqrt(np.maximum(disc, 0.0)), 0.0)
+                lift = np.maximum(lift, 0.0)
+                pos += normal * lift[:, None]
 
     # anchors along the top edge at the spacing, plus bolts (nearest nodes)
     top = pattern.top

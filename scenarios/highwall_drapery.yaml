@@ -8,13 +8,14 @@
 # (about 0.25 million nodes and wires here: see benchmarks/bench_drapery.py for what that costs).
 # The twin without the drapery is highwall_no_drapery.yaml.
 #
-# STATUS (work in progress, issue 4): in the last run the mesh had not settled within
-# install.max_time and the block left the 3 m panel sideways and fell freely (peak 23.9 m/s), so
-# this file does not yet show the drapery's effect. The Quick start still runs highwall_rockfall.
+# STATUS (work in progress, issue 4): the panel is laid over the block and settles with it held,
+# but once released the block ends up in front of the mesh within the first second (it does not
+# wedge between mesh and rock), so this file does not yet show the drapery's effect. The Quick start
+# still runs highwall_rockfall.yaml.
 scenario: highwall-drapery
 description: >
-  Block of ~0.6 m (clump of 7 spheres, 2650 kg/m^3) released at the crest of a 24 m, 72 deg
-  highwall with a 3 m bench at 12 m, behind a 3 m wide drapery anchored 1.5 m behind the crest.
+  Block of ~1.1 m (clump of 7 spheres, 2650 kg/m^3) released at the crest of a 24 m, 72 deg
+  highwall with a 3 m bench at 12 m, behind a 5 m wide drapery anchored 1.5 m behind the crest.
 gravity: [0, 0, -9.81]
 duration: 7.0                    # s
 timestep: {safety: 0.2}
@@ -41,9 +42,9 @@ drapery:
   pattern: square
   opening: 0.4                   # m
   wire: {diameter: 6.7e-3, curve: [[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]}
-  cover: {width: 3.0, center_y: 0.0, top_x: -1.5}   # down to the toe
-  offset: 0.8                    # m: laid clear of the block, then it settles onto face and block
-  node_radius: 0.03
+  cover: {width: 5.0, center_y: 0.0, top_x: -1.5}   # down to the toe
+  offset: 0.05                   # m above the rock; the panel is laid over the block behind it
+  node_radius: 0.05
   anchors: {spacing: 1.0}
   install: {kinetic_threshold: 0.05, max_time: 4.0}
 blocks:
@@ -51,15 +52,15 @@ blocks:
     shape:
       kind: clump
       spheres:
-        - [0.00, 0.00, 0.00, 0.22]
-        - [0.16, 0.00, 0.00, 0.18]
-        - [-0.16, 0.03, 0.00, 0.18]
-        - [0.00, 0.16, 0.02, 0.18]
-        - [0.00, -0.15, 0.00, 0.18]
-        - [0.02, 0.00, 0.14, 0.17]
-        - [0.00, 0.00, -0.14, 0.17]
+        - [0.00, 0.00, 0.00, 0.40]
+        - [0.28, 0.00, 0.00, 0.32]
+        - [-0.28, 0.05, 0.00, 0.32]
+        - [0.00, 0.28, 0.03, 0.32]
+        - [0.00, -0.26, 0.00, 0.32]
+        - [0.03, 0.00, 0.25, 0.30]
+        - [0.00, 0.00, -0.25, 0.30]
     material: rock
     release:
-      position: [0.60, 0.0, 23.5]    # m: at the face just below the crest edge, behind the mesh
+      position: [0.845, 0.0, 23.35]   # m: at the face just below the crest edge, behind the mesh
       velocity: [0.0, 0.0, 0.0]
 output: {every: 0.01}

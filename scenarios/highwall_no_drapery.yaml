@@ -2,7 +2,7 @@
 # same place, so that the drapery's effect can be seen.
 scenario: highwall-no-drapery
 description: >
-  Block of ~0.6 m (clump of 7 spheres, 2650 kg/m^3) released at the crest of a 24 m, 72 deg
+  Block of ~1.1 m (clump of 7 spheres, 2650 kg/m^3) released at the crest of a 24 m, 72 deg
   highwall with a 3 m bench at 12 m, with no drapery.
 gravity: [0, 0, -9.81]
 duration: 7.0                    # s
@@ -28,15 +28,15 @@ blocks:
     shape:
       kind: clump
       spheres:
-        - [0.00, 0.00, 0.00, 0.22]
-        - [0.16, 0.00, 0.00, 0.18]
-        - [-0.16, 0.03, 0.00, 0.18]
-        - [0.00, 0.16, 0.02, 0.18]
-        - [0.00, -0.15, 0.00, 0.18]
-        - [0.02, 0.00, 0.14, 0.17]
-        - [0.00, 0.00, -0.14, 0.17]
+        - [0.00, 0.00, 0.00, 0.40]
+        - [0.28, 0.00, 0.00, 0.32]
+        - [-0.28, 0.05, 0.00, 0.32]
+        - [0.00, 0.28, 0.03, 0.32]
+        - [0.00, -0.26, 0.00, 0.32]
+        - [0.03, 0.00, 0.25, 0.30]
+        - [0.00, 0.00, -0.25, 0.30]
     material: rock
     release:
-      position: [0.60, 0.0, 23.5]    # m: at the face just below the crest edge
+      position: [0.845, 0.0, 23.35]   # m: at the face just below the crest edge
       velocity: [0.0, 0.0, 0.0]
 output: {every: 0.01}

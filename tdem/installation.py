@@ -39,10 +39,11 @@ def default_cache_dir() -> Path:
     return Path(os.environ.get("TDEM_CACHE", Path.home() / ".cache" / "tdem")) / "installed"
 
 
-def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float, dt: float) -> str:
+def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float, dt: float,
+                     damping: float = 0.0) -> str:
     """Hash of what the settled mesh depends on (not the blocks)."""
     h = hashlib.sha256()
-    h.update(f"v{CACHE_VERSION} thr={threshold!r} tmax={max_time!r} dt={dt!r}".encode())
+    h.update(f"v{CACHE_VERSION} thr={threshold!r} tmax={max_time!r} dt={dt!r} damp={damping!r}".encode())
     for arr in (model.vertices, model.facets, model.facet_group, model.wire_nodes, model.wire_rest_length,
                 model.wire_curve, model.wire_stiffness_factor, model.curve_strain, model.curve_force,
                 model.curve_points, model.gravity, model.group_local_damping, nodes,
@@ -96,11 +97,13 @@ def _load(path: Path, world, nodes: np.ndarray) -> None:
 
 def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float = 1e-3,
             max_time: float = 5.0, check_every: float = 0.01, cache_dir: str | os.PathLike | None = None,
-            use_cache: bool = True) -> InstallResult:
+            use_cache: bool = True, settling_damping: float = 0.7) -> InstallResult:
     """Settle the mesh (bodies `nodes`) with the bodies `hold` held still; then release them.
 
     kinetic_threshold [J]: the mesh is settled when its kinetic energy is below it;
-    max_time [s]: give up settling (the result says settled=False). The world's clock is reset to 0
+    max_time [s]: give up settling (the result says settled=False); settling_damping: Cundall local
+    damping used while settling (at least the groups' own) — settling is a quasi-static procedure,
+    the run itself uses the scenario's damping. The world's clock is reset to 0
     and its energy books restart, so a run starts from the installed mesh.
     """
     wall0 = time.perf_counter()
@@ -113,7 +116,9 @@ def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float
     if use_cache:
         folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
         folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{installation_key(world.model, nodes, kinetic_threshold, max_time, world.dt)}.npz"
+        path = folder / f"{installation_key(world.model, nodes, kinetic_threshold, max_time, world.dt, settling_damping)}.npz"
+    damping = world.group_local_damping.to_numpy()
+    world.group_local_damping.from_numpy(np.maximum(damping, settling_damping))
     if path is not None and path.exists():
         _load(path, world, nodes)
         result = InstallResult(True, 0.0, 0.0, 0, time.perf_counter() - wall0, True, str(path))
@@ -136,6 +141,7 @@ def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float
             _save(path, world, nodes)
         result = InstallResult(settled, world.time, ke, steps, time.perf_counter() - wall0, False,
                                str(path) if (path is not None and settled) else None)
+    world.group_local_damping.from_numpy(damping)
     for b, was in zip(hold, held_fixed):
         world.set_body_fixed(int(b), bool(was))
         if not was:  # released with its scenario velocity and spin
