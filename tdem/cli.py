@@ -8,6 +8,7 @@ import dsl or viz.
     tdem validate SCENARIO.yaml [--set ...]
     tdem view OUT_DIR [--print-command]
     tdem schema
+    tdem compare | diagnose | calibrate SCENARIO.yaml MEASURED.csv --out DIR   (tdem/measure/cli.py)
     tdem sweep SWEEP.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--batch N] [--csv]
     tdem sweep-compare WITH_DIR WITHOUT_DIR [--out DIR]
 
@@ -425,6 +426,9 @@ def build_parser() -> argparse.ArgumentParser:
     sc.set_defaults(func=_cmd_sweep_compare)
     s = sub.add_parser("schema", help="print the scenario JSON Schema")
     s.set_defaults(func=_cmd_schema)
+    from tdem.measure.cli import add_parsers as _measure_parsers
+
+    _measure_parsers(sub)  # compare, diagnose, calibrate
     return p
 
 

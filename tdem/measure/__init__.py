@@ -1,0 +1,1 @@
+"""`tdem compare / diagnose / calibrate` (tdem.measure.cli): the application layer of the measurement loop."""
