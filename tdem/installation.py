@@ -97,13 +97,13 @@ def _load(path: Path, world, nodes: np.ndarray) -> None:
 
 def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float = 1e-3,
             max_time: float = 5.0, check_every: float = 0.01, cache_dir: str | os.PathLike | None = None,
-            use_cache: bool = True, settling_damping: float = 0.7) -> InstallResult:
+            use_cache: bool = True, settling_damping: float = 0.0) -> InstallResult:
     """Settle the mesh (bodies `nodes`) with the bodies `hold` held still; then release them.
 
     kinetic_threshold [J]: the mesh is settled when its kinetic energy is below it;
-    max_time [s]: give up settling (the result says settled=False); settling_damping: Cundall local
-    damping used while settling (at least the groups' own) — settling is a quasi-static procedure,
-    the run itself uses the scenario's damping. The world's clock is reset to 0
+    max_time [s]: give up settling (the result says settled=False); settling_damping: a floor on
+    the groups' Cundall local damping while settling (0: the scenario's own; strong damping was
+    seen to slow the settling of the small test drapery, 0.7 needing > 3 s against 1 s at 0.2). The world's clock is reset to 0
     and its energy books restart, so a run starts from the installed mesh.
     """
     wall0 = time.perf_counter()
