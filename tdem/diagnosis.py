@@ -97,8 +97,7 @@ def fit_effect(trials: Trials, name: str, meas: Measurement, index: dict, offset
 
         # max_evaluations per parameter: the Jacobian alone costs one run per parameter
         sol = least_squares(fun, x0, bounds=(lo, hi), diff_step=1e-2, x_scale="jac",
-                            max_nfev=max_evaluations * x0.size,
-                            xtol=1e-4, ftol=1e-6)
+                            max_nfev=max_evaluations * x0.size, xtol=1e-8, ftol=1e-10)
         params, track = track_of(sol.x)
         record(params, track, best_offset(track))
     best = min(history, key=lambda h: h[1])
