@@ -22,4 +22,4 @@ blocks:
   - name: b1
     shape: {kind: sphere, radius: 0.25}
     material: rock
-    release: {position: [0.4, 0, 8.4], velocity: [0.5, 0, 0]}
+    release: {position: [0.4, 2.5, 8.4], velocity: [0.5, 0, 0]}   # beside the panel (|y| < 1.5 m)
