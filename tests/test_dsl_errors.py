@@ -145,9 +145,11 @@ def test_one_of_alternatives_and_kinds():
     assert e.key == "slope.transform" and "mesh" in e.message
 
 
-def test_effects_are_not_available_yet():
-    e = error_of(BASE + "effects: {air_drag: {cd: 0.8}}\n")
-    assert (e.line, e.key) == (18, "effects.air_drag") and "no effects" in e.message
+def test_unknown_effect_and_effect_parameter():
+    e = error_of(BASE + "effects: {air_drg: {cd: 0.8}}\n")
+    assert (e.line, e.key) == (18, "effects.air_drg") and "did you mean 'air_drag'" in e.message
+    e = error_of(BASE + "effects: {air_drag: {cdd: 0.8}}\n")
+    assert e.key == "effects.air_drag.cdd" and "did you mean 'cd'" in e.message
 
 
 def test_geometry_errors():

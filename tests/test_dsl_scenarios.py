@@ -82,7 +82,8 @@ def test_defaults_are_filled():
                   " mass: 2, release: {position: [0, 0, 0]}}]\n")
     t = s.tree
     assert t["gravity"] == [0.0, 0.0, -9.81] and t["timestep"] == {"safety": 0.2}
-    assert t["output"] == {"every": 0.01} and t["effects"] == {} and "slope" not in t
+    assert t["output"] == {"every": 0.01} and "slope" not in t
+    assert {k: v for k, v in t["effects"].items() if v} == {}  # no effect is on by default
     blk = t["blocks"][0]
     assert blk["group"] == "block" and blk["fixed"] is False
     assert blk["release"]["velocity"] == [0.0, 0.0, 0.0]
