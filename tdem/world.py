@@ -726,10 +726,16 @@ class World:
             out[body[j]] = True
         return out
 
+    @ti.kernel
+    def _count_contacts(self) -> ti.i32:
+        n = 0
+        for i in range(self.S):
+            n += self.contact_facet_count[i] + self.pair_contact_count[i]
+        return n
+
     def contact_count(self) -> int:
         """Number of active contacts (a sphere pair counts once)."""
-        S = self.S
-        return int(self.contact_facet_count.to_numpy()[:S].sum() + self.pair_contact_count.to_numpy()[:S].sum())
+        return int(self._count_contacts())
 
     def max_overlap_ratio_since_check(self) -> float:
         """Largest overlap / sphere radius seen since the last call (and reset it)."""
