@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tdem.rotation import rotational_energy
 from tdem.surface import height_above_surface
 
 
@@ -124,17 +125,6 @@ def _first_root(f0: float, f1: float, c: np.ndarray) -> float:
     if real:
         return float(min(max(min(real), 0.0), 1.0))
     return float(f0 / (f0 - f1))
-
-
-def rotational_energy(inertia: np.ndarray, orientation: np.ndarray, omega: np.ndarray) -> float:
-    """0.5 w . I w [J] for principal moments inertia (3,), quaternion (w,x,y,z) principal ->
-    world and world angular velocity omega (3,)."""
-    w, x, y, z = orientation / np.linalg.norm(orientation)
-    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-    wb = R.T @ omega
-    return 0.5 * float(np.dot(inertia * wb, wb))
 
 
 @dataclass

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tdem.rotation import rotational_energy
 from tdem.simulation import Sample
 
 TRAJECTORY_COLUMNS = ["t", "body", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz"]
@@ -62,12 +63,7 @@ class BlockStatistics:
         v2 = np.einsum("ij,ij->i", s.velocity, s.velocity)
         ke = 0.5 * self.mass * v2
         for b in self.bodies:
-            w, x, y, z = s.orientation[b]
-            R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                          [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                          [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-            wb = R.T @ s.angular_velocity[b]
-            ke[b] += 0.5 * float(np.dot(self.inertia[b] * wb, wb))
+            ke[b] += rotational_energy(self.inertia[b], s.orientation[b], s.angular_velocity[b])
         return ke
 
     def on_sample(self, s: Sample) -> None:

@@ -17,6 +17,7 @@ from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model
+from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.timestep import CriticalStep, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
 from tdem.wires import Wires, node_wire_stiffness
@@ -153,7 +154,7 @@ class World:
         """World angular momentum L = R I R^T w for each body."""
         out = np.zeros_like(angvel)
         for b in range(len(quat)):
-            R = _quat_matrix_np(quat[b])
+            R = quat_to_matrix_np(quat[b])
             out[b] = R @ (self.model.body_principal_inertia[b] * (R.T @ angvel[b]))
         return out
 
@@ -589,7 +590,7 @@ class World:
             w = np.asarray(angular_velocity, float)
             q = self.body_quat.to_numpy()[body]
             self.body_angvel[body] = w.tolist()
-            R = _quat_matrix_np(q)
+            R = quat_to_matrix_np(q)
             L = R @ (self.model.body_principal_inertia[body] * (R.T @ w))
             self.body_angmom[body] = L.tolist()
 
@@ -742,12 +743,3 @@ class World:
         v = float(self.max_overlap_ratio[None])
         self.max_overlap_ratio[None] = 0.0
         return v
-
-
-def _quat_matrix_np(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
