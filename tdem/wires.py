@@ -91,9 +91,9 @@ class Wires:
         self.node_wire_start.from_numpy(start)
 
     @ti.func
-    def _envelope(self, c, eps, factor):
-        """Force [N] of curve c at strain eps on the (possibly softened) first loading path."""
-        k0 = factor * self.curve_force[c, 0] / self.curve_strain[c, 0]
+    def _envelope(self, c, eps, k0):
+        """Force [N] of curve c at strain eps on the first loading path, softened to the initial
+        stiffness k0 [N per unit strain]."""
         force = 0.0
         prev_e = 0.0
         prev_f = 0.0
@@ -134,7 +134,7 @@ class Wires:
             else:
                 k0 = factor * self.curve_force[c, 0] / self.curve_strain[c, 0]
                 trial = k0 * (eps - self.plastic_strain[w])
-                envelope = self._envelope(c, eps, factor)
+                envelope = self._envelope(c, eps, k0)
                 if trial > envelope:
                     # plastic flow on the curve: the new plastic strain is where unloading would end
                     new_plastic = eps - envelope / k0

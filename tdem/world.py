@@ -178,6 +178,7 @@ class World:
         self.pair_contact_count = ti.field(ti.i32, shape=n)  # sphere pairs this sphere owns in contact
         self.contact_facet = ti.field(ti.i32, shape=(n, C))  # facet of each facet contact (scratch)
         self.contact_history = ti.field(ti.i32, shape=(n, C))  # old slot it inherits from (scratch)
+        self.contact_point = ti.Vector.field(3, ti.f64, shape=(n, C))  # nearest facet point (scratch)
         if m.sphere_count:
             self.sphere_body.from_numpy(m.sphere_body)
             self.sphere_offset.from_numpy(m.sphere_offset)
@@ -311,7 +312,6 @@ class World:
         effect_work = 0.0
         worst = 0.0
         n_new = 0
-        n_facet = 0
         # Sphere pairs: the lower-numbered sphere computes the pair once and stores the force in
         # its neighbour slot; the partner gathers it in _gather_pair_forces (no atomics).
         pairs = 0
@@ -358,8 +358,8 @@ class World:
         # Facet contacts, in three passes: find the kept features, pair them with their shear
         # history, then apply the law. A contact whose feature changed (a sphere rolling from a face
         # over an edge onto the next face) inherits the history of the facet contact that vanished,
-        # so the tangential spring and its energy are not lost at facet boundaries.
-        facet_begin = n_new
+        # so the tangential spring and its energy are not lost at facet boundaries. The slots hold
+        # facet contacts only (sphere pairs keep their springs in the neighbour lists).
         for k in range(self.grid.facet_neighbour_count[i]):
             f_id = self.grid.facet_neighbour[i, k]
             q, region = self._facet_region(xi, f_id)
@@ -368,27 +368,27 @@ class World:
                     if n_new < self.contact_capacity:
                         self.contact_key[new, i, n_new] = self._feature_key(f_id, region)
                         self.contact_facet[i, n_new] = f_id
+                        self.contact_point[i, n_new] = q
                         n_new += 1
                     else:
                         self.contact_overflow[None] = 1
         claimed = ti.i64(0)
-        for s in range(facet_begin, n_new):
+        for s in range(n_new):
             self.contact_history[i, s] = -1
             for o in range(self.contact_slots[old, i]):
                 if self.contact_key[old, i, o] == self.contact_key[new, i, s]:
                     self.contact_history[i, s] = o
                     claimed |= ti.i64(1) << o
-        for s in range(facet_begin, n_new):
+        for s in range(n_new):
             if self.contact_history[i, s] == -1:
                 for o in range(self.contact_slots[old, i]):
                     if self.contact_history[i, s] == -1 and self.contact_key[old, i, o] < 0:
                         if (claimed >> o) & 1 == 0:
                             self.contact_history[i, s] = o
                             claimed |= ti.i64(1) << o
-        for s in range(facet_begin, n_new):
+        for s in range(n_new):
             f_id = self.contact_facet[i, s]
-            q, region = self._facet_region(xi, f_id)
-            d = q - xi
+            d = self.contact_point[i, s] - xi
             dist = d.norm()
             overlap = ri - dist
             gf = self.facet_group[f_id]
@@ -411,7 +411,6 @@ class World:
                 overlap, normal, vi, spin, ft_old, self.law_kn[gi, gf], self.law_kt[gi, gf],
                 self.law_mu[gi, gf], zeta, mb, dt)
             self.contact_shear[new, i, s] = ft
-            n_facet += 1
             force += f
             torque += (cp - cb).cross(f)
             if ti.static(len(self._torque_effects) > 0):
@@ -426,7 +425,7 @@ class World:
             damping_work += w_d
             worst = ti.max(worst, overlap / ri)
         self.contact_slots[new, i] = n_new
-        self.contact_facet_count[i] = n_facet
+        self.contact_facet_count[i] = n_new
         self.pair_contact_count[i] = pairs
         self.sphere_force[i] = force
         self.sphere_torque[i] = torque
