@@ -1,0 +1,3 @@
+from tdem.cli import main
+
+raise SystemExit(main())
