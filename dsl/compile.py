@@ -163,6 +163,8 @@ def compile(scenario: Scenario) -> CompiledScenario:  # noqa: A001 - the public 
     stop = _stop_rule(scenario, vertices)
 
     model = b.finalize()
+    if "drapery" in scenario.tree:
+        model.wire_contact = scenario.tree["drapery"]["block_contact"] == "wires"
     for gi, name in enumerate(model.group_names):
         derived["groups"][name] = {"index": gi, "local_damping": float(model.group_local_damping[gi])}
     effective = copy.deepcopy(t)
@@ -216,7 +218,7 @@ def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> 
         down_to=d["cover"].get("down_to_z", "toe"), center_y=float(d["cover"]["center_y"]),
         mesh_height=d.get("mesh_height"), twist_length=d.get("twist_length"),
         selvedge=wire("selvedge", None if "selvedge" not in d else mesh_wire),
-        offset=float(d["offset"]), node_radius=float(d["node_radius"]),
+        offset=float(d["offset"]), lay=d["lay"], node_radius=float(d["node_radius"]),
         anchor_spacing=float(d["anchors"]["spacing"]), bolts=list(d["anchors"]["bolts"]),
         slack=float(d["slack"]["lambda"]), stiffness_factor=float(d["initial_stiffness_factor"]),
         seed=int(d["slack"]["seed"]), group=d["group"])

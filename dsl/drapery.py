@@ -59,6 +59,7 @@ class DraperySpec:
     twist_length: float | None = None
     selvedge: WireSpec | None = None
     offset: float = 0.02
+    lay: str = "taut"
     node_radius: float = 0.01
     anchor_spacing: float = 1.0
     bolts: list = field(default_factory=list)
@@ -119,12 +120,30 @@ def surface_profile(vertices: np.ndarray, triangles: np.ndarray, y: float, step:
     return x[keep], z[keep]
 
 
+def _taut(x: np.ndarray, z: np.ndarray, step: float = 0.02):
+    """The profile with its concave parts spanned: the upper convex hull of (x, z) (the smallest
+    concave function above z), resampled every `step` metres. A mesh hanging from the crest
+    under its own weight spans a bench or the foot of a steeper face like a string."""
+    hull = []
+    for p in zip(x, z):  # monotone chain, x increasing
+        while len(hull) >= 2:
+            (x0, z0), (x1, z1) = hull[-2], hull[-1]
+            if (x1 - x0) * (p[1] - z0) - (z1 - z0) * (p[0] - x0) >= 0.0:  # hull[-1] not above the chord
+                hull.pop()
+            else:
+                break
+        hull.append(p)
+    hx, hz = np.array(hull).T
+    xs = np.union1d(np.arange(x[0], x[-1], step), hx)
+    return xs, np.interp(xs, hx, hz)
+
+
 def _walk(x: np.ndarray, z: np.ndarray, top_x: float):
     """Arc length s(x) from top_x along the profile, with unit outward normals."""
     if not (x[0] <= top_x <= x[-1]):
         raise DraperyError(f"top_x = {top_x:g} m is off the slope (x from {x[0]:.3g} to {x[-1]:.3g} m)",
                            ("cover", "top_x"))
-    i0 = int(np.searchsorted(x, top_x))
+    i0 = int(np.searchsorted(x, top_x, side="right"))
     xs = np.concatenate([[top_x], x[i0:]])
     zs = np.concatenate([[np.interp(top_x, x, z)], z[i0:]])
     ds = np.hypot(np.diff(xs), np.diff(zs))
@@ -162,9 +181,12 @@ def build_drapery(builder: ModelBuilder, spec: DraperySpec, vertices: np.ndarray
             raise DraperyError(f"down_to = {spec.down_to} m is below the slope under the panel "
                                f"(lowest {zs.min():.3g} m)", ("cover", "down_to"))
         end = int(below[0])
-    length = float(s[end])
-    if length <= 0:
+    if float(s[end]) <= 0:
         raise DraperyError("the panel has no length between top_x and down_to", ("cover",))
+    if spec.lay == "taut":
+        s, xs, zs, nx, nz = _walk(*_taut(xs[:end + 1], zs[:end + 1]), spec.top_x)
+        end = len(s) - 1
+    length = float(s[end])
     make = PATTERNS[spec.pattern]
     kwargs = {}
     if spec.pattern == "hexagonal":
@@ -185,19 +207,9 @@ def build_drapery(builder: ModelBuilder, spec: DraperySpec, vertices: np.ndarray
     pos = np.column_stack([sx + spec.offset * snx, spec.center_y - pattern.width / 2 + u,
                            sz + spec.offset * snz])
     if clear_of is not None:
-        # lift nodes along the slope normal until they clear every block sphere: the panel then
-        # passes in front of (over) a block lying against the slope, which ends up behind the mesh
-        normal = np.column_stack([snx, np.zeros(len(snx)), snz])
-        spheres = np.asarray(clear_of, dtype=np.float64).reshape(-1, 4)
-        for _ in range(3):
-            for x, y, zc, r in spheres:
-                reach = r + spec.node_radius + spec.offset
-                rel = pos - [x, y, zc]
-                b = np.einsum("ij,ij->i", rel, normal)
-                disc = b * b - (np.einsum("ij,ij->i", rel, rel) - reach * reach)
-                lift = np.where(disc > 0, -b + np.sqrt(np.maximum(disc, 0.0)), 0.0)
-                lift = np.maximum(lift, 0.0)
-                pos += normal * lift[:, None]
+        pos = _clear_blocks(pos, np.column_stack([snx, np.zeros(len(snx)), snz]), pattern.links,
+                            np.asarray(clear_of, dtype=np.float64).reshape(-1, 4),
+                            spec.node_radius + spec.offset)
 
     # anchors along the top edge at the spacing, plus bolts (nearest nodes)
     top = pattern.top
@@ -213,6 +225,45 @@ def build_drapery(builder: ModelBuilder, spec: DraperySpec, vertices: np.ndarray
         fixed[int(np.argmin(d))] = True
 
     return add_mesh(builder, spec, pattern, pos, fixed)
+
+
+def _clear_blocks(pos: np.ndarray, normal: np.ndarray, links: np.ndarray, spheres: np.ndarray,
+                  gap: float, samples: int = 9, rounds: int = 200) -> np.ndarray:
+    """Lift nodes along the slope normal until every node and every wire between two nodes
+    clears every block sphere by `gap` [m]: the panel then passes in front of (over) a block lying
+    against the slope, which ends up behind the mesh, and no wire starts inside a block (blocks
+    touch the wires along their length, tdem.wire_contacts)."""
+    pos = pos.copy()
+    centres, radii = spheres[:, :3], spheres[:, 3]
+    reach = radii + gap
+    # only the wires that can come near a block (a node lifts by at most the block's diameter)
+    span = np.linalg.norm(pos[links[:, 1]] - pos[links[:, 0]], axis=1)
+    near = np.zeros(len(links), bool)
+    for c, r in zip(centres, reach):
+        d = np.minimum(np.linalg.norm(pos[links[:, 0]] - c, axis=1), np.linalg.norm(pos[links[:, 1]] - c, axis=1))
+        near |= d < 2 * r + span + gap
+    links = links[near]
+    if len(links) == 0:  # no block near the panel
+        return pos
+    t = np.linspace(0.0, 1.0, samples)
+    for _ in range(rounds):
+        a, b = pos[links[:, 0]], pos[links[:, 1]]
+        pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]  # (L, samples, 3)
+        deficit = np.zeros(pts.shape[:2])
+        for c, r in zip(centres, reach):
+            deficit = np.maximum(deficit, r - np.linalg.norm(pts - c, axis=2))
+        worst = deficit.max(axis=1)
+        if worst.max() <= 1e-9:
+            break
+        # lift each end by the deficit of the samples on its side of the wire, and a little more
+        # so that the iteration ends
+        side_a = (deficit * (1.0 - t)[None, :]).max(axis=1)
+        side_b = (deficit * t[None, :]).max(axis=1)
+        lift = np.zeros(len(pos))
+        np.maximum.at(lift, links[:, 0], np.where(worst > 0, side_a, 0.0))
+        np.maximum.at(lift, links[:, 1], np.where(worst > 0, side_b, 0.0))
+        pos += normal * (1.05 * lift + 1e-4 * (lift > 0))[:, None]
+    return pos
 
 
 def add_mesh(builder: ModelBuilder, spec: DraperySpec, pattern: MeshPattern, pos: np.ndarray,

@@ -523,6 +523,16 @@ _DRAPERY = Section(
         }, required=True),
         "offset": Value("number", "Distance of the laid mesh above the slope surface.", unit="m",
                         default=0.02, minimum=0.0),
+        "lay": Value("string", "How the panel is laid before it settles: 'taut' spans the "
+                     "concave parts of the profile (benches, the foot of a steeper face) as the "
+                     "hanging mesh does under its own weight, so it settles in a fraction of a "
+                     "second; 'surface' follows the profile everywhere.", default="taut",
+                     choices=("taut", "surface")),
+        "block_contact": Value("string", "Where blocks touch the mesh: 'wires' along every wire "
+                               "(a capsule of node_radius between its nodes, so a block larger "
+                               "than the opening cannot slip between nodes); 'nodes' only at "
+                               "the node spheres, as in Thoeni et al. (2014).", default="wires",
+                               choices=("wires", "nodes")),
         "node_radius": Value("number", "Contact radius of the mesh nodes.", unit="m", default=0.01,
                              exclusive_minimum=0.0),
         "anchors": Section("Anchoring along the top edge, and bolts.", {

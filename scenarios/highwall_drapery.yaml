@@ -8,10 +8,12 @@
 # (about 0.25 million nodes and wires here: see benchmarks/bench_drapery.py for what that costs).
 # The twin without the drapery is highwall_no_drapery.yaml.
 #
-# STATUS (work in progress, issue 4): the panel is laid over the block and settles with it held,
-# but once released the block ends up in front of the mesh within the first second (it does not
-# wedge between mesh and rock), so this file does not yet show the drapery's effect. The Quick start
-# still runs highwall_rockfall.yaml.
+# The mesh is laid taut (drapery.lay): it spans the bench like a string from the crest edge to the
+# bench's outer edge, and is lifted over the block so the block starts between mesh and rock. Blocks
+# touch the mesh along its wires (drapery.block_contact: wires). What this run shows, measured: the
+# block drops about a metre into the mesh just below the crest and is held there (the wires around it
+# take up to ~14 kN); the twin without drapery reaches the toe. A block that travels down behind the
+# mesh to the toe, as in the field tests behind the paper, is NOT reproduced by this coarse mesh.
 scenario: highwall-drapery
 description: >
   Block of ~1.1 m (clump of 7 spheres, 2650 kg/m^3) released at the crest of a 24 m, 72 deg
@@ -63,4 +65,7 @@ blocks:
     release:
       position: [0.845, 0.0, 23.35]   # m: at the face just below the crest edge, behind the mesh
       velocity: [0.0, 0.0, 0.0]
+gauges:
+  - {name: toe, plane: {point: [0, 0, 1.0], normal: [0, 0, -1]}}   # 1 m above the toe floor
+stop: {when: [at_rest, left_domain]}
 output: {every: 0.01}

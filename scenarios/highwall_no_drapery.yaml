@@ -39,4 +39,7 @@ blocks:
     release:
       position: [0.845, 0.0, 23.35]   # m: at the face just below the crest edge
       velocity: [0.0, 0.0, 0.0]
+gauges:
+  - {name: toe, plane: {point: [0, 0, 1.0], normal: [0, 0, -1]}}   # 1 m above the toe floor
+stop: {when: [at_rest, left_domain]}
 output: {every: 0.01}

@@ -22,7 +22,11 @@ ivec3 = ti.types.vector(3, ti.i32)
 class Broadphase:
     def __init__(self, model: Model, sphere_pos, sphere_body, sphere_radius, body_group,
                  facet_vertex, vertex, facet_group, law_active, cell_size: float, skin: float,
-                 neighbour_capacity: int, facet_capacity: int, serial: bool = False):
+                 neighbour_capacity: int, facet_capacity: int, serial: bool = False, no_pairs=None):
+        # no_pairs: optional per-sphere i32 field; spheres where it is >= 0 are never paired with
+        # another sphere (drapery nodes whose block contacts go through their wires)
+        self.no_pairs = no_pairs
+        self.has_no_pairs = no_pairs is not None
         self.n_spheres = model.sphere_count
         self.serial = bool(serial)
         S = max(self.n_spheres, 1)
@@ -98,7 +102,11 @@ class Broadphase:
                 cj = self.sphere_cell[j]
                 if j != i and cj[0] == c[0] and cj[1] == c[1] and cj[2] == c[2]:
                     bj = self.sphere_body[j]
-                    if bj != bi and self.law_active[gi, self.body_group[bj]] == 1:
+                    paired = 1
+                    if ti.static(self.has_no_pairs):
+                        if self.no_pairs[i] >= 0 or self.no_pairs[j] >= 0:
+                            paired = 0
+                    if paired == 1 and bj != bi and self.law_active[gi, self.body_group[bj]] == 1:
                         reach = ri + self.sphere_radius[j] + self.skin
                         if (self.sphere_pos[j] - xi).norm_sqr() < reach * reach:
                             if count < self.neighbour_capacity:

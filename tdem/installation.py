@@ -4,8 +4,9 @@ by everything that shapes it (slope, mesh, wires, contact laws, gravity, damping
 every later release of the same scenario instead of being recomputed.
 
 Blocks are held in place while the mesh settles (they keep their release pose) and are released
-afterwards; their release parameters are not part of the key, so Monte Carlo releases share one
-installation.
+afterwards. The mesh may come to rest on blocks placed under it, so blocks within half a metre of
+the mesh as laid are part of the key; releases away from the mesh (most Monte Carlo releases of a
+block above the drapery) share one installation.
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-CACHE_VERSION = 1
+from tdem.wire_contacts import wire_contact_clients
+
+CACHE_VERSION = 2
 
 
 @dataclass
@@ -39,6 +42,33 @@ def default_cache_dir() -> Path:
     return Path(os.environ.get("TDEM_CACHE", Path.home() / ".cache" / "tdem")) / "installed"
 
 
+def _blocks_near_mesh(model, nodes: np.ndarray, margin: float = 0.5) -> np.ndarray:
+    """Block spheres within `margin` [m] (plus their radius, the node's and half a wire) of a node
+    as laid: the mesh may settle onto them, so they shape the installed state."""
+    clients = wire_contact_clients(model)
+    if len(clients) == 0 or len(nodes) == 0:
+        return clients
+    from scipy.spatial import cKDTree
+
+    from tdem.wire_contacts import wire_half_reach
+
+    node_pos = model.body_position[nodes]
+    r_node = float(model.sphere_radius[model.body_sphere_start[nodes]].max())
+    rot = model.body_orientation[model.sphere_body[clients]]
+    centre = model.body_position[model.sphere_body[clients]] + _rotate(rot, model.sphere_offset[clients])
+    reach = model.sphere_radius[clients] + r_node + wire_half_reach(model) + margin
+    dist, _ = cKDTree(node_pos).query(centre)
+    return clients[dist < reach]
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (N,3) by unit quaternions q (N,4) wxyz."""
+    q = q / np.linalg.norm(q, axis=1)[:, None]
+    w, u = q[:, :1], q[:, 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
 def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float, dt: float,
                      damping: float = 0.0) -> str:
     """Hash of what the settled mesh depends on (not the blocks)."""
@@ -51,6 +81,14 @@ def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float
                 model.body_group[nodes], model.sphere_radius[model.body_sphere_start[nodes]]):
         a = np.ascontiguousarray(arr)
         h.update(str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
+    clients = _blocks_near_mesh(model, nodes)
+    if len(clients):  # the mesh may come to rest on a block held under it
+        bodies = np.unique(model.sphere_body[clients])
+        for arr in (model.body_position[bodies], model.body_orientation[bodies], model.sphere_offset[clients],
+                    model.sphere_radius[clients]):
+            a = np.ascontiguousarray(arr)
+            h.update(str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
+    h.update(f"wire_contact={bool(model.wire_contact)}".encode())
     for pair in sorted(model.contact_laws):
         law = model.contact_laws[pair]
         h.update(repr((pair, law.normal_stiffness, law.tangential_stiffness, law.friction_coefficient,
@@ -71,8 +109,17 @@ def _save(path: Path, world, nodes: np.ndarray) -> None:
              plastic_strain=world.wires.plastic_strain.to_numpy(), broken=world.wires.broken.to_numpy(),
              peak=world.wires.peak_tension.to_numpy(),
              slots=world.contact_slots.to_numpy()[p, spheres], keys=world.contact_key.to_numpy()[p, spheres],
-             shear=world.contact_shear.to_numpy()[p, spheres])
+             shear=world.contact_shear.to_numpy()[p, spheres], **_wire_contact_state(world))
     os.replace(part, path)
+
+
+def _wire_contact_state(world) -> dict[str, np.ndarray]:
+    """The block-wire contacts' keys and springs at the current parity (empty without them)."""
+    if not world.has_wire_contacts:
+        return {}
+    wc, p = world.wire_contacts, world._parity
+    return {"wire_key": wc.key.to_numpy()[p], "wire_shear": wc.shear.to_numpy()[p],
+            "wire_slots": wc.slots.to_numpy()[p]}
 
 
 def _load(path: Path, world, nodes: np.ndarray) -> None:
@@ -92,6 +139,12 @@ def _load(path: Path, world, nodes: np.ndarray) -> None:
         arr = field.to_numpy()
         arr[p, spheres] = data[name]
         field.from_numpy(arr)
+    if world.has_wire_contacts:
+        wc = world.wire_contacts
+        for field, name in ((wc.key, "wire_key"), (wc.shear, "wire_shear"), (wc.slots, "wire_slots")):
+            arr = field.to_numpy()
+            arr[p] = data[name]
+            field.from_numpy(arr)
     world.place_spheres_and_rebuild()
 
 

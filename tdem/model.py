@@ -102,6 +102,9 @@ class Model:
     section, so twice the force); a curve with fewer points is padded by repeating its last one."""
     curve_points: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     """(C,) number of points of each curve; the link ruptures beyond the last."""
+    wire_contact: bool = True
+    """Blocks touch the wires along their length, each wire a capsule between its nodes
+    (tdem.wire_contacts); False: only at the node spheres, as in Thoeni et al. (2014)."""
 
     def __post_init__(self) -> None:
         f8 = np.float64

@@ -20,6 +20,7 @@ from tdem.model import Model
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.timestep import CriticalStep, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
+from tdem.wire_contacts import WireContacts
 from tdem.wires import Wires, node_wire_stiffness
 
 
@@ -74,17 +75,22 @@ class World:
         self._allocate_spheres(model)
         self._allocate_facets(model)
         self._allocate_laws(model)
+        self.W = model.wire_count
+        self.wire_contacts = WireContacts(self)
+        self.has_wire_contacts = self.wire_contacts.active
+        # a block sphere must find, in the 27 cells around it, every node of a wire it may touch
+        cell_size = max(2.0 * r_max, self.wire_contacts.cell_reach()) + self.skin
         self.grid = Broadphase(model, self.sphere_pos, self.sphere_body, self.sphere_radius,
                                self.body_group, self.facet_vertex, self.vertex, self.facet_group,
-                               self.law_active, cell_size=2.0 * r_max + self.skin, skin=self.skin,
+                               self.law_active, cell_size=cell_size, skin=self.skin,
                                neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity,
-                               serial=self.serial)
+                               serial=self.serial,
+                               no_pairs=self.wire_contacts.sphere_node if self.has_wire_contacts else None)
         # force on sphere i from its k-th neighbour (owner i < neighbour) and the contact point
         self.pair_force = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
         self.pair_point = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
         self.impacts = ImpactLog(B)
         self.has_wires = model.wire_count > 0
-        self.W = model.wire_count
         self.wires = Wires(model)
         self.drapery_nodes = np.unique(model.wire_nodes)  # bodies at the ends of wires
         self.anchor_bodies = self.drapery_nodes[model.body_fixed[self.drapery_nodes] != 0]
@@ -97,7 +103,7 @@ class World:
         self.gravity[None] = model.gravity.tolist()
         self._bind_effects(effects)
         self._place_spheres()
-        self.grid.rebuild()
+        self._rebuild_lists()
 
     # ---------------------------------------------------------------- effects
     def _bind_effects(self, effects) -> None:
@@ -472,6 +478,10 @@ class World:
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._gather_pair_forces(i)
+        if ti.static(self.has_wire_contacts):
+            ti.loop_config(serialize=self.serial)
+            for c in range(self.wire_contacts.count):
+                self.wire_contacts.contacts(c, old, new)
         if ti.static(self.has_wires):
             ti.loop_config(serialize=self.serial)
             for w in range(self.W):
@@ -488,6 +498,8 @@ class World:
                 facet_contacts += self.contact_facet_count[s]
             if ti.static(self.has_wires):
                 force += self.wires.force_on_node(b)
+            if ti.static(self.has_wire_contacts):
+                force += self.wire_contacts.force_on_node(b)
             self.body_load[b] = force
             self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b], self.body_angvel[b])
             if self.body_fixed[b] == 2:  # kinematic: moves at its set velocity, feels nothing
@@ -560,10 +572,15 @@ class World:
         for k in range(int(n)):
             old = self._parity
             if self._step(old, 1 - old, (self.step_count + k) * self.dt):
-                self.grid.rebuild()
+                self._rebuild_lists()
             self._parity = 1 - old
         self.step_count += int(n)
         self.time = self.step_count * self.dt
+
+    def _rebuild_lists(self) -> None:
+        self.grid.rebuild()
+        if self.has_wire_contacts:
+            self.wire_contacts.rebuild()
 
     def check(self) -> None:
         """Raise CapacityError if a per-sphere list overflowed since the last check."""
@@ -571,6 +588,10 @@ class World:
             raise CapacityError(
                 "a per-sphere neighbour, facet or contact list overflowed; raise neighbour_capacity, "
                 "facet_capacity or contact_capacity (or use larger facets / fewer overlapping spheres)")
+        if self.has_wire_contacts and self.wire_contacts.overflow[None]:
+            raise CapacityError(
+                "a block sphere had more drapery wires within reach than its list holds; raise "
+                "the wire contact capacity (blocks much larger than the mesh opening)")
 
     def body_state(self) -> dict[str, np.ndarray]:
         """Current body state: position (B,3) [m], orientation (B,4) wxyz, velocity (B,3) [m/s],
@@ -609,7 +630,7 @@ class World:
     def place_spheres_and_rebuild(self) -> None:
         """Rebuild sphere positions and the Verlet lists after body poses were set from outside."""
         self._place_spheres()
-        self.grid.rebuild()
+        self._rebuild_lists()
 
     def restart_clock(self) -> None:
         """Time and step back to 0 and the dissipated-work books emptied (after an installation
@@ -650,6 +671,7 @@ class World:
             state += [self.body_effect_work, self.sphere_effect_work]
         for f in state:
             f.fill(0)
+        self.wire_contacts.clear()
         if m.body_count:
             self.body_pos.from_numpy(m.body_position)
             self.body_vel.from_numpy(m.body_velocity)
@@ -658,7 +680,7 @@ class World:
             self.body_angvel.from_numpy(m.body_angular_velocity)
             self.body_angmom.from_numpy(self._angular_momentum(m.body_orientation, m.body_angular_velocity))
         self._place_spheres()
-        self.grid.rebuild()
+        self._rebuild_lists()
 
     def set_body_kinematic(self, body: int, velocity) -> None:
         """Drive a body at a constant velocity [m/s], whatever the loads (a test clamp, a moving
@@ -724,7 +746,7 @@ class World:
             j = self.grid.neighbour.to_numpy()[i, k]
             out[body[i]] = True
             out[body[j]] = True
-        return out
+        return out | self.wire_contacts.touching_bodies()
 
     @ti.kernel
     def _count_contacts(self) -> ti.i32:
@@ -734,8 +756,9 @@ class World:
         return n
 
     def contact_count(self) -> int:
-        """Number of active contacts (a sphere pair counts once)."""
-        return int(self._count_contacts())
+        """Number of active contacts (a sphere pair counts once; block-wire contacts included)."""
+        n = int(self._count_contacts())
+        return n + self.wire_contacts.contact_count() if self.has_wire_contacts else n
 
     def max_overlap_ratio_since_check(self) -> float:
         """Largest overlap / sphere radius seen since the last call (and reset it)."""

@@ -1,0 +1,32 @@
+# The drapery's effect, small enough for the test suite: a block released at the crest of an 8 m
+# highwall behind a 3 m wide square mesh (0.25 m, 5.3 mm wire) that hangs over the face, and a
+# gauge 1 m above the toe. tests/test_drapery_effect.py runs it and its twin without the drapery
+# (the same file with the `drapery` section removed) and compares the block's kinetic energy at
+# the gauge. The full-size case is scenarios/highwall_drapery.yaml.
+scenario: drapery-behind
+duration: 3.0
+materials: {rock: {density: 2650}}
+groups: {block: {local_damping: 0.0}, drapery: {local_damping: 0.2}}
+contacts:
+  block-slope: {kn: 5.0e7, friction_deg: 32, damping: {restitution: 0.4}}
+  block-drapery: {kn: 1.0e6, friction_deg: 30}
+  drapery-slope: {kn: 5.0e5, friction_deg: 35, damping: {restitution: 0.3}}
+slope:
+  generate: {kind: highwall, height: 8, face_angle_deg: 72, width: 6, crest_length: 3, toe_length: 8, facet_size: 1.0}
+drapery:
+  pattern: square
+  opening: 0.25
+  wire: {diameter: 5.3e-3, curve: [[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]}
+  cover: {width: 3.0, top_x: -1.0}
+  node_radius: 0.02
+  offset: 0.05
+  install: {kinetic_threshold: 1.0e-3, max_time: 1.5}
+blocks:
+  - name: b1
+    shape: {kind: sphere, radius: 0.3}
+    material: rock
+    release: {position: [0.48, 0.0, 7.55], velocity: [0, 0, 0]}   # against the face, behind the mesh
+gauges:
+  - {name: toe, plane: {point: [0, 0, 1.0], normal: [0, 0, -1]}}
+stop: {when: [at_rest, left_domain]}
+output: {every: 0.01}

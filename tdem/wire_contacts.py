@@ -1,0 +1,390 @@
+"""Contacts between block spheres and the drapery's wires, each wire taken as a capsule.
+
+A mesh whose nodes alone carried the contact would let a block through wherever the nodes part:
+the cells of a tension-only mesh shear and collapse freely (a square cell becomes a thin rhombus
+whose long diagonal is twice the opening), so a sphere larger than the opening slips between two
+nodes without stretching a wire. Here a block sphere touches the segment between a wire's two
+nodes, with the wire's contact radius (the smaller of its nodes' radii), and the reaction is shared
+by the two nodes in proportion to where the contact point sits (the lever rule: (1 - t) and t).
+
+Every contact is a local minimum of the distance from the sphere to the mesh, counted once: a point
+inside a wire (0 < t < 1) belongs to that wire; a node belongs to the first intact wire of the node
+and only when no wire of the node comes closer (the sphere is in the node's "vertex region"). The
+same rule as for the slope facets, so the force is continuous as a block rolls over a node from one
+wire onto the next, and the tangential spring is carried over (by feature key) when it does.
+
+Lists: each block sphere keeps the wires within reach (its radius + the wire's + the Verlet skin) at
+the last rebuild of the grid, found through the drapery nodes in the 27 cells around it; each wire
+keeps, in a counting-sorted reverse list, the (sphere, slot) entries that point to it, so that nodes
+gather their share without atomics and the sums come out in the same order every run.
+"""
+
+import numpy as np
+import taichi as ti
+
+from tdem.contact_law import linear_contact
+from tdem.math3d import vec3
+
+
+def wire_contact_clients(model) -> np.ndarray:
+    """Spheres that touch the wires: those of bodies that are not wire nodes and whose group has a
+    contact law with a drapery node group. (S_c,) int."""
+    if model.wire_count == 0 or not model.wire_contact:
+        return np.zeros(0, np.int64)
+    node_bodies = np.unique(model.wire_nodes)
+    is_node = np.zeros(model.body_count, bool)
+    is_node[node_bodies] = True
+    node_groups = np.unique(model.body_group[node_bodies])
+    touching = np.zeros(model.group_count, bool)
+    for g in range(model.group_count):
+        touching[g] = any(model.law(g, int(n)) is not None for n in node_groups)
+    body = model.sphere_body
+    keep = (~is_node[body]) & touching[model.body_group[body]]
+    return np.nonzero(keep)[0]
+
+
+def wire_half_reach(model) -> float:
+    """Half the longest length a wire can have before it ruptures [m]: how far beyond a node a
+    sphere touching the wire can be."""
+    if model.wire_count == 0:
+        return 0.0
+    last = model.curve_strain[model.wire_curve, np.maximum(model.curve_points[model.wire_curve] - 1, 0)]
+    return float(0.5 * np.max(model.wire_rest_length * (1.0 + np.maximum(last, 0.0))))
+
+
+@ti.data_oriented
+class WireContacts:
+    """Block-sphere ↔ wire-capsule contacts of a World (see the module docstring).
+
+    capacity: wires listed per block sphere (raise it for blocks much larger than the opening).
+    """
+
+    def __init__(self, world, capacity: int = 48):
+        m = world.model
+        self.world = world
+        clients = wire_contact_clients(m)
+        self.count = int(len(clients))
+        self.active = self.count > 0
+        self.capacity = int(capacity)
+        if self.capacity > 63:
+            raise ValueError("wire contact capacity must be at most 63")
+        C, K, W = max(self.count, 1), self.capacity, max(m.wire_count, 1)
+        self.client_sphere = ti.field(ti.i32, shape=C)
+        self.sphere_node = ti.field(ti.i32, shape=max(m.sphere_count, 1))  # node body, or -1
+        self.wire_radius = ti.field(ti.f64, shape=W)  # capsule radius [m]
+        self.wire_reach = ti.field(ti.f64, shape=W)  # largest node radius of the wire [m]
+        self.candidate = ti.field(ti.i32, shape=(C, K))
+        self.candidate_count = ti.field(ti.i32, shape=C)
+        # double-buffered by step parity like the facet contacts: feature key (-1: no contact)
+        # and the stored tangential force of each slot, and how many slots were written
+        self.key = ti.field(ti.i32, shape=(2, C, K))
+        self.shear = ti.Vector.field(3, ti.f64, shape=(2, C, K))
+        self.slots = ti.field(ti.i32, shape=(2, C))
+        self.history = ti.field(ti.i32, shape=(C, K))  # old slot a new contact inherits (scratch)
+        self.force = ti.Vector.field(3, ti.f64, shape=(C, K))  # on the block sphere [N]
+        self.lever = ti.field(ti.f64, shape=(C, K))  # t: the share of the wire's second node
+        self.reverse_start = ti.field(ti.i32, shape=W + 1)
+        self.reverse_fill = ti.field(ti.i32, shape=W)
+        self.reverse_entry = ti.field(ti.i32, shape=C * K)  # c * K + k
+        self.overflow = ti.field(ti.i32, shape=())
+        self.half_reach = wire_half_reach(m)
+        self.node_radius_max = 0.0
+        self.client_radius_max = 0.0
+        if self.active:
+            self.client_sphere.from_numpy(clients.astype(np.int32))
+            node_of_sphere = np.full(m.sphere_count, -1, np.int32)
+            nodes = np.unique(m.wire_nodes)
+            first = m.body_sphere_start[nodes]
+            if np.any(m.body_sphere_count[nodes] != 1) or np.any(np.abs(m.sphere_offset[first]) > 0):
+                raise ValueError("wire nodes must be single-sphere bodies centred on their sphere")
+            node_of_sphere[first] = nodes
+            self.sphere_node.from_numpy(node_of_sphere)
+            r_node = np.zeros(m.body_count)
+            r_node[nodes] = m.sphere_radius[first]
+            ends = r_node[m.wire_nodes]
+            self.wire_radius.from_numpy(ends.min(axis=1))
+            self.wire_reach.from_numpy(ends.max(axis=1))
+            self.node_radius_max = float(ends.max())
+            self.client_radius_max = float(m.sphere_radius[clients].max())
+        self.key.fill(-1)
+
+    def cell_reach(self) -> float:
+        """The distance [m] from a block sphere's centre to the farthest node it must find."""
+        return self.client_radius_max + self.node_radius_max + self.half_reach
+
+    # ------------------------------------------------------------------ lists
+    @ti.func
+    def _segment_point(self, x, w):
+        """Closest point parameter t in [0, 1] on wire w to x."""
+        wires = self.world.wires
+        pa = self.world.body_pos[wires.node[w, 0]]
+        ab = self.world.body_pos[wires.node[w, 1]] - pa
+        t = 0.0
+        l2 = ab.dot(ab)
+        if l2 > 0.0:
+            t = ti.min(ti.max((x - pa).dot(ab) / l2, 0.0), 1.0)
+        return t, pa + t * ab
+
+    @ti.func
+    def _list_wires(self, c):
+        wd = self.world
+        grid = wd.grid
+        wires = wd.wires
+        i = self.client_sphere[c]
+        xi = wd.sphere_pos[i]
+        ri = wd.sphere_radius[i]
+        reach = ri + self.node_radius_max + grid.skin + self.half_reach
+        ci = grid._cell_of(xi)
+        count = 0
+        for off in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
+            cell = ci + off
+            h = grid._hash(cell, grid.table_size)
+            start = grid.cell_start[h]
+            for s in range(start, start + grid.cell_count[h]):
+                j = grid.sorted_sphere[s]
+                n = self.sphere_node[j]
+                cj = grid.sphere_cell[j]
+                if n >= 0 and cj[0] == cell[0] and cj[1] == cell[1] and cj[2] == cell[2]:
+                    if (wd.sphere_pos[j] - xi).norm_sqr() < reach * reach:
+                        for e in range(wires.node_wire_start[n], wires.node_wire_start[n + 1]):
+                            w = wires.node_wire[e]
+                            if wires.broken[w] == 0:
+                                t, q = self._segment_point(xi, w)
+                                r = ri + self.wire_reach[w] + grid.skin
+                                if (q - xi).norm_sqr() < r * r:
+                                    listed = 0
+                                    for k in range(count):
+                                        if self.candidate[c, k] == w:
+                                            listed = 1
+                                    if listed == 0:
+                                        if count < self.capacity:
+                                            self.candidate[c, count] = w
+                                            count += 1
+                                        else:
+                                            self.overflow[None] = 1
+        self.candidate_count[c] = count
+
+    @ti.kernel
+    def rebuild(self):
+        """Relist every block sphere's wires (after the grid was rebuilt) and the reverse lists.
+        Keys and springs stay in their slots; new contacts find them by key."""
+        ti.loop_config(serialize=self.world.serial)
+        for c in range(self.count):
+            self._list_wires(c)
+        ti.loop_config(serialize=True)
+        for q in range(1):
+            W = self.world.W
+            for w in range(W + 1):
+                self.reverse_start[w] = 0
+            for c in range(self.count):
+                for k in range(self.candidate_count[c]):
+                    self.reverse_start[self.candidate[c, k] + 1] += 1
+            for w in range(W):
+                self.reverse_start[w + 1] += self.reverse_start[w]
+                self.reverse_fill[w] = 0
+            for c in range(self.count):
+                for k in range(self.candidate_count[c]):
+                    w = self.candidate[c, k]
+                    self.reverse_entry[self.reverse_start[w] + self.reverse_fill[w]] = c * self.capacity + k
+                    self.reverse_fill[w] += 1
+
+    # ------------------------------------------------------------------ contacts
+    @ti.func
+    def _node_owns(self, x, w, n) -> ti.i32:
+        """1 when node n's contact with a sphere at x is counted by wire w: w is n's first intact
+        wire and no intact wire of n leads closer to x than n itself."""
+        wires = self.world.wires
+        pn = self.world.body_pos[n]
+        owner = -1
+        minimum = 1
+        for e in range(wires.node_wire_start[n], wires.node_wire_start[n + 1]):
+            v = wires.node_wire[e]
+            if wires.broken[v] == 0:
+                if owner < 0:
+                    owner = v
+                other = wires.node[v, 0]
+                if other == n:
+                    other = wires.node[v, 1]
+                if (x - pn).dot(self.world.body_pos[other] - pn) > 0.0:
+                    minimum = 0
+        return ti.cast(owner == w and minimum == 1, ti.i32)
+
+    @ti.func
+    def contacts(self, c, old, new):
+        """Wire contacts of block sphere c (compact index) for this step: adds their force,
+        torque and energies to the sphere, stores each force and lever for the nodes."""
+        wd = self.world
+        wires = wd.wires
+        i = self.client_sphere[c]
+        b = wd.sphere_body[i]
+        xi = wd.sphere_pos[i]
+        ri = wd.sphere_radius[i]
+        gi = wd.body_group[b]
+        cb = wd.body_pos[b]
+        vb = wd.body_vel[b]
+        wb = wd.body_angvel[b]
+        mb = wd.body_mass[b]
+        dt = wd.dt_field[None]
+        K = self.candidate_count[c]
+        W = wd.W
+        # 1) which slots touch, and which feature (wire interior w, or node n as W + n)
+        for k in range(K):
+            w = self.candidate[c, k]
+            key = -1
+            if wires.broken[w] == 0:
+                t, q = self._segment_point(xi, w)
+                radius = self.wire_radius[w]
+                feature = w
+                if t <= 0.0 or t >= 1.0:
+                    n = wires.node[w, 0]
+                    if t >= 1.0:
+                        n = wires.node[w, 1]
+                    feature = -1
+                    radius = wd.sphere_radius[wd.body_sphere_start[n]]
+                    if self._node_owns(xi, w, n) == 1:
+                        feature = W + n
+                if feature >= 0 and (q - xi).norm() < ri + radius:
+                    key = feature
+                self.lever[c, k] = t
+            self.key[new, c, k] = key
+        # 2) pair each contact with its old spring: same feature first, then a vanished one
+        claimed = ti.i64(0)
+        for k in range(K):
+            self.history[c, k] = -1
+            if self.key[new, c, k] >= 0:
+                for o in range(self.slots[old, c]):
+                    if self.key[old, c, o] == self.key[new, c, k]:
+                        self.history[c, k] = o
+                        claimed |= ti.i64(1) << o
+        for k in range(K):
+            if self.key[new, c, k] >= 0 and self.history[c, k] == -1:
+                for o in range(self.slots[old, c]):
+                    if self.history[c, k] == -1 and self.key[old, c, o] >= 0 and (claimed >> o) & 1 == 0:
+                        gone = 1
+                        for s in range(K):
+                            if self.key[new, c, s] == self.key[old, c, o]:
+                                gone = 0
+                        if gone == 1:
+                            self.history[c, k] = o
+                            claimed |= ti.i64(1) << o
+        # 3) the law
+        force = vec3(0.0, 0.0, 0.0)
+        torque = vec3(0.0, 0.0, 0.0)
+        elastic = 0.0
+        friction_work = 0.0
+        damping_work = 0.0
+        worst = 0.0
+        for k in range(K):
+            f_k = vec3(0.0, 0.0, 0.0)
+            ft = vec3(0.0, 0.0, 0.0)
+            if self.key[new, c, k] >= 0:
+                w = self.candidate[c, k]
+                na = wires.node[w, 0]
+                nb = wires.node[w, 1]
+                t = self.lever[c, k]
+                pa = wd.body_pos[na]
+                q = pa + t * (wd.body_pos[nb] - pa)
+                radius = self.wire_radius[w]
+                if self.key[new, c, k] >= W:
+                    radius = wd.sphere_radius[wd.body_sphere_start[self.key[new, c, k] - W]]
+                d = q - xi
+                dist = d.norm()
+                overlap = ri + radius - dist
+                if dist > 0.0:
+                    normal = d / dist
+                    cp = xi + normal * (ri - 0.5 * overlap)
+                    vq = (1.0 - t) * wd.body_vel[na] + t * wd.body_vel[nb]
+                    vi = vb + wb.cross(cp - cb)
+                    m_wire = (1.0 - t) * wd.body_mass[na] + t * wd.body_mass[nb]
+                    m_eff = mb * m_wire / (mb + m_wire)
+                    if (t < 1.0 and wd.body_fixed[na] != 0) or (t > 0.0 and wd.body_fixed[nb] != 0):
+                        m_eff = mb  # an anchor does not give way
+                    gn = wd.body_group[na]
+                    ft_old = vec3(0.0, 0.0, 0.0)
+                    o = self.history[c, k]
+                    if o >= 0:
+                        ft_old = self.shear[old, c, o]
+                    spin = normal * (0.5 * wb.dot(normal))
+                    f, ft_new, e_el, w_f, w_d = linear_contact(
+                        overlap, normal, vi - vq, spin, ft_old, wd.law_kn[gi, gn], wd.law_kt[gi, gn],
+                        wd.law_mu[gi, gn], wd.law_zeta[gi, gn], m_eff, dt)
+                    f_k = f
+                    ft = ft_new
+                    force += f
+                    torque += (cp - cb).cross(f)
+                    elastic += e_el
+                    friction_work += w_f
+                    damping_work += w_d
+                    worst = ti.max(worst, overlap / ti.min(ri, radius))
+            self.force[c, k] = f_k
+            self.shear[new, c, k] = ft
+        self.slots[new, c] = K
+        wd.sphere_force[i] += force
+        wd.sphere_torque[i] += torque
+        wd.sphere_elastic[i] += elastic
+        wd.sphere_friction_work[i] += friction_work
+        wd.sphere_damping_work[i] += damping_work
+        ti.atomic_max(wd.max_overlap_ratio[None], worst)
+
+    @ti.func
+    def force_on_node(self, n) -> vec3:
+        """Reaction of the blocks on node body n through its wires' contacts this step [N]."""
+        wires = self.world.wires
+        f = vec3(0.0, 0.0, 0.0)
+        for e in range(wires.node_wire_start[n], wires.node_wire_start[n + 1]):
+            w = wires.node_wire[e]
+            second = 0
+            if wires.node[w, 1] == n:
+                second = 1
+            for r in range(self.reverse_start[w], self.reverse_start[w + 1]):
+                entry = self.reverse_entry[r]
+                c = entry // self.capacity
+                k = entry % self.capacity
+                t = self.lever[c, k]
+                share = 1.0 - t
+                if second == 1:
+                    share = t
+                if share > 0.0:
+                    f -= share * self.force[c, k]
+        return f
+
+    # ------------------------------------------------------------------ host side
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Keys and springs of both parities (saved with an installed drapery)."""
+        return {"wire_key": self.key.to_numpy(), "wire_shear": self.shear.to_numpy(),
+                "wire_slots": self.slots.to_numpy()}
+
+    def load_state_arrays(self, data) -> None:
+        self.key.from_numpy(data["wire_key"])
+        self.shear.from_numpy(data["wire_shear"])
+        self.slots.from_numpy(data["wire_slots"])
+
+    def clear(self) -> None:
+        """No contacts, no springs (a fresh World's state)."""
+        self.key.fill(-1)
+        for f in (self.shear, self.slots, self.force, self.lever, self.history, self.overflow):
+            f.fill(0)
+
+    def touching_bodies(self) -> np.ndarray:
+        """(B,) bool: block bodies and nodes in a wire contact at the last step."""
+        wd = self.world
+        out = np.zeros(wd.B, dtype=bool)
+        if not self.active:
+            return out
+        force = np.abs(self.force.to_numpy()[:self.count]).sum(axis=2) > 0
+        c, k = np.nonzero(force)
+        if c.size:
+            m = wd.model
+            spheres = self.client_sphere.to_numpy()[:self.count]
+            out[m.sphere_body[spheres[c]]] = True
+            wire = self.candidate.to_numpy()[c, k]
+            t = self.lever.to_numpy()[c, k]
+            nodes = m.wire_nodes[wire]
+            out[nodes[t < 1.0, 0]] = True
+            out[nodes[t > 0.0, 1]] = True
+        return out
+
+    def contact_count(self) -> int:
+        if not self.active:
+            return 0
+        return int(np.count_nonzero(np.abs(self.force.to_numpy()[:self.count]).sum(axis=2) > 0))
