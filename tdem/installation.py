@@ -104,7 +104,9 @@ def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float
     max_time [s]: give up settling (the result says settled=False); settling_damping: a floor on
     the groups' Cundall local damping while settling (0: the scenario's own; strong damping was
     seen to slow the settling of the small test drapery, 0.7 needing > 3 s against 1 s at 0.2). The world's clock is reset to 0
-    and its energy books restart, so a run starts from the installed mesh.
+    and its energy books restart, so a run starts from the installed mesh. ``world`` is expected
+    at its Model's initial state (new or reset); with the cache, a run starts from the saved
+    mesh whether it settled it or loaded it, so it is the same run either way.
     """
     wall0 = time.perf_counter()
     nodes = np.asarray(nodes, dtype=np.int64)
@@ -136,10 +138,14 @@ def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float
             if ke < kinetic_threshold and world.time > 10 * check_every:
                 settled = True
                 break
-        steps = world.step_count
+        steps, settle_time = world.step_count, world.time
         if path is not None and settled:
             _save(path, world, nodes)
-        result = InstallResult(settled, world.time, ke, steps, time.perf_counter() - wall0, False,
+            # start from what was saved, as every later run will (the saved state leaves out the
+            # nodes' spins and the grid's lists): the run that settled the mesh is no different
+            world.reset()
+            _load(path, world, nodes)
+        result = InstallResult(settled, settle_time, ke, steps, time.perf_counter() - wall0, False,
                                str(path) if (path is not None and settled) else None)
     world.group_local_damping.from_numpy(damping)
     for b, was in zip(hold, held_fixed):

@@ -137,6 +137,9 @@ class World:
         self.body_sphere_start = ti.field(ti.i32, shape=n)
         self.body_sphere_count = ti.field(ti.i32, shape=n)
         self.body_damping_work = ti.field(ti.f64, shape=n)  # local damping, accumulated [J]
+        self._load_bodies(m)
+
+    def _load_bodies(self, m: Model) -> None:
         if m.body_count:
             self.body_pos.from_numpy(m.body_position)
             self.body_vel.from_numpy(m.body_velocity)
@@ -179,6 +182,9 @@ class World:
         self.contact_facet = ti.field(ti.i32, shape=(n, C))  # facet of each facet contact (scratch)
         self.contact_history = ti.field(ti.i32, shape=(n, C))  # old slot it inherits from (scratch)
         self.contact_point = ti.Vector.field(3, ti.f64, shape=(n, C))  # nearest facet point (scratch)
+        self._load_spheres(m)
+
+    def _load_spheres(self, m: Model) -> None:
         if m.sphere_count:
             self.sphere_body.from_numpy(m.sphere_body)
             self.sphere_offset.from_numpy(m.sphere_offset)
@@ -222,6 +228,10 @@ class World:
         self.law_mu = ti.field(ti.f64, shape=(G, G))
         self.law_zeta = ti.field(ti.f64, shape=(G, G))
         self.group_local_damping = ti.field(ti.f64, shape=G)
+        self._load_laws(m)
+
+    def _load_laws(self, m: Model) -> None:
+        G = max(m.group_count, 1)
         arrays = {k: np.zeros((G, G)) for k in ("active", "kn", "kt", "mu", "zeta")}
         for (a, b), law in m.contact_laws.items():
             for i, j in ((a, b), (b, a)):
@@ -620,10 +630,61 @@ class World:
                   self.wires.plastic_work):
             f.fill(0.0)
 
-    def reset(self) -> None:
+    def layout_mismatch(self, model: Model) -> str | None:
+        """Why this World's compiled kernels cannot run ``model`` (None: they can, see reset):
+        the sizes, the slope, the grid (set by the smallest and largest sphere radius), the wire
+        graph and curves must be the same; masses, poses, spheres, laws and rest lengths may differ."""
+        a, b = self.model, model
+        if a is b:
+            return None
+        checks = [("body count", a.body_count, b.body_count), ("sphere count", a.sphere_count, b.sphere_count),
+                  ("group count", a.group_count, b.group_count), ("wire count", a.wire_count, b.wire_count)]
+        for what, x, y in checks:
+            if x != y:
+                return f"{what} {y} != {x}"
+        if a.sphere_count and (a.sphere_radius.min() != b.sphere_radius.min()
+                               or a.sphere_radius.max() != b.sphere_radius.max()):
+            return "smallest or largest sphere radius differs (Verlet skin and grid cell are compiled in)"
+        for name in ("vertices", "facets", "facet_group", "wire_nodes", "wire_curve", "wire_stiffness_factor",
+                     "curve_strain", "curve_force", "curve_points"):
+            if not np.array_equal(getattr(a, name), getattr(b, name)):
+                return f"{name} differ"
+        if self.effects:
+            return "a World with effects resets only to its own Model (effects hold per-body data)"
+        return None
+
+    def _load_model(self, m: Model) -> None:
+        """Make ``m`` this World's Model: its per-body, per-sphere and per-group arrays, contact
+        laws, gravity and wire rest lengths go into the existing fields (no recompilation)."""
+        why = self.layout_mismatch(m)
+        if why is not None:
+            raise ValueError(f"this World cannot run that Model: {why}")
+        self.model = m
+        self.critical = critical_timestep(m, node_wire_stiffness(m))
+        self._load_bodies(m)
+        self._load_spheres(m)
+        self._load_laws(m)
+        self.gravity[None] = m.gravity.tolist()
+        if m.wire_count:
+            self.wires.rest_length.from_numpy(m.wire_rest_length)
+        self.drapery_nodes = np.unique(m.wire_nodes)
+        self.anchor_bodies = self.drapery_nodes[m.body_fixed[self.drapery_nodes] != 0]
+
+    def reset(self, model: Model | None = None, dt: float | None = None) -> None:
         """Back to the Model's initial state, exactly as a fresh World of the same Model and effects
         starts: body poses and velocities, contact histories, neighbour lists, energy books, the
-        impact log and the wires. Effect parameters are kept (set them for the next trial)."""
+        impact log and the wires. Effect parameters are kept (set them for the next trial).
+
+        model: start from this Model instead (one of the same layout, see layout_mismatch), and
+        keep it; dt: new time step [s]. The World then runs exactly as a fresh
+        ``World(model, dt=...)`` would, without compiling its kernels again (sweeps reuse worlds)."""
+        if model is not None:
+            self._load_model(model)
+        if dt is not None:
+            if not dt > 0:
+                raise ValueError(f"time step must be positive, got {dt}")
+            self.dt = float(dt)
+            self.dt_field[None] = self.dt
         m = self.model
         self.time = 0.0
         self.step_count = 0
@@ -650,13 +711,7 @@ class World:
             state += [self.body_effect_work, self.sphere_effect_work]
         for f in state:
             f.fill(0)
-        if m.body_count:
-            self.body_pos.from_numpy(m.body_position)
-            self.body_vel.from_numpy(m.body_velocity)
-            self.body_quat.from_numpy(m.body_orientation / np.linalg.norm(m.body_orientation, axis=1)[:, None])
-            self.body_fixed.from_numpy(m.body_fixed)
-            self.body_angvel.from_numpy(m.body_angular_velocity)
-            self.body_angmom.from_numpy(self._angular_momentum(m.body_orientation, m.body_angular_velocity))
+        self._load_bodies(m)
         self._place_spheres()
         self.grid.rebuild()
 

@@ -21,6 +21,7 @@ from tdem.cli import main
 
 DATA = Path(__file__).resolve().parent / "data" / "sweep"
 SWEEP = DATA / "incline_sweep.yaml"
+DRAPERY_SWEEP = DATA / "drapery_sweep.yaml"
 ROOT = Path(__file__).resolve().parents[1]
 
 # outcomes compared between batched and one-by-one runs; the blocks cannot touch, the dt is the
@@ -165,6 +166,74 @@ def test_local_dask_cluster_runs_a_sweep(batched, tmp_path):
     recs = sweeps.load_records(tmp_path / "dask")
     assert {r["pid"] for r in recs.values()} != {os.getpid()}  # ran in a worker process
     _same(df, batched[1])
+
+
+def _physics(rec: dict) -> str:
+    """What a run computed (not where, when or how fast), for bit-for-bit comparisons."""
+    rec = json.loads(json.dumps(rec))  # as written to its record file
+    return json.dumps({k: rec.get(k) for k in ("status", "error", "dt", "steps", "simulated_time",
+                                                "bodies", "drapery")}, sort_keys=True)
+
+
+def _one(the_plan: dict, item: dict, dt: float) -> dict:
+    from tdem.sweeps.runner import run_batch
+
+    return run_batch(the_plan["scenario"], [item], dt)[0]
+
+
+def test_a_reused_world_gives_the_records_of_a_fresh_world():
+    from tdem.sweeps import runner
+    from tdem.timestep import critical_timestep
+
+    pl = sweeps.plan(load_sweep(SWEEP))
+    a, b = pl["runs"][:2]
+    dt = pl["groups"][a["group"]]["dt"]
+    # another world group (other contact law, so another dt) of the same layout
+    c = dict(b, run_id="c", overrides=b["overrides"] + ["contacts.block-slope.friction_deg=20",
+                                                         "contacts.block-slope.kn=2.0e7"])
+    dt_c = 0.2 * critical_timestep(dsl.compile(dsl.load(pl["scenario"], overrides=c["overrides"])).model).dt
+    assert dt_c != dt
+    runner._worlds.clear()
+    ra, rb, rc = _one(pl, a, dt), _one(pl, b, dt), _one(pl, c, dt_c)
+    assert [r["world_reused"] for r in (ra, rb, rc)] == [False, True, True]
+    assert len({_physics(r) for r in (ra, rb, rc)}) == 3
+    for item, step, rec in ((b, dt, rb), (c, dt_c, rc)):
+        runner._worlds.clear()
+        fresh = _one(pl, item, step)
+        assert not fresh["world_reused"] and fresh["dt"] == step
+        assert _physics(fresh) == _physics(rec), item["run_id"]
+    again = _one(pl, a, dt)  # in the world that ran c
+    assert again["world_reused"] and _physics(again) == _physics(ra)
+    w = runner._worlds[0]
+    from tdem.batch import merge_models
+
+    two, _ = merge_models([w.model, w.model])
+    assert "body count" in w.layout_mismatch(two)
+    with pytest.raises(ValueError, match="body count"):
+        w.reset(two)
+
+
+def test_drapery_runs_reuse_one_world_and_the_settled_mesh(tmp_path):
+    from tdem.sweeps import runner
+
+    runner._worlds.clear()
+    out = tmp_path / "drapery"
+    df = sweeps.run(DRAPERY_SWEEP, out, workers=0, batch=4)
+    assert (df["status"] == "ok").all() and set(df["batch_size"]) == {1}  # one world per run
+    recs = sweeps.load_records(out)
+    r0, r1 = recs["r000000"], recs["r000001"]
+    assert [r0["world_reused"], r1["world_reused"]] == [False, True]
+    assert r0["installation"]["from_cache"] is False and r0["installation"]["settled"]
+    assert r1["installation"]["from_cache"] is True
+    assert r0["drapery"]["max_tension"] != r1["drapery"]["max_tension"]  # the blocks load the mesh
+    pl = json.loads((out / "plan.json").read_text())
+    dt = pl["groups"][pl["runs"][0]["group"]]["dt"]
+    runner._worlds.clear()
+    fresh = _one(pl, pl["runs"][1], dt)  # a new world, the mesh from the cache
+    assert not fresh["world_reused"] and fresh["installation"]["from_cache"]
+    assert _physics(fresh) == _physics(r1)
+    again = _one(pl, pl["runs"][0], dt)  # reused, from the cache: as the run that settled the mesh
+    assert again["world_reused"] and _physics(again) == _physics(r0)
 
 
 def test_a_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):

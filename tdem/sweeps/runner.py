@@ -2,6 +2,13 @@
 share a world into one (tdem.batch.merge_models), step it once for all, and hand back one record
 per run as each run ends.
 
+Each process keeps the Worlds it built (a few, most recently used first) and resets one to the
+next batch's merged Model when the layout matches (World.layout_mismatch: same sizes, slope and
+smallest/largest sphere radius), so a worker compiles its kernels once, not once per batch. A
+drapery run has a world to itself (its blocks would load every run's mesh), reset and with the
+settled mesh loaded from the installation cache (a temporary one of the process when the scenario
+says ``install.cache: false``).
+
 A run ends when its own stop rule says so (all its blocks at rest, past the gauge or out of the
 domain) or at the duration; its blocks are then held still and its observers stop listening, so the
 record is what the run would give alone, stepped with the same dt. A batch that fails (a blow-up, an
@@ -18,6 +25,41 @@ import traceback
 import numpy as np
 
 RECORD_VERSION = 1
+KEEP_WORLDS = 3
+"""Worlds kept per process for reuse (their Taichi fields are never freed, so only a few)."""
+
+_worlds: list = []
+_install_dir: list[str] = []
+
+
+def world_for(model, dt: float):
+    """A World for ``model`` stepping at ``dt`` [s]: one this process built before, reset to
+    ``model`` (same results as a new one, without compiling), or a new one. Returns (world,
+    reused)."""
+    from tdem.world import World
+
+    for k, w in enumerate(_worlds):
+        if w.layout_mismatch(model) is None:
+            w.reset(model, dt=dt)
+            _worlds.insert(0, _worlds.pop(k))
+            return w, True
+    w = World(model, dt=dt)
+    _worlds.insert(0, w)
+    del _worlds[KEEP_WORLDS:]
+    return w, False
+
+
+def _process_install_dir() -> str:
+    """A folder for this process's settled meshes when the scenario keeps none (removed at exit)."""
+    if not _install_dir:
+        import atexit
+        import shutil
+        import tempfile
+
+        d = tempfile.mkdtemp(prefix="tdem-install-")
+        atexit.register(shutil.rmtree, d, True)
+        _install_dir.append(d)
+    return _install_dir[0]
 
 
 class PointMonitor:
@@ -132,7 +174,6 @@ def _simulate(group, dt: float, points, emit, batch_id: str) -> None:
     from tdem.batch import merge_models
     from tdem.events import RockfallMonitor
     from tdem.output import BlockStatistics
-    from tdem.world import World
 
     wall0 = time.perf_counter()
     models = [c.model for _, c in group]
@@ -140,7 +181,7 @@ def _simulate(group, dt: float, points, emit, batch_id: str) -> None:
         model, indices = models[0], [np.arange(models[0].body_count)]
     else:
         model, indices = merge_models(models, [it["run_id"] for it, _ in group])
-    world = World(model, dt=dt)
+    world, reused = world_for(model, dt)
     compile_wall = time.perf_counter() - wall0
     runs = []
     for (it, c), idx in zip(group, indices):
@@ -152,19 +193,20 @@ def _simulate(group, dt: float, points, emit, batch_id: str) -> None:
         monitor = RockfallMonitor(model, model.body_names, blocks, c.gauges, c.stop)
         pm = PointMonitor(list(points), blocks, model.body_mass)
         observers = [stats, monitor, pm]
-        drapery = None
+        drapery = installed = None
         if c.drapery is not None:
             from tdem.drapery_monitor import DraperyMonitor
             from tdem.installation import install
 
             inst = c.drapery["install"]
-            install(world, c.drapery["nodes"], np.asarray(blocks, dtype=np.int64),
-                    kinetic_threshold=inst["kinetic_threshold"], max_time=inst["max_time"],
-                    use_cache=inst["cache"])
+            installed = install(world, c.drapery["nodes"], np.asarray(blocks, dtype=np.int64),
+                                kinetic_threshold=inst["kinetic_threshold"], max_time=inst["max_time"],
+                                use_cache=True,
+                                cache_dir=None if inst["cache"] else _process_install_dir())
             drapery = DraperyMonitor(c.drapery["rupture_force"], world.anchor_bodies)
             observers.append(drapery)
         runs.append(dict(item=it, compiled=c, blocks=blocks, stats=stats, monitor=monitor,
-                         points=pm, observers=observers, drapery=drapery))
+                         points=pm, observers=observers, drapery=drapery, installed=installed))
     active = list(range(len(runs)))
     duration = max(c.duration for _, c in group)
     output_every = group[0][1].output_every
@@ -201,8 +243,10 @@ def _simulate(group, dt: float, points, emit, batch_id: str) -> None:
                "critical_dt": world.critical.dt, "batch_id": batch_id, "batch_size": len(group),
                "simulated_time": float(sample.time), "steps": int(sample.step),
                "duration": c.duration, "stopped_early": bool(sample.time < c.duration - 0.5 * world.dt),
-               "compile_wall_time": compile_wall,
+               "compile_wall_time": compile_wall, "world_reused": reused,
                "wall_time": time.perf_counter() - wall0, "gauges": gauge_names,
+               "installation": None if run["installed"] is None else
+               {k: getattr(run["installed"], k) for k in ("settled", "from_cache", "simulated_time", "wall_time")},
                "drapery": None if dm is None else {k: v for k, v in dm.summary(model.wire_count).items()
                                                     if k != "anchor_force_total"},
                "bodies": bodies}
