@@ -6,7 +6,10 @@ several batch sizes (one process, tdem.sweep with workers=0) against one run per
 
 Every release is drawn along the crest (y uniform in [-8, 8] m, push-off speed uniform in
 [0.5, 2] m/s, Latin hypercube); the scenario is otherwise unchanged. Wall time includes planning,
-world compilation and writing the results; runs per hour = runs / wall time * 3600.
+world compilation and writing the results; runs per hour = runs / wall time * 3600. Every batch
+size runs all --runs releases in one fresh process of its own, so a process compiles a world once
+and then reuses it (tdem.sweeps.runner.world_for); --no-reuse builds a new world per batch, as
+before worlds were reused. The checkout this file belongs to is the one measured.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # measure this checkout, not an installed tdem
 SCENARIO = ROOT / "scenarios" / "highwall_rockfall.yaml"
 
 
@@ -45,21 +49,30 @@ def main() -> int:
     ap.add_argument("--batches", default="1,4,16")
     ap.add_argument("--per-process", type=int, default=3, help="runs timed one per process")
     ap.add_argument("--duration", type=float, default=8.0)
+    ap.add_argument("--no-reuse", action="store_true", help="a new world for every batch")
+    ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: "BATCH OUT" timed in this process
     args = ap.parse_args()
-    import tdem
-
     tmp = Path(tempfile.mkdtemp(prefix="tdem-bench-sweep-"))
     f = sweep_file(tmp, args.runs, args.duration)
+    if args.one:
+        return _one_batch_size(f, args)
+    import pandas as pd
+
     rows = []
     tables = {}
     for b in [int(x) for x in args.batches.split(",")]:
-        n = args.runs if b > 1 else min(args.runs, max(2, args.per_process))
+        out = tmp / f"batch{b}"
+        # a fresh process per batch size: the worlds an earlier batch size built are not reused
+        cmd = [sys.executable, __file__, "--runs", str(args.runs), "--duration", str(args.duration),
+               "--one", f"{b} {out}"] + (["--no-reuse"] if args.no_reuse else [])
         t0 = time.perf_counter()
-        df = tdem.sweep(f, tmp / f"batch{b}", workers=0, batch=b, max_runs=n, plots=False)
-        wall = time.perf_counter() - t0
-        tables[b] = df
+        subprocess.run(cmd, check=True, cwd=ROOT)
+        wall = float((out / "bench_wall.txt").read_text())
+        tables[b] = pd.read_parquet(out / "results.parquet")
+        n = len(tables[b])
         rows.append((f"batched, batch {b}", n, wall))
-        print(f"batch {b:4d}: {n} runs in {wall:7.1f} s -> {n / wall * 3600:8.0f} runs/hour", flush=True)
+        print(f"batch {b:4d}: {n} runs in {wall:7.1f} s -> {n / wall * 3600:8.0f} runs/hour "
+              f"(process {time.perf_counter() - t0:.1f} s with imports)", flush=True)
     # one run per process: what a shell loop over `tdem run` costs
     import json
 
@@ -89,6 +102,20 @@ def main() -> int:
         print(f"| {mode} | {n} | {wall:.1f} | {n / wall * 3600:.0f} |")
     print(f"\n(scenario {SCENARIO.name}, duration {args.duration:g} s, {os.cpu_count()} CPU cores; "
           f"outputs in {tmp})")
+    return 0
+
+
+def _one_batch_size(f: Path, args) -> int:
+    """Time one batch size in this process (from the first tdem import to the results table)."""
+    b, out = args.one.split(" ", 1)
+    t0 = time.perf_counter()
+    import tdem
+    from tdem.sweeps import runner
+
+    if args.no_reuse:
+        runner.KEEP_WORLDS = 0
+    tdem.sweep(f, out, workers=0, batch=int(b), plots=False)
+    (Path(out) / "bench_wall.txt").write_text(repr(time.perf_counter() - t0))
     return 0
 
 

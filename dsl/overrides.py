@@ -3,7 +3,8 @@ validation.
 
 A path is dotted; list items are addressed by index (``blocks.0.release.position`` or
 ``blocks[0].release.position``); an index equal to the list length appends. The value is parsed as
-YAML (``[1, 2, 3]``, ``1e8``, ``true``, ``rock``). Errors, and later validation errors on an
+YAML (``[1, 2, 3]``, ``1e8``, ``true``, ``rock``); ``null`` (or nothing after ``=``) removes the key,
+so ``drapery=null`` runs a scenario without its drapery. Errors, and later validation errors on an
 overridden value, name ``--set`` as the file.
 """
 
@@ -69,7 +70,9 @@ def apply_overrides(data: Any, source: SourceMap, overrides: Iterable[str]) -> A
                     cur = cur[part]
             elif isinstance(cur, dict):
                 name = str(part)
-                if last:
+                if last and value is None:  # key=null: as if the key were not written
+                    cur.pop(name, None)
+                elif last:
                     cur[name] = value
                 else:
                     if cur.get(name) is None:

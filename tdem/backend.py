@@ -28,6 +28,11 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
         default_fp=ti.f64,
         default_ip=ti.i32,
         offline_cache=True,
+        # No fast math: with it LLVM reassociates and contracts float operations differently in
+        # each compiled World, so the same block in a bigger world (a sweep batch) drifted from
+        # the same block alone by round-off, which the impacts amplify (0.8 m of run-out on the
+        # highwall). Without it the results are bit for bit the same, and CPU steps no slower.
+        fast_math=False,
         debug=debug,
         log_level=ti.WARN if not os.environ.get("TDEM_TAICHI_LOG") else os.environ["TDEM_TAICHI_LOG"],
     )

@@ -24,8 +24,8 @@ SWEEP = DATA / "incline_sweep.yaml"
 DRAPERY_SWEEP = DATA / "drapery_sweep.yaml"
 ROOT = Path(__file__).resolve().parents[1]
 
-# outcomes compared between batched and one-by-one runs; the blocks cannot touch, the dt is the
-# same, only the order of the sums over a sphere's contacts may differ: 1e-9 relative, 1e-9 abs
+# outcomes compared between batched and one-by-one runs: the blocks cannot touch, the dt is the
+# same and the kernels are compiled without fast math, so they are the same bit for bit
 OUTCOMES = ["run_out", "final_x", "final_y", "final_z", "peak_speed", "peak_kinetic_energy",
             "toe.crossed", "toe.kinetic_energy", "toe.passing_height", "toe.speed", "toe.t",
             "toe_centre.min_distance", "toe_centre.reached", "impacts", "simulated_time", "dt"]
@@ -37,7 +37,7 @@ def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
     assert list(a.index) == list(b.index)
     for col in OUTCOMES:
         x, y = a[col].to_numpy(dtype=float), b[col].to_numpy(dtype=float)
-        np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-9, equal_nan=True, err_msg=col)
+        np.testing.assert_array_equal(x, y, err_msg=col)
 
 
 @pytest.fixture(scope="module")
@@ -213,12 +213,23 @@ def test_a_reused_world_gives_the_records_of_a_fresh_world():
         w.reset(two)
 
 
-def test_drapery_runs_reuse_one_world_and_the_settled_mesh(tmp_path):
+@pytest.fixture(scope="module")
+def drapery_sweep(tmp_path_factory):
+    """The two-run drapery sweep through the CLI, each run in a world of its own (a fresh process
+    of worlds, so the first run builds one and settles the mesh)."""
     from tdem.sweeps import runner
 
     runner._worlds.clear()
-    out = tmp_path / "drapery"
-    df = sweeps.run(DRAPERY_SWEEP, out, workers=0, batch=4)
+    out = tmp_path_factory.mktemp("drapery")
+    assert main(["sweep", str(DRAPERY_SWEEP), "--out", str(out), "--workers", "0", "--batch", "4"]) == 0
+    return out
+
+
+def test_drapery_runs_reuse_one_world_and_the_settled_mesh(drapery_sweep):
+    from tdem.sweeps import runner
+
+    out = drapery_sweep
+    df = pd.read_parquet(out / "results.parquet")
     assert (df["status"] == "ok").all() and set(df["batch_size"]) == {1}  # one world per run
     recs = sweeps.load_records(out)
     r0, r1 = recs["r000000"], recs["r000001"]
@@ -234,6 +245,25 @@ def test_drapery_runs_reuse_one_world_and_the_settled_mesh(tmp_path):
     assert _physics(fresh) == _physics(r1)
     again = _one(pl, pl["runs"][0], dt)  # reused, from the cache: as the run that settled the mesh
     assert again["world_reused"] and _physics(again) == _physics(r0)
+
+
+def test_drapery_efficiency_from_the_cli_end_to_end(drapery_sweep, tmp_path):
+    bare = tmp_path / "bare"
+    assert main(["sweep", str(DATA / "drapery_sweep_bare.yaml"), "--out", str(bare), "--workers", "0"]) == 0
+    assert (pd.read_parquet(bare / "results.parquet")["broken_wires"] == -1).all()  # no drapery
+    out = tmp_path / "eff"
+    assert main(["sweep-compare", str(drapery_sweep), str(bare), "--out", str(out)]) == 0
+    eff = json.loads((out / "efficiency.json").read_text())
+    hw = json.loads((drapery_sweep / "hazard.json").read_text())
+    ho = json.loads((bare / "hazard.json").read_text())
+    ke = eff["gauges"]["drop"]["kinetic_energy"]["p95"]
+    assert ke["with"] == hw["gauges"]["drop"]["kinetic_energy"]["p95"]
+    assert ke["without"] == ho["gauges"]["drop"]["kinetic_energy"]["p95"]
+    assert ke["reduction"] == pytest.approx(1 - ke["with"] / ke["without"])
+    assert ke["with"] < ke["without"]  # the mesh laid over the block holds it back
+    assert eff["run_out"]["p50"]["reduction"] is not None
+    assert sorted(p.name for p in (out / "plots").glob("*.png"))
+    assert main(["sweep-compare", str(drapery_sweep), str(tmp_path / "nothing")]) == 2
 
 
 def test_a_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):

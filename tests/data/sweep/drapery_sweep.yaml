@@ -1,9 +1,13 @@
 # Two releases onto the small test drapery (the mesh is laid over the block, so both runs share
-# one installation): world reuse and the installation cache in sweeps.
+# one installation): world reuse and the installation cache in sweeps; with
+# drapery_sweep_bare.yaml (the same without the drapery) the drapery efficiency from the CLI.
 sweep: drapery-test
 scenario: ../../../scenarios/verification/drapery_small.yaml
-set: ["duration=0.15", "drapery.install.kinetic_threshold=1.0e3",   # a quick, loose install
-      "blocks.0.release.position=[0.4, 0.0, 8.4]"]
+set:
+  - duration=0.15
+  - drapery.install.kinetic_threshold=1.0e3           # a quick, loose install
+  - blocks.0.release.position=[0.4, 0.0, 8.4]
+  - 'gauges=[{name: drop, plane: {point: [0, 0, 8.35], normal: [0, 0, -1]}}]'
 vary:
   - {key: blocks.0.release.velocity.0, name: vx, values: [0.5, 2.0]}
-outputs: {plots: false}
+outputs: {plots: true}
