@@ -229,7 +229,8 @@ Generated from `dsl/schema.py` by `python -m dsl`; do not edit by hand.
 A scenario is a YAML file. All quantities are SI (m, kg, s, N, rad/s) except angles, which are in
 degrees where the key ends in `_deg`. Numbers may be written `1e8`, `1.0e8` or `1.0e+8`.
 Any value can be overridden from the command line with `--set path.to.key=value`
-(list items by index: `--set blocks.0.release.position=[1,2,3]`; the value is YAML).
+(list items by index: `--set blocks.0.release.position=[1,2,3]`; the value is YAML;
+`null` removes the key, so `--set drapery=null` runs the scenario without its drapery).
 
 Key paths: `a.b` is key `b` inside section `a`; `a[]` is every item of list `a`;
 `a.<name>` is every entry of map `a`. "one of `x` / `y`" means exactly one of the keys may be given.

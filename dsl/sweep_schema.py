@@ -94,7 +94,8 @@ SWEEP = Section(
                        unit="-", shape=(None,), minimum=0),
         "batch": Value("integer", "Runs simulated together in one world (they share the slope "
                        "and cannot touch each other); 1 = one world per run. Scenarios with a "
-                       "drapery or a block-block contact law always run one per world.",
+                       "drapery or a block-block contact law always run one per world (each "
+                       "drapery run needs its own mesh), in a world reused from run to run.",
                        unit="-", default=16, minimum=1, maximum=100000),
         "points": ListOf("Points of interest for the probability of reaching them.", _POINT),
         "outputs": Section("What the sweep writes besides results.parquet and hazard.json.", {
@@ -140,6 +141,23 @@ outputs: {csv: true}
 
 What the output folder holds:
 
+How runs are simulated: runs whose scenarios differ only in their releases are put `batch` at a
+time into one world (the blocks of different runs never touch; each run ends on its own stop
+rule, and its blocks are then held still). Each process (this one, or each Dask worker) keeps the
+worlds it compiled and resets one to the next batch when the layout matches (same body, sphere,
+facet and wire counts, slope, and smallest and largest sphere radius; masses, poses, contact laws,
+dt and wire rest lengths may differ), so the Taichi compilation (some 5 s) is paid once per
+process and layout, not once per batch; a reset world gives the records of a new one bit for bit.
+Drapery runs are never merged into one world (each needs its own mesh over its own blocks), but
+they reuse one: the world is reset and the settled mesh is loaded from the installation cache
+(`drapery.install.cache`; when the scenario says `cache: false` the sweep keeps the settled mesh
+in a temporary folder of the process, removed at exit), so only the first run of a process
+settles it; the run that settles it starts from the saved state, as the later ones do. The
+kernels are compiled without fast math, so a run gives the same results bit for bit batched,
+alone, in a reused world or in a new one (with fast math, LLVM contracted the floating-point
+operations differently in each compiled world, and a chaotic highwall release drifted by up to
+0.8 m of run-out between batched and alone).
+
 - `plan.json`: the sweep's digest, every run (id, values, seed, overrides, world group) and the
   time step of each world group (safety × the smallest critical step over the group's runs, or the
   scenario's fixed dt; the same whatever the batch size, so batched and single runs agree);
@@ -155,7 +173,8 @@ What the output folder holds:
   `<gauge>.t`, `<gauge>.speed`, `<gauge>.kinetic_energy`, `<gauge>.passing_height` (first crossing),
   per point `<point>.reached`, `<point>.min_distance`, `<point>.kinetic_energy` (at the closest
   sample), `broken_wires` and `max_tension_ratio` (-1 / NaN without a drapery), `dt`, `batch_size`,
-  `simulated_time`, `wall_time`;
+  `simulated_time`, `wall_time` (the run records also say `world_reused` and, for a drapery, the
+  `installation`: settled, from_cache, simulated_time, wall_time);
 - `hazard.json`: per gauge the crossing probability and P50/P95/P99, mean and max of kinetic
   energy, passing height and speed over the releases that crossed; per point the probability of
   reaching it; the run-out distribution and its exceedance curve; the impact zone (percentiles of
@@ -165,6 +184,20 @@ What the output folder holds:
 `tdem sweep-compare WITH_DIR WITHOUT_DIR` writes `efficiency.json` (the reduction 1 − with/without
 of each gauge's energy and passing-height percentiles and crossing probability, of the run-out
 percentiles, of the impact zone's extent and of the points' reach probability) and comparison plots.
+The sweep without the drapery is the same sweep file with `drapery=null` as the last `set` entry
+(`null` removes a key), or one whose base scenario has none:
+
+```yaml
+sweep: highwall-mc-bare
+scenario: ../scenarios/highwall_drapery.yaml
+set: [drapery=null]
+# ...the same method, samples, seed, vary and points as the sweep with the drapery
+```
+
+```
+tdem sweep mc.yaml --out runs/with && tdem sweep mc_bare.yaml --out runs/without
+tdem sweep-compare runs/with runs/without --out runs/efficiency
+```
 """
 
 

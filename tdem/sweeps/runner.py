@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import socket
+import threading
 import time
 import traceback
 
@@ -30,6 +31,7 @@ KEEP_WORLDS = 3
 
 _worlds: list = []
 _install_dir: list[str] = []
+_lock = threading.Lock()  # a Dask worker with several threads runs one batch at a time here
 
 
 def world_for(model, dt: float):
@@ -127,6 +129,11 @@ def run_batch(scenario_path: str, items: list[dict], dt: float, arch: str = "cpu
     """Run ``items`` (dicts with run_id, index, point, replicate, seed, values, overrides) of the
     scenario at ``scenario_path``, all with time step ``dt`` [s]. Returns one record per item (in
     item order); ``on_result(record)`` is called as each run ends."""
+    with _lock:
+        return _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id)
+
+
+def _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id) -> list[dict]:
     import dsl
     import tdem
 
