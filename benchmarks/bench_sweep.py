@@ -96,7 +96,8 @@ def main() -> int:
         s = json.loads((tmp / "proc" / r.run_id / "summary.json").read_text())
         b = s["blocks"]["b1"]
         print(f"  {r.run_id}: run-out batched {ref.loc[r.run_id, 'run_out']:.3f} m, alone (tdem run, "
-              f"own dt {s['dt']:.4g} s) {b['run_out']:.3f} m")
+              f"own dt {s['dt']:.4g} s) {b['run_out']:.3f} m, difference "
+              f"{abs(ref.loc[r.run_id, 'run_out'] - b['run_out']):.3g} m")
     print("\n| mode | runs | wall [s] | runs/hour |\n|---|---|---|---|")
     for mode, n, wall in rows:
         print(f"| {mode} | {n} | {wall:.1f} | {n / wall * 3600:.0f} |")
