@@ -33,33 +33,64 @@ class ModelTrack:
     contacts: list[list[tuple[float, float]]]
     impacts: np.ndarray
     status: str = "completed"
+    crossings: list = field(default_factory=list)
+    """tdem.gauges.Crossing of the watched bodies (when the run was asked for them)."""
 
 
 class _Collector:
     def __init__(self, world):
         self.world = world
         self.t, self.p, self.v, self.pc, self.imp = [], [], [], [], []
+        # a lone body touches no other (reading the pair forces costs a tenth of a trial)
+        self.pairs = world.B > 1
 
     def on_sample(self, s):
         self.t.append(s.time)
         self.p.append(s.position.copy())
         self.v.append(s.velocity.copy())
-        self.pc.append(self.world.body_pair_contacts())
+        self.pc.append(self.world.body_pair_contacts() if self.pairs else np.zeros(self.world.B, bool))
         if len(s.impacts):
             self.imp.append(s.impacts)
 
 
 class Trials:
-    """Runs the model with effect settings on one reused World."""
+    """Runs the model with effect settings on one reused World.
 
-    def __init__(self, world, duration: float, output_every: float):
+    after_reset(world): called after every ``World.reset()`` (re-installs a drapery, which is not
+    part of the reset). gauges / watch: gauges and the body indices whose crossings every run
+    records. The last `keep` runs are kept by their settings (the effects' states and the
+    Model): a trial asked for again (the base model, the first probes of a fit that starts where
+    another did) costs no run; runs with observers are always run."""
+
+    keep = 24
+    keep_bytes = 256 * 2 ** 20
+    """at most this many runs and this much memory are kept"""
+
+    def __init__(self, world, duration: float, output_every: float, after_reset=None, gauges=(),
+                 watch=()):
         self.world, self.duration, self.output_every = world, float(duration), float(output_every)
+        self.after_reset = after_reset
+        self.gauges, self.watch = list(gauges), list(watch)
         self.count = 0
+        self.reused = 0
         self.baseline = {e.name: (e.enabled, dict(e.values)) for e in world.effects}
+        self._model_version = 0
+        self._kept: dict = {}
+
+    def use_model(self, model, timestep: float | None, safety: float | None, tag=None) -> None:
+        """Later trials run `model` (same geometry as the World's; ValueError otherwise), e.g. the
+        scenario with another friction angle, restitution, density or release velocity. tag: what
+        identifies the model among kept runs (the values that made it); None: a new one."""
+        from tdem.reparam import load_parameters
+
+        load_parameters(self.world, model, timestep, safety or 0.2)
+        self._unnamed = getattr(self, "_unnamed", 0) + 1
+        self._model_version = tag if tag is not None else ("model", self._unnamed)
 
     def run(self, settings: dict | None = None, observers=()) -> ModelTrack:
         """settings: effect name -> params dict (enabled with them) or None (disabled); effects not
-        named keep the scenario's own state."""
+        named keep the scenario's own state. Do not modify the returned track (it may be kept)."""
+        from tdem.gauges import GaugeMonitor
         from tdem.simulation import Diverged, run
 
         w = self.world
@@ -74,11 +105,25 @@ class Trials:
             else:
                 e.set(**params)
                 e.enable(True)
+        key = (self._model_version,) + tuple((e.name, e.enabled, tuple(sorted(e.values.items())))
+                                             for e in w.effects)
+        if not observers and key in self._kept:
+            self.reused += 1
+            return self._kept[key]
         w.reset()
+        if self.after_reset is not None:
+            self.after_reset(w)
         col = _Collector(w)
+        observers = [col, *observers]
+        monitor = None
+        if self.gauges and self.watch:
+            m = w.model
+            monitor = GaugeMonitor(self.gauges, m.body_mass, m.body_principal_inertia, self.watch,
+                                   m.vertices, m.facets)
+            observers.append(monitor)
         status = "completed"
         try:
-            run(w, self.duration, self.output_every, [col, *observers])
+            run(w, self.duration, self.output_every, observers)
         except Diverged:
             status = "diverged"
         self.count += 1
@@ -92,8 +137,13 @@ class Trials:
         for b in range(B):
             if open_now[b]:
                 contacts[b].append((float(starts[b]), math.inf))
-        return ModelTrack(np.array(col.t), np.array(col.p), np.array(col.v), np.array(col.pc),
-                          contacts, imp, status)
+        track = ModelTrack(np.array(col.t), np.array(col.p), np.array(col.v), np.array(col.pc),
+                           contacts, imp, status, monitor.crossings if monitor is not None else [])
+        self._kept[key] = track
+        size = track.position.nbytes + track.velocity.nbytes + track.pair_contact.nbytes
+        while self._kept and (len(self._kept) > self.keep or len(self._kept) * size > self.keep_bytes):
+            self._kept.pop(next(iter(self._kept)))
+        return track
 
 
 # ------------------------------------------------------------------ interpolation and errors
@@ -171,17 +221,27 @@ def _smooth(x: np.ndarray, n: int) -> np.ndarray:
     return np.convolve(pad, k, mode="valid")
 
 
-def _speed_from_positions(t: np.ndarray, p: np.ndarray, window: float = 0.1) -> np.ndarray:
-    """Measured speed by a local linear fit over +-window/2 (the data are not interpolated)."""
-    v = np.zeros_like(p)
+def smooth_track(t: np.ndarray, p: np.ndarray, v: np.ndarray | None = None,
+                 window: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """Smoothed position and velocity (M,3) at the measured times t [s] from noisy positions p
+    [m]: a least-squares quadratic in time over the samples within +-window/2 of each time (exact
+    in free flight; its derivative gives the velocity, never a difference of raw samples). Given
+    measured velocities v [m/s], the velocity is their local linear fit instead."""
+    ps, vs = np.zeros_like(p), np.zeros_like(p)
     for k in range(t.size):
-        m = np.abs(t - t[k]) <= 0.5 * window
-        if m.sum() < 3:
-            m = np.argsort(np.abs(t - t[k]))[:3]
+        m = np.flatnonzero(np.abs(t - t[k]) <= 0.5 * window)
+        if m.size < 5:
+            m = np.argsort(np.abs(t - t[k]))[:5]
         tt = t[m] - t[k]
-        for c in range(3):
-            v[k, c] = np.polyfit(tt, p[m, c], 1)[0]
-    return np.linalg.norm(v, axis=1)
+        co = np.polyfit(tt, p[m], 2)  # (3 coefficients, 3 coordinates)
+        ps[k], vs[k] = co[2], co[1]
+        if v is not None:
+            vs[k] = np.polyfit(tt, v[m], 1)[1]
+    return ps, vs
+
+
+def _speed_from_positions(t: np.ndarray, p: np.ndarray, v=None) -> np.ndarray:
+    return np.linalg.norm(smooth_track(t, p, v)[1], axis=1)
 
 
 def _fit_velocity(t, p, g, t_ref):
@@ -191,11 +251,90 @@ def _fit_velocity(t, p, g, t_ref):
     return np.array([np.polyfit(tt, q[:, c], 1)[0] for c in range(3)])
 
 
+# ------------------------------------------------------------------ gauges
+def measured_crossings(tr, gauges, mass: float, vertices=None, triangles=None,
+                       window: float = 0.2) -> list:
+    """Gauge crossings of a measured track (tdem.gauges.Crossing, body 0, measured clock): the
+    gauge monitor run on the smoothed track (:func:`smooth_track`: positions and velocities from
+    local quadratic fits, or the measured velocities' local fit), so the crossing time is
+    interpolated on the Hermite path and the speed is never a difference of noisy samples.
+    Kinetic energy is translational only (the spin is not measured)."""
+    from types import SimpleNamespace
+
+    from tdem.gauges import GaugeMonitor
+
+    ps, vs = smooth_track(tr.t, tr.position, tr.velocity, window)
+    mon = GaugeMonitor(list(gauges), np.array([mass]), np.ones((1, 3)), [0],
+                       np.zeros((0, 3)) if vertices is None else vertices,
+                       np.zeros((0, 3), np.int32) if triangles is None else triangles)
+    zero, quat = np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0, 0.0]])
+    for k in range(tr.t.size):
+        mon.on_sample(SimpleNamespace(time=float(tr.t[k]), position=ps[k:k + 1], velocity=vs[k:k + 1],
+                                      angular_velocity=zero, orientation=quat))
+    return mon.crossings
+
+
+def gauge_comparison(model_crossings: list, measured: list, table: list | None, offset: float,
+                     mass: float, source: str) -> list[dict]:
+    """Per gauge and crossing (k-th measured with k-th model crossing of the same gauge): arrival
+    time, speed and kinetic energy measured and model, errors model - measured. Times in the
+    measured clock (model time - offset). table: rows (gauge, t, speed or None) of a measured
+    gauge-crossing table, which take the place of the track's crossings of that gauge."""
+    out = []
+    names = list(dict.fromkeys([c.gauge for c in model_crossings] + [c.gauge for c in measured]
+                               + [r[0] for r in (table or [])]))
+    for g in names:
+        mod = sorted((c for c in model_crossings if c.gauge == g), key=lambda c: c.t)
+        trk = sorted((c for c in measured if c.gauge == g), key=lambda c: c.t)
+        rows = sorted((r for r in (table or []) if r[0] == g), key=lambda r: r[1])
+        if rows:
+            meas = []
+            for k, (_, t, speed) in enumerate(rows):
+                # a table without speeds takes the track's speed at the same crossing
+                if speed is None and k < len(trk):
+                    speed, src = trk[k].speed, f"crossing table (speed from {source})"
+                else:
+                    src = "crossing table"
+                meas.append((t, speed, src, None))
+        else:
+            meas = [(c.t, c.speed, source, c.position.tolist()) for c in trk]
+        for k in range(max(len(mod), len(meas))):
+            e = {"gauge": g, "crossing": k + 1}
+            m = mod[k] if k < len(mod) else None
+            d = meas[k] if k < len(meas) else None
+            ke_m = None if m is None else 0.5 * mass * m.speed ** 2
+            ke_d = None if d is None or d[1] is None else 0.5 * mass * d[1] ** 2
+            e.update({
+                "source": None if d is None else d[2],
+                "t_measured": None if d is None else float(d[0]),
+                "t_model": None if m is None else float(m.t - offset),
+                "speed_measured": None if d is None or d[1] is None else float(d[1]),
+                "speed_model": None if m is None else float(m.speed),
+                "kinetic_energy_measured": ke_d,
+                "kinetic_energy_model": ke_m,
+                "kinetic_energy_model_total": None if m is None else float(m.kinetic_energy),
+                "position_measured": None if d is None else d[3],
+                "position_model": None if m is None else m.position.tolist(),
+            })
+            both = m is not None and d is not None
+            e["arrival_error"] = e["t_model"] - e["t_measured"] if both else None
+            e["speed_error"] = (e["speed_model"] - e["speed_measured"]
+                                if both and e["speed_measured"] is not None else None)
+            e["kinetic_energy_error"] = ke_m - ke_d if both and ke_d is not None else None
+            e["note"] = None if both else ("the model does not cross" if m is None else
+                                           "the measured block does not cross")
+            out.append(e)
+    return out
+
+
 # ------------------------------------------------------------------ compare
 def compare(track: ModelTrack, meas: Measurement, index: dict[str, int], offset: float, gravity,
-            has_drapery: bool = False, masses: dict[str, float] | None = None) -> dict:
-    """The comparison report (compare.json): per body the errors overall, by phase, by impact and
-    where the model fails."""
+            has_drapery: bool = False, masses: dict[str, float] | None = None, gauges=(),
+            slope=None) -> dict:
+    """The comparison report (compare.json): per body the errors overall, by phase, by impact,
+    at the gauges (track.crossings against the measured track's, or meas.crossings where a
+    gauge-crossing table was given) and where the model fails. slope: (vertices, triangles) for
+    passing heights."""
     g = np.asarray(gravity, float)
     report = {"time_offset": offset, "bodies": {}}
     all_res = []
@@ -281,6 +420,12 @@ def compare(track: ModelTrack, meas: Measurement, index: dict[str, int], offset:
             "by_phase": by_phase, "impacts": impacts, "where_it_fails": windows,
             "fails_most_in": worst_phase,
         }
+        if gauges:
+            mass = masses.get(body, float("nan")) if masses else float("nan")
+            meas_c = measured_crossings(tr, gauges, mass, *(slope or (None, None)))
+            source = "measured velocities" if tr.velocity is not None else "smoothed positions"
+            entry["gauges"] = gauge_comparison([c for c in track.crossings if c.body == b], meas_c,
+                                               meas.crossings.get(body), offset, mass, source)
         if masses and body in masses:
             entry["final_kinetic_energy_measured"] = 0.5 * masses[body] * float(v_meas[-1]) ** 2
             entry["final_kinetic_energy_model"] = 0.5 * masses[body] * float(v_model[-1]) ** 2

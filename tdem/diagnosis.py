@@ -47,12 +47,29 @@ def _vector(effect, names):
     return np.array(x0), np.array(lo), np.array(hi), unpack
 
 
+def _pack(params: dict, names, effect) -> np.ndarray:
+    out = []
+    for n in names:
+        v = params[n]
+        out += list(v) if effect.params[n].size else [v]
+    return np.array(out, dtype=float)
+
+
 def fit_effect(trials: Trials, name: str, meas: Measurement, index: dict, offset: float | None,
-               max_evaluations: int = 16, names=None):
+               max_evaluations: int = 16, names=None, start_offset: float | None = None,
+               polish: int = 5, polish_width: float = 0.005):
     """Fit an effect's fit parameters (bounded) and the time offset (None: free) to the data.
-    One parameter: a bounded Brent search of min over the offset of the RMSE; several: a bounded
-    trust-region least squares with the offset as one more unknown (it costs no extra run).
-    Returns (params, rmse, evaluations, history [(params, rmse)])."""
+
+    One parameter: a bounded Brent search of min over the offset of the RMSE (max_evaluations
+    runs at most). Several: three Gauss-Newton steps of a bounded trust-region least squares with
+    the offset as one more unknown (no run: the model is only interpolated again) and
+    finite-difference Jacobians of a per-mille of each range; it starts where every fit of the
+    effect starts, so its first runs are shared between fits (see Trials). Then each parameter
+    is polished by a bounded 1-D search within +-polish_width of its range (polish runs each,
+    offset re-estimated): the RMSE is not smooth at the scale of one time step (a contact that
+    starts a step earlier rebounds a little differently), which a Gauss-Newton step cannot
+    resolve. start_offset: where the offset starts (default: its estimate for the model without
+    the effect). Returns (params, rmse, evaluations, history [(params, rmse, offset)])."""
     from scipy.optimize import least_squares, minimize_scalar
 
     effect = trials.world.effect(name)
@@ -61,6 +78,8 @@ def fit_effect(trials: Trials, name: str, meas: Measurement, index: dict, offset
     fixed = {k: v for k, v in trials.baseline[name][1].items() if k not in names}
     history = []
     cache = {}
+    free = offset is None
+    k = x0.size
 
     def track_of(x):
         key = tuple(np.round(x, 12))
@@ -69,37 +88,66 @@ def fit_effect(trials: Trials, name: str, meas: Measurement, index: dict, offset
             cache[key] = (params, trials.run({name: params}))
         return cache[key]
 
-    def best_offset(track):
-        return estimate_offset(track, meas, index) if offset is None else offset
-
-    def record(params, track, tau):
+    def score(params, track, tau):
         r = residuals(track, meas, index, tau)
-        e = rmse(r.reshape(-1, 3)) if track.status == "completed" and np.all(np.isfinite(r)) else 1e3
-        history.append((params, e, tau))
-        return e
+        ok = track.status == "completed" and np.all(np.isfinite(r))
+        history.append((params, rmse(r.reshape(-1, 3)) if ok else 1e3, tau))
+        return r if ok else np.full_like(r, 1e3)
 
-    if x0.size == 1:
-        def cost(v):
-            params, track = track_of(np.array([v]))
-            return record(params, track, best_offset(track))
+    def cost(x):
+        params, track = track_of(x)
+        tau = estimate_offset(track, meas, index) if free else offset
+        score(params, track, tau)
+        return history[-1][1]
 
-        minimize_scalar(cost, bounds=(lo[0], hi[0]), method="bounded",
+    if k == 1:
+        minimize_scalar(lambda v: cost(np.array([v])), bounds=(lo[0], hi[0]), method="bounded",
                         options={"xatol": 2e-3 * (hi[0] - lo[0]), "maxiter": max_evaluations})
+        best = min(history, key=lambda h: h[1])
+        return best[0], best[1], len(cache), history
+
+    if free and start_offset is None:
+        start_offset = estimate_offset(trials.run({name: None}), meas, index)
+    if free:
+        z0 = np.append(x0, np.clip(start_offset, -0.5, 0.5))
+        zlo, zhi = np.append(lo, -0.5), np.append(hi, 0.5)
     else:
-        # the offset is held at the base model's estimate while the parameters are fitted
-        base_track = trials.run({name: None})
-        tau0 = best_offset(base_track)
+        z0, zlo, zhi = x0, lo, hi
+    step = np.append(1e-3 * (hi - lo), 1e-3)[:z0.size]
+    residual_at = {}
 
-        def fun(x):
-            params, track = track_of(x)
-            r = residuals(track, meas, index, tau0)
-            return r if track.status == "completed" and np.all(np.isfinite(r)) else np.full_like(r, 1e3)
+    def fun(z):
+        params, track = track_of(z[:k])
+        r = score(params, track, float(z[k]) if free else offset)
+        residual_at[tuple(z)] = r
+        return r
 
-        # max_evaluations per parameter: the Jacobian alone costs one run per parameter
-        sol = least_squares(fun, x0, bounds=(lo, hi), diff_step=1e-2, x_scale="jac",
-                            max_nfev=max_evaluations * x0.size, xtol=1e-8, ftol=1e-10)
-        params, track = track_of(sol.x)
-        record(params, track, best_offset(track))
+    def jac(z):
+        r0 = residual_at[tuple(z)]
+        J = np.empty((r0.size, z.size))
+        for i in range(z.size):
+            h = step[i] if z[i] + step[i] <= zhi[i] else -step[i]
+            zz = z.copy()
+            zz[i] += h
+            J[:, i] = (fun(zz) - r0) / h
+        return J
+
+    # the trust region starts a tenth of each range wide (10 ms for the offset); the unknowns are
+    # the changes from the start, as scipy sizes the first region by the start's own size
+    scale = np.append(0.1 * (hi - lo), 0.01)[:z0.size]
+    least_squares(lambda u: fun(z0 + u), np.zeros_like(z0), jac=lambda u: jac(z0 + u),
+                  bounds=(zlo - z0, zhi - z0), x_scale=scale, max_nfev=3, xtol=1e-3, ftol=1e-4)
+    for i in range(k):
+        x = _pack(min(history, key=lambda h: h[1])[0], names, effect)
+        width = polish_width * (hi[i] - lo[i])
+
+        def along(v, x=x, i=i):
+            xx = x.copy()
+            xx[i] = v
+            return cost(xx)
+
+        minimize_scalar(along, bounds=(max(lo[i], x[i] - width), min(hi[i], x[i] + width)),
+                        method="bounded", options={"xatol": 1e-2 * width, "maxiter": polish})
     best = min(history, key=lambda h: h[1])
     return best[0], best[1], len(cache), history
 
@@ -191,7 +239,8 @@ def diagnose(trials: Trials, candidates: list[str], meas: Measurement, index: di
     rows = []
     for name in candidates:
         eff = trials.world.effect(name)
-        params, r1, nev, hist = fit_effect(trials, name, meas, index, fixed_offset, max_evaluations)
+        params, r1, nev, hist = fit_effect(trials, name, meas, index, fixed_offset, max_evaluations,
+                                           start_offset=offset)
         k = sum((eff.params[p].size or 1) for p in eff.fit)
         sse1 = (r1 ** 2) * (n / 3)
         score = bic_delta(n, sse0, sse1, k)

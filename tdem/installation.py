@@ -150,3 +150,41 @@ def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float
     world.impacts.drain()
     world.restart_clock()
     return result
+
+
+class Reinstaller:
+    """The drapery installation for repeated trials on one World (``after_reset`` of
+    tdem.comparison.Trials): World.reset() puts the mesh back where it was built, so every trial
+    loads the settled mesh again. The first call installs as `tdem run` does (from the scenario's
+    cache or by settling) and keeps the installed mesh in a private cache; every call then loads
+    it from there, so all trials start from the same state as a run from the cache does. A trial
+    that changes what the mesh depends on (a contact law, the time step) settles once more and is
+    cached under its own key."""
+
+    def __init__(self, nodes, hold, kinetic_threshold: float = 1e-3, max_time: float = 5.0,
+                 use_cache: bool = True):
+        import tempfile
+
+        self.nodes = np.asarray(nodes, dtype=np.int64)
+        self.hold = np.asarray(hold, dtype=np.int64)
+        self.kinetic_threshold, self.max_time, self.use_cache = kinetic_threshold, max_time, use_cache
+        self._dir = tempfile.TemporaryDirectory(prefix="tdem-installed-")
+        self.first: InstallResult | None = None
+        self.calls = 0
+
+    @property
+    def cache_dir(self) -> Path:
+        return Path(self._dir.name)
+
+    def _install(self, world, **kw) -> InstallResult:
+        return install(world, self.nodes, self.hold, kinetic_threshold=self.kinetic_threshold,
+                       max_time=self.max_time, **kw)
+
+    def __call__(self, world) -> InstallResult:
+        self.calls += 1
+        if self.first is None:
+            self.first = self._install(world, use_cache=self.use_cache)
+            key = installation_key(world.model, self.nodes, self.kinetic_threshold, self.max_time, world.dt)
+            _save(self.cache_dir / f"{key}.npz", world, self.nodes)
+            world.reset()
+        return self._install(world, use_cache=True, cache_dir=self.cache_dir)

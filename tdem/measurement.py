@@ -41,6 +41,9 @@ class Measurement:
     source: str
     tracks: dict[str, Track]
     warnings: list[str] = field(default_factory=list)
+    crossings: dict[str, list[tuple[str, float, float | None]]] = field(default_factory=dict)
+    """from a gauge-crossing table (:func:`load_crossings`): body -> [(gauge, t [s], speed [m/s]
+    or None)]."""
 
     @property
     def t_max(self) -> float:
@@ -166,3 +169,64 @@ def write(path, tracks: dict[str, Track]) -> None:
         w.writerow(list(REQUIRED) + (list(OPTIONAL) if with_v else []))
         for r in rows:
             w.writerow([f"{r[0]:.6f}", r[1]] + [f"{v:.6f}" for v in r[2:]])
+
+
+CROSSING_REQUIRED = ("gauge", "body", "t")
+
+
+def load_crossings(path, bodies: list[str], gauges: list[str]) -> dict[str, list]:
+    """Read a measured gauge-crossing table: a CSV with columns ``gauge,body,t`` and optionally
+    ``speed`` (t[ms], speed[cm/s]... as in :func:`load`), one row per crossing, e.g. from light
+    barriers or a radar at a barrier. Returns body -> [(gauge, t [s], speed [m/s] or None)]."""
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise MeasurementError(f"{where}: gauge-crossing file not found")
+    with open(path, newline="") as fh:
+        rows = [(n + 1, r) for n, r in enumerate(csv.reader(fh)) if r and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise MeasurementError(f"{where}: the file is empty (expected a header gauge,body,t[,speed])")
+    line, header = rows[0]
+    cols, scale = {}, {}
+    for k, raw in enumerate(header):
+        name, unit = _split_unit(raw)
+        table = TIME_UNITS if name == "t" else SPEED_UNITS if name == "speed" else None
+        if name not in CROSSING_REQUIRED + ("speed",):
+            raise MeasurementError(f"{where}:{line}: unknown column '{name}': a gauge-crossing table "
+                                   f"has the columns gauge,body,t and optionally speed")
+        if unit is not None and (table is None or unit not in table):
+            raise MeasurementError(f"{where}:{line}: unknown unit '{unit}' for column '{name}'")
+        cols[name], scale[name] = k, (table[unit] if unit is not None else 1.0)
+    missing = [c for c in CROSSING_REQUIRED if c not in cols]
+    if missing:
+        raise MeasurementError(f"{where}:{line}: missing column(s) {', '.join(missing)}: a gauge-crossing "
+                               f"table has the columns gauge,body,t and optionally speed")
+    out: dict[str, list] = {}
+    for line, r in rows[1:]:
+        if len(r) != len(header):
+            raise MeasurementError(f"{where}:{line}: {len(r)} fields, the header has {len(header)}")
+        gauge, body = r[cols["gauge"]].strip(), r[cols["body"]].strip()
+        if gauge not in gauges:
+            raise MeasurementError(f"{where}:{line}: gauge '{gauge}' is not in the scenario"
+                                   + (f", whose gauges are {', '.join(gauges)}" if gauges else
+                                      " (it has no gauges)"))
+        if body not in bodies:
+            raise MeasurementError(f"{where}:{line}: body '{body}' is not in the scenario, whose bodies "
+                                   f"are {', '.join(bodies)}")
+        vals = {}
+        for c in ("t", "speed"):
+            if c not in cols:
+                continue
+            text = r[cols[c]].strip()
+            if c == "speed" and text == "":
+                vals[c] = None
+                continue
+            try:
+                v = float(text)
+            except ValueError:
+                raise MeasurementError(f"{where}:{line}: column '{c}' is not a number: {text!r}") from None
+            if not math.isfinite(v):
+                raise MeasurementError(f"{where}:{line}: column '{c}' is {text!r} (NaN or infinite)")
+            vals[c] = v * scale[c]
+        out.setdefault(body, []).append((gauge, vals["t"], vals.get("speed")))
+    return out

@@ -1,8 +1,9 @@
 """The measurement loop on synthetic data: a scenario run with a hidden effect, 1 cm noise, 50 Hz
 positions; diagnose on the base scenario must rank the hidden effect first, fit it within 20 % and
-cut the RMSE by >= 80 %; a control must not claim a large improvement; compare localises the error;
-a plugin loaded from the scenario reduces the error; bad measurement files exit 2. One World for
-the whole module (reset between trials)."""
+cut the RMSE by >= 80 %; a control must not claim a large improvement; compare localises the error
+and gives arrival time, speed and kinetic energy at the gauges; a plugin loaded from the scenario
+reduces the error; calibrate recovers a contact parameter; bad input exits 2. One World for the
+whole module (reset between trials, and given other scenario parameters without a rebuild)."""
 
 import json
 from pathlib import Path
@@ -52,7 +53,7 @@ BUILTINS = ["air_drag", "rolling_resistance", "velocity_restitution", "body_forc
 def test_diagnose_finds_the_hidden_effect(setup, hidden, params, fit_key, truth):
     _data(setup, hidden, params, seed=3)
     d = diagnose(setup.trials, BUILTINS, setup.meas, setup.index, setup.masses, setup.radii,
-                 [0, 0, -9.81], max_evaluations=14)
+                 [0, 0, -9.81], max_evaluations=12)
     first = d["ranking"][0]
     print({r["effect"]: (r["fitted"], round(r["rmse_after"], 4), round(r["score"], 1)) for r in d["ranking"]},
           d["rmse_base"])
@@ -91,23 +92,57 @@ def test_plugin_effect_reduces_the_error(setup):
 
 
 def test_reset_run_equals_fresh_world():
+    """A World reset (after other effect settings, and after running another Model's parameters)
+    steps exactly as a fresh World does."""
     import dsl
     from tdem import effects as fx
+    from tdem.reparam import load_parameters
     from tdem.world import World
 
-    c = dsl.compile(dsl.load(SCENARIO, overrides=["duration=0.8"]))
+    c = dsl.compile(dsl.load(SCENARIO, overrides=["duration=0.8", "contacts.block-slope.friction_deg=25"]))
+    other = dsl.compile(dsl.load(SCENARIO, overrides=["materials.rock.density=2000", "gravity=[0.1, 0, -9.7]",
+                                                      "contacts.block-slope.damping.ratio=0.1"]))
     w = World(c.model, dt=c.timestep, safety=c.safety, effects=[fx.builtin_class("air_drag")({"cd": 0.7})])
     w.step(1500)
-    a = w.body_state()["position"].copy(), w.energy()
+    a = w.body_state()["position"].copy(), w.energy(), w.dt
     w.effect("air_drag").set(cd=3.0)
+    load_parameters(w, other.model, other.timestep, other.safety)
     w.reset()
     w.step(700)
+    assert w.dt != a[2]  # the lighter block has a shorter critical step
     w.effect("air_drag").set(cd=0.7)
+    load_parameters(w, c.model, c.timestep, c.safety)
     w.reset()
     w.step(1500)
-    b = w.body_state()["position"], w.energy()
-    assert np.array_equal(a[0], b[0]) and a[1] == b[1]
+    b = w.body_state()["position"], w.energy(), w.dt
+    assert np.array_equal(a[0], b[0]) and a[1] == b[1] and a[2] == b[2]
     assert a[1]["effect_work"] > 0  # drag work is booked
+    bad = dsl.compile(dsl.load(SCENARIO, overrides=["blocks.0.shape.radius=0.3"]))
+    with pytest.raises(ValueError, match="sphere_radius"):
+        load_parameters(w, bad.model, bad.timestep, bad.safety)
+
+
+def test_compare_gauges_arrival_speed_energy(setup):
+    """At the gauges the measured crossing time and speed come from the noisy 50 Hz positions
+    (smoothing fits) and must match the hidden model's own crossings: time within 3 ms, speed
+    within 1.5 %, kinetic energy within 3 %; the model side is the base model's crossing."""
+    _data(setup, "air_drag", {"cd": 1.0}, seed=9)
+    truth = setup.trials.run({**{c: None for c in setup.candidates}, "air_drag": {"cd": 1.0}}).crossings
+    base = setup.trials.run({c: None for c in setup.candidates})
+    gauges = setup.compiled.gauges
+    rep = compare(base, setup.meas, setup.index, 0.0, [0, 0, -9.81], masses=setup.masses,
+                  gauges=gauges)["bodies"]["ball"]["gauges"]
+    assert [g["gauge"] for g in rep] == ["flight", "runout"] and len(truth) == 2
+    m = setup.masses["ball"]
+    for g, true, model in zip(rep, truth, base.crossings):
+        assert g["source"] == "smoothed positions"
+        assert abs(g["t_measured"] - true.t) < 3e-3, (g, true)
+        assert abs(g["speed_measured"] - true.speed) < 0.015 * true.speed, (g, true)
+        assert abs(g["kinetic_energy_measured"] - 0.5 * m * true.speed ** 2) < 0.03 * 0.5 * m * true.speed ** 2
+        assert g["t_model"] == model.t and g["speed_model"] == model.speed
+        assert g["arrival_error"] == pytest.approx(model.t - g["t_measured"])
+    # drag slows the block: the model without it arrives early at the run-out gauge, too fast
+    assert rep[1]["arrival_error"] < -0.02 and rep[1]["speed_error"] > 0.3 and rep[1]["kinetic_energy_error"] > 0
 
 
 BAD = {
@@ -134,21 +169,69 @@ def test_bad_measurements_exit_2(tmp_path, capsys, name):
     assert needle in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("params, needle", [
+    ("contacts.block-slope.damping.restitution", "does not exist"),
+    ("materials.rock", "is not a number"),
+    ("blocks.ball.release.velocity.0", "--bounds blocks.0.release.velocity.0="),
+    ("effects.air_drag.cdx", "has no parameter 'cdx'"),
+])
+def test_calibrate_bad_keys_exit_2(setup, tmp_path, capsys, params, needle):
+    from tdem.cli import main
+
+    f = tmp_path / "m.csv"
+    write(f, setup.meas.tracks)
+    assert main(["calibrate", str(SCENARIO), str(f), "--params", params, "--out", str(tmp_path), "--no-recording"]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+
+
+def test_calibrate_resolves_scenario_keys(setup):
+    from tdem.measure.cli import parse_params
+
+    keys = parse_params("contacts.block-slope.friction_deg,blocks.ball.release.velocity[0],effects.body_force"
+                        ".acceleration[1]", setup, ["blocks[0].release.velocity[0]=5:9"])
+    assert [(k.text, k.kind, k.lower, k.upper, k.start) for k in keys] == [
+        ("contacts.block-slope.friction_deg", "scenario", 0.0, pytest.approx(90 - 9e-5), 35.0),
+        ("blocks.0.release.velocity.0", "scenario", 5.0, 9.0, 7.0),
+        ("effects.body_force.acceleration.1", "effect", -20.0, 20.0, 0.0)]
+
+
 def test_cli_compare_and_calibrate(setup, tmp_path, capsys):
+    """compare from the command line (with a measured gauge-crossing table); calibrate a contact
+    parameter: data made with damping ratio 0.2, the scenario says 0.3; the fit must come within
+    5 % of 0.2 and cut the RMSE by 80 %, writing the plot and a calibrated scenario."""
+    import dsl
     from tdem.cli import main
 
     _data(setup, "air_drag", {"cd": 1.0}, seed=8)
     f = tmp_path / "m.csv"
     write(f, setup.meas.tracks)
-    assert main(["compare", str(SCENARIO), str(f), "--out", str(tmp_path / "c")]) == 0
+    table = tmp_path / "gates.csv"
+    table.write_text("gauge,body,t[ms],speed\nflight,ball,1100,9.2\nrunout,ball,3600,\n")
+    assert main(["compare", str(SCENARIO), str(f), "--out", str(tmp_path / "c"), "--crossings", str(table)]) == 0
     rep = json.loads((tmp_path / "c" / "compare.json").read_text())
     assert rep["bodies"]["ball"]["position_rmse"] > 0.05 and (tmp_path / "c" / "recording.rrd").is_file()
-    assert main(["calibrate", str(SCENARIO), str(f), "--params", "effects.air_drag.cd", "--out",
-                 str(tmp_path / "k"), "--max-evaluations", "14", "--no-recording"]) == 0
-    cal = json.loads((tmp_path / "k" / "calibration.json").read_text())
-    assert abs(cal["fitted"]["effects.air_drag.cd"] - 1.0) < 0.2 and cal["rmse_cut"] > 0.8
-    assert (tmp_path / "k" / "calibration.png").stat().st_size > 1000
-    import dsl
+    g = rep["bodies"]["ball"]["gauges"]
+    assert g[0]["t_measured"] == pytest.approx(1.1) and g[0]["speed_measured"] == 9.2
+    assert g[0]["source"] == "crossing table" and g[1]["source"].startswith("crossing table (speed from")
+    assert "runout" in capsys.readouterr().out
+    bad = tmp_path / "bad_gates.csv"
+    bad.write_text("gauge,body,t\nbarrier,ball,1.0\n")
+    assert main(["compare", str(SCENARIO), str(f), "--out", str(tmp_path / "c"), "--crossings", str(bad)]) == 2
+    assert "gauge 'barrier' is not in the scenario" in capsys.readouterr().err
 
+    truth = dsl.compile(dsl.load(SCENARIO, overrides=["output.every=0.02", "contacts.block-slope.damping.ratio=0.2"]))
+    setup.trials.use_model(truth.model, truth.timestep, truth.safety)
+    track = setup.trials.run({c: None for c in setup.candidates})
+    setup.trials.use_model(setup.compiled.model, setup.compiled.timestep, setup.compiled.safety, tag=0)
+    write(f, synthetic(track, {"ball": 0}, rate=50.0, noise=0.01, seed=10, t_end=T_END))
+    assert main(["calibrate", str(SCENARIO), str(f), "--params", "contacts.block-slope.damping.ratio", "--out",
+                 str(tmp_path / "k"), "--max-evaluations", "12", "--no-recording"]) == 0
+    log = capsys.readouterr().err
+    assert log.count("  iteration ") >= 5 and "RMSE" in log  # the error per trial, as it falls
+    cal = json.loads((tmp_path / "k" / "calibration.json").read_text())
+    fitted = cal["fitted"]["contacts.block-slope.damping.ratio"]
+    assert abs(fitted - 0.2) < 0.01 and cal["rmse_cut"] > 0.8, cal
+    assert (tmp_path / "k" / "calibration.png").stat().st_size > 1000
     again = dsl.load(tmp_path / "k" / "calibrated.yaml")
-    assert abs(again.tree["effects"]["air_drag"]["cd"] - cal["fitted"]["effects.air_drag.cd"]) < 1e-9
+    assert again.tree["contacts"]["block-slope"]["damping"]["ratio"] == pytest.approx(fitted, abs=1e-12)

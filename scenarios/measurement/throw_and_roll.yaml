@@ -15,4 +15,7 @@ blocks:
     shape: {kind: sphere, radius: 0.2}
     material: rock
     release: {position: [-19.0, 0.0, 6.6], velocity: [7.0, 0.0, 4.0]}
+gauges:   # arrival time, speed and kinetic energy are compared here (tdem compare)
+  - {name: flight, plane: {point: [-12.0, 0, 0], normal: [1, 0, 0]}}   # crossed in free flight
+  - {name: runout, plane: {point: [4.0, 0, 0], normal: [1, 0, 0]}}     # crossed rolling
 output: {every: 0.01}

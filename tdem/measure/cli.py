@@ -35,24 +35,28 @@ class Setup:
     candidates: list
     masses: dict
     radii: dict
+    installer: object = None
+
+    @property
+    def has_drapery(self) -> bool:
+        return self.compiled.drapery is not None
 
 
-def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: bool = False) -> Setup:
-    """Load the scenario (its effects on), the candidate effects (off), one World for all trials,
-    and the measurement. Raises dsl.ScenarioError or BadInput."""
+def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: bool = False,
+            crossings_path=None) -> Setup:
+    """Load the scenario (its effects on), the candidate effects (off), one World for all trials
+    (a drapery is installed again after every reset), the measurement and optionally a measured
+    gauge-crossing table. Raises dsl.ScenarioError or BadInput."""
     import dsl
     import tdem
     from tdem import effects as fx
     from tdem.comparison import Trials
     from tdem.effects.base import body_bounding_radius
-    from tdem.measurement import MeasurementError, load
+    from tdem.measurement import MeasurementError, load, load_crossings
 
     scenario = dsl.load(scenario_path, overrides=list(overrides))
     compiled = dsl.compile(scenario)
     tdem.init("cpu")
-    if compiled.drapery is not None:
-        raise BadInput("compare/diagnose/calibrate do not handle scenarios with a drapery yet "
-                       "(its installation is not part of World.reset)")
     effects = []
     for spec in dsl.effect_specs(scenario):
         try:
@@ -75,10 +79,7 @@ def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: 
             if cls.name not in names and cls.name not in cand:
                 effects.append(cls(active=False))
                 cand.append(cls.name)
-    from tdem.world import World
-
     model = compiled.model
-    world = World(model, dt=compiled.timestep, safety=compiled.safety or 0.2, effects=effects)
     release = {n: model.body_position[i] for i, n in enumerate(model.body_names)}
     try:
         meas = load(measured_path, bodies=list(compiled.block_names), release=release)
@@ -90,11 +91,35 @@ def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: 
                        f"--set duration={np.ceil(meas.t_max + 0.5):g}")
     for w in meas.warnings:
         sys.stderr.write(f"tdem: warning: {w}\n")
+    # the World (kernel compilation, seconds) only once the inputs are known to be good
+    from tdem.world import World
+
+    try:
+        world = World(model, dt=compiled.timestep, safety=compiled.safety or 0.2, effects=effects)
+    except ValueError as exc:
+        raise scenario.error(("timestep",), str(exc)) from None
+    if crossings_path is not None:
+        try:
+            meas.crossings = load_crossings(crossings_path, list(compiled.block_names),
+                                            [g.name for g in compiled.gauges])
+        except MeasurementError as exc:
+            raise BadInput(str(exc)) from None
     index = {n: model.body_names.index(n) for n in meas.tracks}
     radius = body_bounding_radius(model)
-    return Setup(scenario, compiled, world, Trials(world, compiled.duration, compiled.output_every), meas,
+    installer = None
+    if compiled.drapery is not None:
+        from tdem.installation import Reinstaller
+
+        inst = compiled.drapery["install"]
+        blocks = [b for b in range(model.body_count)
+                  if not model.body_fixed[b] and model.body_names[b] in set(compiled.block_names)]
+        installer = Reinstaller(compiled.drapery["nodes"], blocks, inst["kinetic_threshold"],
+                                inst["max_time"], inst["cache"])
+    trials = Trials(world, compiled.duration, compiled.output_every, after_reset=installer,
+                    gauges=compiled.gauges, watch=sorted(index.values()))
+    return Setup(scenario, compiled, world, trials, meas,
                  index, cand, {n: float(model.body_mass[i]) for n, i in index.items()},
-                 {n: float(radius[i]) for n, i in index.items()})
+                 {n: float(radius[i]) for n, i in index.items()}, installer)
 
 
 def _write_json(path: Path, data) -> None:
@@ -152,6 +177,21 @@ def compare_table(rep: dict) -> str:
                 meas_e = "         -" if me is None else f"{me:10.3f}"
                 direction = "        -" if me is None else f"{im['direction_error_deg']:8.1f}°"
                 out.append(f"  {im['t_start']:12.3f} {im['model_ratio'] or 0:8.3f} {meas_e} {direction}")
+        if b.get("gauges"):
+            out.append(f"  {'gauge':10s} {'#':>2} {'t meas s':>8} {'t model s':>9} {'dt s':>7} "
+                       f"{'v meas':>7} {'v model':>7} {'dv m/s':>7} {'KE meas J':>10} {'KE model J':>10} "
+                       f"{'dKE':>6}  measured from")
+            for gq in b["gauges"]:
+                def f(v, w, p):
+                    return " " * (w - 1) + "-" if v is None else f"{v:{w}.{p}f}"
+                dke = ("     -" if gq["kinetic_energy_error"] is None or not gq["kinetic_energy_measured"]
+                       else f"{gq['kinetic_energy_error'] / gq['kinetic_energy_measured']:+6.0%}")
+                out.append(f"  {gq['gauge']:10s} {gq['crossing']:2d} {f(gq['t_measured'], 8, 3)} "
+                           f"{f(gq['t_model'], 9, 3)} {f(gq['arrival_error'], 7, 3)} "
+                           f"{f(gq['speed_measured'], 7, 2)} {f(gq['speed_model'], 7, 2)} "
+                           f"{f(gq['speed_error'], 7, 2)} {f(gq['kinetic_energy_measured'], 10, 0)} "
+                           f"{f(gq['kinetic_energy_model'], 10, 0)} {dke}  "
+                           f"{gq['source'] or gq['note']}")
         out.append(f"  where it fails (most error growth in: {b['fails_most_in']}):")
         for w in b["where_it_fails"]:
             x, y, z = w["model_position"]
@@ -163,13 +203,14 @@ def compare_table(rep: dict) -> str:
 def cmd_compare(args) -> int:
     from tdem.comparison import compare, estimate_offset
 
-    setup = prepare(args.scenario, args.measured, args.set or ())
+    setup = prepare(args.scenario, args.measured, args.set or (), crossings_path=args.crossings)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     track = setup.trials.run()
     offset = _offset(args, track, setup)
-    rep = compare(track, setup.meas, setup.index, offset, setup.compiled.model.gravity,
-                  masses=setup.masses)
+    model = setup.compiled.model
+    rep = compare(track, setup.meas, setup.index, offset, model.gravity, has_drapery=setup.has_drapery,
+                  masses=setup.masses, gauges=setup.compiled.gauges, slope=(model.vertices, model.facets))
     rep["scenario"], rep["measurement"] = str(args.scenario), str(args.measured)
     _write_json(out / "compare.json", rep)
     text = compare_table(rep)
@@ -203,7 +244,8 @@ def cmd_diagnose(args) -> int:
     sys.stderr.write(f"tdem: diagnosing {len(setup.candidates)} candidate effects "
                      f"({', '.join(setup.candidates)}) on one World\n")
     diag = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
-                    setup.compiled.model.gravity, max_evaluations=args.max_evaluations,
+                    setup.compiled.model.gravity, has_drapery=setup.has_drapery,
+                    max_evaluations=args.max_evaluations,
                     log=lambda s: sys.stderr.write(s + "\n"))
     diag["scenario"], diag["measurement"] = str(args.scenario), str(args.measured)
     _write_json(out / "diagnosis.json", diag)
@@ -214,77 +256,98 @@ def cmd_diagnose(args) -> int:
 
 
 # ------------------------------------------------------------------ calibrate
-def parse_params(text: str, world) -> list[tuple[str, str, int | None]]:
-    """'effects.air_drag.cd,effects.body_force.acceleration.1' -> [(effect, param, component)]."""
-    out = []
-    for key in [k.strip() for k in text.split(",") if k.strip()]:
-        parts = key.split(".")
-        if len(parts) not in (3, 4) or parts[0] != "effects":
-            raise BadInput(f"--params: '{key}' is not an effect parameter; give effects.<effect>.<parameter> "
-                           f"(a vector component as effects.<effect>.<parameter>.<0|1|2>)")
-        try:
-            eff = world.effect(parts[1])
-        except KeyError:
-            raise BadInput(f"--params: no effect '{parts[1]}'; effects: "
-                           f"{', '.join(e.name for e in world.effects)}") from None
-        if parts[2] not in eff.params:
-            raise BadInput(f"--params: effect {parts[1]} has no parameter '{parts[2]}' "
-                           f"(it has {', '.join(eff.params)})")
-        prm = eff.params[parts[2]]
-        comp = None
-        if prm.size:
-            if len(parts) != 4 or parts[3] not in [str(i) for i in range(prm.size)]:
-                raise BadInput(f"--params: '{key}': {parts[2]} is a vector; name a component, e.g. {key}.0")
-            comp = int(parts[3])
-        elif len(parts) == 4:
-            raise BadInput(f"--params: '{key}': {parts[2]} is a scalar")
-        out.append((parts[1], parts[2], comp))
-    if not out:
+def parse_params(text: str, setup: Setup, bounds=()) -> list:
+    """--params (comma-separated keys) -> [FitKey]; BadInput naming the key that cannot be fitted."""
+    from tdem.measure.params import KeyError_, parse_bounds, resolve
+
+    try:
+        bmap = parse_bounds(bounds)
+        keys = [resolve(k, setup.scenario, setup.world, bmap) for k in text.split(",") if k.strip()]
+    except KeyError_ as exc:
+        raise BadInput(str(exc)) from None
+    if not keys:
         raise BadInput("--params names no parameter")
-    return out
+    if len({k.text for k in keys}) != len(keys):
+        raise BadInput(f"--params names a key twice: {text}")
+    return keys
+
+
+class Calibration:
+    """The trials of a calibration: effect keys are set on the World, scenario keys recompile the
+    scenario (with --set overrides) and hand its parameters to the same World."""
+
+    def __init__(self, setup: Setup, keys, overrides=()):
+        self.setup, self.keys, self.overrides = setup, keys, list(overrides)
+        self.base = {c: None for c in setup.candidates}
+        self.start = {k.effect: dict(setup.trials.baseline[k.effect][1]) for k in keys if k.kind == "effect"}
+        self._model_for = None
+
+    def settings(self, x) -> dict:
+        s = dict(self.base)
+        vals = {n: dict(v) for n, v in self.start.items()}
+        for k, v in zip(self.keys, x):
+            if k.kind != "effect":
+                continue
+            if k.component is None:
+                vals[k.effect][k.param] = float(v)
+            else:
+                vec = list(vals[k.effect][k.param])
+                vec[k.component] = float(v)
+                vals[k.effect][k.param] = tuple(vec)
+        s.update(vals)
+        return s
+
+    def scenario_overrides(self, x) -> list[str]:
+        return [f"{k.override}={float(v)!r}" for k, v in zip(self.keys, x) if k.kind == "scenario"]
+
+    def use(self, x) -> None:
+        """Give the World the model of the scenario keys' values x (nothing for effect keys)."""
+        import dsl
+
+        extra = self.scenario_overrides(x)
+        if not extra or extra == self._model_for:
+            return
+        compiled = dsl.compile(dsl.load(self.setup.scenario.file, overrides=self.overrides + extra))
+        try:
+            self.setup.trials.use_model(compiled.model, compiled.timestep, compiled.safety, tag=tuple(extra))
+        except ValueError as exc:
+            raise BadInput(f"--params: {exc}") from None
+        self._model_for = extra
+
+    def run(self, x, observers=()):
+        self.use(x)
+        return self.setup.trials.run(self.settings(x), observers=observers)
 
 
 def cmd_calibrate(args) -> int:
     from scipy.optimize import minimize, minimize_scalar
 
+    import dsl
     from tdem.comparison import estimate_offset, residuals, rmse
 
     setup = prepare(args.scenario, args.measured, args.set or (), plugins=args.plugin or (), candidates=True)
-    keys = parse_params(args.params, setup.world)
+    keys = parse_params(args.params, setup, args.bounds)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    trials = setup.trials
-    base_settings = {c: None for c in setup.candidates}
-    base = trials.run(base_settings)
+    cal = Calibration(setup, keys, args.set or ())
+    x_start = np.array([k.start for k in keys])
+    base = setup.trials.run(cal.base)
     offset = _offset(args, base, setup)
     rmse0 = rmse(residuals(base, setup.meas, setup.index, offset).reshape(-1, 3))
-    start = {}
-    for name, p, comp in keys:
-        vals = dict(trials.baseline[name][1])
-        start[name] = vals
-    lo = np.array([setup.world.effect(n).params[p].minimum for n, p, c in keys])
-    hi = np.array([setup.world.effect(n).params[p].maximum for n, p, c in keys])
-
-    def settings_of(x):
-        s = dict(base_settings)
-        vals = {n: dict(v) for n, v in start.items()}
-        for (n, p, c), v in zip(keys, x):
-            if c is None:
-                vals[n][p] = float(v)
-            else:
-                vec = list(vals[n][p])
-                vec[c] = float(v)
-                vals[n][p] = tuple(vec)
-        s.update(vals)
-        return s
-
+    lo = np.array([k.lower for k in keys])
+    hi = np.array([k.upper for k in keys])
     history = []
-    sys.stderr.write(f"tdem: calibrating {', '.join(f'{n}.{p}' + ('' if c is None else f'.{c}') for n, p, c in keys)}"
+    sys.stderr.write(f"tdem: calibrating {', '.join(f'{k.text} in [{k.lower:g}, {k.upper:g}]' for k in keys)}"
                      f"; start RMSE {rmse0:.4f} m\n")
 
     def cost(x):
         x = np.clip(np.atleast_1d(x), lo, hi)
-        track = trials.run(settings_of(x))
+        try:
+            track = cal.run(x)
+        except dsl.ScenarioError as exc:  # a value the scenario refuses counts as a failed trial
+            sys.stderr.write(f"  refused: {exc}\n")
+            history.append((x.tolist(), 1e3))
+            return 1e3
         tau = estimate_offset(track, setup.meas, setup.index) if args.time_offset == "auto" else offset
         r = residuals(track, setup.meas, setup.index, tau)
         e = rmse(r.reshape(-1, 3)) if track.status == "completed" and np.all(np.isfinite(r)) else 1e3
@@ -298,21 +361,23 @@ def cmd_calibrate(args) -> int:
         minimize_scalar(lambda v: cost([v]), bounds=(lo[0], hi[0]), method="bounded",
                         options={"xatol": 1e-3 * (hi[0] - lo[0]), "maxiter": args.max_evaluations})
     else:
-        x0 = np.clip([0.0 if lo_ < 0 < hi_ else lo_ + 0.05 * (hi_ - lo_) for lo_, hi_ in zip(lo, hi)], lo, hi)
-        minimize(cost, x0, method="Powell", bounds=list(zip(lo, hi)),
+        minimize(cost, x_start, method="Powell", bounds=list(zip(lo, hi)),
                  options={"maxfev": args.max_evaluations, "xtol": 1e-3, "ftol": 1e-5})
     best_x, best_e = min(history, key=lambda h: h[1])
-    best_settings = settings_of(best_x)
-    fitted = {f"effects.{n}.{p}" + ("" if c is None else f".{c}"): v for (n, p, c), v in zip(keys, best_x)}
+    fitted = {k.text: float(v) for k, v in zip(keys, best_x)}
     report = {"scenario": str(args.scenario), "measurement": str(args.measured), "time_offset": offset,
               "rmse_before": rmse0, "rmse_after": best_e, "rmse_cut": 1 - best_e / rmse0 if rmse0 else 0.0,
-              "fitted": fitted, "iterations": [{"x": h[0], "rmse": h[1]} for h in history]}
+              "fitted": fitted, "start": {k.text: k.start for k in keys},
+              "bounds": {k.text: [k.lower, k.upper] for k in keys},
+              "iterations": [{"x": h[0], "rmse": h[1]} for h in history]}
     _write_json(out / "calibration.json", report)
     _plot(history, rmse0, out / "calibration.png", list(fitted))
-    write_calibrated(setup.scenario, Path(args.scenario), best_settings, keys, out / "calibrated.yaml",
-                     args.set or ())
+    write_calibrated(setup.scenario, Path(args.scenario), cal.settings(best_x), keys, out / "calibrated.yaml",
+                     list(args.set or ()) + cal.scenario_overrides(best_x))
     if not args.no_recording:
-        _record(setup, out / "recording.rrd", best_settings, {"offset": offset, "series": [h[1] for h in history]})
+        cal.use(best_x)
+        _record(setup, out / "recording.rrd", cal.settings(best_x),
+                {"offset": offset, "series": [h[1] for h in history]})
     print(f"calibrated {', '.join(f'{k} = {v:.5g}' for k, v in fitted.items())}: position RMSE "
           f"{rmse0:.4f} -> {best_e:.4f} m ({report['rmse_cut']:.0%} less) in {len(history)} runs; wrote "
           f"{out}/calibration.json, calibration.png, calibrated.yaml"
@@ -362,9 +427,13 @@ def write_calibrated(scenario, path: Path, settings: dict, keys, out: Path, over
         return x
 
     data = absolute(dict(data))
+    effect_names = {k.effect for k in keys if k.kind == "effect"}
+    if not effect_names:
+        out.write_text(f"# calibrated by `tdem calibrate` from {path}\n" + yaml.safe_dump(data, sort_keys=False))
+        return
     effects = data.setdefault("effects", {}) or {}
     data["effects"] = effects
-    for name in {n for n, _, _ in keys}:
+    for name in effect_names:
         vals = settings[name]
         plugin = next((p for p in effects.get("plugins", []) or []
                        if p.get("name") == name or _plugin_name(base, p) == name), None)
@@ -423,7 +492,14 @@ def add_parsers(sub) -> None:
                            help="model runs per fitted effect (diagnose) or in all (calibrate)")
         if name == "calibrate":
             p.add_argument("--params", required=True,
-                           help="comma-separated effects.<effect>.<parameter>[.<component>] to fit")
+                           help="comma-separated keys to fit: effects.<effect>.<parameter>[.<component>] "
+                                "or any numeric scenario value in --set syntax (e.g. "
+                                "contacts.block-slope.damping.restitution, blocks[0].release.velocity[0])")
+            p.add_argument("--bounds", action="append", metavar="KEY=LO:HI",
+                           help="search range of a --params key (needed where the schema gives none)")
+        if name == "compare":
+            p.add_argument("--crossings", metavar="CSV",
+                           help="measured gauge crossings: gauge,body,t[,speed] (light barriers, radar)")
         if name != "diagnose":
             p.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
         p.set_defaults(func=lambda a, f=func: run_command(f, a))

@@ -1,0 +1,75 @@
+"""Give an existing World the parameters of another Model of the same geometry, so trials that
+change a scenario value (a friction angle, a restitution, a density, a release velocity, gravity)
+run on the World already compiled instead of compiling a new one.
+
+Only what a World copies from its Model into fields at construction is refreshed (masses,
+inertias, contact laws, local damping, gravity, the time step); the release state is read from
+``world.model`` by ``World.reset()``, which the caller runs next. A Model that differs in anything
+else (bodies, spheres, facets, wires, groups) is refused: those shape the neighbour search and the
+kernels, and need a new World.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tdem.timestep import critical_timestep
+from tdem.wires import node_wire_stiffness
+
+# arrays that fix the World's geometry and topology (sizes, neighbour search, wires)
+GEOMETRY = ("vertices", "facets", "facet_group", "body_group", "body_sphere_start", "body_sphere_count",
+            "sphere_body", "sphere_offset", "sphere_radius", "wire_nodes", "wire_rest_length",
+            "wire_curve", "wire_stiffness_factor", "curve_strain", "curve_force", "curve_points")
+# arrays copied into fields once, refreshed here
+PARAMETERS = ("body_mass", "body_principal_inertia", "group_local_damping", "gravity")
+
+
+def geometry_difference(a, b) -> str | None:
+    """The first geometry array in which Models a and b differ (None: same geometry)."""
+    if a.group_names != b.group_names or a.body_count != b.body_count:
+        return "the bodies or groups"
+    for name in GEOMETRY:
+        x, y = getattr(a, name, None), getattr(b, name, None)
+        if x is None and y is None:
+            continue
+        if x is None or y is None or np.shape(x) != np.shape(y) or not np.array_equal(x, y):
+            return name
+    if sorted(a.contact_laws) != sorted(b.contact_laws):
+        return "the set of contact pairs"
+    if not np.array_equal(a.body_fixed, b.body_fixed):
+        return "which bodies are fixed"
+    return None
+
+
+def load_parameters(world, model, timestep: float | None = None, safety: float = 0.2) -> None:
+    """Make `world` run `model` (same geometry as world.model, ValueError otherwise) exactly as a
+    fresh ``World(model, dt=timestep, safety=safety)`` would, after ``world.reset()``."""
+    what = geometry_difference(world.model, model)
+    if what is not None:
+        raise ValueError(f"the change alters {what}: it needs a new World (only material, contact, "
+                         f"damping, gravity and release values can be changed between trials)")
+    critical = critical_timestep(model, node_wire_stiffness(model))
+    dt = timestep if timestep is not None else safety * critical.dt
+    if not dt > 0 or not np.isfinite(dt):
+        raise ValueError(f"time step {dt} is not positive")
+    world.model = model
+    world.critical = critical
+    world.dt = float(dt)
+    world.dt_field[None] = world.dt
+    if model.body_count:
+        world.body_mass.from_numpy(model.body_mass)
+        world.body_inv_inertia.from_numpy(1.0 / model.body_principal_inertia)
+    # the same (G, G) tables World._allocate_laws fills
+    G = max(model.group_count, 1)
+    tables = {k: np.zeros((G, G)) for k in ("kn", "kt", "mu", "zeta")}
+    for (a, b), law in model.contact_laws.items():
+        for i, j in ((a, b), (b, a)):
+            tables["kn"][i, j] = law.normal_stiffness
+            tables["kt"][i, j] = law.tangential_stiffness
+            tables["mu"][i, j] = law.friction_coefficient
+            tables["zeta"][i, j] = law.damping_ratio
+    for name, arr in tables.items():
+        getattr(world, f"law_{name}").from_numpy(arr)
+    if model.group_count:
+        world.group_local_damping.from_numpy(model.group_local_damping)
+    world.gravity[None] = model.gravity.tolist()
