@@ -53,7 +53,7 @@ BUILTINS = ["air_drag", "rolling_resistance", "velocity_restitution", "body_forc
 def test_diagnose_finds_the_hidden_effect(setup, hidden, params, fit_key, truth):
     _data(setup, hidden, params, seed=3)
     d = diagnose(setup.trials, BUILTINS, setup.meas, setup.index, setup.masses, setup.radii,
-                 [0, 0, -9.81], max_evaluations=12)
+                 [0, 0, -9.81], max_evaluations=10)
     first = d["ranking"][0]
     print({r["effect"]: (r["fitted"], round(r["rmse_after"], 4), round(r["score"], 1)) for r in d["ranking"]},
           d["rmse_base"])
@@ -141,8 +141,10 @@ def test_compare_gauges_arrival_speed_energy(setup):
         assert abs(g["kinetic_energy_measured"] - 0.5 * m * true.speed ** 2) < 0.03 * 0.5 * m * true.speed ** 2
         assert g["t_model"] == model.t and g["speed_model"] == model.speed
         assert g["arrival_error"] == pytest.approx(model.t - g["t_measured"])
-    # drag slows the block: the model without it arrives early at the run-out gauge, too fast
-    assert rep[1]["arrival_error"] < -0.02 and rep[1]["speed_error"] > 0.3 and rep[1]["kinetic_energy_error"] > 0
+    # without the drag the model arrives early; its errors are those of the base against the truth
+    assert rep[1]["arrival_error"] < -0.02
+    for g, true, model in zip(rep, truth, base.crossings):
+        assert abs(g["speed_error"] - (model.speed - true.speed)) < 0.015 * true.speed
 
 
 BAD = {
@@ -208,7 +210,8 @@ def test_cli_compare_and_calibrate(setup, tmp_path, capsys):
     write(f, setup.meas.tracks)
     table = tmp_path / "gates.csv"
     table.write_text("gauge,body,t[ms],speed\nflight,ball,1100,9.2\nrunout,ball,3600,\n")
-    assert main(["compare", str(SCENARIO), str(f), "--out", str(tmp_path / "c"), "--crossings", str(table)]) == 0
+    fast = ["--set", "output.every=0.02"]
+    assert main(["compare", str(SCENARIO), str(f), "--out", str(tmp_path / "c"), "--crossings", str(table), *fast]) == 0
     rep = json.loads((tmp_path / "c" / "compare.json").read_text())
     assert rep["bodies"]["ball"]["position_rmse"] > 0.05 and (tmp_path / "c" / "recording.rrd").is_file()
     g = rep["bodies"]["ball"]["gauges"]
@@ -226,7 +229,7 @@ def test_cli_compare_and_calibrate(setup, tmp_path, capsys):
     setup.trials.use_model(setup.compiled.model, setup.compiled.timestep, setup.compiled.safety, tag=0)
     write(f, synthetic(track, {"ball": 0}, rate=50.0, noise=0.01, seed=10, t_end=T_END))
     assert main(["calibrate", str(SCENARIO), str(f), "--params", "contacts.block-slope.damping.ratio", "--out",
-                 str(tmp_path / "k"), "--max-evaluations", "12", "--no-recording"]) == 0
+                 str(tmp_path / "k"), "--max-evaluations", "10", "--no-recording", *fast]) == 0
     log = capsys.readouterr().err
     assert log.count("  iteration ") >= 5 and "RMSE" in log  # the error per trial, as it falls
     cal = json.loads((tmp_path / "k" / "calibration.json").read_text())

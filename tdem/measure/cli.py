@@ -42,8 +42,21 @@ class Setup:
         return self.compiled.drapery is not None
 
 
+class _EffectsOnly:
+    """What --params needs of the World, before it is built: its effects by name."""
+
+    def __init__(self, effects):
+        self.effects = effects
+
+    def effect(self, name):
+        for e in self.effects:
+            if e.name == name:
+                return e
+        raise KeyError(name)
+
+
 def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: bool = False,
-            crossings_path=None) -> Setup:
+            crossings_path=None, params=None) -> Setup:
     """Load the scenario (its effects on), the candidate effects (off), one World for all trials
     (a drapery is installed again after every reset), the measurement and optionally a measured
     gauge-crossing table. Raises dsl.ScenarioError or BadInput."""
@@ -91,6 +104,9 @@ def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: 
                        f"--set duration={np.ceil(meas.t_max + 0.5):g}")
     for w in meas.warnings:
         sys.stderr.write(f"tdem: warning: {w}\n")
+    if params is not None:  # --params / --bounds of calibrate, checked before the World is built
+        parse_params(params[0], Setup(scenario, compiled, _EffectsOnly(effects), None, meas, {}, cand, {}, {}),
+                     params[1])
     # the World (kernel compilation, seconds) only once the inputs are known to be good
     from tdem.world import World
 
@@ -325,7 +341,8 @@ def cmd_calibrate(args) -> int:
     import dsl
     from tdem.comparison import estimate_offset, residuals, rmse
 
-    setup = prepare(args.scenario, args.measured, args.set or (), plugins=args.plugin or (), candidates=True)
+    setup = prepare(args.scenario, args.measured, args.set or (), plugins=args.plugin or (), candidates=True,
+                    params=(args.params, args.bounds))
     keys = parse_params(args.params, setup, args.bounds)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
