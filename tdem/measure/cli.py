@@ -274,11 +274,12 @@ def cmd_diagnose(args) -> int:
 # ------------------------------------------------------------------ calibrate
 def parse_params(text: str, setup: Setup, bounds=()) -> list:
     """--params (comma-separated keys) -> [FitKey]; BadInput naming the key that cannot be fitted."""
+    from dsl.schema import SCENARIO
     from tdem.measure.params import KeyError_, parse_bounds, resolve
 
     try:
         bmap = parse_bounds(bounds)
-        keys = [resolve(k, setup.scenario, setup.world, bmap) for k in text.split(",") if k.strip()]
+        keys = [resolve(k, setup.scenario, setup.world, bmap, SCENARIO) for k in text.split(",") if k.strip()]
     except KeyError_ as exc:
         raise BadInput(str(exc)) from None
     if not keys:

@@ -66,25 +66,29 @@ def parse_bounds(items) -> dict[str, tuple[float, float]]:
     return out
 
 
-def _schema_bounds(path, tree):
+def _schema_bounds(path, tree, schema):
     """(lo, hi, lo_exclusive, hi_exclusive) of the schema Value at path (None where unbounded), or
-    None when the schema has no such key."""
-    from dsl.schema import SCENARIO, ListOf, MapOf, Section, Tagged, Value
+    None when the schema has no such key. schema: dsl.schema.SCENARIO (passed in: the engine
+    package does not import dsl; its nodes are read by their attributes)."""
+    def kind(n):
+        return ("tagged" if hasattr(n, "variants") else "section" if hasattr(n, "one_of") else
+                "map" if hasattr(n, "name_doc") else "list" if hasattr(n, "min_items") else
+                "value" if hasattr(n, "exclusive_minimum") else None)
 
-    node, cur = SCENARIO, tree
+    node, cur = schema, tree
     for part in path:
-        if isinstance(node, Tagged):
+        if kind(node) == "tagged":
             variant = cur.get(node.tag) if isinstance(cur, dict) else None
             node = node.variants.get(variant)
             if node is None:
                 return None
-        if isinstance(node, Section):
+        if kind(node) == "section":
             node = node.keys.get(part) if isinstance(part, str) else None
-        elif isinstance(node, MapOf):
+        elif kind(node) == "map":
             node = node.item
-        elif isinstance(node, ListOf):
+        elif kind(node) == "list":
             node = node.item if isinstance(part, int) else None
-        elif isinstance(node, Value):
+        elif kind(node) == "value":
             # a component of a vector: the schema bounds scalars only
             return (None, None, False, False) if node.shape and isinstance(part, int) else None
         else:
@@ -92,9 +96,7 @@ def _schema_bounds(path, tree):
         if node is None:
             return None
         cur = cur[part] if isinstance(cur, (dict, list)) and _has(cur, part) else None
-    if isinstance(node, Tagged):
-        return None
-    if not isinstance(node, Value) or node.kind not in ("number", "integer"):
+    if kind(node) != "value" or node.kind not in ("number", "integer"):
         return None
     if node.shape:
         return None
@@ -108,7 +110,7 @@ def _has(cur, part) -> bool:
                                                        and 0 <= part < len(cur))
 
 
-def resolve(text: str, scenario, world, bounds: dict) -> FitKey:
+def resolve(text: str, scenario, world, bounds: dict, schema) -> FitKey:
     """The FitKey of one --params entry; KeyError_ with a one-line reason if it cannot be fitted."""
     parts = normalise(text)
     if parts[0] == "effects" and len(parts) in (3, 4) and parts[1] != "plugins":
@@ -135,7 +137,7 @@ def resolve(text: str, scenario, world, bounds: dict) -> FitKey:
         raise KeyError_(f"--params: '{text}' is not a number (it is {what}); name a numeric value"
                         + (f", e.g. {shown}.0" if isinstance(cur, list) and cur and
                            isinstance(cur[0], (int, float)) else ""))
-    sb = _schema_bounds(tuple(path), scenario.tree) or (None, None, False, False)
+    sb = _schema_bounds(tuple(path), scenario.tree, schema) or (None, None, False, False)
     lo, hi, lo_ex, hi_ex = sb
     if shown in bounds:
         ulo, uhi = bounds[shown]
