@@ -90,6 +90,24 @@ def test_impacts_are_events_at_their_start_time(tmp_path):
     assert [r[2][0] for r in s_out] == [pytest.approx(2.5)]
 
 
+def test_slow_impacts_get_no_label_in_the_3d_view(tmp_path):
+    """A block rolling out makes many slow impacts: they keep their marker, event line and plot point
+    but carry an empty label, so the labels of the real impacts are not buried under them."""
+    path = tmp_path / "slow.rrd"
+    with Recording(path, tiny_model(), dt=DT, impact_label_speed=2.0) as rec:
+        rec.log_static()
+        _linear_samples(rec, n=3)
+        impacts = np.zeros((2, 18))
+        impacts[0, :12] = [0, 0.011, 0.012, 0.5, 0.2, 1.0, 0, 0, -1.9, 0, 0, 1.0]  # 1.9 m/s: no label
+        impacts[1, :12] = [0, 0.015, 0.016, 0.6, 0.2, 1.0, 0, 0, -2.1, 0, 0, 1.0]  # 2.1 m/s: labelled
+        rec.log_impacts(impacts)
+    ents, _ = _read(path)
+    labels = [r[2][0] for r in _rows(ents["/world/impacts"], "Points3D:labels")]
+    assert labels == ["", "ball: 2.10 -> 1.00 m/s"]
+    assert len(_rows(ents["/events/impacts"], "TextLog:text")) == 2
+    assert len(_rows(ents["/plots/impacts/ball/speed_in"], "Scalars:scalars")) == 2
+
+
 def _drapery_grid():
     """A 3 x 2 node grid (x = 0, 1, 2; y = 0, 1) with 7 wires; nodes 0 and 1 are the anchors."""
     nodes = np.array([[x, y, 5.0] for x in (0.0, 1.0, 2.0) for y in (0.0, 1.0)])
@@ -134,7 +152,7 @@ def test_drapery_wires_coloured_by_tension_with_breaks_and_anchor_forces(tmp_pat
     brk = _rows(ents["/world/drapery/broken"], "LineStrips3D:strips")
     assert [len(r[2]) for r in brk] == [0, 0, 1]
     np.testing.assert_allclose(np.array(brk[2][2][0]), frames[3][1][wires[4]], atol=1e-6)
-    # the tension colour ramp runs from dark blue (slack) to dark red (rupture), clipped beyond
+    # the tension colour ramp runs from blue (slack) to red (rupture), clipped beyond
     c = tension_colors([0.0, 0.5, 1.0, 2.0])
     assert c[0, 2] > c[0, 0] and c[2, 0] > c[2, 2] and np.array_equal(c[2], c[3])
     # anchors and their force arrows (1 mm per N)
@@ -270,6 +288,106 @@ def test_blueprint_opens_on_the_3d_view_beside_the_plots(tmp_path):
     assert views["wire tension / rupture [-]"] == ("TimeSeries", "/plots/drapery")
     assert views["gauge crossings [m/s]"] == ("TimeSeries", "/plots/gauges")
     assert views["error |measured - model| [m]"] == ("TimeSeries", "/plots/error")
+
+
+def blueprint_parts(path):
+    """{entity path: {component column: first value}} of the blueprint store, and a nested
+    (kind, [children]) layout tree whose leaves are view display names."""
+    reader = rr_chunk.RrdReader(path)
+    (bp,) = reader.blueprints()
+    parts: dict[str, dict] = {}
+    for chunk in reader.stream(store=bp):
+        b = chunk.to_record_batch()
+        for name in b.schema.names:
+            value = b.column(name).to_pylist()[0]
+            if ":" in name and value is not None:
+                parts.setdefault(chunk.entity_path, {})[name] = value
+
+    def tree(ent):
+        p = parts[ent]
+        if "ViewBlueprint:display_name" in p:
+            return p["ViewBlueprint:display_name"][0]
+        kind = {1: "tabs", 2: "horizontal", 3: "vertical"}[p["ContainerBlueprint:container_kind"][0]]
+        return kind, [tree("/" + c) for c in p["ContainerBlueprint:contents"]]
+
+    roots = [e for e, p in parts.items() if "ContainerBlueprint:contents" in p
+             and not any(e[1:] in q.get("ContainerBlueprint:contents", []) for q in parts.values())]
+    assert len(roots) == 1
+    return parts, tree(roots[0])
+
+
+def test_blueprint_panels_time_and_camera(tmp_path):
+    """The layout the viewer opens on: the 3-D view beside two tab groups (per-block plots, then
+    whole-run plots, the drapery's first when there is one) over the event log; the time panel on
+    sim_time at real-time speed; the side panels collapsed; the camera on the scene's centre."""
+    model = tiny_model()
+    far = np.array([500_000.0, 6_000_000.0, 300.0])
+    plain, drapery, shifted = tmp_path / "plain.rrd", tmp_path / "drapery.rrd", tmp_path / "shifted.rrd"
+    for path, flags in ((plain, {}), (drapery, dict(drapery=True, comparison=True)), (shifted, {})):
+        if path == shifted:
+            model = tiny_model()
+            model.body_position = model.body_position + far
+            model.vertices = model.vertices + far
+            flags = dict(origin=far)
+        with Recording(path, model, **flags) as rec:
+            rec.log_static()
+    parts, layout = blueprint_parts(plain)
+    assert layout == ("horizontal", [
+        "world",
+        ("vertical", [("tabs", ["speed [m/s]", "height [m]", "kinetic energy [J]", "impacts [m/s]"]),
+                      ("tabs", ["energy balance [J]", "energy drift [J]"]),
+                      "events"])])
+    collapsed = 2  # rerun.blueprint.components.PanelState: 1 hidden, 2 collapsed, 3 expanded
+    assert parts["/time_panel"]["TimePanelBlueprint:timeline"] == ["sim_time"]
+    assert parts["/time_panel"]["TimePanelBlueprint:playback_speed"] == [1.0]
+    assert parts["/time_panel"]["TimePanelBlueprint:state"] == [collapsed]
+    assert parts["/blueprint_panel"]["PanelBlueprint:state"] == [collapsed]
+    assert parts["/selection_panel"]["PanelBlueprint:state"] == [collapsed]
+    _, layout = blueprint_parts(drapery)
+    whole_run = layout[1][1][1][1]
+    assert whole_run == ("tabs", ["error |measured - model| [m]", "wire tension / rupture [-]",
+                                  "anchor forces [N]", "energy balance [J]", "energy drift [J]"])
+    # camera: aimed at the centre of the slope and the bodies, from outside them, downslope (+x),
+    # on the -y flank and above; in the logged frame (relative to ``origin``) when it is shifted
+    pts = np.vstack([tiny_model().vertices, tiny_model().body_position])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    for path in (plain, shifted):
+        parts, _ = blueprint_parts(path)
+        (eye,) = [p for e, p in parts.items() if e.endswith("/EyeControls3D")]
+        target = np.array(eye["EyeControls3D:look_target"][0])
+        position = np.array(eye["EyeControls3D:position"][0])
+        np.testing.assert_allclose(target, 0.5 * (lo + hi), atol=1e-3)
+        offset = position - target
+        assert np.linalg.norm(offset) > 0.5 * np.linalg.norm(hi - lo)
+        assert offset[0] > 0 and offset[1] < 0 and offset[2] > 0
+        assert eye["EyeControls3D:eye_up"][0] == pytest.approx([0.0, 0.0, 1.0])
+
+
+def test_plot_colours_follow_the_bodies_and_energy_terms_differ(tmp_path):
+    path = tmp_path / "styles.rrd"
+    with Recording(path, tiny_model(), dt=DT) as rec:
+        rec.log_static()
+        model = rec.model
+        q = np.tile([1.0, 0, 0, 0], (2, 1))
+        energy = {"kinetic": 1.0, "potential": 2.0, "elastic": 0.0, "friction_work": 0.1,
+                  "damping_work": 0.2, "total": 3.3, "mystery_term": 0.0}
+        rec.log_sample(0.0, 0, model.body_position, q, np.zeros((2, 3)), np.zeros((2, 3)), energy)
+    ents, _ = _read(path)
+    sphere_color = {body: _rows(ents[f"/world/bodies/{body}/spheres"], "Points3D:colors")[0][2][0]
+                    for body in ("ball", "rock\\ 1")}
+    assert sphere_color["ball"] != sphere_color["rock\\ 1"]
+    for body, color in sphere_color.items():
+        for plot in ("speed", "height"):
+            (row,) = _rows(ents[f"/plots/{plot}/{body}"], "SeriesLines:colors")
+            assert row[2] == [color]
+        (total,) = _rows(ents[f"/plots/kinetic_energy/{body}/total"], "SeriesLines:colors")
+        assert total[2] == [color]
+    colors = {term: _rows(ents[f"/plots/energy/{term}"], "SeriesLines:colors")[0][2][0] for term in energy}
+    assert len(set(colors.values())) == len(energy)  # one colour per term, unknown terms included
+    (width,) = _rows(ents["/plots/energy/total"], "SeriesLines:widths")
+    assert width[2][0] == max(_rows(ents[f"/plots/energy/{t}"], "SeriesLines:widths")[0][2][0] for t in energy)
+    # the world is z-up (gravity along -z): the 3-D view orbits about z
+    assert "ViewCoordinates:xyz" in ents["/world"][0][1].schema.names
 
 
 def test_recording_observer_draws_wire_nodes_as_drapery(tmp_path):

@@ -70,7 +70,7 @@ import rerun.blueprint as rrb
 if TYPE_CHECKING:  # the model is plain numpy; no import of the engine at run time
     from tdem.model import Model
 
-__all__ = ["Recording", "default_blueprint", "body_entity", "quat_wxyz_to_xyzw", "tension_colors",
+__all__ = ["Recording", "default_blueprint", "default_camera", "body_entity", "quat_wxyz_to_xyzw", "tension_colors",
            "gauge_drawing", "HISTORY_ENTITIES"]
 
 _PALETTE = np.array(
@@ -85,15 +85,25 @@ _SLOPE_PALETTE = np.array(
     [[150, 140, 125], [120, 150, 110], [175, 155, 110], [130, 130, 150], [165, 120, 100], [110, 140, 150]],
     dtype=np.uint8,
 )
+_TRAIL_RADIUS = rr.Radius.ui_points(1.5)  # negative: a width in UI points, whatever the zoom
 _BROKEN_COLOR = np.array([255, 0, 40, 255], dtype=np.uint8)
 _UNKNOWN_COLOR = np.array([160, 160, 160, 255], dtype=np.uint8)
 _ANCHOR_COLOR = np.array([40, 40, 40, 255], dtype=np.uint8)
 _MEASURED_COLOR = np.array([255, 255, 255, 255], dtype=np.uint8)
 _RESIDUAL_COLOR = np.array([255, 60, 200, 255], dtype=np.uint8)
 _GAUGE_COLOR = np.array([0, 200, 255, 255], dtype=np.uint8)
-# Tension ratio colour ramp (0 = slack ... 1 = rupture): dark blue, blue, green, amber, dark red.
+# Tension ratio colour ramp (0 = slack ... 1 = rupture): blue, cyan, green, amber, red. Slack wires
+# stay a light blue so that the mesh reads against the viewer's dark background and the grey rock.
 _RAMP_X = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
-_RAMP_RGB = np.array([[48, 18, 59], [70, 134, 251], [27, 229, 181], [251, 185, 56], [150, 10, 5]], dtype=float)
+_RAMP_RGB = np.array([[80, 130, 255], [40, 200, 240], [60, 225, 110], [250, 190, 40], [210, 25, 20]], dtype=float)
+# Energy balance terms: one distinct colour each (the viewer's automatic ones are all blue-violet);
+# the total, which must stay flat, is the thick white line. Other terms get the body palette.
+_ENERGY_STYLE = {
+    "total": ([235, 235, 235], 3.0), "kinetic": ([230, 159, 0], 2.0), "translational": ([240, 228, 66], 1.0),
+    "rotational": ([213, 94, 0], 1.0), "potential": ([86, 180, 233], 2.0), "elastic": ([0, 158, 115], 1.5),
+    "friction_work": ([204, 121, 167], 1.5), "damping_work": ([170, 68, 153], 1.5),
+    "plastic_work": ([120, 120, 120], 1.5), "effect_work": ([68, 170, 153], 1.5),
+}
 
 # Entities whose whole history up to the time cursor is drawn in the 3-D view (not just the latest).
 HISTORY_ENTITIES = ("/world/trails", "/world/impacts", "/world/impacts/incoming", "/world/impacts/outgoing",
@@ -147,10 +157,29 @@ def _vertex_normals(vertices: np.ndarray, facets: np.ndarray) -> np.ndarray:
     return vn.astype(np.float32)
 
 
+def default_camera(lo: np.ndarray, hi: np.ndarray, up: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Eye position and look target [m] (logged frame) that show the box [lo, hi] whole: from the
+    downslope side (+x, where a highwall's face and its drapery face), a little to its -y flank and
+    above, so the face, the run-out and the profile of the trajectories are all in sight."""
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    up = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, dtype=np.float64)
+    target = 0.5 * (lo + hi)
+    size = float(np.linalg.norm(hi - lo))
+    d = np.array([0.75, -1.0, 0.0]) + 0.5 * up  # horizontal part, then raised along up
+    d /= np.linalg.norm(d)
+    return target + 0.85 * max(size, 1.0) * d, target
+
+
 def default_blueprint(application_id: str | None = None, *, drapery: bool = False, gauges: bool = False,
-                      comparison: bool = False) -> rrb.Blueprint:
-    """The 3-D view of ``world`` beside tabs of time-series plots (energy balance first) above the
-    event log. The drapery, gauge and comparison tabs are added when asked for."""
+                      comparison: bool = False, bounds: tuple[np.ndarray, np.ndarray] | None = None,
+                      up: np.ndarray | None = None) -> rrb.Blueprint:
+    """The 3-D view of ``world`` beside the plots: above, the per-block tabs (speed first, height,
+    kinetic energy, impacts); below, the whole-run tabs (the drapery's wire tension and anchor
+    forces first when there is a drapery, the measured-vs-model error first when comparing, then
+    the energy balance and its drift); the event log at the bottom. The time panel opens on
+    ``sim_time`` (played back in real time), collapsed to its timeline bar; the blueprint and
+    selection panels start collapsed so the views get the window. ``bounds`` (lo, hi) [m, logged
+    frame] aims the 3-D camera (:func:`default_camera`); ``up`` is the world's up direction."""
 
     def history() -> rrb.VisibleTimeRanges:
         return rrb.VisibleTimeRanges(
@@ -161,35 +190,46 @@ def default_blueprint(application_id: str | None = None, *, drapery: bool = Fals
             ]
         )
 
-    tabs = [
-        rrb.TimeSeriesView(name="energy balance [J]", origin="/plots/energy"),
-        rrb.TimeSeriesView(name="energy drift [J]", origin="/plots/energy_drift"),
+    per_block = [
         rrb.TimeSeriesView(name="speed [m/s]", origin="/plots/speed"),
-        rrb.TimeSeriesView(name="kinetic energy [J]", origin="/plots/kinetic_energy"),
         rrb.TimeSeriesView(name="height [m]", origin="/plots/height"),
+        rrb.TimeSeriesView(name="kinetic energy [J]", origin="/plots/kinetic_energy"),
         rrb.TimeSeriesView(name="impacts [m/s]", origin="/plots/impacts"),
     ]
+    if gauges:
+        per_block.append(rrb.TimeSeriesView(name="gauge crossings [m/s]", origin="/plots/gauges"))
+    whole_run = []
+    if comparison:
+        whole_run.append(rrb.TimeSeriesView(name="error |measured - model| [m]", origin="/plots/error"))
     if drapery:
-        tabs += [
+        whole_run += [
             rrb.TimeSeriesView(name="wire tension / rupture [-]", origin="/plots/drapery"),
             rrb.TimeSeriesView(name="anchor forces [N]", origin="/plots/anchor_forces"),
         ]
-    if gauges:
-        tabs.append(rrb.TimeSeriesView(name="gauge crossings [m/s]", origin="/plots/gauges"))
-    if comparison:
-        tabs.append(rrb.TimeSeriesView(name="error |measured - model| [m]", origin="/plots/error"))
+    whole_run += [
+        rrb.TimeSeriesView(name="energy balance [J]", origin="/plots/energy"),
+        rrb.TimeSeriesView(name="energy drift [J]", origin="/plots/energy_drift"),
+    ]
+    eye = None
+    if bounds is not None:
+        position, target = default_camera(bounds[0], bounds[1], up)
+        eye = rrb.EyeControls3D(position=position.tolist(), look_target=target.tolist(),
+                                eye_up=(np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up)).tolist())
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="world", origin="/world",
+            rrb.Spatial3DView(name="world", origin="/world", eye_controls=eye,
                               overrides={e: history() for e in HISTORY_ENTITIES}),
             rrb.Vertical(
-                rrb.Tabs(*tabs),
+                rrb.Tabs(*per_block),
+                rrb.Tabs(*whole_run),
                 rrb.TextLogView(name="events", origin="/events"),
-                row_shares=[3, 1],
+                row_shares=[2, 2, 1],
             ),
             column_shares=[3, 2],
         ),
-        collapse_panels=False,
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline="sim_time", playback_speed=1.0),
     )
 
 
@@ -262,6 +302,9 @@ class Recording:
     drapery_every: least simulated time [s] between two drapery geometry frames (0: every call).
     anchor_arrow_scale: length of the anchor force arrows [m per N] (default 1 m per 10 kN).
     arrow_seconds: the impact velocity arrows are the velocity times this [s].
+    impact_label_speed: impacts slower than this [m/s] (a block rolling out at the toe makes dozens)
+        get a marker, arrows, a line in the event log and their plot points, but no label in the 3-D
+        view, where their labels would pile up on top of each other.
     bodies: indices of the bodies drawn and plotted per sample (default: all); leave out the drapery's
         node bodies, which :meth:`log_drapery` draws as wires.
     """
@@ -285,6 +328,7 @@ class Recording:
         drapery_every: float = 0.05,
         anchor_arrow_scale: float = 1e-4,
         arrow_seconds: float = 0.1,
+        impact_label_speed: float = 2.0,
         bodies: Sequence[int] | None = None,
     ) -> None:
         self.path = Path(path)
@@ -296,15 +340,19 @@ class Recording:
         self.drapery_every = max(0.0, float(drapery_every))
         self.anchor_arrow_scale = float(anchor_arrow_scale)
         self.arrow_seconds = float(arrow_seconds)
+        self.impact_label_speed = float(impact_label_speed)
         self._closed = False
 
         self.stream = rr.RecordingStream(application_id, recording_id=recording_id)
         # Only the simulation's own timelines; wall-clock log_time would be noise here.
         self.stream.set_log_time_enabled(False)
-        bp = default_blueprint(application_id, drapery=drapery, gauges=gauges, comparison=comparison)
-        self.stream.save(str(self.path), default_blueprint=bp if blueprint else None)
-
         self.origin = np.zeros(3) if origin is None else np.asarray(origin, dtype=np.float64).reshape(3)
+        g = np.asarray(model.gravity, dtype=np.float64)
+        gn = float(np.linalg.norm(g))
+        self._up = -g / gn if gn > 0 else np.array([0.0, 0.0, 1.0])
+        bp = default_blueprint(application_id, drapery=drapery, gauges=gauges, comparison=comparison,
+                               bounds=self._scene_bounds(), up=self._up)
+        self.stream.save(str(self.path), default_blueprint=bp if blueprint else None)
         if origin is not None:
             self.stream.send_property("tdem", rr.AnyValues(world_origin=self.origin.tolist()))
 
@@ -320,16 +368,13 @@ class Recording:
         self._names = [str(n) for n in model.body_names]
         self._entities = [body_entity(self._names[b]) for b in range(B)]
         self._colors = _PALETTE[np.arange(B) % len(_PALETTE)]
+        self._trail_colors = np.column_stack([self._colors, np.full(B, 170, np.uint8)])
         # Spheres of the bodies drawn as a point cloud.
         if self._unposed.size:
             mask = np.isin(np.asarray(model.sphere_body), self._unposed)
             self._particle_spheres = np.flatnonzero(mask)
         else:
             self._particle_spheres = np.zeros(0, dtype=np.int64)
-
-        g = np.asarray(model.gravity, dtype=np.float64)
-        gn = float(np.linalg.norm(g))
-        self._up = -g / gn if gn > 0 else np.array([0.0, 0.0, 1.0])
 
         self._prev_position: np.ndarray | None = None
         self._first_sample: tuple[float, int] | None = None
@@ -344,6 +389,7 @@ class Recording:
         self._prev_broken: np.ndarray | None = None
         self._drapery_plot: dict[str, list] = {"t": [], "step": [], "max": [], "broken": [], "fmax": [], "f": []}
         self._anchor_names_sent = False
+        self._energy_styled: set[str] = set()
         self._reset_buffers()
 
     # ------------------------------------------------------------------ context manager
@@ -358,6 +404,8 @@ class Recording:
         """Log the slope (one mesh per facet group) and each posed body's spheres (body frame), once."""
         m = self.model
         rec = self.stream
+        if abs(float(self._up[2]) - 1.0) < 1e-9:  # z up (gravity along -z): the 3-D view's grid and orbit
+            rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         if m.facet_count:
             verts = np.asarray(m.vertices, dtype=np.float64)
             facets = np.asarray(m.facets, dtype=np.int64)
@@ -401,8 +449,15 @@ class Recording:
                 ),
                 static=True,
             )
-        for b in self._posed:  # impact markers: one marker style per body's impact plots
+        for b in self._posed:  # plots in the body's colour; impact markers: one shape per direction
             name = _part(self._names[b])
+            color, label = self._colors[b], self._names[b]
+            rec.log(f"plots/speed/{name}", rr.SeriesLines(colors=color, widths=1.5, names=label), static=True)
+            rec.log(f"plots/height/{name}", rr.SeriesLines(colors=color, widths=1.5, names=label), static=True)
+            for term, width, shade in (("total", 2.0, 1.0), ("translational", 1.0, 0.8), ("rotational", 1.0, 0.55)):
+                rec.log(f"plots/kinetic_energy/{name}/{term}",
+                        rr.SeriesLines(colors=np.round(color * shade).astype(np.uint8), widths=width,
+                                       names=f"{label} {term}"), static=True)
             for which, shape in (("speed_in", "down"), ("speed_out", "up")):
                 rec.log(f"plots/impacts/{name}/{which}",
                         rr.SeriesPoints(colors=self._colors[b], markers=shape, marker_sizes=4.0,
@@ -529,7 +584,8 @@ class Recording:
         v_in, v_out = rows[:, 6:9], rows[:, 9:12]
         s_in, s_out = np.linalg.norm(v_in, axis=1), np.linalg.norm(v_out, axis=1)
         names = [self._names[b] if 0 <= b < len(self._names) else str(b) for b in body]
-        labels = [f"{n}: {a:.2f} -> {c:.2f} m/s" for n, a, c in zip(names, s_in, s_out)]
+        labels = [f"{n}: {a:.2f} -> {c:.2f} m/s" if a >= self.impact_label_speed else ""
+                  for n, a, c in zip(names, s_in, s_out)]
         colors = self._colors[np.clip(body, 0, len(self._colors) - 1)] if len(self._colors) else None
         idx = self._event_indexes(t0)
         rec = self.stream
@@ -662,6 +718,17 @@ class Recording:
             dp[key] = []
 
     # ------------------------------------------------------------------ gauges
+    def _scene_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) [m, logged frame] of the slope's vertices and the bodies' initial positions."""
+        m = self.model
+        pts = [np.asarray(m.body_position, dtype=np.float64).reshape(-1, 3)]
+        if m.facet_count:
+            pts.append(np.asarray(m.vertices, dtype=np.float64).reshape(-1, 3))
+        pts = np.vstack(pts) - self.origin
+        if pts.size == 0:
+            return -np.ones(3), np.ones(3)
+        return pts.min(axis=0), pts.max(axis=0)
+
     def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
         m = self.model
         pts = np.asarray(m.vertices) if m.facet_count else np.asarray(m.body_position).reshape(-1, 3)
@@ -867,15 +934,21 @@ class Recording:
             rows = np.array([i for i, seg in enumerate(self._trail) if seg is not None], dtype=np.int64)
             if rows.size:
                 segs = np.concatenate([self._trail[i] for i in rows])  # (rows*P, 2, 3)
-                colors = np.tile(self._colors[P], (rows.size, 1))
+                colors = np.tile(self._trail_colors[P], (rows.size, 1))
                 rec.send_columns(
                     "world/trails",
                     indexes=self._indexes(rows),
-                    columns=rr.LineStrips3D.columns(strips=segs.astype(np.float32), colors=colors).partition(
+                    columns=rr.LineStrips3D.columns(strips=segs.astype(np.float32), colors=colors,
+                                                    radii=np.full(len(segs), _TRAIL_RADIUS, np.float32)).partition(
                         [P.size] * rows.size
                     ),
                 )
         for term, (rows, vals) in self._energy.items():
+            if term not in self._energy_styled:
+                self._energy_styled.add(term)
+                color, width = _ENERGY_STYLE.get(term, (_PALETTE[len(self._energy_styled) % len(_PALETTE)], 1.5))
+                rec.log(f"plots/energy/{_part(term)}", rr.SeriesLines(colors=[color], widths=width, names=term),
+                        static=True)
             rec.send_columns(
                 f"plots/energy/{_part(term)}",
                 indexes=self._indexes(np.asarray(rows, dtype=np.int64)),

@@ -1,0 +1,184 @@
+"""Open a recording in the real Rerun viewer, headless, time how long it takes to load, and take
+screenshots at a few simulated times (the check that a recording opens on a useful layout).
+
+    python benchmarks/viewer_check.py OUT_DIR_OR_RRD [--shots DIR] [--times 0.5,end] [--size 1600x900]
+
+No screen or GPU is needed: the viewer of the rerun-sdk wheel runs with ``--headless`` (an offscreen
+egui harness) on Mesa's software Vulkan driver (lavapipe). This script installs nothing; on Debian 12
+the driver comes from
+
+    apt-get install -y mesa-vulkan-drivers libvulkan1
+
+(``WGPU_BACKEND=vulkan`` is set for the viewer unless already set; Mesa's GL driver does not work:
+the viewer needs R32Float render targets that llvmpipe's GL lacks.)
+
+What it measures, from the moment the viewer is asked to open the file (``ViewerClient.open``):
+
+- ``index``: the viewer lists the recording with its timelines (the chunk index is in);
+- ``loaded``: the picture at the last sampled time is stable, i.e. two screenshots in a row of the
+  3-D view and of the first plot are identical (the viewer fetches the chunks on demand, so the
+  picture keeps changing until the data it shows is in). Screenshots under software rendering take
+  about a second each, so this is an upper bound with about that resolution.
+
+Then it moves the time cursor (``sim_time``) to each of ``--times`` (seconds, or ``end``), pauses,
+and saves a full-window screenshot per time as ``DIR/<stem>_t<time>.png``. It prints the views of
+the blueprint the viewer shows (class, name, origin) with any errors they report, and a JSON line
+``VIEWER_CHECK {...}`` with the numbers. Exit status 1 when a view reports an error or the file
+does not load within ``--timeout`` seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _rrd_path(arg: str) -> Path:
+    p = Path(arg)
+    return p / "recording.rrd" if p.is_dir() else p
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("recording", help="a tdem output folder or an .rrd file")
+    ap.add_argument("--shots", default="viewer_shots", help="folder for the screenshots")
+    ap.add_argument("--times", default="0.5,end",
+                    help="comma-separated simulated times [s] (or 'end') to screenshot")
+    ap.add_argument("--size", default="1600x900", help="viewer window size in points")
+    ap.add_argument("--max-size", type=int, default=1600, help="longest side of a saved screenshot [px]")
+    ap.add_argument("--timeout", type=float, default=180.0, help="give up loading after this [s]")
+    ap.add_argument("--interval", type=float, default=0.5, help="pause between stability screenshots [s]")
+    args = ap.parse_args(argv)
+
+    from rerun.experimental import ViewerClient
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from viz.viewer import rerun_executable
+
+    rrd = _rrd_path(args.recording).resolve()
+    if not rrd.is_file():
+        sys.stderr.write(f"viewer_check: {rrd}: no such recording\n")
+        return 2
+    shots = Path(args.shots)
+    shots.mkdir(parents=True, exist_ok=True)
+    stem = rrd.parent.name if rrd.name == "recording.rrd" else rrd.stem
+
+    port = _free_port()
+    env = dict(os.environ)
+    env.setdefault("WGPU_BACKEND", "vulkan")
+    log = open(shots / f"{stem}_viewer.log", "w")
+    t_spawn = time.perf_counter()
+    proc = subprocess.Popen([rerun_executable(), "--headless", "--hide-welcome-screen", "--port", str(port),
+                             "--window-size", args.size, "--renderer", env["WGPU_BACKEND"]],
+                            stdout=log, stderr=subprocess.STDOUT, env=env)
+    result: dict = {"recording": str(rrd), "size_mb": rrd.stat().st_size / 1e6, "window": args.size}
+    status = 0
+    try:
+        viewer = None
+        while viewer is None:
+            try:
+                viewer = ViewerClient.connect(f"rerun+http://127.0.0.1:{port}/proxy")
+                viewer.get_state()
+            except Exception:  # not listening yet
+                viewer = None
+                if proc.poll() is not None or time.perf_counter() - t_spawn > 60:
+                    raise RuntimeError(f"the viewer did not start; see {log.name}")
+                time.sleep(0.2)
+        result["spawn_s"] = time.perf_counter() - t_spawn
+
+        t0 = time.perf_counter()
+        viewer.open(str(rrd))
+        rec = None
+        while rec is None:
+            state = viewer.get_state()
+            recs = [r for r in state.recordings if r.timelines and r.store_id.startswith("Recording:")]
+            if recs and not state.loading:
+                rec = recs[0]
+            elif time.perf_counter() - t0 > args.timeout:
+                raise RuntimeError("the recording did not load")
+            else:
+                time.sleep(0.05)
+        result["index_s"] = time.perf_counter() - t0
+        timelines = {tl.name: tl for tl in rec.timelines}
+        sim = timelines.get("sim_time")
+        if sim is None or sim.end is None:
+            raise RuntimeError(f"no sim_time timeline in {rrd} (timelines: {sorted(timelines)})")
+        end_s = sim.end * 1e-9
+        result["sim_time_end_s"] = end_s
+        result["opened_on_timeline"] = rec.current_timeline
+
+        views = state.views
+        print(f"{rrd}: {result['size_mb']:.2f} MB, sim_time 0 .. {end_s:.3f} s, "
+              f"opened on timeline {rec.current_timeline!r}")
+        for v in views:
+            print(f"  view {v.view_class:<10} {v.name!r:<34} origin {v.origin}"
+                  + ("" if v.visible else " (hidden)")
+                  + "".join(f"\n      {r.severity}: {r.summary}" for r in v.reports))
+        result["views"] = [{"class": v.view_class, "name": v.name, "origin": v.origin} for v in views]
+
+        def when(spec: str) -> float:
+            return end_s if spec.strip() == "end" else min(end_s, float(spec))
+
+        times = [when(s) for s in args.times.split(",") if s.strip()]
+        # Load: at the last time asked for (trails and plots show most there), until stable.
+        watch = [v.view_id for v in views if v.view_class == "3D"][:1] + \
+                [v.view_id for v in views if v.view_class == "TimeSeries" and v.visible][:1]
+        viewer.set_time("sim_time", duration=times[-1], play_state="paused")
+        last, shots_taken = None, 0
+        while True:
+            digest = hashlib.sha1(b"".join(viewer.take_screenshot(w, max_size=800) for w in watch)).hexdigest()
+            shots_taken += 1
+            if digest == last:
+                break
+            last = digest
+            if time.perf_counter() - t0 > args.timeout:
+                raise RuntimeError("the picture did not settle")
+            time.sleep(args.interval)
+        result["loaded_s"] = time.perf_counter() - t0
+        result["stability_screenshots"] = shots_taken
+        print(f"  index in {result['index_s']:.2f} s, picture stable {result['loaded_s']:.1f} s after open "
+              f"({shots_taken} screenshots of {len(watch)} views)")
+
+        result["screenshots"] = []
+        for t in times:
+            viewer.set_time("sim_time", duration=t, play_state="paused")
+            viewer.take_screenshot(max_size=200)  # let the frame at the new time be drawn once
+            png = viewer.take_screenshot(max_size=args.max_size)
+            path = shots / f"{stem}_t{t:.2f}.png"
+            path.write_bytes(png)
+            result["screenshots"].append(str(path))
+            print(f"  t = {t:.2f} s -> {path} ({len(png) / 1e3:.0f} kB)")
+        state = viewer.get_state()
+        errors = [f"{v.name}: {r.summary}" for v in state.views for r in v.reports if r.severity == "error"]
+        result["view_errors"] = errors
+        status = 1 if errors else 0
+    except RuntimeError as exc:
+        sys.stderr.write(f"viewer_check: {exc}\n")
+        result["error"] = str(exc)
+        status = 1
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        log.close()
+    print("VIEWER_CHECK " + json.dumps(result))
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
