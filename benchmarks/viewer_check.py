@@ -133,10 +133,18 @@ def main(argv: list[str] | None = None) -> int:
             return end_s if spec.strip() == "end" else min(end_s, float(spec))
 
         times = [when(s) for s in args.times.split(",") if s.strip()]
-        # Load: at the last time asked for (trails and plots show most there), until stable.
-        watch = [v.view_id for v in views if v.view_class == "3D"][:1] + \
-                [v.view_id for v in views if v.view_class == "TimeSeries" and v.visible][:1]
+        # Load: at the last time asked for (trails and plots show most there), until stable. Watch the
+        # 3-D view and the first plot that is on screen (a view in a tab behind another has no picture).
         viewer.set_time("sim_time", duration=times[-1], play_state="paused")
+        watch = [v.view_id for v in views if v.view_class == "3D"][:1]
+        for v in views:
+            if v.view_class == "TimeSeries":
+                try:
+                    viewer.take_screenshot(v.view_id, max_size=100)
+                except ConnectionError:
+                    continue
+                watch.append(v.view_id)
+                break
         last, shots_taken = None, 0
         while True:
             digest = hashlib.sha1(b"".join(viewer.take_screenshot(w, max_size=800) for w in watch)).hexdigest()

@@ -71,10 +71,11 @@ class RecordingObserver:
     rupture force when the sample carries the wire state (``Sample.wires``: a dict with ``tension``
     (W,) [N], ``broken`` (W,) and optionally ``anchor_forces`` (A,3) [N], anchors in node order)."""
 
-    def __init__(self, path: Path, model, dt: float | None = None, gauges=()):
+    def __init__(self, path: Path, model, dt: float | None = None, gauges=(), scene: tuple[str, ...] = (),
+                 comparison: bool = False):
         import numpy as np
 
-        from viz.recording import Recording
+        from viz.recording import Recording, application_id
 
         self.path = path
         self.part = path.with_name(path.name + ".part")
@@ -82,8 +83,8 @@ class RecordingObserver:
         self.nodes = np.unique(wires)  # drapery node bodies
         bodies = np.setdiff1d(np.arange(model.body_count), self.nodes)
         gauges = list(gauges or ())
-        self.recording = Recording(self.part, model, dt=dt, bodies=bodies, drapery=self.nodes.size > 0,
-                                   gauges=bool(gauges))
+        self.recording = Recording(self.part, model, application_id(*scene), dt=dt, bodies=bodies,
+                                   drapery=self.nodes.size > 0, gauges=bool(gauges), comparison=comparison)
         self.recording.log_static()
         self._gauges_drawn = False
         if gauges:
@@ -197,7 +198,10 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     if drapery_monitor is not None:
         observers.append(drapery_monitor)
         monitor.event_sources = [drapery_monitor.events]
-    rec = RecordingObserver(out / "recording.rrd", model, gauges=compiled.gauges) if recording else None
+    # One Rerun application id per scenario: the viewer gives every recording of an id the layout and
+    # camera of the first one it opened, so runs of one scenario share them, other scenarios get theirs.
+    rec = (RecordingObserver(out / "recording.rrd", model, gauges=compiled.gauges,
+                             scene=(compiled.name,)) if recording else None)
     if rec is not None:
         observers.append(rec)
     bar = Progress(enabled=None if progress is None else progress)

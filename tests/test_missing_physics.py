@@ -143,6 +143,10 @@ def test_cli_compare_and_calibrate(setup, tmp_path, capsys):
     assert main(["compare", str(SCENARIO), str(f), "--out", str(tmp_path / "c")]) == 0
     rep = json.loads((tmp_path / "c" / "compare.json").read_text())
     assert rep["bodies"]["ball"]["position_rmse"] > 0.05 and (tmp_path / "c" / "recording.rrd").is_file()
+    from test_viz_layers import blueprint_views  # the comparison recording opens on its error plot
+
+    views, _ = blueprint_views(tmp_path / "c" / "recording.rrd")
+    assert views["error |measured - model| [m]"] == ("TimeSeries", "/plots/error")
     assert main(["calibrate", str(SCENARIO), str(f), "--params", "effects.air_drag.cd", "--out",
                  str(tmp_path / "k"), "--max-evaluations", "14", "--no-recording"]) == 0
     cal = json.loads((tmp_path / "k" / "calibration.json").read_text())

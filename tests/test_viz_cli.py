@@ -72,6 +72,9 @@ def test_impacts_reach_the_recording(highwall_run):
 def test_blueprint_in_the_run_recording(highwall_run):
     views, _ = blueprint_views(highwall_run / "recording.rrd")
     assert views["world"] == ("3D", "/world") and views["energy balance [J]"][1] == "/plots/energy"
+    # one application id per scenario: the viewer keys its layout (and camera) on it
+    reader = rr_chunk.RrdReader(highwall_run / "recording.rrd")
+    assert [s.application_id for s in reader.recordings() + reader.blueprints()] == ["tdem-highwall-rockfall"] * 2
 
 
 def test_view_runs_the_rerun_viewer_on_the_recording(highwall_run, monkeypatch, capsys):

@@ -343,10 +343,14 @@ def test_blueprint_panels_time_and_camera(tmp_path):
     assert parts["/time_panel"]["TimePanelBlueprint:state"] == [collapsed]
     assert parts["/blueprint_panel"]["PanelBlueprint:state"] == [collapsed]
     assert parts["/selection_panel"]["PanelBlueprint:state"] == [collapsed]
-    _, layout = blueprint_parts(drapery)
+    parts, layout = blueprint_parts(drapery)
     whole_run = layout[1][1][1][1]
     assert whole_run == ("tabs", ["error |measured - model| [m]", "wire tension / rupture [-]",
-                                  "anchor forces [N]", "energy balance [J]", "energy drift [J]"])
+                                  "anchor forces [N]", "broken wires", "energy balance [J]", "energy drift [J]"])
+    # the tension ratio alone (not the count of broken wires) on a fixed 0..1.05 axis
+    (tension,) = [e for e, p in parts.items() if p.get("ViewBlueprint:display_name") == ["wire tension / rupture [-]"]]
+    assert parts[tension + "/ViewContents"]["ViewContents:query"] == ["$origin/max_tension_ratio"]
+    assert parts[tension + "/ScalarAxis"]["ScalarAxis:range"] == [[0.0, 1.05]]
     # camera: aimed at the centre of the slope and the bodies, from outside them, downslope (+x),
     # on the -y flank and above; in the logged frame (relative to ``origin``) when it is shifted
     pts = np.vstack([tiny_model().vertices, tiny_model().body_position])

@@ -60,6 +60,7 @@ drawn as one ``world/particles`` point cloud and get no per-body plots or trails
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 
@@ -70,7 +71,7 @@ import rerun.blueprint as rrb
 if TYPE_CHECKING:  # the model is plain numpy; no import of the engine at run time
     from tdem.model import Model
 
-__all__ = ["Recording", "default_blueprint", "default_camera", "body_entity", "quat_wxyz_to_xyzw", "tension_colors",
+__all__ = ["Recording", "application_id", "default_blueprint", "default_camera", "body_entity", "quat_wxyz_to_xyzw", "tension_colors",
            "gauge_drawing", "HISTORY_ENTITIES"]
 
 _PALETTE = np.array(
@@ -88,7 +89,7 @@ _SLOPE_PALETTE = np.array(
 _TRAIL_RADIUS = rr.Radius.ui_points(1.5)  # negative: a width in UI points, whatever the zoom
 _BROKEN_COLOR = np.array([255, 0, 40, 255], dtype=np.uint8)
 _UNKNOWN_COLOR = np.array([160, 160, 160, 255], dtype=np.uint8)
-_ANCHOR_COLOR = np.array([40, 40, 40, 255], dtype=np.uint8)
+_ANCHOR_COLOR = np.array([225, 225, 225, 255], dtype=np.uint8)  # light: the background is dark
 _MEASURED_COLOR = np.array([255, 255, 255, 255], dtype=np.uint8)
 _RESIDUAL_COLOR = np.array([255, 60, 200, 255], dtype=np.uint8)
 _GAUGE_COLOR = np.array([0, 200, 255, 255], dtype=np.uint8)
@@ -108,6 +109,12 @@ _ENERGY_STYLE = {
 # Entities whose whole history up to the time cursor is drawn in the 3-D view (not just the latest).
 HISTORY_ENTITIES = ("/world/trails", "/world/impacts", "/world/impacts/incoming", "/world/impacts/outgoing",
                     "/world/gauges/crossings")
+
+
+def application_id(*parts: str) -> str:
+    """``tdem-<part>-...``: a Rerun application id for a scene (e.g. the scenario name), with the
+    characters Rerun would rewrite (it allows letters, digits, '-' and '_') replaced by '-'."""
+    return "-".join(["tdem"] + [re.sub(r"[^A-Za-z0-9_-]+", "-", str(p)).strip("-") or "_" for p in parts])
 
 
 def body_entity(name: str) -> str:
@@ -201,10 +208,12 @@ def default_blueprint(application_id: str | None = None, *, drapery: bool = Fals
     whole_run = []
     if comparison:
         whole_run.append(rrb.TimeSeriesView(name="error |measured - model| [m]", origin="/plots/error"))
-    if drapery:
+    if drapery:  # the tension ratio on a fixed 0..1 axis: how far from rupture at a glance
         whole_run += [
-            rrb.TimeSeriesView(name="wire tension / rupture [-]", origin="/plots/drapery"),
+            rrb.TimeSeriesView(name="wire tension / rupture [-]", origin="/plots/drapery",
+                               contents="$origin/max_tension_ratio", axis_y=rrb.ScalarAxis(range=(0.0, 1.05))),
             rrb.TimeSeriesView(name="anchor forces [N]", origin="/plots/anchor_forces"),
+            rrb.TimeSeriesView(name="broken wires", origin="/plots/drapery", contents="$origin/broken_wires"),
         ]
     whole_run += [
         rrb.TimeSeriesView(name="energy balance [J]", origin="/plots/energy"),
@@ -289,7 +298,10 @@ class Recording:
     ----------
     path: the ``.rrd`` file to write (parent folders are created).
     model: the :class:`tdem.model.Model` being simulated (read for names, masses, geometry).
-    application_id: Rerun application id (the viewer keys blueprints on it).
+    application_id: Rerun application id. The viewer keys layouts on it: the first recording of an id
+        opened in a viewer sets the layout (and camera) of all later ones of that id, so give
+        recordings of different scenes different ids (``tdem run`` uses
+        :func:`application_id` of the scenario name).
     recording_id: optional fixed recording id (e.g. for a sweep: one id per release).
     flush_every: samples buffered before they are sent as columns.
     max_posed_bodies: see the module docstring.
@@ -352,6 +364,8 @@ class Recording:
         self._up = -g / gn if gn > 0 else np.array([0.0, 0.0, 1.0])
         bp = default_blueprint(application_id, drapery=drapery, gauges=gauges, comparison=comparison,
                                bounds=self._scene_bounds(), up=self._up)
+        # The viewer keeps one layout per application id (the first file opened sets it): recordings
+        # that need different layouts (a drapery run after a plain one) need different ids.
         self.stream.save(str(self.path), default_blueprint=bp if blueprint else None)
         if origin is not None:
             self.stream.send_property("tdem", rr.AnyValues(world_origin=self.origin.tolist()))
@@ -619,8 +633,14 @@ class Recording:
                 (nodes[self._anchor_nodes] - self.origin).astype(np.float32), colors=_ANCHOR_COLOR,
                 radii=rr.Radius.ui_points(5.0)), static=True)
             names = [f"anchor {a}" for a in range(self._anchor_nodes.size)]
-            self.stream.log("plots/anchor_forces/anchors", rr.SeriesLines(names=names), static=True)
+            self.stream.log("plots/anchor_forces/anchors", rr.SeriesLines(names=names, widths=1.0), static=True)
             self._anchor_names_sent = True
+        self.stream.log("plots/anchor_forces/max", rr.SeriesLines(colors=[235, 235, 235], widths=2.5,
+                                                                  names="max"), static=True)
+        self.stream.log("plots/drapery/max_tension_ratio", rr.SeriesLines(
+            colors=_RAMP_RGB[3].astype(np.uint8), widths=2.0, names="max tension / rupture"), static=True)
+        self.stream.log("plots/drapery/broken_wires", rr.SeriesLines(
+            colors=_BROKEN_COLOR[:3], widths=2.0, names="broken wires"), static=True)
 
     def log_drapery(
         self,

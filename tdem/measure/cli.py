@@ -107,7 +107,8 @@ def _record(setup: Setup, path: Path, settings=None, extra=None) -> None:
     """Run once more with a recording: model and measurement side by side with the residual."""
     from tdem.cli import RecordingObserver
 
-    rec = RecordingObserver(path, setup.compiled.model, gauges=setup.compiled.gauges)
+    rec = RecordingObserver(path, setup.compiled.model, gauges=setup.compiled.gauges, comparison=True,
+                            scene=(setup.compiled.name, "comparison"))
     track = setup.trials.run(settings, observers=[rec])
     offset = extra.get("offset", 0.0) if extra else 0.0
     from tdem.comparison import model_at
