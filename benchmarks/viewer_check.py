@@ -145,9 +145,11 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 watch.append(v.view_id)
                 break
-        last, shots_taken = None, 0
+        last, shots_taken, shot_s = None, 0, []
         while True:
+            ts = time.perf_counter()
             digest = hashlib.sha1(b"".join(viewer.take_screenshot(w, max_size=800) for w in watch)).hexdigest()
+            shot_s.append(time.perf_counter() - ts)
             shots_taken += 1
             if digest == last:
                 break
@@ -157,8 +159,10 @@ def main(argv: list[str] | None = None) -> int:
             time.sleep(args.interval)
         result["loaded_s"] = time.perf_counter() - t0
         result["stability_screenshots"] = shots_taken
+        result["screenshot_round_s"] = shot_s
         print(f"  index in {result['index_s']:.2f} s, picture stable {result['loaded_s']:.1f} s after open "
-              f"({shots_taken} screenshots of {len(watch)} views)")
+              f"({shots_taken} rounds of screenshots of {len(watch)} views, "
+              f"{', '.join(f'{s:.1f}' for s in shot_s)} s each)")
 
         result["screenshots"] = []
         for t in times:
@@ -169,6 +173,13 @@ def main(argv: list[str] | None = None) -> int:
             path.write_bytes(png)
             result["screenshots"].append(str(path))
             print(f"  t = {t:.2f} s -> {path} ({len(png) / 1e3:.0f} kB)")
+        # The picture judged stable must still be the same after everything else was drawn.
+        viewer.set_time("sim_time", duration=times[-1], play_state="paused")
+        viewer.take_screenshot(max_size=200)
+        again = hashlib.sha1(b"".join(viewer.take_screenshot(w, max_size=800) for w in watch)).hexdigest()
+        result["stable_on_recheck"] = again == last
+        if again != last:
+            print("  warning: the picture changed after it was judged stable: the load time is a lower bound")
         state = viewer.get_state()
         errors = [f"{v.name}: {r.summary}" for v in state.views for r in v.reports if r.severity == "error"]
         result["view_errors"] = errors

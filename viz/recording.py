@@ -216,7 +216,8 @@ def default_blueprint(application_id: str | None = None, *, drapery: bool = Fals
             rrb.TimeSeriesView(name="broken wires", origin="/plots/drapery", contents="$origin/broken_wires"),
         ]
     whole_run += [
-        rrb.TimeSeriesView(name="energy balance [J]", origin="/plots/energy"),
+        # legend bottom right: there the terms are flat (settled), at the left they change fastest
+        rrb.TimeSeriesView(name="energy balance [J]", origin="/plots/energy", plot_legend=rrb.Corner2D.RightBottom),
         rrb.TimeSeriesView(name="energy drift [J]", origin="/plots/energy_drift"),
     ]
     eye = None
