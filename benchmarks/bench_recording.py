@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -88,8 +89,9 @@ def bench_scenario(scenario: str, overrides: list[str], repeat: int) -> None:
     print(f"  a 10 s run: {10 * on['size'] / 1e6 / on['sim']:.2f} MB")
 
 
-def bench_drapery(n_wires: int, duration: float = 10.0, output_every: float = 0.01) -> None:
-    """Synthetic drapery: a square grid of nodes (~2 wires per node), anchored along one edge."""
+def bench_drapery(n_wires: int, duration: float = 10.0, output_every: float = 0.01, keep: str | None = None) -> None:
+    """Synthetic drapery: a square grid of nodes (~2 wires per node), anchored along one edge. ``keep``:
+    also copy the recording there (e.g. for benchmarks/viewer_check.py)."""
     from tdem.model import Model
     from viz.recording import Recording
 
@@ -129,8 +131,10 @@ def bench_drapery(n_wires: int, duration: float = 10.0, output_every: float = 0.
         rec.close()
         spent += time.perf_counter() - t0
         size = os.path.getsize(path)
+        if keep:
+            shutil.copyfile(path, keep)
     print(f"\nsynthetic drapery: {len(wires)} wires, {nodes0.shape[0]} nodes, {anchors.size} anchors, "
-          f"{duration:g} s at output.every {output_every:g} s, geometry every {rec.drapery_every:g} s")
+          f"{duration:g} s at output.every {output_every:g} s, geometry every {rec.drapery_interval(len(wires)):g} s")
     print(f"  recorder time {spent:.2f} s in all ({1e3 * spent / n:.2f} ms per sample), "
           f"recording {size / 1e6:.1f} MB ({size / 1e6 / duration:.2f} MB / sim s)")
 
@@ -141,13 +145,16 @@ def main() -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE")
     p.add_argument("--repeat", type=int, default=2)
     p.add_argument("--wires", type=int, default=0, help="also time a synthetic drapery of about N wires")
+    p.add_argument("--keep", metavar="RRD", help="keep the synthetic drapery's recording at this path")
+    p.add_argument("--no-scenario", action="store_true", help="skip the scenario runs (with --wires)")
     a = p.parse_args()
     import tdem
 
     tdem.init("cpu")
-    bench_scenario(a.scenario, a.set, a.repeat)
+    if not a.no_scenario:
+        bench_scenario(a.scenario, a.set, a.repeat)
     if a.wires:
-        bench_drapery(a.wires)
+        bench_drapery(a.wires, keep=a.keep)
 
 
 if __name__ == "__main__":

@@ -15,10 +15,11 @@ the viewer needs R32Float render targets that llvmpipe's GL lacks.)
 What it measures, from the moment the viewer is asked to open the file (``ViewerClient.open``):
 
 - ``index``: the viewer lists the recording with its timelines (the chunk index is in);
-- ``loaded``: the picture at the last sampled time is stable, i.e. two screenshots in a row of the
-  3-D view and of the first plot are identical (the viewer fetches the chunks on demand, so the
-  picture keeps changing until the data it shows is in). Screenshots under software rendering take
-  about a second each, so this is an upper bound with about that resolution.
+- ``loaded``: the picture at the last of ``--times`` is final: the time of the first of ``--stable``
+  (3) identical rounds in a row of screenshots of the 3-D view and of the plot on screen (the viewer
+  fetches the chunks on demand, so the picture keeps changing until the data it shows is in; it is
+  rechecked at the end). A round takes 1.5-3 s under software rendering on 2 cores, so the time has
+  about that resolution.
 
 Then it moves the time cursor (``sim_time``) to each of ``--times`` (seconds, or ``end``), pauses,
 and saves a full-window screenshot per time as ``DIR/<stem>_t<time>.png``. It prints the views of
@@ -61,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-size", type=int, default=1600, help="longest side of a saved screenshot [px]")
     ap.add_argument("--timeout", type=float, default=180.0, help="give up loading after this [s]")
     ap.add_argument("--interval", type=float, default=0.5, help="pause between stability screenshots [s]")
+    ap.add_argument("--stable", type=int, default=3, help="identical screenshot rounds that mean 'loaded'")
     args = ap.parse_args(argv)
 
     from rerun.experimental import ViewerClient
@@ -145,24 +147,24 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 watch.append(v.view_id)
                 break
-        last, shots_taken, shot_s = None, 0, []
-        while True:
+        # The picture is taken as loaded at the first of --stable identical rounds in a row.
+        last, since, same, shot_s = None, None, 0, []
+        while same < args.stable:
             ts = time.perf_counter()
             digest = hashlib.sha1(b"".join(viewer.take_screenshot(w, max_size=800) for w in watch)).hexdigest()
             shot_s.append(time.perf_counter() - ts)
-            shots_taken += 1
             if digest == last:
-                break
-            last = digest
+                same += 1
+            else:
+                last, since, same = digest, time.perf_counter() - t0, 1
             if time.perf_counter() - t0 > args.timeout:
                 raise RuntimeError("the picture did not settle")
             time.sleep(args.interval)
-        result["loaded_s"] = time.perf_counter() - t0
-        result["stability_screenshots"] = shots_taken
+        result["loaded_s"] = since
         result["screenshot_round_s"] = shot_s
-        print(f"  index in {result['index_s']:.2f} s, picture stable {result['loaded_s']:.1f} s after open "
-              f"({shots_taken} rounds of screenshots of {len(watch)} views, "
-              f"{', '.join(f'{s:.1f}' for s in shot_s)} s each)")
+        print(f"  index in {result['index_s']:.2f} s, picture final {since:.1f} s after open "
+              f"(then unchanged for {args.stable - 1} more rounds; {len(shot_s)} rounds of screenshots of "
+              f"{len(watch)} views, {min(shot_s):.1f}-{max(shot_s):.1f} s each)")
 
         result["screenshots"] = []
         for t in times:

@@ -177,6 +177,22 @@ def test_drapery_wires_coloured_by_tension_with_breaks_and_anchor_forces(tmp_pat
     assert len(ev) == 1 and ev[0][1] == 30 and "1 wire(s) broke" in ev[0][2][0] and "4 (2-4)" in ev[0][2][0]
 
 
+def test_big_meshes_get_fewer_geometry_frames(tmp_path):
+    """The drapery geometry keeps to its size budget: 7 wires at 28 bytes each and a budget of
+    7 * 28 bytes per 0.03 s put the frames 0.03 s apart (drapery_every is 0.01); plots get every call."""
+    nodes, wires = _drapery_grid()
+    path = tmp_path / "budget.rrd"
+    budget = 7 * 28 / 0.03 / 1e6  # MB per simulated second
+    with Recording(path, tiny_model(), drapery=True, drapery_every=0.01, drapery_mb_per_s=budget) as rec:
+        assert rec.drapery_interval(7) == pytest.approx(0.03) and rec.drapery_interval(1) == 0.01
+        rec.log_drapery_static([0, 1], nodes)
+        for k in range(10):
+            rec.log_drapery(0.01 * k, 10 * k, nodes, wires, np.full(7, 0.5))
+    ents, _ = _read(path)
+    assert [r[1] for r in _rows(ents["/world/drapery/wires"], "LineStrips3D:strips")] == [0, 30, 60, 90]
+    assert len(_rows(ents["/plots/drapery/max_tension_ratio"], "Scalars:scalars")) == 10
+
+
 def test_drapery_input_errors(tmp_path):
     nodes, wires = _drapery_grid()
     with Recording(tmp_path / "x.rrd", tiny_model(), blueprint=False) as rec:

@@ -50,8 +50,8 @@ time step (``dt``, or estimated from the first two samples).
 Samples are buffered in numpy and sent as columns (``rr.send_columns``) every ``flush_every``
 samples and on :meth:`Recording.close`, so the cost per sample is a few array copies, not one
 logging call per body and per quantity. Drapery geometry is one archetype per frame and is logged at
-most every ``drapery_every`` simulated seconds (plus a frame whenever a wire breaks); its plots get
-every call.
+most every ``drapery_every`` simulated seconds (plus a frame whenever a wire breaks), and less often
+for a mesh so big that its geometry would exceed ``drapery_mb_per_s``; its plots get every call.
 
 Bodies with more than one sphere (blocks) are always logged as poses. Single-sphere bodies are
 logged as poses too while the model has at most ``max_posed_bodies`` bodies; beyond that they are
@@ -86,6 +86,7 @@ _SLOPE_PALETTE = np.array(
     [[150, 140, 125], [120, 150, 110], [175, 155, 110], [130, 130, 150], [165, 120, 100], [110, 140, 150]],
     dtype=np.uint8,
 )
+_WIRE_FRAME_BYTES = 28  # one wire in one drapery frame: two float32 points and an RGBA colour
 _TRAIL_RADIUS = rr.Radius.ui_points(1.5)  # negative: a width in UI points, whatever the zoom
 _BROKEN_COLOR = np.array([255, 0, 40, 255], dtype=np.uint8)
 _UNKNOWN_COLOR = np.array([160, 160, 160, 255], dtype=np.uint8)
@@ -313,6 +314,10 @@ class Recording:
         when not given).
     drapery, gauges, comparison: add those plot tabs to the blueprint (the data can be logged anyway).
     drapery_every: least simulated time [s] between two drapery geometry frames (0: every call).
+    drapery_mb_per_s: most drapery geometry [MB per simulated second, uncompressed: 28 bytes per wire
+        and frame] before frames are spaced further apart than ``drapery_every``: the 1 862-wire default
+        mesh stays at 0.05 s (1 MB/s), a real 8x10 mesh of 250 000 wires gets a frame every 0.7 s, so
+        that a 10 s recording stays near 100 MB (benchmarks/README.md: a 91 MB one opens in ~10 s).
     anchor_arrow_scale: length of the anchor force arrows [m per N] (default 1 m per 10 kN).
     arrow_seconds: the impact velocity arrows are the velocity times this [s].
     impact_label_speed: impacts slower than this [m/s] (a block rolling out at the toe makes dozens)
@@ -339,6 +344,7 @@ class Recording:
         gauges: bool = False,
         comparison: bool = False,
         drapery_every: float = 0.05,
+        drapery_mb_per_s: float = 10.0,
         anchor_arrow_scale: float = 1e-4,
         arrow_seconds: float = 0.1,
         impact_label_speed: float = 2.0,
@@ -351,6 +357,7 @@ class Recording:
         self.trails = bool(trails)
         self.dt = float(dt) if dt else None
         self.drapery_every = max(0.0, float(drapery_every))
+        self.drapery_mb_per_s = float(drapery_mb_per_s)
         self.anchor_arrow_scale = float(anchor_arrow_scale)
         self.arrow_seconds = float(arrow_seconds)
         self.impact_label_speed = float(impact_label_speed)
@@ -699,7 +706,7 @@ class Recording:
             dp["f"].append(mag)
 
         due = (self._drapery_last_frame is None or newly.any()
-               or t - self._drapery_last_frame >= self.drapery_every * (1 - 1e-9))
+               or t - self._drapery_last_frame >= self.drapery_interval(W) * (1 - 1e-9))
         if due:
             self._drapery_last_frame = t
             p = (nodes - self.origin).astype(np.float32)
@@ -717,6 +724,12 @@ class Recording:
                     colors=np.tile(_ANCHOR_COLOR, (a.shape[0], 1))).partition([a.shape[0]]))
         if len(dp["t"]) >= self.flush_every:
             self._flush_drapery()
+
+    def drapery_interval(self, wire_count: int) -> float:
+        """Least simulated time [s] between two drapery geometry frames of a mesh of this many wires:
+        ``drapery_every``, or longer where the geometry would exceed ``drapery_mb_per_s``."""
+        budget = self.drapery_mb_per_s * 1e6 / _WIRE_FRAME_BYTES  # wire-frames per simulated second
+        return max(self.drapery_every, wire_count / budget if budget > 0 else 0.0)
 
     def _flush_drapery(self) -> None:
         dp = self._drapery_plot
