@@ -22,7 +22,8 @@ What it measures, from the moment the viewer is asked to open the file (``Viewer
   about that resolution.
 
 Then it moves the time cursor (``sim_time``) to each of ``--times`` (seconds, or ``end``), pauses,
-and saves a full-window screenshot per time as ``DIR/<stem>_t<time>.png``. It prints the views of
+waits until that picture is final (two identical rounds: the scrub time) and saves a full-window
+screenshot per time as ``DIR/<stem>_t<time>.png``. It prints the views of
 the blueprint the viewer shows (class, name, origin) with any errors they report, and a JSON line
 ``VIEWER_CHECK {...}`` with the numbers. Exit status 1 when a view reports an error or the file
 does not load within ``--timeout`` seconds.
@@ -147,41 +148,49 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 watch.append(v.view_id)
                 break
-        # The picture is taken as loaded at the first of --stable identical rounds in a row.
-        last, since, same, shot_s = None, None, 0, []
-        while same < args.stable:
-            ts = time.perf_counter()
-            digest = hashlib.sha1(b"".join(viewer.take_screenshot(w, max_size=800) for w in watch)).hexdigest()
-            shot_s.append(time.perf_counter() - ts)
-            if digest == last:
-                same += 1
-            else:
-                last, since, same = digest, time.perf_counter() - t0, 1
-            if time.perf_counter() - t0 > args.timeout:
-                raise RuntimeError("the picture did not settle")
-            time.sleep(args.interval)
+        def settle(need: int, since0: float) -> tuple[float, str, list[float]]:
+            """Screenshot rounds until ``need`` identical ones in a row: (seconds after since0 at which
+            the final picture was first seen, its digest, the duration of each round)."""
+            last, since, same, rounds = None, 0.0, 0, []
+            while same < need:
+                ts = time.perf_counter()
+                digest = hashlib.sha1(b"".join(viewer.take_screenshot(w, max_size=800) for w in watch)).hexdigest()
+                rounds.append(time.perf_counter() - ts)
+                if digest == last:
+                    same += 1
+                else:
+                    last, since, same = digest, time.perf_counter() - since0, 1
+                if time.perf_counter() - since0 > args.timeout:
+                    raise RuntimeError("the picture did not settle")
+                time.sleep(args.interval)
+            return since, last, rounds
+
+        # Loaded: the first of --stable identical rounds in a row at the last time asked for.
+        since, final, shot_s = settle(args.stable, t0)
         result["loaded_s"] = since
         result["screenshot_round_s"] = shot_s
         print(f"  index in {result['index_s']:.2f} s, picture final {since:.1f} s after open "
               f"(then unchanged for {args.stable - 1} more rounds; {len(shot_s)} rounds of screenshots of "
               f"{len(watch)} views, {min(shot_s):.1f}-{max(shot_s):.1f} s each)")
 
-        result["screenshots"] = []
+        # Scrubbing: jump to each time, wait until its picture settles (2 identical rounds), save it.
+        result["screenshots"], result["scrub_s"] = [], []
         for t in times:
+            ts = time.perf_counter()
             viewer.set_time("sim_time", duration=t, play_state="paused")
-            viewer.take_screenshot(max_size=200)  # let the frame at the new time be drawn once
+            scrub, _, _ = settle(2, ts)
             png = viewer.take_screenshot(max_size=args.max_size)
             path = shots / f"{stem}_t{t:.2f}.png"
             path.write_bytes(png)
             result["screenshots"].append(str(path))
-            print(f"  t = {t:.2f} s -> {path} ({len(png) / 1e3:.0f} kB)")
-        # The picture judged stable must still be the same after everything else was drawn.
+            result["scrub_s"].append(scrub)
+            print(f"  t = {t:.2f} s: picture final {scrub:.1f} s after the jump -> {path} ({len(png) / 1e3:.0f} kB)")
+        # The picture judged final must still be the same after everything else was drawn.
         viewer.set_time("sim_time", duration=times[-1], play_state="paused")
-        viewer.take_screenshot(max_size=200)
-        again = hashlib.sha1(b"".join(viewer.take_screenshot(w, max_size=800) for w in watch)).hexdigest()
-        result["stable_on_recheck"] = again == last
-        if again != last:
-            print("  warning: the picture changed after it was judged stable: the load time is a lower bound")
+        _, again, _ = settle(2, time.perf_counter())
+        result["stable_on_recheck"] = again == final
+        if again != final:
+            print("  warning: the picture changed after it was judged final: the load time is a lower bound")
         state = viewer.get_state()
         errors = [f"{v.name}: {r.summary}" for v in state.views for r in v.reports if r.severity == "error"]
         result["view_errors"] = errors

@@ -317,7 +317,8 @@ class Recording:
     drapery_mb_per_s: most drapery geometry [MB per simulated second, uncompressed: 28 bytes per wire
         and frame] before frames are spaced further apart than ``drapery_every``: the 1 862-wire default
         mesh stays at 0.05 s (1 MB/s), a real 8x10 mesh of 250 000 wires gets a frame every 0.7 s, so
-        that a 10 s recording stays near 100 MB (benchmarks/README.md: a 91 MB one opens in ~10 s).
+        that a 10 s recording stays near 120 MB instead of 1.4 GB (benchmarks/README.md: it opens in the
+        viewer in about 7 s).
     anchor_arrow_scale: length of the anchor force arrows [m per N] (default 1 m per 10 kN).
     arrow_seconds: the impact velocity arrows are the velocity times this [s].
     impact_label_speed: impacts slower than this [m/s] (a block rolling out at the toe makes dozens)
