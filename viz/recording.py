@@ -483,7 +483,7 @@ class Recording:
                                        names=f"{label} {term}"), static=True)
             for which, shape in (("speed_in", "down"), ("speed_out", "up")):
                 rec.log(f"plots/impacts/{name}/{which}",
-                        rr.SeriesPoints(colors=self._colors[b], markers=shape, marker_sizes=4.0,
+                        rr.SeriesPoints(colors=self._colors[b], markers=shape, marker_sizes=6.0,
                                         names=f"{self._names[b]} {which.replace('_', ' ')}"),
                         static=True)
 
