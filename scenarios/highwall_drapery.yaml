@@ -48,7 +48,7 @@ drapery:
   offset: 0.05                   # m above the rock; the panel is laid over the block behind it
   node_radius: 0.05
   anchors: {spacing: 1.0}
-  install: {kinetic_threshold: 0.05, max_time: 4.0}
+  install: {kinetic_threshold: 0.5, max_time: 6.0}   # J: ~0.07 m/s rms over the 200 kg mesh
 blocks:
   - name: b1
     shape:

@@ -21,7 +21,7 @@ import numpy as np
 
 from tdem.wire_contacts import wire_contact_clients
 
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 
 
 @dataclass
@@ -109,7 +109,11 @@ def _save(path: Path, world, nodes: np.ndarray) -> None:
              plastic_strain=world.wires.plastic_strain.to_numpy(), broken=world.wires.broken.to_numpy(),
              peak=world.wires.peak_tension.to_numpy(),
              slots=world.contact_slots.to_numpy()[p, spheres], keys=world.contact_key.to_numpy()[p, spheres],
-             shear=world.contact_shear.to_numpy()[p, spheres], **_wire_contact_state(world))
+             shear=world.contact_shear.to_numpy()[p, spheres],
+             # the energy stored in contacts and wires now, so the first sample after a reload
+             # books the same total as the state that was saved (the energy-gain check uses it)
+             sphere_elastic=world.sphere_elastic.to_numpy(), wire_elastic=world.wires.elastic_energy.to_numpy(),
+             **_wire_contact_state(world))
     os.replace(part, path)
 
 
@@ -145,6 +149,8 @@ def _load(path: Path, world, nodes: np.ndarray) -> None:
             arr = field.to_numpy()
             arr[p] = data[name]
             field.from_numpy(arr)
+    world.sphere_elastic.from_numpy(data["sphere_elastic"])
+    world.wires.elastic_energy.from_numpy(data["wire_elastic"])
     world.place_spheres_and_rebuild()
 
 

@@ -222,6 +222,10 @@ def test_cli_compare_and_calibrate(setup, tmp_path, capsys):
     bad.write_text("gauge,body,t\nbarrier,ball,1.0\n")
     assert main(["compare", str(SCENARIO), str(f), "--out", str(tmp_path / "c"), "--crossings", str(bad)]) == 2
     assert "gauge 'barrier' is not in the scenario" in capsys.readouterr().err
+    from test_viz_layers import blueprint_views  # the comparison recording opens on its error plot
+
+    views, _ = blueprint_views(tmp_path / "c" / "recording.rrd")
+    assert views["error |measured - model| [m]"] == ("TimeSeries", "/plots/error")
 
     truth = dsl.compile(dsl.load(SCENARIO, overrides=["output.every=0.02", "contacts.block-slope.damping.ratio=0.2"]))
     setup.trials.use_model(truth.model, truth.timestep, truth.safety)
