@@ -31,7 +31,13 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
     """
     approach_speed = relative_velocity.dot(normal)  # > 0 while closing
     dashpot = 2.0 * damping_ratio * ti.sqrt(effective_mass * normal_stiffness)
-    normal_force = normal_stiffness * overlap + dashpot * approach_speed
+    # In the steps a contact begins and ends, the bodies overlap for only part of the step: the
+    # dashpot speed is capped by the overlap rate |overlap/dt| there, so the damping impulse grows
+    # and fades with the part of the step spent in contact instead of jumping to c v as the overlap
+    # appears or vanishes. Otherwise moving an impact by a fraction of a step moves the rebound by
+    # several percent at coarse steps, and fits against measurements become sawtooths.
+    damped_speed = ti.min(ti.max(approach_speed, -overlap / dt), overlap / dt)
+    normal_force = normal_stiffness * overlap + dashpot * damped_speed
 
     # Carry the stored shear force into the current tangent plane (keeping its magnitude), then
     # rotate it with the pair's twist about the normal.
@@ -65,6 +71,6 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
     elastic = 0.5 * normal_stiffness * overlap * overlap
     if tangential_stiffness > 0.0:
         elastic += 0.5 * ft.dot(ft) / tangential_stiffness
-    dashpot_work = dashpot * approach_speed * approach_speed * dt
+    dashpot_work = dashpot * damped_speed * approach_speed * dt
     force = -normal * normal_force + ft
     return force, ft, elastic, friction_work, dashpot_work

@@ -2,11 +2,10 @@
 change a scenario value (a friction angle, a restitution, a density, a release velocity, gravity)
 run on the World already compiled instead of compiling a new one.
 
-Only what a World copies from its Model into fields at construction is refreshed (masses,
-inertias, contact laws, local damping, gravity, the time step); the release state is read from
-``world.model`` by ``World.reset()``, which the caller runs next. A Model that differs in anything
-else (bodies, spheres, facets, wires, groups) is refused: those shape the neighbour search and the
-kernels, and need a new World.
+The loading itself is ``World.reset(model, dt)`` (which sweeps use too); this module adds the
+stricter check trials need: a Model that differs in anything but material, contact, damping,
+gravity and release values (bodies, spheres, facets, wires, groups) is refused with a message
+naming what changed.
 """
 
 from __future__ import annotations
@@ -43,7 +42,7 @@ def geometry_difference(a, b) -> str | None:
 
 def load_parameters(world, model, timestep: float | None = None, safety: float = 0.2) -> None:
     """Make `world` run `model` (same geometry as world.model, ValueError otherwise) exactly as a
-    fresh ``World(model, dt=timestep, safety=safety)`` would, after ``world.reset()``."""
+    fresh ``World(model, dt=timestep, safety=safety)`` would; the world is reset."""
     what = geometry_difference(world.model, model)
     if what is not None:
         raise ValueError(f"the change alters {what}: it needs a new World (only material, contact, "
@@ -52,24 +51,4 @@ def load_parameters(world, model, timestep: float | None = None, safety: float =
     dt = timestep if timestep is not None else safety * critical.dt
     if not dt > 0 or not np.isfinite(dt):
         raise ValueError(f"time step {dt} is not positive")
-    world.model = model
-    world.critical = critical
-    world.dt = float(dt)
-    world.dt_field[None] = world.dt
-    if model.body_count:
-        world.body_mass.from_numpy(model.body_mass)
-        world.body_inv_inertia.from_numpy(1.0 / model.body_principal_inertia)
-    # the same (G, G) tables World._allocate_laws fills
-    G = max(model.group_count, 1)
-    tables = {k: np.zeros((G, G)) for k in ("kn", "kt", "mu", "zeta")}
-    for (a, b), law in model.contact_laws.items():
-        for i, j in ((a, b), (b, a)):
-            tables["kn"][i, j] = law.normal_stiffness
-            tables["kt"][i, j] = law.tangential_stiffness
-            tables["mu"][i, j] = law.friction_coefficient
-            tables["zeta"][i, j] = law.damping_ratio
-    for name, arr in tables.items():
-        getattr(world, f"law_{name}").from_numpy(arr)
-    if model.group_count:
-        world.group_local_damping.from_numpy(model.group_local_damping)
-    world.gravity[None] = model.gravity.tolist()
+    world.reset(model, dt)

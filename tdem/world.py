@@ -682,8 +682,10 @@ class World:
                     or b.sphere_radius[clients].max() != wc.client_radius_max
                     or not np.array_equal(b.sphere_radius[nodes], a.sphere_radius[nodes])):
                 return "wire lengths or node or block radii differ (the wire-contact reach is compiled in)"
-        if self.effects:
-            return "a World with effects resets only to its own Model (effects hold per-body data)"
+        if self.effects and any(not np.array_equal(getattr(a, n), getattr(b, n)) for n in
+                                ("body_sphere_start", "body_sphere_count", "sphere_body", "sphere_offset",
+                                 "sphere_radius", "body_group")):
+            return "a World with effects resets only to Models with the same spheres (effects hold per-body data)"
         return None
 
     def _load_model(self, m: Model) -> None:
