@@ -34,9 +34,16 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
     # In the steps a contact begins and ends, the bodies overlap for only part of the step: the
     # dashpot speed is capped by the overlap rate |overlap/dt| there, so the damping impulse grows
     # and fades with the part of the step spent in contact instead of jumping to c v as the overlap
-    # appears or vanishes. Otherwise moving an impact by a fraction of a step moves the rebound by
-    # several percent at coarse steps, and fits against measurements become sawtooths.
+    # appears or vanishes (which moved the rebound by several percent when an impact moved by a
+    # fraction of a step at coarse steps, and made fits against measurements sawtooths). Capped
+    # so, the dashpot acts over one step less than the contact lasts, T_c - dt: its coefficient is
+    # raised by T_c / (T_c - dt) to keep the restitution (T_c: the contact time of this law).
     damped_speed = ti.min(ti.max(approach_speed, -overlap / dt), overlap / dt)
+    if damping_ratio > 0.0 and damping_ratio < 1.0:
+        contact_time = 3.141592653589793 * ti.sqrt(effective_mass / normal_stiffness) / ti.sqrt(
+            1.0 - damping_ratio * damping_ratio)
+        if contact_time > 2.0 * dt:
+            dashpot *= contact_time / (contact_time - dt)
     normal_force = normal_stiffness * overlap + dashpot * damped_speed
 
     # Carry the stored shear force into the current tangent plane (keeping its magnitude), then
