@@ -4,12 +4,13 @@
 # (the same file with the `drapery` section removed) and compares the block's kinetic energy at
 # the gauge. The full-size case is scenarios/highwall_drapery.yaml.
 scenario: drapery-behind
-duration: 3.0
+duration: 2.0
+timestep: {safety: 0.4}      # the mesh nodes set dt; 0.4 of the critical step is stable and halves the cost
 materials: {rock: {density: 2650}}
 groups: {block: {local_damping: 0.0}, drapery: {local_damping: 0.2}}
 contacts:
   block-slope: {kn: 5.0e7, friction_deg: 32, damping: {restitution: 0.4}}
-  block-drapery: {kn: 1.0e6, friction_deg: 30}
+  block-drapery: {kn: 1.0e6, friction_deg: 30, damping: {restitution: 0.3}}
   drapery-slope: {kn: 5.0e5, friction_deg: 35, damping: {restitution: 0.3}}
 slope:
   generate: {kind: highwall, height: 8, face_angle_deg: 72, width: 6, crest_length: 3, toe_length: 8, facet_size: 1.0}
@@ -20,7 +21,7 @@ drapery:
   cover: {width: 3.0, top_x: -1.0}
   node_radius: 0.02
   offset: 0.05
-  install: {kinetic_threshold: 1.0e-3, max_time: 1.5}
+  install: {kinetic_threshold: 1.0e-3, max_time: 1.0}
 blocks:
   - name: b1
     shape: {kind: sphere, radius: 0.3}
