@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tdem.wire_contacts import wire_contact_clients
+from tdem.rotation import quat_to_matrix
+from tdem.wire_contacts import wire_contact_clients, wire_half_reach
 
 CACHE_VERSION = 3
 
@@ -50,23 +51,15 @@ def _blocks_near_mesh(model, nodes: np.ndarray, margin: float = 0.5) -> np.ndarr
         return clients
     from scipy.spatial import cKDTree
 
-    from tdem.wire_contacts import wire_half_reach
-
     node_pos = model.body_position[nodes]
     r_node = float(model.sphere_radius[model.body_sphere_start[nodes]].max())
-    rot = model.body_orientation[model.sphere_body[clients]]
-    centre = model.body_position[model.sphere_body[clients]] + _rotate(rot, model.sphere_offset[clients])
+    body = model.sphere_body[clients]
+    centre = model.body_position[body] + np.array(
+        [quat_to_matrix(model.body_orientation[b]) @ o for b, o in zip(body, model.sphere_offset[clients])])
     reach = model.sphere_radius[clients] + r_node + wire_half_reach(model) + margin
     dist, _ = cKDTree(node_pos).query(centre)
     return clients[dist < reach]
 
-
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors v (N,3) by unit quaternions q (N,4) wxyz."""
-    q = q / np.linalg.norm(q, axis=1)[:, None]
-    w, u = q[:, :1], q[:, 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
 
 
 def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float, dt: float,
@@ -113,17 +106,8 @@ def _save(path: Path, world, nodes: np.ndarray) -> None:
              # the energy stored in contacts and wires now, so the first sample after a reload
              # books the same total as the state that was saved (the energy-gain check uses it)
              sphere_elastic=world.sphere_elastic.to_numpy(), wire_elastic=world.wires.elastic_energy.to_numpy(),
-             **_wire_contact_state(world))
+             **(world.wire_contacts.state_at(p) if world.has_wire_contacts else {}))
     os.replace(part, path)
-
-
-def _wire_contact_state(world) -> dict[str, np.ndarray]:
-    """The block-wire contacts' keys and springs at the current parity (empty without them)."""
-    if not world.has_wire_contacts:
-        return {}
-    wc, p = world.wire_contacts, world._parity
-    return {"wire_key": wc.key.to_numpy()[p], "wire_shear": wc.shear.to_numpy()[p],
-            "wire_slots": wc.slots.to_numpy()[p]}
 
 
 def _load(path: Path, world, nodes: np.ndarray) -> None:
@@ -144,11 +128,7 @@ def _load(path: Path, world, nodes: np.ndarray) -> None:
         arr[p, spheres] = data[name]
         field.from_numpy(arr)
     if world.has_wire_contacts:
-        wc = world.wire_contacts
-        for field, name in ((wc.key, "wire_key"), (wc.shear, "wire_shear"), (wc.slots, "wire_slots")):
-            arr = field.to_numpy()
-            arr[p] = data[name]
-            field.from_numpy(arr)
+        world.wire_contacts.load_state_at(p, data)
     world.sphere_elastic.from_numpy(data["sphere_elastic"])
     world.wires.elastic_energy.from_numpy(data["wire_elastic"])
     world.place_spheres_and_rebuild()

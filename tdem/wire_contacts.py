@@ -349,15 +349,17 @@ class WireContacts:
         return f
 
     # ------------------------------------------------------------------ host side
-    def state_arrays(self) -> dict[str, np.ndarray]:
-        """Keys and springs of both parities (saved with an installed drapery)."""
-        return {"wire_key": self.key.to_numpy(), "wire_shear": self.shear.to_numpy(),
-                "wire_slots": self.slots.to_numpy()}
+    def state_at(self, parity: int) -> dict[str, np.ndarray]:
+        """Keys, springs and slot counts of one step parity (saved with an installed drapery)."""
+        return {"wire_key": self.key.to_numpy()[parity], "wire_shear": self.shear.to_numpy()[parity],
+                "wire_slots": self.slots.to_numpy()[parity]}
 
-    def load_state_arrays(self, data) -> None:
-        self.key.from_numpy(data["wire_key"])
-        self.shear.from_numpy(data["wire_shear"])
-        self.slots.from_numpy(data["wire_slots"])
+    def load_state_at(self, parity: int, data) -> None:
+        """Put back what state_at gave, at step parity `parity`."""
+        for field, name in ((self.key, "wire_key"), (self.shear, "wire_shear"), (self.slots, "wire_slots")):
+            arr = field.to_numpy()
+            arr[parity] = data[name]
+            field.from_numpy(arr)
 
     def clear(self) -> None:
         """No contacts, no springs (a fresh World's state)."""
