@@ -525,8 +525,8 @@ _DRAPERY = Section(
                         default=0.02, minimum=0.0),
         "lay": Value("string", "How the panel is laid before it settles: 'taut' spans the "
                      "concave parts of the profile (benches, the foot of a steeper face) as the "
-                     "hanging mesh does under its own weight, so it settles in a fraction of a "
-                     "second; 'surface' follows the profile everywhere.", default="taut",
+                     "hanging mesh does under its own weight, so it has less far to move while it "
+                     "settles; 'surface' follows the profile everywhere.", default="taut",
                      choices=("taut", "surface")),
         "block_contact": Value("string", "Where blocks touch the mesh: 'wires' along every wire "
                                "(a capsule of node_radius between its nodes, so a block larger "

@@ -88,3 +88,44 @@ def test_hexagonal_panel_tensile_peak():
     assert 25e3 < peak < 100e3
     assert broken > 0  # it was pulled to failure
     assert force[-1] < 0.8 * force.max()  # and the force fell after the peak
+
+
+def test_taut_lay_spans_the_bench_and_clears_the_block():
+    """The shipped drapery scenario, compiled (no run): laid taut, the panel's profile is the upper
+    convex hull of the slope's — it runs straight from the crest edge (0, 24) to the bench edge
+    (6.9, 12) over the bench's inner corner (within 5 cm: the profile is sampled every 2 cm and the
+    hull's corner falls on a sample, not on the edge) and is nowhere
+    below the slope, and the compiled panel's nodes over the corner hang more than 1 m above it; lifted over the block behind it, no node and no point of any wire is inside a
+    block sphere grown by the node radius (checked at 20 points per wire)."""
+    from pathlib import Path
+
+    import dsl
+    from dsl.drapery import _taut, surface_profile
+
+    c = dsl.compile(dsl.load(Path(__file__).resolve().parents[1] / "scenarios" / "highwall_drapery.yaml"))
+    m = c.model
+    x, z = surface_profile(m.vertices, m.facets, 0.0)
+    toe = int(np.argmax(z <= z.min() + 0.01))  # the panel hangs from top_x = -1.5 down to the toe
+    keep = (x >= -1.5) & (np.arange(len(x)) <= toe)
+    hx, hz = _taut(x[keep], z[keep])
+    bench_edge = x[np.flatnonzero((z > 12 - 1e-9) & (z < 12 + 1e-9)).max()]
+    chord = 24.0 + (12.0 - 24.0) * hx / bench_edge
+    span = (hx > 0.05) & (hx < bench_edge - 0.05)
+    assert np.max(np.abs(hz[span] - chord[span])) < 0.05
+    assert np.all(hz >= np.interp(hx, x, z) - 1e-9)
+    nodes = c.drapery["nodes"]
+    pos = m.body_position[nodes]
+    over_corner = (np.abs(pos[:, 1]) < 0.3) & (pos[:, 0] > 3.0) & (pos[:, 0] < 4.0)
+    assert over_corner.any() and np.all(pos[over_corner, 2] - np.interp(pos[over_corner, 0], x, z) > 1.0)
+    r_node = m.sphere_radius[m.body_sphere_start[nodes]].max()
+    blocks = [b for b in range(m.body_count) if m.body_names[b] in set(c.block_names)]
+    from tdem.rotation import quat_to_matrix
+
+    spheres = np.concatenate([[m.body_position[b] + quat_to_matrix(m.body_orientation[b]) @ o
+                               for o in m.sphere_offset[m.sphere_body == b]] for b in blocks])
+    radii = np.concatenate([m.sphere_radius[m.sphere_body == b] for b in blocks])
+    ends = pos[c.drapery["wire_nodes_local"]]
+    t = np.linspace(0.0, 1.0, 20)[None, :, None]
+    pts = (ends[:, :1] + t * (ends[:, 1:] - ends[:, :1])).reshape(-1, 3)
+    for centre, r in zip(spheres, radii):
+        assert np.linalg.norm(pts - centre, axis=1).min() >= r + r_node

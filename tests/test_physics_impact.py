@@ -3,7 +3,9 @@
 - undamped linear spring: contact time pi sqrt(m/k) (tolerance 0.5 %), restitution 1 (0.5 %);
 - spring-dashpot: e = exp(-zeta pi / sqrt(1 - zeta^2)) for e = 0.1 ... 0.9 (tolerance 1 %);
 - oblique impact in the sliding regime (tan(theta) > 3.5 mu (1 + e)): tangential restitution
-  e_t = 1 - mu (1 + e) v_n / v_t and spin w' = 5 mu (1 + e) v_n / (2 R) (tolerance 2 %).
+  e_t = 1 - mu (1 + e) v_n / v_t and spin w' = 5 mu (1 + e) v_n / (2 R) (tolerance 2 %);
+- at a coarse step (13 steps per contact) the rebound does not depend on where in a step the
+  impact begins (spread below 2 % over 12 onsets) and keeps e within 5 %.
 """
 
 import math
@@ -91,3 +93,30 @@ def test_oblique_impact_sliding_regime(impacts, k):
     assert abs(v[0] / V_T - e_t) / e_t < 0.02
     assert abs(w[1] - spin) / spin < 0.02
     assert abs(w[0]) < 1e-9 and abs(w[2]) < 1e-9
+
+
+def test_restitution_at_coarse_steps_does_not_jump_with_the_impact_time():
+    """At a coarse step (dt = sqrt(m/k)/4, about 13 steps per contact) the same impact begun at
+    different fractions of a step rebounds alike: the dashpot is capped by the overlap rate in the
+    contact's first and last step (without it the rebound speeds here spread by 17 %) and
+    raised by T_c / (T_c - dt) so the restitution keeps its value. Tolerances: spread of the
+    rebound speeds over 12 onsets below 2 %, their mean within 5 % of e = 0.4."""
+    e = 0.4
+    onsets = 12
+    b = ModelBuilder()
+    b.set_gravity([0, 0, 0])
+    verts, tris = flat_square(half=8.0, n=4)
+    b.add_facets(verts, tris, group="floor")
+    b.set_contact("ball", "floor", kn=KN, kt_over_kn=0.3, friction_deg=30, restitution=e)
+    m = sphere_mass(R, RHO)
+    dt = math.sqrt(m / KN) / 4.0
+    for k in range(onsets):  # start heights a twelfth of a step's travel apart
+        b.add_sphere(f"s{k}", radius=R, density=RHO, position=[-6.0 + 1.0 * k, 0.0, R + 1e-3 + k * V_N * dt / onsets],
+                     velocity=[0, 0, -V_N], group="ball")
+    w = World(b.finalize(), dt=dt)
+    w.step(int(round((2e-3 + 2 * dt) / V_N / dt)) + 60)
+    rebound = w.body_state()["velocity"][:, 2]
+    assert np.all(w.body_state()["position"][:, 2] > R)  # all have left the floor
+    spread = (rebound.max() - rebound.min()) / rebound.mean()
+    assert spread < 0.02, f"rebound speeds {rebound}"
+    assert rebound.mean() / V_N == pytest.approx(e, rel=0.05)
