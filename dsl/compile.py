@@ -198,7 +198,7 @@ def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> 
             curve = fallback.curve if fallback is not None else None
             is_force = fallback.curve_is_force if fallback is not None else False
         else:
-            is_force = w["curve_units"] == "force"
+            is_force = w["curve_units"] in ("force", "force_per_width")
             c = np.asarray(curve, dtype=np.float64)
             steps = np.diff(np.concatenate([[0.0], c[:, 0]]))
             if np.any(steps <= 0):
@@ -208,6 +208,14 @@ def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> 
                                      f"strain {c[k, 0]:g} after {0.0 if k == 0 else c[k - 1, 0]:g}")
             if np.any(c[:, 1] <= 0):
                 raise scenario.error(("drapery", key, "curve"), "the curve's values must be positive")
+            if w["curve_units"] == "force_per_width":
+                # A panel test: each wire of a square mesh carries one opening of the panel's width.
+                if key != "wire" or d["pattern"] != "square":
+                    raise scenario.error(("drapery", key, "curve_units"),
+                                         "curve_units: force_per_width (a whole panel's tensile "
+                                         "test) is for the wire of a square mesh only, whose "
+                                         "wires each carry one opening of the panel's width")
+                curve = c * np.array([1.0, float(d["opening"])])
         return WireSpec(float(w["diameter"]), np.asarray(curve, dtype=np.float64), is_force,
                         float(w["density"]))
 

@@ -481,11 +481,18 @@ def _wire_section(doc: str, required_curve: bool) -> Section:
                          exclusive_minimum=0.0),
         "curve": Value("number", "Tensile test of one wire: rows [strain, value], strain increasing "
                        "from above 0; (0, 0) is implied, the wire breaks past the last row. Values "
-                       "are stresses (curve_units: stress, F = sigma A) or forces.", unit="-, Pa or N",
+                       "are stresses (curve_units: stress, F = sigma A), forces, or forces per metre of "
+                       "panel width (curve_units: force_per_width).", unit="-, Pa, N or N/m",
                        required=required_curve, shape=(None, 2),
                        example=[[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]),
-        "curve_units": Value("string", "What the curve's second column is.", default="stress",
-                             choices=("stress", "force")),
+        "curve_units": Value("string", "What the curve's second column is: 'stress' or 'force' "
+                             "of one wire, or 'force_per_width', the tensile test of a whole mesh "
+                             "panel (force per metre of width against the panel's strain, as "
+                             "EN 10223-3 reports it) for an equivalent square mesh whose wires "
+                             "each carry value x opening: a coarse mesh with the strength *and* "
+                             "the compliance of the real one (`tdem mesh-test` measures a "
+                             "mesh's curve).", default="stress",
+                             choices=("stress", "force", "force_per_width")),
     }
     return Section(doc, keys, fill_default=False)
 
