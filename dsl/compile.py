@@ -180,13 +180,16 @@ def compile(scenario: Scenario) -> CompiledScenario:  # noqa: A001 - the public 
         drapery=drapery)
 
 
-def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> dict | None:
-    """Lay the scenario's drapery over the slope (see dsl.drapery); None without one."""
-    from .drapery import DraperyError, DraperySpec, WireSpec, build_drapery
+def drapery_spec(scenario: Scenario):
+    """The scenario's drapery section as a dsl.drapery.DraperySpec (wire curves converted to the
+    units the model takes: curve_units force_per_width becomes the force of one wire). Raises a
+    ScenarioError when the scenario has no drapery or a wire curve is wrong."""
+    from .drapery import DraperySpec, WireSpec
 
     t = scenario.tree
     if "drapery" not in t:
-        return None
+        raise scenario.error(("drapery",), "the scenario has no drapery section (a mesh with "
+                             "pattern, opening and wire)")
     d = t["drapery"]
 
     def wire(key, fallback=None):
@@ -220,7 +223,7 @@ def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> 
                         float(w["density"]))
 
     mesh_wire = wire("wire")
-    spec = DraperySpec(
+    return DraperySpec(
         pattern=d["pattern"], opening=float(d["opening"]), wire=mesh_wire,
         width=float(d["cover"]["width"]), top_x=float(d["cover"]["top_x"]),
         down_to=d["cover"].get("down_to_z", "toe"), center_y=float(d["cover"]["center_y"]),
@@ -230,6 +233,16 @@ def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> 
         anchor_spacing=float(d["anchors"]["spacing"]), bolts=list(d["anchors"]["bolts"]),
         slack=float(d["slack"]["lambda"]), stiffness_factor=float(d["initial_stiffness_factor"]),
         seed=int(d["slack"]["seed"]), group=d["group"])
+
+
+def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> dict | None:
+    """Lay the scenario's drapery over the slope (see dsl.drapery); None without one."""
+    from .drapery import DraperyError, build_drapery
+
+    if "drapery" not in scenario.tree:
+        return None
+    d = scenario.tree["drapery"]
+    spec = drapery_spec(scenario)
     blocks = [builder.body_world_spheres(i) for i in range(len(builder.body_info))]
     clear_of = np.concatenate(blocks) if blocks else None
     try:
