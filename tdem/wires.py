@@ -1,8 +1,11 @@
 """Wires of the drapery: tension-only, elasto-plastic links between node bodies.
 
 The force follows a piecewise-linear force-strain curve taken from a tensile test of the wire (the
-implied first point is (0, 0)); unloading and reloading run along the initial stiffness from a
-remembered plastic strain, and the link ruptures (for good) past the curve's last strain. The
+implied first point is (0, 0)); unloading and reloading run along the elastic stiffness k0 from a
+remembered plastic strain, and the link ruptures (for good) past the curve's last strain. k0 is the
+curve's steepest slope, so that first loading follows the whole curve: the initial slope for a
+wire's curve (which flattens as the wire yields), a later one for a mesh panel's curve (which
+stiffens as the mesh straightens, curve_units: force_per_width). The
 distorted wire model of Thoeni et al. (2013) lowers the initial stiffness by a factor alpha:
 the link then follows min(alpha k0 eps, curve(eps)), and initial slack enters through the rest
 length. Forces are computed per wire and gathered per node through a node -> wire list, so the sum
@@ -18,9 +21,20 @@ from tdem.model import Model
 RUPTURE_COLUMNS = ["wire", "t", "x", "y", "z", "strain"]
 
 
+def curve_elastic_slope(model: Model) -> np.ndarray:
+    """(C,) elastic stiffness k0 of each curve [N per unit strain]: its steepest segment, (0, 0)
+    included, so that k0 eps is nowhere below the curve."""
+    out = np.zeros(model.curve_points.shape[0])
+    for c, n in enumerate(model.curve_points):
+        e = np.concatenate([[0.0], model.curve_strain[c, :n]])
+        f = np.concatenate([[0.0], model.curve_force[c, :n]])
+        out[c] = np.max(np.diff(f) / np.diff(e))
+    return out
+
+
 def wire_axial_stiffness(model: Model) -> np.ndarray:
-    """(W,) initial axial stiffness alpha k0 / l0 of each wire [N/m]."""
-    k0 = model.curve_force[model.wire_curve, 0] / model.curve_strain[model.wire_curve, 0]
+    """(W,) elastic axial stiffness alpha k0 / l0 of each wire [N/m]."""
+    k0 = curve_elastic_slope(model)[model.wire_curve]
     return model.wire_stiffness_factor * k0 / model.wire_rest_length
 
 
@@ -50,6 +64,7 @@ class Wires:
         self.curve_strain = ti.field(ti.f64, shape=(C, P))
         self.curve_force = ti.field(ti.f64, shape=(C, P))
         self.curve_points = ti.field(ti.i32, shape=C)
+        self.curve_slope = ti.field(ti.f64, shape=C)  # k0 [N per unit strain]
         self.plastic_strain = ti.field(ti.f64, shape=n)
         self.broken = ti.field(ti.i32, shape=n)
         self.tension = ti.field(ti.f64, shape=n)  # [N], >= 0
@@ -79,6 +94,7 @@ class Wires:
             self.curve_strain.from_numpy(cs)
             self.curve_force.from_numpy(cf)
             self.curve_points.from_numpy(model.curve_points)
+            self.curve_slope.from_numpy(curve_elastic_slope(model))
             ends = model.wire_nodes.reshape(-1)
             wires = np.repeat(np.arange(W, dtype=np.int32), 2)
             signs = np.tile(np.array([1.0, -1.0]), W)
@@ -92,8 +108,8 @@ class Wires:
 
     @ti.func
     def _envelope(self, c, eps, k0):
-        """Force [N] of curve c at strain eps on the first loading path, softened to the initial
-        stiffness k0 [N per unit strain]."""
+        """Force [N] of curve c at strain eps on the first loading path, softened to the elastic
+        stiffness k0 [N per unit strain] (below the curve only with a stiffness factor < 1)."""
         force = 0.0
         prev_e = 0.0
         prev_f = 0.0
@@ -132,7 +148,7 @@ class Wires:
                     self.rupture_record[k, 5] = eps
                 self.elastic_energy[w] = 0.0  # released into the rupture
             else:
-                k0 = factor * self.curve_force[c, 0] / self.curve_strain[c, 0]
+                k0 = factor * self.curve_slope[c]
                 trial = k0 * (eps - self.plastic_strain[w])
                 envelope = self._envelope(c, eps, k0)
                 if trial > envelope:

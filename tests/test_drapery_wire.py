@@ -1,6 +1,7 @@
 """One wire between two clamps reproduces its tensile curve point by point (1e-9 relative),
 unloads and reloads along the initial stiffness from the remembered plastic strain, and breaks for
-good past the last point, logging the rupture."""
+good past the last point, logging the rupture. A stiffening curve (a mesh panel's, which straightens
+before its wires stretch) is followed all the way too, and unloads along its steepest slope."""
 
 import math
 
@@ -61,3 +62,26 @@ def test_wire_follows_curve_unloads_elastically_and_breaks(clamp):
     ruptures = w.wires.drain_ruptures()
     assert len(ruptures) == 1 and ruptures[0][0] == 0 and ruptures[0][5] == pytest.approx(0.351)
     assert pull(0.1) == 0.0
+
+
+def test_stiffening_curve_is_followed_and_unloads_along_its_steepest_slope():
+    curve = np.array([[0.1, 765.0], [0.15, 5587.5], [0.25, 8812.5], [0.387, 11700.0]])  # strain, N
+    b = ModelBuilder()
+    b.set_gravity([0, 0, 0])
+    nodes = b.add_nodes("n", [[0, 0, 0], [L0, 0, 0]], radius=0.005, masses=1e-3, fixed=[True, True])
+    b.add_wires([nodes], curve=b.add_curve(curve[:, 0], curve[:, 1]))
+    w = World(b.finalize(), dt=1e-6)
+
+    def pull(strain):
+        w.set_body_position(1, [L0 * (1 + strain), 0, 0])
+        w.step(1)
+        return float(w.wires.state()["tension"][0])
+
+    on_curve = lambda eps: np.interp(eps, np.concatenate([[0], curve[:, 0]]),  # noqa: E731
+                                     np.concatenate([[0], curve[:, 1]]))
+    for eps in [0.05, 0.1, 0.12, 0.15, 0.2]:
+        assert pull(eps) == pytest.approx(on_curve(eps), rel=1e-9)
+    k0 = (5587.5 - 765.0) / 0.05  # the steepest segment
+    plastic = 0.2 - on_curve(0.2) / k0
+    assert pull(0.19) == pytest.approx(k0 * (0.19 - plastic), rel=1e-9)
+    assert pull(0.3) == pytest.approx(on_curve(0.3), rel=1e-9)
