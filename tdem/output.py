@@ -1,4 +1,5 @@
-"""Writers of the output contract (DESIGN.md): trajectory.csv and summary.json.
+"""Writers of the output contract (DESIGN.md): trajectory.csv and summary.json (and the tables
+of the other commands, e.g. mesh_test.csv).
 
 Files are written beside their final name with a `.part` suffix and renamed when closed, so a
 reader never sees a half-written file and a failed run never clobbers a good one with garbage; a run
@@ -119,4 +120,18 @@ def write_json_atomic(path: str | os.PathLike, data: dict) -> None:
     with open(part, "w") as fh:
         json.dump(_json_safe(data), fh, indent=2)
         fh.write("\n")
+    os.replace(part, path)
+
+
+def write_csv_atomic(path: str | os.PathLike, columns: dict[str, np.ndarray]) -> None:
+    """Write equal-length columns {name: values} as a CSV table with a header row (as NAME.part,
+    renamed when complete)."""
+    path = Path(path)
+    part = path.with_name(path.name + ".part")
+    names = list(columns)
+    values = [np.asarray(columns[n]) for n in names]
+    with open(part, "w", newline="") as fh:
+        fh.write(",".join(names) + "\n")
+        for row in zip(*values):
+            fh.write(",".join(f"{v:.9g}" for v in row) + "\n")
     os.replace(part, path)
