@@ -8,6 +8,8 @@ import dsl or viz.
     tdem validate SCENARIO.yaml [--set ...]
     tdem view OUT_DIR [--print-command]
     tdem schema
+    tdem mesh-test SCENARIO.yaml [--set ...] [--width 1.0] [--length 0.5] [--direction along|across]
+                   [--out DIR]   (uniaxial tensile test of the scenario's drapery mesh)
     tdem compare | diagnose | calibrate SCENARIO.yaml MEASURED.csv --out DIR   (tdem/measure/cli.py)
     tdem sweep SWEEP.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--batch N] [--csv]
     tdem sweep-compare WITH_DIR WITHOUT_DIR [--out DIR]
@@ -380,6 +382,58 @@ def _cmd_schema(args) -> int:
     return EXIT_OK
 
 
+def _cmd_mesh_test(args) -> int:
+    import numpy as np
+
+    import dsl
+    import tdem
+    from dsl.mesh_test import tensile_panel
+    from tdem.output import write_csv_atomic
+    from tdem.panel_test import equivalent_curve, pull
+
+    try:
+        panel = tensile_panel(dsl.load(args.scenario, overrides=args.set or ()), width=args.width,
+                              length=args.length, direction=args.direction)
+    except dsl.ScenarioError as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
+    except ValueError as exc:
+        _print_error(f"{args.scenario}: {exc}")
+        return EXIT_BAD_INPUT
+    tdem.init(args.arch)
+    spec = panel.spec
+    print(f"tdem mesh-test: {spec.pattern} mesh, opening {spec.opening:g} m, wire "
+          f"{spec.wire.diameter * 1e3:g} mm; panel {panel.width:.3g} m wide (the width the clamp "
+          f"carries) x {panel.length:.3g} m between clamps, pulled {args.direction}; "
+          f"{len(panel.pulled) + len(panel.clamped)} of its {panel.model.body_count} nodes in the "
+          f"clamps, "
+          f"{panel.wire_count} wires")
+    curve = pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction)
+    rows = np.unique(np.round(np.linspace(0, len(curve.strain) - 1, 15)).astype(int))
+    print(f"{'strain':>8} {'displacement m':>15} {'kN/m':>8} {'broken':>7}")
+    for i in rows:
+        print(f"{curve.strain[i]:8.3f} {curve.displacement[i]:15.4f} "
+              f"{curve.force_per_width[i] / 1e3:8.2f} {curve.broken[i]:7d}")
+    print(f"peak {curve.peak / 1e3:.1f} kN/m at strain {curve.strain_at_peak:.3f} (displacement "
+          f"{curve.displacement_at_peak:.3f} m), {curve.broken[-1]} wires broken")
+    if curve.peak > 0:
+        eq = equivalent_curve(curve)
+        # strains in positional decimals (YAML 1.1 reads 1e-05 as a string), forces in N/m
+        points = ", ".join(f"[{np.format_float_positional(e, 4, unique=False, fractional=False)}, "
+                           f"{f:.0f}]" for e, f in eq)
+        print("for an equivalent square mesh (drapery.pattern: square, any opening), its wire:")
+        print(f"  curve: [{points}]")
+        print("  curve_units: force_per_width")
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        write_csv_atomic(out / "mesh_test.csv", {
+            "strain": curve.strain, "displacement": curve.displacement,
+            "force_per_width": curve.force_per_width, "broken": curve.broken})
+        print(f"wrote {out / 'mesh_test.csv'}")
+    return EXIT_OK
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # usage errors are bad input too: exit 2 with one line
         self.print_usage(sys.stderr)
@@ -430,6 +484,21 @@ def build_parser() -> argparse.ArgumentParser:
     sc.set_defaults(func=_cmd_sweep_compare)
     s = sub.add_parser("schema", help="print the scenario JSON Schema")
     s.set_defaults(func=_cmd_schema)
+    mt = sub.add_parser("mesh-test", help="uniaxial tensile test of the scenario's drapery mesh: "
+                        "force per metre of width against strain, and the curve of an equivalent "
+                        "square mesh")
+    mt.add_argument("scenario", help="scenario YAML file with a drapery section")
+    mt.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                    help="override a scenario value, e.g. --set drapery.opening=0.08")
+    mt.add_argument("--width", type=float, default=1.0, help="panel width across the pull [m] "
+                    "(default 1.0)")
+    mt.add_argument("--length", type=float, default=None, help="panel length along the pull, "
+                    "clamp to clamp [m] (default 0.5, or 2.5 openings for a coarse mesh)")
+    mt.add_argument("--direction", choices=["along", "across"], default="along",
+                    help="pull along the panel's fall line (a hexagonal mesh's twists) or across it")
+    mt.add_argument("--out", default=None, help="folder for mesh_test.csv (created if missing)")
+    mt.add_argument("--arch", choices=["cpu", "cuda"], default="cpu", help="Taichi backend (default cpu)")
+    mt.set_defaults(func=_cmd_mesh_test)
     from tdem.measure.cli import add_parsers as _measure_parsers
 
     _measure_parsers(sub)  # compare, diagnose, calibrate

@@ -15,8 +15,6 @@ import pytest
 from scipy.optimize import brentq
 
 from dsl.builder import ModelBuilder
-from dsl.drapery import DraperySpec, WireSpec, add_mesh
-from dsl.geometry.mesh_patterns import hexagonal
 from tdem import World
 
 WIRE_CURVE = [[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]  # strain, stress [Pa]
@@ -53,41 +51,30 @@ def test_hanging_strip_matches_catenary():
 
 
 def test_hexagonal_panel_tensile_peak():
-    width, height = 1.0, 0.5
-    pattern = hexagonal(width, height, opening=0.08, mesh_height=0.10, twist_length=0.03)
-    u, v = pattern.nodes[:, 0], pattern.nodes[:, 1]
-    pos = np.column_stack([u, np.zeros(len(u)), -v])
-    top = v < 1e-9
-    bottom = v > v.max() - 1e-9
-    b = ModelBuilder()
-    b.set_gravity([0, 0, 0])
-    b.add_group("drapery", local_damping=0.2)
-    # quasi-static test: wire density scaled x100 for a larger time step (wave speed stays >> pull)
-    spec = DraperySpec(pattern="hexagonal", opening=0.08,
-                       wire=WireSpec(2.7e-3, np.array(WIRE_CURVE), density=7850.0 * 100), width=width)
-    drapery = add_mesh(b, spec, pattern, pos, top | bottom)
-    w = World(b.finalize(), safety=0.3)
-    clamp = drapery.nodes[bottom]
-    speed = 0.2  # m/s
-    for body in clamp:
-        w.set_body_kinematic(int(body), [0, 0, -speed])
-    force, disp = [], []
-    broken = 0
-    while w.time < 1.0:
-        w.step(200)
-        d = speed * w.time
-        force.append(w.body_loads()[clamp, 2].sum())
-        disp.append(d)
-        broken = int(w.wires.state()["broken"].sum())
-        if broken > len(drapery.wires) // 4:
-            break
-    force = np.array(force)
-    peak = force.max() / width
-    print(f"hexagonal 8x10 panel: peak {peak / 1e3:.1f} kN/m at {disp[int(force.argmax())]:.3f} m, "
-          f"{broken} wires broken")
+    """Pulled by the mesh test (dsl.mesh_test, tdem.panel_test): clamps along the top and bottom
+    rows, the bottom one moving at 0.2 m/s along the twists, wires 100x denser, no gravity."""
+    import dsl
+    from dsl.mesh_test import tensile_panel
+    from tdem.panel_test import pull
+
+    scenario = dsl.loads(f"""scenario: hexagonal-8x10
+duration: 1
+drapery:
+  pattern: hexagonal
+  opening: 0.08
+  mesh_height: 0.10
+  twist_length: 0.03
+  wire: {{diameter: 2.7e-3, curve: {WIRE_CURVE}}}
+  cover: {{width: 1.0}}
+""")
+    panel = tensile_panel(scenario, width=1.0, length=0.5, direction="along")
+    curve = pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction, speed=0.2)
+    peak = curve.peak
+    print(f"hexagonal 8x10 panel: peak {peak / 1e3:.1f} kN/m at {curve.displacement_at_peak:.3f} m "
+          f"(strain {curve.strain_at_peak:.3f}), {curve.broken[-1]} wires broken")
     assert 25e3 < peak < 100e3
-    assert broken > 0  # it was pulled to failure
-    assert force[-1] < 0.8 * force.max()  # and the force fell after the peak
+    assert curve.broken[-1] > 0  # it was pulled to failure
+    assert curve.force_per_width[-1] < 0.8 * peak  # and the force fell after the peak
 
 
 def test_taut_lay_spans_the_bench_and_clears_the_block():
