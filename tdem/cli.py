@@ -409,7 +409,8 @@ def _cmd_mesh_test(args) -> int:
           f"clamps, "
           f"{panel.wire_count} wires")
     curve = pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction)
-    rows = np.unique(np.round(np.linspace(0, len(curve.strain) - 1, 15)).astype(int))
+    rows = np.unique(np.append(np.round(np.linspace(0, len(curve.strain) - 1, 14)).astype(int),
+                               curve.peak_index))  # ~15 rows, the peak among them
     print(f"{'strain':>8} {'displacement m':>15} {'kN/m':>8} {'broken':>7}")
     for i in rows:
         print(f"{curve.strain[i]:8.3f} {curve.displacement[i]:15.4f} "
