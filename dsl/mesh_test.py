@@ -41,7 +41,7 @@ class TensilePanel:
     model: the Model (zero gravity, heavy wires); clamped: node bodies held fixed; pulled: node
     bodies of the moving clamp (fixed in the model; the pull drives them); direction (3,): unit
     vector of the pull; length: clamp-to-clamp distance [m]; width: the width the clamp force is
-    divided by [m] (see tributary_width); wire_count: wires of the panel; spec: the mesh.
+    divided by [m] (see tributary_width); wire_count: wires of the panel; spec: the mesh (its wires DENSITY_SCALE denser).
     """
 
     model: Model
@@ -106,9 +106,9 @@ def tensile_panel(scenario: Scenario, width: float = 1.0, length: float | None =
     unit = np.zeros(3)
     unit[pull_axis] = 1.0
     return TensilePanel(model=b.finalize(), clamped=mesh.nodes[clamped], pulled=mesh.nodes[pulled],
-                     direction=unit, length=float(np.ptp(along)),
-                     width=tributary_width(pattern.nodes[pulled, 1 - pull_axis]),
-                     wire_count=len(mesh.wires), spec=spec)
+                        direction=unit, length=float(np.ptp(along)),
+                        width=tributary_width(pattern.nodes[pulled, 1 - pull_axis]),
+                        wire_count=len(mesh.wires), spec=spec)
 
 
 def _heavy(wire):
