@@ -41,7 +41,8 @@ class TensilePanel:
     model: the Model (zero gravity, heavy wires); clamped: node bodies held fixed; pulled: node
     bodies of the moving clamp (fixed in the model; the pull drives them); direction (3,): unit
     vector of the pull; length: clamp-to-clamp distance [m]; width: the width the clamp force is
-    divided by [m] (see tributary_width); wire_count: wires of the panel; spec: the mesh (its wires DENSITY_SCALE denser).
+    divided by [m] (see tributary_width); wire_count: wires of the panel; spec: the mesh (its
+    wires DENSITY_SCALE denser).
     """
 
     model: Model
@@ -79,8 +80,8 @@ def tensile_panel(scenario: Scenario, width: float = 1.0, length: float | None =
     spec = drapery_spec(scenario)
     if length is None:
         length = max(0.5, 2.5 * spec.opening)
-    spec = dataclasses.replace(
-        spec, wire=_heavy(spec.wire), selvedge=None if spec.selvedge is None else _heavy(spec.selvedge))
+    spec = dataclasses.replace(spec, wire=_heavy(spec.wire),
+                               selvedge=None if spec.selvedge is None else _heavy(spec.selvedge))
     pull_axis = 1 if direction == "along" else 0  # v or u
     size_u, size_v = (width, length) if direction == "along" else (length, width)
     kwargs = {}

@@ -96,8 +96,8 @@ def pull(model, pulled_nodes, length: float, width: float, direction, speed: flo
         if n_broken > wire_count // 4:
             stopped = "quarter_broken"
             break
-    return TensileCurve(np.array(strain), np.array(disp), np.array(force), np.array(broken, dtype=np.int64),
-                        wire_count, stopped)
+    return TensileCurve(np.array(strain), np.array(disp), np.array(force),
+                        np.array(broken, dtype=np.int64), wire_count, stopped)
 
 
 def equivalent_curve(curve: TensileCurve, fractions=(0.1, 0.5, 0.75, 0.9)) -> np.ndarray:
