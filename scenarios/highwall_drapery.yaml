@@ -1,25 +1,29 @@
 # A 24 m benched highwall with a drapery over its face, and a block that breaks loose at the crest
-# behind the mesh (between mesh and rock), as in the field tests behind Thoeni et al. (2014).
+# behind the mesh (between mesh and rock) and topples off the face at 1 m/s, as in the field tests
+# behind Thoeni et al. (2014). The twin without the drapery is highwall_no_drapery.yaml.
 #
-# The drapery here is a coarse *equivalent* mesh: a square mesh of 0.4 m with 6.7 mm wire, which
-# carries about the 50 kN/m of a real 8x10 double-twisted mesh (2.7 mm wire) but has ~1/40 of its
-# nodes, so the Quick start runs in minutes on two cores. For the real 8x10 hexagonal mesh use
+# The drapery is a coarse *equivalent* mesh: a square mesh of 0.4 m whose wires follow the tensile
+# test of the real 8x10 double-twisted hexagonal mesh (2.7 mm wire) as a whole panel
+# (curve_units: force_per_width, measured with `tdem mesh-test` on the real mesh: almost no force
+# until the hexagons straighten at ~10 % strain, 44 kN/m at 39 %). It has ~1/40 of the real mesh's
+# nodes, so the Quick start runs in minutes on two cores, and the real mesh's compliance as well as
+# its strength. That compliance matters: with the same square mesh made of straight steel wire
+# (the wire's own curve, stiff from the first millimetre) the block is trapped in a pocket of the
+# mesh just below the crest and never comes down. For the real 8x10 mesh use
 #   --set drapery.pattern=hexagonal --set drapery.opening=0.08 --set drapery.wire.diameter=2.7e-3
-# (about 0.25 million nodes and wires here: see benchmarks/bench_drapery.py for what that costs).
-# The twin without the drapery is highwall_no_drapery.yaml.
+#   --set drapery.wire.curve_units=stress
+#   --set 'drapery.wire.curve=[[0.0019,2.5e8],[0.0192,3.22e8],[0.05,3.83e8],[0.35,5.66e8]]'
+# (about 0.35 million nodes and wires here: see benchmarks/bench_drapery.py for what that costs).
 #
-# The mesh is laid taut (drapery.lay): it spans the bench like a string from the crest edge to the
-# bench's outer edge, and is lifted over the block so the block starts between mesh and rock. Blocks
-# touch the mesh along its wires (drapery.block_contact: wires). What this run shows, measured: the
-# block drops about a metre into the mesh just below the crest and is held there (the wires around it
-# take up to ~14 kN); the twin without drapery reaches the toe. A block that travels down behind the
-# mesh to the toe, as in the field tests behind the paper, is NOT reproduced by this coarse mesh.
+# The mesh is laid taut (drapery.lay): it spans the bench from the crest edge towards the bench's
+# outer edge, and is lifted over the block so the block starts between mesh and rock. Blocks touch
+# the mesh along its wires (drapery.block_contact: wires).
 scenario: highwall-drapery
 description: >
-  Block of ~1.1 m (clump of 7 spheres, 2650 kg/m^3) released at the crest of a 24 m, 72 deg
-  highwall with a 3 m bench at 12 m, behind a 5 m wide drapery anchored 1.5 m behind the crest.
+  Block of ~1.1 m (clump of 7 spheres, 2650 kg/m^3) toppling off the crest of a 24 m, 72 deg
+  highwall with a 3 m bench at 12 m, behind a 7 m wide drapery anchored 1.5 m behind the crest.
 gravity: [0, 0, -9.81]
-duration: 7.0                    # s
+duration: 9.0                    # s
 timestep: {safety: 0.2}
 materials:
   rock: {density: 2650}          # kg/m^3
@@ -35,7 +39,7 @@ slope:
     kind: highwall
     height: 24.0                 # m
     face_angle_deg: 72
-    width: 8.0                   # m, y in [-4, 4]
+    width: 10.0                  # m, y in [-5, 5]
     crest_length: 4.0
     toe_length: 12.0
     benches: [{at: 12.0, width: 3.0}]
@@ -43,8 +47,11 @@ slope:
 drapery:
   pattern: square
   opening: 0.4                   # m
-  wire: {diameter: 6.7e-3, curve: [[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]}
-  cover: {width: 5.0, center_y: 0.0, top_x: -1.5}   # down to the toe
+  wire:
+    diameter: 6.7e-3             # m: the section sets the nodes' mass (1.4 kg/m^2, as 8x10 mesh)
+    curve_units: force_per_width # the 8x10 panel's tensile test [strain, N per m of width]
+    curve: [[0.1073, 4445], [0.1698, 22224], [0.2644, 33336], [0.3240, 40003], [0.3948, 44447]]
+  cover: {width: 7.0, center_y: 0.0, top_x: -1.5}   # down to the toe
   offset: 0.05                   # m above the rock; the panel is laid over the block behind it
   node_radius: 0.05
   anchors: {spacing: 1.0}
@@ -64,7 +71,7 @@ blocks:
     material: rock
     release:
       position: [0.845, 0.0, 23.35]   # m: at the face just below the crest edge, behind the mesh
-      velocity: [0.0, 0.0, 0.0]
+      velocity: [1.0, 0.0, 0.0]       # m/s: toppling off the face
 gauges:
   - {name: toe, plane: {point: [0, 0, 1.0], normal: [0, 0, -1]}}   # 1 m above the toe floor
 stop: {when: [at_rest, left_domain]}

@@ -2,10 +2,10 @@
 # same place, so that the drapery's effect can be seen.
 scenario: highwall-no-drapery
 description: >
-  Block of ~1.1 m (clump of 7 spheres, 2650 kg/m^3) released at the crest of a 24 m, 72 deg
+  Block of ~1.1 m (clump of 7 spheres, 2650 kg/m^3) toppling off the crest of a 24 m, 72 deg
   highwall with a 3 m bench at 12 m, with no drapery.
 gravity: [0, 0, -9.81]
-duration: 7.0                    # s
+duration: 9.0                    # s
 timestep: {safety: 0.2}
 materials:
   rock: {density: 2650}          # kg/m^3
@@ -18,7 +18,7 @@ slope:
     kind: highwall
     height: 24.0                 # m
     face_angle_deg: 72
-    width: 8.0                   # m, y in [-4, 4]
+    width: 10.0                  # m, y in [-5, 5]
     crest_length: 4.0
     toe_length: 12.0
     benches: [{at: 12.0, width: 3.0}]
@@ -38,7 +38,7 @@ blocks:
     material: rock
     release:
       position: [0.845, 0.0, 23.35]   # m: at the face just below the crest edge
-      velocity: [0.0, 0.0, 0.0]
+      velocity: [1.0, 0.0, 0.0]       # m/s: toppling off the face
 gauges:
   - {name: toe, plane: {point: [0, 0, 1.0], normal: [0, 0, -1]}}   # 1 m above the toe floor
 stop: {when: [at_rest, left_domain]}
