@@ -78,6 +78,13 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
     elastic = 0.5 * normal_stiffness * overlap * overlap
     if tangential_stiffness > 0.0:
         elastic += 0.5 * ft.dot(ft) / tangential_stiffness
-    dashpot_work = dashpot * damped_speed * approach_speed * dt
+    # The dashpot force of this step acts while the bodies move from the last half step's velocity
+    # to the next one (leapfrog): its work is F (v_prev + v_next) / 2 dt. v_next is estimated from
+    # this contact's own normal force on the effective mass; with v_prev alone the work of an
+    # impact came out a few percent (~ dt / contact time) too large and the energy total stepped up.
+    approach_next = approach_speed
+    if effective_mass > 0.0:
+        approach_next -= normal_force / effective_mass * dt
+    dashpot_work = dashpot * damped_speed * 0.5 * (approach_speed + approach_next) * dt
     force = -normal * normal_force + ft
     return force, ft, elastic, friction_work, dashpot_work

@@ -57,3 +57,30 @@ def test_undamped_clump_on_tessellated_slope_conserves_energy():
     assert w.energy()["friction_work"] > 0.01 * released, "friction should have worked"
     print(f"bounces {bounces}, drift {worst:.3g} J of {released:.3g} J, friction {w.energy()['friction_work']:.3g} J")
     assert worst / released < 0.01, f"energy drift {worst:.3g} J of {released:.3g} J released"
+
+
+def test_damped_impact_energy_balance_at_a_coarse_step():
+    """A sphere hitting a floor with restitution 0.4 at ~30 steps per contact: the dissipated work
+    accounted for (dashpot + friction) matches the energy lost, so the total stays within 0.3 % of
+    the impact energy (the dashpot work counted with the last half step's velocity alone made
+    it step up by ~3 %, i.e. ~ dt / contact time)."""
+    from dsl.builder import damping_ratio_from_restitution
+
+    b = ModelBuilder()
+    b.add_facets(np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0.0]]),
+                 np.array([[0, 1, 2], [0, 2, 3]]), group="floor")
+    b.set_contact("block", "floor", kn=1e6, kt_over_kn=0.3, friction_deg=30,
+                  damping_ratio=damping_ratio_from_restitution(0.4))
+    b.add_body("ball", [[0, 0, 0, 0.1]], density=2650, position=[0.3, 0.3, 0.5],
+               velocity=[0.5, 0, 0])
+    model = b.finalize()
+    m = model.body_mass[0]
+    t_contact = math.pi * math.sqrt(m / 1e6)
+    w = World(model, dt=t_contact / 30)
+    e0 = w.energy()["total"]
+    impact = m * 9.81 * 0.4 + 0.5 * m * 0.25
+    while w.time < 0.45:  # the first impact (~0.29 s) and its rebound, not the second impact
+        w.step(50)
+    e = w.energy()
+    assert e["damping_work"] > 0.5 * impact  # the impact happened and was damped
+    assert abs(e["total"] - e0) < 3e-3 * impact, (e["total"] - e0) / impact
