@@ -32,6 +32,9 @@ REAL = [
     "drapery.mesh_height=0.10", "drapery.twist_length=0.03", "drapery.wire.diameter=2.7e-3",
     "drapery.cover.width=20", "drapery.cover.top_x=-1.0", "drapery.node_radius=0.01",
     "drapery.offset=0.02", "blocks.0.release.position=[0.845, 0, 19.35]",
+    # the real mesh's own wires (the shipped scenario's wires follow the whole panel's curve)
+    "drapery.wire.curve_units=stress",
+    "drapery.wire.curve=[[0.0019,2.5e8],[0.0192,3.22e8],[0.05,3.83e8],[0.35,5.66e8]]",
 ]
 CASES = {"default": [], "real-20x20": REAL}
 
