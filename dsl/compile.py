@@ -193,7 +193,10 @@ def drapery_spec(scenario: Scenario):
     d = t["drapery"]
 
     def wire(key, fallback=None):
-        w = d.get(key)
+        path = key if isinstance(key, tuple) else (key,)
+        w = d
+        for k in path:
+            w = w.get(k) if isinstance(w, dict) else None
         if w is None:
             return fallback
         curve = w.get("curve", None)
@@ -206,15 +209,16 @@ def drapery_spec(scenario: Scenario):
             steps = np.diff(np.concatenate([[0.0], c[:, 0]]))
             if np.any(steps <= 0):
                 k = int(np.argmax(steps <= 0))
-                raise scenario.error(("drapery", key, "curve", k),
+                raise scenario.error(("drapery",) + path + ("curve", k),
                                      f"the curve's strains must increase from above 0: row {k} has "
                                      f"strain {c[k, 0]:g} after {0.0 if k == 0 else c[k - 1, 0]:g}")
             if np.any(c[:, 1] <= 0):
-                raise scenario.error(("drapery", key, "curve"), "the curve's values must be positive")
+                raise scenario.error(("drapery",) + path + ("curve",),
+                                     "the curve's values must be positive")
             if w["curve_units"] == "force_per_width":
                 # A panel test: each wire of a square mesh carries one opening of the panel's width.
                 if key != "wire" or d["pattern"] != "square":
-                    raise scenario.error(("drapery", key, "curve_units"),
+                    raise scenario.error(("drapery",) + path + ("curve_units",),
                                          "curve_units: force_per_width (a whole panel's tensile "
                                          "test) is for the wire of a square mesh only, whose "
                                          "wires each carry one opening of the panel's width")
@@ -232,7 +236,8 @@ def drapery_spec(scenario: Scenario):
         offset=float(d["offset"]), lay=d["lay"], node_radius=float(d["node_radius"]),
         anchor_spacing=float(d["anchors"]["spacing"]), bolts=list(d["anchors"]["bolts"]),
         slack=float(d["slack"]["lambda"]), stiffness_factor=float(d["initial_stiffness_factor"]),
-        seed=int(d["slack"]["seed"]), group=d["group"])
+        seed=int(d["slack"]["seed"]), group=d["group"],
+        top_rope=wire(("anchors", "top_rope")))
 
 
 def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> dict | None:

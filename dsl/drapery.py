@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .builder import ModelBuilder
-from .geometry.mesh_patterns import PATTERNS, SELVEDGE, SINGLE, TWIST, MeshPattern
+from .geometry.mesh_patterns import (PATTERNS, ROPE, SELVEDGE, SINGLE, TWIST, MeshPattern,
+                                     with_top_rope)
 
 
 class DraperyError(ValueError):
@@ -67,6 +68,7 @@ class DraperySpec:
     stiffness_factor: float = 1.0
     seed: int = 0
     group: str = "drapery"
+    top_rope: WireSpec | None = None
 
 
 @dataclass
@@ -270,13 +272,19 @@ def add_mesh(builder: ModelBuilder, spec: DraperySpec, pattern: MeshPattern, pos
              fixed: np.ndarray) -> Drapery:
     """Add the nodes (at pos (N,3) [m], `fixed` ones anchored) and wires of `pattern`: node masses
     lumped from the wires, double section on twists, the selvedge of its own wire, slack and
-    softened initial stiffness as in spec."""
+    softened initial stiffness as in spec, and the top rope if spec has one."""
+    if spec.top_rope is not None:
+        pattern = with_top_rope(pattern)
     # sections and masses of the links
     selvedge = spec.selvedge or spec.wire
+    rope = spec.top_rope or spec.wire
     sections = np.where(pattern.kind == TWIST, 2.0, 1.0)
     link_len = np.linalg.norm(pos[pattern.links[:, 1]] - pos[pattern.links[:, 0]], axis=1)
-    area = np.where(pattern.kind == SELVEDGE, selvedge.area, spec.wire.area) * sections
-    dens = np.where(pattern.kind == SELVEDGE, selvedge.density, spec.wire.density)
+    own = {SELVEDGE: selvedge, ROPE: rope}
+    area = np.choose(pattern.kind, [spec.wire.area, spec.wire.area, selvedge.area,
+                                    rope.area]) * sections
+    dens = np.choose(pattern.kind, [spec.wire.density, spec.wire.density, selvedge.density,
+                                    rope.density])
     link_mass = dens * area * link_len
     node_mass = np.zeros(len(pos))
     np.add.at(node_mass, pattern.links[:, 0], 0.5 * link_mass)
@@ -289,16 +297,19 @@ def add_mesh(builder: ModelBuilder, spec: DraperySpec, pattern: MeshPattern, pos
     rest = link_len.copy()
     if spec.slack > 0:
         rest = link_len * (1 + spec.slack * rng.triangular(0.0, 0.5, 1.0, size=len(link_len)))
+        rest[pattern.kind == ROPE] = link_len[pattern.kind == ROPE]  # the rope is not a distorted wire
     wires = np.zeros(len(pattern.links), np.int32)
     rupture = np.zeros(len(pattern.links))
     for kind_id, (wire_spec, n_sections) in {SINGLE: (spec.wire, 1.0), TWIST: (spec.wire, 2.0),
-                                             SELVEDGE: (selvedge, 1.0)}.items():
+                                             SELVEDGE: (own[SELVEDGE], 1.0),
+                                             ROPE: (own[ROPE], 1.0)}.items():
         sel = np.flatnonzero(pattern.kind == kind_id)
         if len(sel) == 0:
             continue
         strain, force = wire_spec.force_curve(n_sections)
         curve = builder.add_curve(strain, force)
+        factor = 1.0 if kind_id == ROPE else spec.stiffness_factor
         wires[sel] = builder.add_wires(nodes[pattern.links[sel]], curve, rest_length=rest[sel],
-                                       stiffness_factor=spec.stiffness_factor)
+                                       stiffness_factor=factor)
         rupture[sel] = force[-1]
     return Drapery(nodes, nodes[fixed], wires, pattern.kind.copy(), pattern, rupture, pos)

@@ -548,6 +548,12 @@ _DRAPERY = Section(
                              exclusive_minimum=0.0),
             "bolts": Value("number", "Extra anchor points [x, y, z]: the nearest node is fixed.",
                            unit="m", default=[], shape=(None, 3)),
+            "top_rope": _wire_section("A support rope along the panel's top edge, fixed at the "
+                                      "anchors: the top row of nodes hangs on it between anchors "
+                                      "(links of the rope's section and curve join consecutive "
+                                      "top nodes, in place of the mesh's own links there; the "
+                                      "rope's mass goes to those nodes). Rope tests are usually "
+                                      "given as force (curve_units: force).", True),
         }),
         "slack": Section("Stochastic initial slack of the wires (distorted wire model): rest "
                          "length l0 (1 + lambda r), r triangular on [0, 1] with mode 0.5.", {

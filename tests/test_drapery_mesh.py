@@ -9,12 +9,14 @@
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 from dsl.builder import ModelBuilder
+from dsl.drapery import DraperySpec, WireSpec, add_mesh
 from tdem import World
 
 WIRE_CURVE = [[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]  # strain, stress [Pa]
@@ -84,8 +86,6 @@ def test_taut_lay_spans_the_bench_and_clears_the_block():
     hull's corner falls on a sample, not on the edge) and is nowhere
     below the slope, and the compiled panel's nodes over the corner hang more than 1 m above it; lifted over the block behind it, no node and no point of any wire is inside a
     block sphere grown by the node radius (checked at 20 points per wire)."""
-    from pathlib import Path
-
     import dsl
     from dsl.drapery import _taut, surface_profile
 
@@ -116,3 +116,74 @@ def test_taut_lay_spans_the_bench_and_clears_the_block():
     pts = (ends[:, :1] + t * (ends[:, 1:] - ends[:, :1])).reshape(-1, 3)
     for centre, r in zip(spheres, radii):
         assert np.linalg.norm(pts - centre, axis=1).min() >= r + r_node
+
+
+def _hang_panel(top_rope):
+    """A 4 m x 1 m square panel (0.25 m) hanging in the vertical plane x = 0 from anchors every
+    2 m along its top edge; returns (positions of the top row ordered by u, the world, model)."""
+    from dsl.geometry.mesh_patterns import ROPE, square
+
+    pattern = square(4.0, 1.0, opening=0.25)
+    u, v = pattern.nodes[:, 0], pattern.nodes[:, 1]
+    pos = np.column_stack([np.zeros(len(u)), u, -v])
+    fixed = np.zeros(len(u), bool)
+    fixed[pattern.top[np.isin(np.round(u[pattern.top], 6), [0.0, 2.0, 4.0])]] = True
+    b = ModelBuilder()
+    b.add_group("drapery", local_damping=0.3)
+    mesh_curve = np.array([[0.1073, 4445], [0.1698, 22224], [0.3948, 44447]]) * [1.0, 0.25]
+    spec = DraperySpec(pattern="square", opening=0.25, width=4.0, top_rope=top_rope,
+                       wire=WireSpec(5.3e-3, mesh_curve, curve_is_force=True))
+    drapery = add_mesh(b, spec, pattern, pos, fixed)
+    model = b.finalize()
+    w = World(model, safety=0.3)
+    while w.time < 3.0:
+        w.step(2000)
+    top = drapery.nodes[pattern.top]
+    return w.body_state()["position"][top], w, model, drapery, (drapery.kind == ROPE)
+
+
+def test_top_rope_carries_the_panel_between_anchors_as_a_loaded_cable():
+    """With a top support rope the top edge hangs between anchors (2 m apart) as a cable under the
+    uniform load of the mesh's columns: the rope's horizontal force at mid-span H = M / f, with M
+    the mid-span moment of the column loads (P s for point loads P every s/8 over a span s) and f
+    the measured sag (tolerance 5 %). Without the rope the mesh's own soft top wires sag far more."""
+    rope = WireSpec(0.012, np.array([[0.01, 2.0e4], [0.02, 3.0e4]]), curve_is_force=True)
+    top_with, w, model, drapery, is_rope = _hang_panel(rope)
+    top_without, *_ = _hang_panel(None)
+    assert is_rope.sum() == 16 and np.all(drapery.rupture_force[is_rope] == 3.0e4)
+    sag_with = top_with[0, 2] - top_with[4, 2]  # anchor at u = 0, mid-span at u = 1 m
+    sag_without = top_without[0, 2] - top_without[4, 2]
+    assert w.energy()["kinetic"] < 1e-6
+    assert 0 < sag_with < 0.25 * sag_without, (sag_with, sag_without)
+    # mid-span rope tension (horizontal there) against the column loads
+    tension = w.wires.state()["tension"]
+    rope_wires = drapery.wires[is_rope]
+    ends = model.wire_nodes[rope_wires]
+    y_mid = 0.5 * (w.body_state()["position"][ends[:, 0], 1] + w.body_state()["position"][ends[:, 1], 1])
+    h = tension[rope_wires][np.argsort(np.abs(y_mid - 1.0))[:2]].mean()  # the two links at u = 1 m
+    # column weight: everything at one interior u (its nodes' masses), e.g. u = 0.25 .. 1.75
+    u0 = drapery.node_positions[:, 1]
+    mass = model.body_mass[drapery.nodes]
+    columns = [mass[np.isclose(u0, uc)].sum() * 9.81 for uc in np.arange(0.25, 1.76, 0.25)]
+    p = float(np.mean(columns))
+    assert np.ptp(columns) < 0.01 * p  # a uniform load
+    expected = p * 2.0 / sag_with
+    assert abs(h - expected) < 0.05 * expected, (h, expected)
+
+
+def test_top_rope_from_the_scenario():
+    """`drapery.anchors.top_rope` in YAML: one rope link between each pair of consecutive top-row
+    nodes (in place of the mesh's own), breaking at the rope's last point, carrying its mass."""
+    import dsl
+
+    scen = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "drapery_behind.yaml"
+    rope = ("drapery.anchors.top_rope={diameter: 0.012, curve_units: force, "
+            "curve: [[0.01, 2.0e4], [0.02, 3.0e4]]}")
+    bare, roped = (dsl.compile(dsl.load(scen, overrides=o)) for o in ([], [rope]))
+    assert roped.model.wire_count == bare.model.wire_count  # the top links are replaced, not doubled
+    ruptures = roped.drapery["rupture_force"]
+    assert np.sum(ruptures == 3.0e4) == 12  # 3 m panel at 0.25 m: 13 top nodes, 12 rope links
+    extra = roped.drapery["mass"] - bare.drapery["mass"]
+    rope_mass = 7850 * math.pi * 0.006 ** 2 * 3.0
+    wire_mass = 7850 * math.pi * 0.00265 ** 2 * 3.0
+    assert abs(extra - (rope_mass - wire_mass)) < 0.02 * rope_mass, extra

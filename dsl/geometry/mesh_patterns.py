@@ -6,7 +6,8 @@ each link, which decides its section:
 
 - SINGLE: one wire;
 - TWIST: a double-twisted segment of a hexagonal mesh (two wires wound together: twice the section);
-- SELVEDGE: the border wire, of its own diameter.
+- SELVEDGE: the border wire, of its own diameter;
+- ROPE: a support rope along the top edge (added by `with_top_rope`).
 
 Hexagonal double-twisted mesh (EN 10223-3, e.g. type 8x10): twists are vertical segments of length
 `twist_length`, their centres on rows v = j H/2 at u = i D + (j mod 2) D/2, with D = `opening` (the
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SINGLE, TWIST, SELVEDGE = 0, 1, 2
+SINGLE, TWIST, SELVEDGE, ROPE = 0, 1, 2, 3
 
 
 @dataclass
@@ -31,7 +32,7 @@ class MeshPattern:
     links: np.ndarray
     """(W,2) int node pairs."""
     kind: np.ndarray
-    """(W,) int SINGLE, TWIST or SELVEDGE."""
+    """(W,) int SINGLE, TWIST, SELVEDGE or ROPE."""
     top: np.ndarray
     """(K,) int nodes of the top edge, ordered by u."""
 
@@ -151,3 +152,14 @@ def diamond(width: float, length: float, opening: float) -> MeshPattern:
 
 
 PATTERNS = {"hexagonal": hexagonal, "square": square, "diamond": diamond}
+
+
+def with_top_rope(pattern: MeshPattern) -> MeshPattern:
+    """The pattern with a ROPE chain joining its top-edge nodes in order of u; a mesh link that
+    joins two consecutive top nodes is replaced by the rope's (no two links share a node pair)."""
+    rope = _edge_chain(pattern.nodes, pattern.top, axis=0)
+    key = lambda pairs: np.sort(pairs, axis=1) @ np.array([1, len(pattern.nodes)])  # noqa: E731
+    keep = ~np.isin(key(pattern.links), key(rope))
+    return MeshPattern(pattern.nodes, np.concatenate([pattern.links[keep], rope]).astype(np.int32),
+                       np.concatenate([pattern.kind[keep], np.full(len(rope), ROPE)]).astype(np.int32),
+                       pattern.top)
