@@ -38,8 +38,11 @@ def runs(tmp_path_factory):
     bare.write_text(yaml.safe_dump(tree))
     out = {"with": run_scenario(SCEN, tmp / "with", recording=False, quiet=True),
            "without": run_scenario(bare, tmp / "without", recording=False, quiet=True),
-           "steel": run_scenario(SCEN, tmp / "steel", overrides=STEEL_WIRE, recording=False,
-                                 quiet=True)}
+           # the trap is set within 0.5 s; the stiff wires need a 4x finer step, so this run is
+           # kept short (0.8 s, a 0.3 s installation)
+           "steel": run_scenario(SCEN, tmp / "steel", recording=False, quiet=True,
+                                 overrides=STEEL_WIRE + ["duration=0.8",
+                                                         "drapery.install.max_time=0.3"])}
     return {k: v.summary for k, v in out.items()}, tmp
 
 
@@ -73,6 +76,7 @@ def test_a_stiff_steel_wire_mesh_traps_the_block_below_the_crest(runs):
     s, _ = runs
     steel = s["steel"]
     assert steel["gauges"]["toe"]["bodies_crossed"] == 0
-    assert steel["blocks"]["b1"]["final_position"][2] > 6.0  # within 2 m of the crest
+    assert steel["blocks"]["b1"]["final_position"][2] > 6.8  # within 1.2 m of the crest
+    assert steel["blocks"]["b1"]["final_speed"] < 0.3  # m/s: held, not sliding on
     assert steel["drapery"]["broken_wires"] == 0
     assert max(steel["drapery"]["peak_anchor_force"]) > 1e3  # the anchors carry the block

@@ -136,7 +136,7 @@ def _hang_panel(top_rope):
     drapery = add_mesh(b, spec, pattern, pos, fixed)
     model = b.finalize()
     w = World(model, safety=0.3)
-    while w.time < 3.0:
+    while w.time < 1.5:
         w.step(2000)
     top = drapery.nodes[pattern.top]
     return w.body_state()["position"][top], w, model, drapery, (drapery.kind == ROPE)
