@@ -170,20 +170,25 @@ operations differently in each compiled world, and a chaotic highwall release dr
   named by `name` or the key; vectors as JSON text), `body`, `block`, `mc_index`, `mass`, `state`
   (at_rest / moving / left_domain), `release_x/y/z`, `final_x/y/z`, `rest_x/y/z`, `run_out`,
   `drop_height`, `peak_speed`, `peak_kinetic_energy`, `impacts`, per gauge `<gauge>.crossed`,
-  `<gauge>.t`, `<gauge>.speed`, `<gauge>.kinetic_energy`, `<gauge>.passing_height` (first crossing),
+  `<gauge>.t`, `<gauge>.x`, `<gauge>.y`, `<gauge>.speed`, `<gauge>.kinetic_energy`,
+  `<gauge>.passing_height` (first crossing),
   per point `<point>.reached`, `<point>.min_distance`, `<point>.kinetic_energy` (at the closest
   sample), `broken_wires` and `max_tension_ratio` (-1 / NaN without a drapery), `dt`, `batch_size`,
   `simulated_time`, `wall_time` (the run records also say `world_reused` and, for a drapery, the
   `installation`: settled, from_cache, simulated_time, wall_time);
-- `hazard.json`: per gauge the crossing probability and P50/P95/P99, mean and max of kinetic
-  energy, passing height and speed over the releases that crossed; per point the probability of
+- `hazard.json`: per gauge the crossing probability and P50/P90/P95/P99, mean and max of kinetic
+  energy, passing height and speed over the releases that crossed, and their `crossing_zone`
+  (P5-P95 range and extent in x and y of where they crossed it); per point the probability of
   reaching it; the run-out distribution and its exceedance curve; the impact zone (percentiles of
-  the final positions); broken wires; failed and pending run counts;
+  the final positions, and `past_<gauge>`: the P5-P95 extent of where the releases that crossed a
+  gauge stopped); broken wires; failed and pending run counts;
 - `plots/`: `gauge_<name>.png`, `run_out.png`, `final_positions.png`.
 
 `tdem sweep-compare WITH_DIR WITHOUT_DIR` writes `efficiency.json` (the reduction 1 − with/without
-of each gauge's energy and passing-height percentiles and crossing probability, of the run-out
-percentiles, of the impact zone's extent and of the points' reach probability) and comparison plots.
+of each gauge's energy, passing-height and speed percentiles (and mean), crossing probability and
+the x and y extent of its crossing zone and of where the releases that crossed it stopped, of the
+run-out percentiles, of the impact zone's x and y extent and of the points' reach probability) and
+comparison plots.
 The sweep without the drapery is the same sweep file with `drapery=null` as the last `set` entry
 (`null` removes a key), or one whose base scenario has none:
 

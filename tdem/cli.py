@@ -369,6 +369,11 @@ def _cmd_sweep_compare(args) -> int:
         sys.stderr.write(f"  gauge {g}: P95 kinetic energy reduced by "
                          f"{'n/a' if r is None else f'{r * 100:.0f} %'}, crossing probability "
                          f"{e['probability']['without']} -> {e['probability']['with']}\n")
+        v, z = e.get("speed", {}).get("mean"), e.get("crossing_zone", {}).get("y_extent")
+        if v and z:
+            f = lambda x: "n/a" if x is None else f"{x:.3g}"  # noqa: E731
+            sys.stderr.write(f"    mean speed {f(v['without'])} -> {f(v['with'])} m/s; crossing zone "
+                             f"P5-P95 width in y {f(z['without'])} -> {f(z['with'])} m\n")
     sys.stderr.write(f"tdem sweep-compare: wrote {out}/efficiency.json\n")
     return EXIT_OK
 

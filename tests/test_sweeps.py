@@ -128,6 +128,14 @@ def test_statistics_match_numpy_on_the_results_table(batched):
     for p in (50, 95, 99):
         assert hz["run_out"][f"p{p}"] == pytest.approx(np.percentile(ro, p), rel=1e-12)
     assert hz["points"]["toe_centre"]["probability"] == pytest.approx(df["toe_centre.reached"].mean())
+    # the impact zone: where the releases crossed the gauge and where those came to a stop
+    zone = hz["gauges"]["toe"]["crossing_zone"]
+    y = df.loc[crossed, "toe.y"].to_numpy(dtype=float)
+    assert zone["y_range_p5_p95"] == pytest.approx([np.percentile(y, 5), np.percentile(y, 95)], rel=1e-12)
+    np.testing.assert_allclose(df.loc[crossed, "toe.x"], 0.0, atol=1e-9)  # on the plane x = 0
+    fx = df.loc[crossed, "final_x"].to_numpy(dtype=float)
+    assert hz["impact_zone"]["past_toe"]["x_extent"] == pytest.approx(np.percentile(fx, 95) - np.percentile(fx, 5))
+    assert hz["gauges"]["toe"]["speed"]["p90"] == pytest.approx(np.percentile(df.loc[crossed, "toe.speed"], 90))
     # the table's own outcomes are physical: a ball that crossed the toe gauge passed x = 0
     assert np.all(df.loc[crossed, "final_x"] > -0.5)
     assert np.all(df.loc[crossed, "toe.kinetic_energy"] > 0)
@@ -309,3 +317,15 @@ def test_drapery_efficiency_is_the_relative_reduction():
     assert e["gauges"]["toe"]["passing_height"]["p95"]["reduction"] == pytest.approx(0.0)
     assert e["run_out"]["p95"]["reduction"] == pytest.approx(0.75)
     assert e["impact_zone_x_extent"]["reduction"] == pytest.approx(0.75)
+    # speeds, and the extent of where the releases crossed the gauge and stopped past it
+    w, o = hz(25e3, 0.2, 10.0), hz(100e3, 0.8, 40.0)
+    for h, v, dy in ((w, 5.0, 1.0), (o, 10.0, 4.0)):
+        h["gauges"]["toe"]["speed"] = {"mean": v, "p50": v, "p90": v, "p95": v, "p99": v}
+        h["gauges"]["toe"]["crossing_zone"] = {"x_extent": 0.5, "y_extent": dy}
+        h["impact_zone"].update({"y_range_p5_p95": [-dy, dy], "past_toe": {"x_extent": dy, "y_extent": dy}})
+    e = efficiency(w, o)
+    assert e["gauges"]["toe"]["speed"]["mean"]["reduction"] == pytest.approx(0.5)
+    assert e["gauges"]["toe"]["crossing_zone"]["y_extent"]["reduction"] == pytest.approx(0.75)
+    assert e["gauges"]["toe"]["crossing_zone"]["x_extent"]["reduction"] == pytest.approx(0.0)
+    assert e["gauges"]["toe"]["stop_zone"]["x_extent"]["reduction"] == pytest.approx(0.75)
+    assert e["impact_zone_y_extent"]["reduction"] == pytest.approx(0.75)

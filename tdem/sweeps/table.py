@@ -57,6 +57,8 @@ def rows(record: dict, columns: list[str]) -> list[dict]:
             row[f"{g}.crossed"] = c is not None
             for k in ("t", "speed", "kinetic_energy", "passing_height"):
                 row[f"{g}.{k}"] = _num(c[k]) if c else math.nan
+            pos = (c.get("position") if c else None) or [math.nan] * 3
+            row[f"{g}.x"], row[f"{g}.y"] = _num(pos[0]), _num(pos[1])  # where it crossed
         for p, v in b.get("points", {}).items():
             row[f"{p}.reached"] = bool(v["reached"])
             row[f"{p}.min_distance"] = _num(v["min_distance"])
@@ -88,10 +90,23 @@ def point_names(df) -> list[str]:
 def _pct(values: np.ndarray) -> dict:
     v = np.asarray(values, dtype=np.float64)
     v = v[np.isfinite(v)]
-    out = {f"p{p}": (float(np.percentile(v, p)) if v.size else None) for p in PERCENTILES}
+    out = {f"p{p}": (float(np.percentile(v, p)) if v.size else None) for p in (50, 90, 95, 99)}
     out.update({"mean": float(v.mean()) if v.size else None, "max": float(v.max()) if v.size else None,
                 "count": int(v.size)})
     return out
+
+
+def _zone(x: np.ndarray, y: np.ndarray) -> dict:
+    """Extent of a set of plan positions [m]: the P5-P95 range in x and in y and its widths."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if not ok.any():
+        return {"count": 0, "x_range_p5_p95": None, "y_range_p5_p95": None,
+                "x_extent": None, "y_extent": None}
+    xr = [float(np.percentile(x[ok], 5)), float(np.percentile(x[ok], 95))]
+    yr = [float(np.percentile(y[ok], 5)), float(np.percentile(y[ok], 95))]
+    return {"count": int(ok.sum()), "x_range_p5_p95": xr, "y_range_p5_p95": yr,
+            "x_extent": xr[1] - xr[0], "y_extent": yr[1] - yr[0]}
 
 
 def hazard(df) -> dict:
@@ -117,6 +132,9 @@ def hazard(df) -> dict:
             "passing_height": _pct(sel[f"{g}.passing_height"].to_numpy() if n else []),
             "speed": _pct(sel[f"{g}.speed"].to_numpy() if n else []),
         }
+        if f"{g}.x" in df.columns:  # where the releases that crossed it crossed it
+            out["gauges"][g]["crossing_zone"] = _zone(sel[f"{g}.x"].to_numpy() if n else [],
+                                                      sel[f"{g}.y"].to_numpy() if n else [])
     for p in point_names(df):
         reached = ok[f"{p}.reached"].astype(bool).to_numpy() if n else np.zeros(0, bool)
         out["points"][p] = {"probability": float(reached.mean()) if n else None,
@@ -132,6 +150,9 @@ def hazard(df) -> dict:
                                                 float(np.percentile(ok["final_x"], 95))]
         out["impact_zone"]["y_range_p5_p95"] = [float(np.percentile(ok["final_y"], 5)),
                                                 float(np.percentile(ok["final_y"], 95))]
+        for g in gauge_names(df):  # where the releases that crossed a gauge came to a stop
+            crossed = ok[f"{g}.crossed"].astype(bool).to_numpy()
+            out["impact_zone"][f"past_{g}"] = _zone(ok.loc[crossed, "final_x"], ok.loc[crossed, "final_y"])
         out["states"] = {str(k): int(v) for k, v in ok["state"].value_counts().items()}
         bw = ok.drop_duplicates("run_id")["broken_wires"].to_numpy()
         if np.any(bw >= 0):
@@ -143,8 +164,10 @@ def hazard(df) -> dict:
 def efficiency(with_h: dict, without_h: dict) -> dict:
     """Drapery efficiency from the hazard statistics of a sweep with the drapery and one
     without: per gauge the relative reduction 1 - with/without of the kinetic energy and passing
-    height percentiles and of the crossing probability; the reduction of the run-out percentiles
-    and of the impact zone's x extent (P95 of the final x minus P5)."""
+    height percentiles, of the speed (mean and percentiles) and of the crossing probability, and
+    of the extent (P95 - P5) in x and y of where the releases crossed it (``crossing_zone``) and
+    came to a stop after crossing it (``stop_zone``); the reduction of the run-out percentiles and
+    of the impact zone's x and y extent (P95 of the final positions minus P5)."""
 
     def red(a, b):
         return None if a is None or b in (None, 0) else float(1.0 - a / b)
@@ -156,9 +179,19 @@ def efficiency(with_h: dict, without_h: dict) -> dict:
             continue
         e = {"probability": {"with": w["probability"], "without": o["probability"],
                              "reduction": red(w["probability"], o["probability"])}}
-        for key in ("kinetic_energy", "passing_height"):
-            e[key] = {f"p{p}": {"with": w[key][f"p{p}"], "without": o[key][f"p{p}"],
-                                "reduction": red(w[key][f"p{p}"], o[key][f"p{p}"])} for p in PERCENTILES}
+        for key in ("kinetic_energy", "passing_height", "speed"):
+            if key not in w or key not in o:
+                continue
+            e[key] = {s: {"with": w[key].get(s), "without": o[key].get(s),
+                          "reduction": red(w[key].get(s), o[key].get(s))}
+                      for s in ("mean", "p50", "p90", "p95", "p99") if s in w[key] and s in o[key]}
+        for zone, wz, oz in (("crossing_zone", w.get("crossing_zone"), o.get("crossing_zone")),
+                             ("stop_zone", with_h.get("impact_zone", {}).get(f"past_{g}"),
+                              without_h.get("impact_zone", {}).get(f"past_{g}"))):
+            if wz and oz:
+                e[zone] = {f"{a}_extent": {"with": wz[f"{a}_extent"], "without": oz[f"{a}_extent"],
+                                           "reduction": red(wz[f"{a}_extent"], oz[f"{a}_extent"])}
+                           for a in "xy"}
         out["gauges"][g] = e
     for p, w in with_h.get("points", {}).items():
         o = without_h.get("points", {}).get(p)
@@ -173,4 +206,9 @@ def efficiency(with_h: dict, without_h: dict) -> dict:
         zo = without_h["impact_zone"]["x_range_p5_p95"]
         out["impact_zone_x_extent"] = {"with": zw[1] - zw[0], "without": zo[1] - zo[0],
                                        "reduction": red(zw[1] - zw[0], zo[1] - zo[0])}
+        yw = with_h["impact_zone"].get("y_range_p5_p95")
+        yo = without_h["impact_zone"].get("y_range_p5_p95")
+        if yw and yo:
+            out["impact_zone_y_extent"] = {"with": yw[1] - yw[0], "without": yo[1] - yo[0],
+                                           "reduction": red(yw[1] - yw[0], yo[1] - yo[0])}
     return out

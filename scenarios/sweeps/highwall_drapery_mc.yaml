@@ -1,0 +1,17 @@
+# Monte Carlo of the release behind the drapery of highwall_drapery.yaml: where along the crest the
+# block breaks loose (y0, within the 7 m panel: y in [-3.5, 3.5]) and how fast it topples off the
+# face (vx). The release stays at the face just below the crest, behind the mesh, which is laid
+# over the block: every y0 has its own installation (the mesh settles over the block there, ~the
+# cost of a run: see README, "Drapery efficiency"); vx does not change the installation. The twin
+# without the drapery is highwall_no_drapery_mc.yaml (the same draws).
+#   tdem sweep scenarios/sweeps/highwall_drapery_mc.yaml --out runs/mc_with --workers 0
+sweep: highwall-drapery-mc
+scenario: ../highwall_drapery.yaml
+method: latin_hypercube
+samples: 24
+seed: 2014
+vary:
+  - {key: blocks.0.release.position.1, name: y0, distribution: {kind: uniform, min: -1.5, max: 1.5}}
+  - {key: blocks.0.release.velocity.0, name: vx, distribution: {kind: uniform, min: 0.5, max: 2.0}}
+batch: 1
+outputs: {csv: true, plots: true}
