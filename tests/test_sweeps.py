@@ -301,6 +301,18 @@ def test_sweep_reference_is_generated_from_the_schema():
     assert text == sweep_reference_markdown(), "run python -m dsl.sweep_schema"
 
 
+def test_plots_of_a_gauge_quantity_without_spread(batched, tmp_path):
+    """A horizontal gauge over a flat floor gives every release the same passing height (1 m)."""
+    from tdem.sweeps.plots import write_plots
+    from tdem.sweeps.table import hazard
+
+    out, _ = batched
+    df = pd.read_parquet(out / "results.parquet")
+    df.loc[df["toe.crossed"].astype(bool), "toe.passing_height"] = 1.0
+    write_plots(df, hazard(df), tmp_path, title="flat")
+    assert (tmp_path / "gauge_toe.png").is_file()
+
+
 def test_drapery_efficiency_is_the_relative_reduction():
     from tdem.sweeps.table import efficiency
 

@@ -41,7 +41,9 @@ def write_plots(df, hz: dict, folder: str | Path, title: str = "") -> list[Path]
         for ax, key, unit, scale in ((axes[0], "kinetic_energy", "kJ", 1e-3),
                                      (axes[1], "passing_height", "m", 1.0)):
             v = sel[f"{g}.{key}"].to_numpy(dtype=float) * scale
-            ax.hist(v, bins=max(5, min(40, len(v) // 3 or 5)), color="0.6")
+            v = v[np.isfinite(v)]
+            one = v.size and np.ptp(v) <= 1e-12 * max(1.0, abs(float(v[0])))  # e.g. all at 1 m
+            ax.hist(v, bins=1 if one else max(5, min(40, len(v) // 3 or 5)), color="0.6")
             for p, ls in zip(PERCENTILES, ("-", "--", ":")):
                 x = hz["gauges"][g][key][f"p{p}"]
                 if x is not None:
