@@ -308,7 +308,10 @@ def test_plots_of_a_gauge_quantity_without_spread(batched, tmp_path):
 
     out, _ = batched
     df = pd.read_parquet(out / "results.parquet")
-    df.loc[df["toe.crossed"].astype(bool), "toe.passing_height"] = 1.0
+    crossed = df["toe.crossed"].astype(bool)
+    # as measured on the highwall: 0.9999999999999999, 1.0, 1.0000000000000002 (numpy cannot cut
+    # a range of two ulps into bins)
+    df.loc[crossed, "toe.passing_height"] = (1.0 + np.array([-1.1e-16, 0.0, 2.2e-16] * 9))[:crossed.sum()]
     write_plots(df, hazard(df), tmp_path, title="flat")
     assert (tmp_path / "gauge_toe.png").is_file()
 
