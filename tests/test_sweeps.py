@@ -344,3 +344,13 @@ def test_drapery_efficiency_is_the_relative_reduction():
     assert e["gauges"]["toe"]["crossing_zone"]["x_extent"]["reduction"] == pytest.approx(0.0)
     assert e["gauges"]["toe"]["stop_zone"]["x_extent"]["reduction"] == pytest.approx(0.75)
     assert e["impact_zone_y_extent"]["reduction"] == pytest.approx(0.75)
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "sweeps").glob("*.yaml")), ids=lambda p: p.name)
+def test_shipped_sweep_files_load_and_expand(path):
+    """Every sweep file in sweeps/ validates (sweep keys and its base scenario) and expands into
+    its runs."""
+    from dsl.sweep import load_sweep
+
+    sweep = load_sweep(path)
+    assert len(sweep.runs) == sweep.tree["samples"]

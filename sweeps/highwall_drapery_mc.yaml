@@ -5,9 +5,9 @@
 # of the ~100 s of a run on one core, see README, "Drapery efficiency"); vx alone would share one
 # installation. The release orientation is fixed (a random one cut into the face by 1 mm for 1 of 6 seeds tried). The twin
 # without the drapery is highwall_no_drapery_mc.yaml (the same draws).
-#   tdem sweep scenarios/sweeps/highwall_drapery_mc.yaml --out runs/mc_with --workers 0
+#   tdem sweep sweeps/highwall_drapery_mc.yaml --out runs/mc_with --workers 0
 sweep: highwall-drapery-mc
-scenario: ../highwall_drapery.yaml
+scenario: ../scenarios/highwall_drapery.yaml
 method: latin_hypercube
 samples: 24
 seed: 2014

@@ -1,8 +1,8 @@
 # highwall_drapery_mc.yaml without the drapery (drapery=null removes the section): the same slope,
 # block and draws of the release.
-#   tdem sweep scenarios/sweeps/highwall_no_drapery_mc.yaml --out runs/mc_without --workers 0
+#   tdem sweep sweeps/highwall_no_drapery_mc.yaml --out runs/mc_without --workers 0
 sweep: highwall-no-drapery-mc
-scenario: ../highwall_drapery.yaml
+scenario: ../scenarios/highwall_drapery.yaml
 set: [drapery=null]
 method: latin_hypercube
 samples: 24
