@@ -105,6 +105,17 @@ def load_sweep(path: str | Path) -> Sweep:
     return _finish(data, source, str(path), path.resolve().parent)
 
 
+def is_sweep_file(path: str | Path) -> bool:
+    """Whether the YAML file at `path` is a sweep file (a mapping with a top-level `sweep` key),
+    not a scenario; False for a file that cannot be read or parsed (the scenario loader then
+    reports that)."""
+    try:
+        data, _ = load_yaml_file(path)
+    except ScenarioError:
+        return False
+    return isinstance(data, dict) and "sweep" in data
+
+
 def loads_sweep(text: str, file: str = "<string>", base_dir: str | Path | None = None) -> Sweep:
     data, source = parse_yaml(text, file)
     return _finish(data, source, file, Path(base_dir or ".").resolve())

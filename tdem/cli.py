@@ -302,7 +302,16 @@ def _cmd_run(args) -> int:
 
 def _cmd_validate(args) -> int:
     import dsl
+    from dsl.sweep import is_sweep_file, load_sweep
 
+    if not args.set and is_sweep_file(args.scenario):  # a sweep file: check it as a sweep
+        try:
+            sweep = load_sweep(args.scenario)
+        except dsl.ScenarioError as exc:
+            _print_error(str(exc))
+            return EXIT_BAD_INPUT
+        print(f"{args.scenario}: ok — sweep '{sweep.tree['sweep']}', {len(sweep.runs)} runs")
+        return EXIT_OK
     try:
         compiled = dsl.compile(dsl.load(args.scenario, overrides=args.set or ()))
     except dsl.ScenarioError as exc:
@@ -458,7 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--arch", choices=["cpu", "cuda"], default="cpu", help="Taichi backend (default cpu)")
     r.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
     r.set_defaults(func=_cmd_run)
-    v = sub.add_parser("validate", help="check a scenario file without running it")
+    v = sub.add_parser("validate", help="check a scenario (or sweep) file without running it")
     v.add_argument("scenario")
     v.add_argument("--set", action="append", metavar="KEY.PATH=VALUE")
     v.set_defaults(func=_cmd_validate)

@@ -354,3 +354,15 @@ def test_shipped_sweep_files_load_and_expand(path):
 
     sweep = load_sweep(path)
     assert len(sweep.runs) == sweep.tree["samples"]
+
+
+def test_tdem_validate_checks_a_sweep_file_as_a_sweep(tmp_path, capsys):
+    from tdem.cli import main
+
+    assert main(["validate", str(ROOT / "sweeps" / "highwall_no_drapery_mc.yaml")]) == 0
+    assert "ok — sweep 'highwall-no-drapery-mc', 24 runs" in capsys.readouterr().out
+    bad = tmp_path / "bad_sweep.yaml"
+    bad.write_text("sweep: x\nscenario: missing.yaml\nvary: []\n")
+    assert main(["validate", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "line 2" in err and "'scenario'" in err and "not found" in err
