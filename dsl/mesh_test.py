@@ -80,7 +80,9 @@ def tensile_panel(scenario: Scenario, width: float = 1.0, length: float | None =
     spec = drapery_spec(scenario)
     if length is None:
         length = max(0.5, 2.5 * spec.opening)
-    spec = dataclasses.replace(spec, wire=_heavy(spec.wire),
+    # the mesh alone: a top rope is not part of a panel test (pulled across, it would run along
+    # the pull and carry the load itself)
+    spec = dataclasses.replace(spec, wire=_heavy(spec.wire), top_rope=None,
                                selvedge=None if spec.selvedge is None else _heavy(spec.selvedge))
     pull_axis = 1 if direction == "along" else 0  # v or u
     size_u, size_v = (width, length) if direction == "along" else (length, width)

@@ -97,3 +97,16 @@ def test_mesh_test_bad_input_exits_2(tmp_path, capsys, case):
     err = capsys.readouterr().err.strip()
     assert "Traceback" not in err and len(err.splitlines()) == 1
     assert str(path) in err and key in err and hint in err
+
+
+def test_the_panel_test_leaves_out_a_top_rope():
+    """A scenario's top support rope is not part of the mesh's panel test: pulled across, it would
+    run along the pull and carry the load itself (it gave 24 kN/m at 2 % strain)."""
+    roped = SQUARE.replace("  cover:", "  anchors: {top_rope: {diameter: 0.012, curve_units: force, "
+                           "curve: [[0.01, 2.0e4], [0.02, 3.0e4]]}}\n  cover:")
+    for direction in ("along", "across"):
+        bare = tensile_panel(dsl.loads(SQUARE, file="square.yaml"), direction=direction)
+        with_rope = tensile_panel(dsl.loads(roped, file="roped.yaml"), direction=direction)
+        assert with_rope.spec.top_rope is None
+        assert np.array_equal(with_rope.model.wire_nodes, bare.model.wire_nodes)
+        assert np.array_equal(with_rope.model.curve_force, bare.model.curve_force)
