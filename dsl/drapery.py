@@ -275,16 +275,17 @@ def add_mesh(builder: ModelBuilder, spec: DraperySpec, pattern: MeshPattern, pos
     softened initial stiffness as in spec, and the top rope if spec has one."""
     if spec.top_rope is not None:
         pattern = with_top_rope(pattern)
-    # sections and masses of the links
+    # each kind of link: the wire it is made of and how many of them (twists carry two)
     selvedge = spec.selvedge or spec.wire
-    rope = spec.top_rope or spec.wire
-    sections = np.where(pattern.kind == TWIST, 2.0, 1.0)
+    made_of = {SINGLE: (spec.wire, 1.0), TWIST: (spec.wire, 2.0), SELVEDGE: (selvedge, 1.0),
+               ROPE: (spec.top_rope or spec.wire, 1.0)}
     link_len = np.linalg.norm(pos[pattern.links[:, 1]] - pos[pattern.links[:, 0]], axis=1)
-    own = {SELVEDGE: selvedge, ROPE: rope}
-    area = np.choose(pattern.kind, [spec.wire.area, spec.wire.area, selvedge.area,
-                                    rope.area]) * sections
-    dens = np.choose(pattern.kind, [spec.wire.density, spec.wire.density, selvedge.density,
-                                    rope.density])
+    area = np.zeros(len(link_len))
+    dens = np.zeros(len(link_len))
+    for kind_id, (wire_spec, n_sections) in made_of.items():
+        sel = pattern.kind == kind_id
+        area[sel] = wire_spec.area * n_sections
+        dens[sel] = wire_spec.density
     link_mass = dens * area * link_len
     node_mass = np.zeros(len(pos))
     np.add.at(node_mass, pattern.links[:, 0], 0.5 * link_mass)
@@ -300,9 +301,7 @@ def add_mesh(builder: ModelBuilder, spec: DraperySpec, pattern: MeshPattern, pos
         rest[pattern.kind == ROPE] = link_len[pattern.kind == ROPE]  # the rope is not a distorted wire
     wires = np.zeros(len(pattern.links), np.int32)
     rupture = np.zeros(len(pattern.links))
-    for kind_id, (wire_spec, n_sections) in {SINGLE: (spec.wire, 1.0), TWIST: (spec.wire, 2.0),
-                                             SELVEDGE: (own[SELVEDGE], 1.0),
-                                             ROPE: (own[ROPE], 1.0)}.items():
+    for kind_id, (wire_spec, n_sections) in made_of.items():
         sel = np.flatnonzero(pattern.kind == kind_id)
         if len(sel) == 0:
             continue
