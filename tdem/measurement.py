@@ -58,18 +58,25 @@ def _split_unit(name: str) -> tuple[str, str | None]:
     return name, None
 
 
+def _read_rows(path, what: str, header: str) -> tuple[str, list[tuple[int, list[str]]]]:
+    """(the file's name, its non-empty rows that are not # comments, each with its line number);
+    a missing or empty file is a MeasurementError that names `what` it is and its `header`."""
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise MeasurementError(f"{where}: {what} not found")
+    with open(path, newline="") as fh:
+        rows = [(n + 1, r) for n, r in enumerate(csv.reader(fh)) if r and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise MeasurementError(f"{where}: the file is empty (expected a header {header})")
+    return where, rows
+
+
 def load(path, bodies: list[str] | None = None, release: dict[str, np.ndarray] | None = None,
          max_distance: float = 1000.0) -> Measurement:
     """Read and check a measurement CSV. bodies: the scenario's body names (others are an error);
     release: body -> release position [m], to catch positions in the wrong unit."""
-    path = Path(path)
-    where = str(path)
-    if not path.is_file():
-        raise MeasurementError(f"{where}: measurement file not found")
-    with open(path, newline="") as fh:
-        rows = [(n + 1, r) for n, r in enumerate(csv.reader(fh)) if r and not r[0].lstrip().startswith("#")]
-    if not rows:
-        raise MeasurementError(f"{where}: the file is empty (expected a header t,body,x,y,z)")
+    where, rows = _read_rows(path, "measurement file", "t,body,x,y,z")
     header_line, header = rows[0]
     cols, scale = {}, {}
     for k, raw in enumerate(header):
@@ -152,7 +159,7 @@ def load(path, bodies: list[str] | None = None, release: dict[str, np.ndarray] |
                                        f"point in the scenario: are the positions in mm or cm? Say so in "
                                        f"the header, e.g. x[mm],y[mm],z[mm]")
         tracks[body] = Track(t, pos, arr[:, 4:7] if all(has_v) else None)
-    return Measurement(str(path), tracks, warnings)
+    return Measurement(where, tracks, warnings)
 
 
 def write(path, tracks: dict[str, Track]) -> None:
@@ -178,14 +185,7 @@ def load_crossings(path, bodies: list[str], gauges: list[str]) -> dict[str, list
     """Read a measured gauge-crossing table: a CSV with columns ``gauge,body,t`` and optionally
     ``speed`` (t[ms], speed[cm/s]... as in :func:`load`), one row per crossing, e.g. from light
     barriers or a radar at a barrier. Returns body -> [(gauge, t [s], speed [m/s] or None)]."""
-    path = Path(path)
-    where = str(path)
-    if not path.is_file():
-        raise MeasurementError(f"{where}: gauge-crossing file not found")
-    with open(path, newline="") as fh:
-        rows = [(n + 1, r) for n, r in enumerate(csv.reader(fh)) if r and not r[0].lstrip().startswith("#")]
-    if not rows:
-        raise MeasurementError(f"{where}: the file is empty (expected a header gauge,body,t[,speed])")
+    where, rows = _read_rows(path, "gauge-crossing file", "gauge,body,t[,speed]")
     line, header = rows[0]
     cols, scale = {}, {}
     for k, raw in enumerate(header):
