@@ -146,10 +146,9 @@ def hazard(df) -> dict:
                           "exceedance": {"distance": ro.tolist(),
                                          "probability": (1.0 - np.arange(ro.size) / ro.size).tolist()}}
         out["impact_zone"] = {f"final_{a}": _pct(ok[f"final_{a}"].to_numpy()) for a in "xy"}
-        out["impact_zone"]["x_range_p5_p95"] = [float(np.percentile(ok["final_x"], 5)),
-                                                float(np.percentile(ok["final_x"], 95))]
-        out["impact_zone"]["y_range_p5_p95"] = [float(np.percentile(ok["final_y"], 5)),
-                                                float(np.percentile(ok["final_y"], 95))]
+        zone = _zone(ok["final_x"], ok["final_y"])
+        for a in "xy":
+            out["impact_zone"][f"{a}_range_p5_p95"] = zone[f"{a}_range_p5_p95"]
         for g in gauge_names(df):  # where the releases that crossed a gauge came to a stop
             crossed = ok[f"{g}.crossed"].astype(bool).to_numpy()
             out["impact_zone"][f"past_{g}"] = _zone(ok.loc[crossed, "final_x"], ok.loc[crossed, "final_y"])
@@ -202,13 +201,10 @@ def efficiency(with_h: dict, without_h: dict) -> dict:
         out["run_out"] = {f"p{p}": {"with": with_h["run_out"][f"p{p}"], "without": without_h["run_out"][f"p{p}"],
                                     "reduction": red(with_h["run_out"][f"p{p}"], without_h["run_out"][f"p{p}"])}
                           for p in PERCENTILES}
-        zw = with_h["impact_zone"]["x_range_p5_p95"]
-        zo = without_h["impact_zone"]["x_range_p5_p95"]
-        out["impact_zone_x_extent"] = {"with": zw[1] - zw[0], "without": zo[1] - zo[0],
-                                       "reduction": red(zw[1] - zw[0], zo[1] - zo[0])}
-        yw = with_h["impact_zone"].get("y_range_p5_p95")
-        yo = without_h["impact_zone"].get("y_range_p5_p95")
-        if yw and yo:
-            out["impact_zone_y_extent"] = {"with": yw[1] - yw[0], "without": yo[1] - yo[0],
-                                           "reduction": red(yw[1] - yw[0], yo[1] - yo[0])}
+        for a in "xy":
+            zw = with_h["impact_zone"].get(f"{a}_range_p5_p95")
+            zo = without_h["impact_zone"].get(f"{a}_range_p5_p95")
+            if zw and zo:
+                out[f"impact_zone_{a}_extent"] = {"with": zw[1] - zw[0], "without": zo[1] - zo[0],
+                                                  "reduction": red(zw[1] - zw[0], zo[1] - zo[0])}
     return out
