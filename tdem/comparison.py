@@ -105,8 +105,8 @@ class Trials:
             else:
                 e.set(**params)
                 e.enable(True)
-        key = (self._model_version,) + tuple((e.name, e.enabled, tuple(sorted(e.values.items())))
-                                             for e in w.effects)
+        key = (self._model_version, self.duration) + tuple((e.name, e.enabled, tuple(sorted(e.values.items())))
+                                                           for e in w.effects)
         if not observers and key in self._kept:
             self.reused += 1
             return self._kept[key]

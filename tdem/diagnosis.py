@@ -1,155 +1,322 @@
-"""Which missing effect explains the residual: fit each candidate effect's parameters to the
-measurement on one reused World, and score it with a complexity penalty (BIC), beside model-free
-signatures read from the data and the residual."""
+"""Which missing effect explains the residual between the model and measured tracks.
+
+Every candidate effect is fitted to the data on one reused World (tdem.comparison.Trials), by fits
+that cannot lose: the effect's null (its parameters at 0, the base model itself) is always a trial;
+a coarse scan over the parameter's search range comes before a bounded Brent search in the bracket
+around the best scan point; where the best sits on an end of the range the search goes on beyond it
+(doubling the distance from the null) up to the parameter's hard bounds, and a value outside the
+effect's physical range is reported as such, not refused. A vector effect is fitted component by
+component (forward selection: a component is kept only when it lowers the Bayesian information
+criterion by BIC_MIN), and the vertical part of a body force is gravity: it is fitted among the base
+model's own parameters. The time offset between the measuring clock and the model is fitted with
+every trial (no run: the model is only interpolated again), in a window taken from the release when
+the measured tracks start at rest there.
+
+Beside the effects stands their rival, "parameter misfit": the base model's own uncertain
+parameters (restitution or damping, friction, stiffness, gravity; a coordinate search) fitted
+without any effect. Its RMSE is the structural floor, the best the base model reaches with its
+parameters free; an effect explains the residual only when it cuts the RMSE by EXPLAINS_CUT,
+lowers the BIC by BIC_MIN and beats that rival. The evidence is checked: the residual removed by an
+effect must be in the phase where the effect acts (growth of the error by phase, rebound ratios at
+impacts), the model-free signatures read from the data are set beside it, every track's own
+optimum (from the same runs) must agree with the joint fit, and each fitted value carries an
+uncertainty (the larger of the profile curvature and the spread across tracks). Once an effect is
+accepted, the others are fitted again with it on (forward selection), so two effects at once are
+found too.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from tdem.comparison import (PHASES, Trials, estimate_offset, model_at, noise_floor, phases_at, residuals,
-                             rmse)
+from tdem.comparison import PHASES, model_at, noise_floor, phases_at, rmse
 from tdem.measurement import Measurement
 
 EXPLAINS_CUT = 0.3
-"""a candidate 'explains' the residual when it cuts the RMSE by at least this fraction and its
-penalised score improves."""
+"""an effect explains the residual when it cuts the RMSE by at least this fraction (and lowers the
+BIC by BIC_MIN, and beats the parameter-misfit rival)."""
+BIC_MIN = 10.0
+"""a parameter, a vector component or an effect is kept only when it lowers the BIC by this much."""
+OFFSET_WINDOW = 1.0
+"""[s] half-width of the time-offset search when the tracks do not start at their release."""
 
 
-def _vector(effect, names):
-    """(x0, lower, upper, unpack) for the parameters `names` of an effect (vectors flattened)."""
-    x0, lo, hi, layout = [], [], [], []
-    for n in names:
-        p = effect.params[n]
-        size = p.size or 1
-        for c in range(size):
-            span = p.maximum - p.minimum
-            start = 0.0 if p.minimum < 0.0 < p.maximum else p.minimum + 0.02 * span
-            if p.minimum == 0.0:
-                start = 0.02 * span
-            x0.append(min(max(start, p.minimum + 1e-6 * span), p.maximum - 1e-6 * span))
-            lo.append(p.minimum)
-            hi.append(p.maximum)
-        layout.append((n, p.size))
+# ------------------------------------------------------------------ what a fit can turn
+@dataclass(frozen=True)
+class Knob:
+    """One scalar a fit turns: an effect parameter (or one component of a vector parameter), or a
+    base-model parameter (effect None). Searched in u = log10(value) when `log`."""
 
-    def unpack(x):
-        out, k = {}, 0
-        for n, size in layout:
-            if size:
-                out[n] = tuple(float(v) for v in x[k:k + size])
-                k += size
-            else:
-                out[n] = float(x[k])
-                k += 1
+    label: str
+    effect: str | None
+    param: str
+    component: int | None
+    null: float
+    search: tuple[float, float]
+    bounds: tuple[float, float]
+    physical: tuple[float, float, str] | None = None
+    unit: str = ""
+    log: bool = False
+
+
+def effect_knobs(effect) -> list[Knob]:
+    """The knobs of an effect's fitted parameters (vector components as the Param says)."""
+    out = []
+    for p in effect.fit:
+        spec = effect.params[p]
+        search = spec.search or (spec.minimum, spec.maximum)
+        comps = [None] if spec.size is None else list(spec.components or range(spec.size))
+        for c in comps:
+            null = min(max(0.0, spec.minimum), spec.maximum)
+            label = p if c is None else f"{p}[{c}]"
+            out.append(Knob(label, effect.name, p, c, null, tuple(search), (spec.minimum, spec.maximum),
+                            spec.physical, spec.unit))
+    return out
+
+
+@dataclass(frozen=True)
+class BaseParameter:
+    """A base-model parameter the parameter-misfit rival may change (a scenario value, applied by
+    the caller's `use_parameters`): its nominal value, search range, physical range, log scale."""
+
+    name: str
+    nominal: float
+    lower: float
+    upper: float
+    physical: tuple[float, float, str] | None = None
+    unit: str = ""
+    log: bool = False
+
+    def knob(self) -> Knob:
+        return Knob(self.name, None, self.name, None, self.nominal, (self.lower, self.upper),
+                    (self.lower, self.upper), self.physical, self.unit, self.log)
+
+
+GRAVITY = ("body_force", "acceleration", 2)
+"""the vertical body force, fitted as gravity among the base parameters"""
+
+
+# ------------------------------------------------------------------ the objective
+@dataclass
+class Evaluation:
+    rmse: float
+    sse: np.ndarray
+    """per measured track [m^2]"""
+    offset: float
+    track: object
+    ok: bool
+
+
+class Objective:
+    """Runs one setting (effects, base parameters) and scores it against the measurement with the
+    time offset fitted (model time = measured time + offset) in `window`, or a fixed offset."""
+
+    def __init__(self, trials, meas: Measurement, index: dict, window, use_parameters=None):
+        self.trials, self.meas, self.index = trials, meas, index
+        self.window = window
+        self.use_parameters = use_parameters
+        self.bodies = list(meas.tracks)
+        self.counts = np.array([3 * meas.tracks[b].t.size for b in self.bodies])
+        self._params = None
+
+    @property
+    def n(self) -> int:
+        return int(self.counts.sum())
+
+    def sse_at(self, track, tau: float) -> np.ndarray:
+        out = np.empty(len(self.bodies))
+        for k, body in enumerate(self.bodies):
+            tr = self.meas.tracks[body]
+            r = tr.position - model_at(track, self.index[body], tr.t + tau)
+            out[k] = float(np.sum(r * r))
         return out
 
-    return np.array(x0), np.array(lo), np.array(hi), unpack
+    def offset(self, track) -> float:
+        if isinstance(self.window, (int, float)):
+            return float(self.window)
+        from scipy.optimize import minimize_scalar
+
+        lo, hi = self.window
+        grid = np.linspace(lo, hi, max(5, int(round((hi - lo) / 0.01)) + 1))
+        costs = np.array([self.sse_at(track, x).sum() for x in grid])
+        k = int(np.argmin(costs))
+        a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+        if b <= a:
+            return float(grid[k])
+        r = minimize_scalar(lambda x: self.sse_at(track, x).sum(), bounds=(a, b), method="bounded",
+                            options={"xatol": 1e-4})
+        return float(r.x) if r.fun <= costs[k] else float(grid[k])
+
+    def __call__(self, settings: dict, params: dict | None = None) -> Evaluation:
+        if self.use_parameters is not None and params != self._params:
+            self.use_parameters(params)
+            self._params = dict(params) if params else None
+        track = self.trials.run(settings)
+        ok = track.status == "completed"
+        tau = self.offset(track) if ok else 0.0
+        sse = self.sse_at(track, tau) if ok else np.full(len(self.bodies), np.inf)
+        ok = ok and bool(np.all(np.isfinite(sse)))
+        if not ok:
+            sse = np.full(len(self.bodies), 1e6 * self.n)
+        return Evaluation(float(math.sqrt(sse.sum() / (self.n / 3))), sse, tau, track, ok)
 
 
-def _pack(params: dict, names, effect) -> np.ndarray:
+def release_window(track, meas: Measurement, index: dict, noise: float, half: float = 0.05):
+    """(lo, hi) of the time offset from the release, when every measured track starts at rest at
+    its release point: the time each leaves it (first sample farther than 5 noise), measured and
+    in the model; None when a track does not start there."""
+    thr = max(5.0 * noise, 0.02)
+    offsets = []
+    for body, tr in meas.tracks.items():
+        b = index[body]
+        p0 = track.position[0, b]
+        d = np.linalg.norm(tr.position - p0, axis=1)
+        if d[0] > thr or d.size < 3 or d[1] > thr:
+            return None
+        k = int(np.argmax(d > thr))
+        if d[k] <= thr:
+            return None
+        dm = np.linalg.norm(track.position[:, b] - p0, axis=1)
+        j = int(np.argmax(dm > thr))
+        if dm[j] <= thr or j == 0:
+            return None
+        # interpolate both crossings of the threshold
+        tm = np.interp(thr, [dm[j - 1], dm[j]], [track.t[j - 1], track.t[j]])
+        tk = np.interp(thr, [d[k - 1], d[k]], [tr.t[k - 1], tr.t[k]]) if k > 0 else tr.t[0]
+        offsets.append(tm - tk)
+    tau = float(np.median(offsets))
+    return tau - half, tau + half
+
+
+# ------------------------------------------------------------------ settings
+def _settings(base: dict, baseline: dict, values: dict[Knob, float]) -> tuple[dict, dict | None]:
+    """(effect settings, base-parameter values) for knob values on top of `base` (effect name ->
+    params or None). An effect whose knobs all sit at their null is switched off (the same run)."""
+    settings = {k: (dict(v) if v is not None else None) for k, v in base.items()}
+    params = {}
+    touched = {}
+    for knob, v in values.items():
+        if knob.effect is None:
+            if v != knob.null:
+                params[knob.param] = float(v)
+            continue
+        cur = settings.get(knob.effect) or dict(baseline[knob.effect][1])
+        if knob.component is None:
+            cur[knob.param] = float(v)
+        else:
+            vec = list(cur[knob.param])
+            vec[knob.component] = float(v)
+            cur[knob.param] = tuple(vec)
+        settings[knob.effect] = cur
+        touched.setdefault(knob.effect, []).append(v != knob.null)
+    for name, moved in touched.items():
+        if not any(moved) and base.get(name) is None:
+            settings[name] = None
+    return settings, (params or None)
+
+
+# ------------------------------------------------------------------ one-dimensional fit
+@dataclass
+class ScalarFit:
+    knob: Knob
+    value: float
+    best: Evaluation
+    evaluations: dict = field(default_factory=dict)
+    """value -> Evaluation (every run of this fit)"""
+    extended: bool = False
+
+
+def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | None = None,
+               scan: int = 4, max_evaluations: int = 6, center: float | None = None) -> ScalarFit:
+    """Fit one knob: make(value) -> (settings, params). The null is a trial (null_eval when the
+    caller has it); `scan` points over the search range (or around `center`) first; beyond its
+    end up to the bounds while the best sits there; then Brent in the bracket of the best."""
+    from scipy.optimize import minimize_scalar
+
+    to_u = (lambda v: math.log10(v)) if knob.log else (lambda v: v)
+    to_v = (lambda u: 10.0 ** u) if knob.log else (lambda u: u)
+    evals: dict[float, Evaluation] = {}
+    if null_eval is not None:
+        evals[float(knob.null)] = null_eval
+
+    def f(u):
+        v = float(min(max(to_v(float(u)), knob.bounds[0]), knob.bounds[1]))
+        if v not in evals:
+            evals[v] = objective(*make(v))
+        return float(evals[v].sse.sum())
+
+    f(to_u(knob.null))
+    lo, hi = to_u(knob.search[0]), to_u(knob.search[1])
+    if center is not None:
+        w = 0.25 * (hi - lo)
+        lo, hi = max(lo, to_u(center) - w), min(hi, to_u(center) + w)
+    for u in np.linspace(lo, hi, scan + (0 if center is not None else 1)):
+        f(u)
+    ulo, uhi = to_u(knob.bounds[0]), to_u(knob.bounds[1])
+    extended = False
+    for _ in range(6):  # a prior, not a wall: go on past the end the best sits on
+        us = sorted(to_u(v) for v in evals)
+        best = to_u(min(evals, key=lambda v: evals[v].sse.sum()))
+        if best >= us[-1] - 1e-12 and us[-1] < uhi - 1e-12:
+            ref = to_u(knob.null) if knob.null < to_v(best) and not knob.log else us[0]
+            nxt = min(uhi, best + max(best - ref, 0.25 * (hi - lo)))
+        elif best <= us[0] + 1e-12 and us[0] > ulo + 1e-12:
+            ref = to_u(knob.null) if knob.null > to_v(best) and not knob.log else us[-1]
+            nxt = max(ulo, best - max(ref - best, 0.25 * (hi - lo)))
+        else:
+            break
+        extended = extended or not (lo <= nxt <= hi)
+        f(nxt)
+    us = sorted(to_u(v) for v in evals)
+    best_v = min(evals, key=lambda v: evals[v].sse.sum())
+    best = to_u(best_v)
+    i = us.index(min(us, key=lambda u: abs(u - best)))
+    a, b = us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
+    # the null winning the scan means the data do not ask for the knob: no local search
+    if b > a and max_evaluations > 0 and best_v != knob.null:
+        minimize_scalar(f, bounds=(a, b), method="bounded",
+                        options={"xatol": 1e-2 * (b - a), "maxiter": max_evaluations})
+    v = min(evals, key=lambda x: evals[x].sse.sum())
+    return ScalarFit(knob, v, evals[v], evals, extended)
+
+
+def _profile_sigma(fit: ScalarFit, n: int, k: int, per_track: int | None = None) -> float | None:
+    """Standard error of the knob from the curvature of the SSE near its best value (Delta chi^2
+    = 1 with the residual variance SSE_min / (n - k)); None where the curvature is not positive."""
+    xs = np.array(sorted(fit.evaluations))
+    sse = np.array([fit.evaluations[x].sse.sum() if per_track is None else fit.evaluations[x].sse[per_track]
+                    for x in xs])
+    if xs.size < 3:
+        return None
+    i = int(np.argmin(sse))
+    order = np.argsort(np.abs(xs - xs[i]))[:5]
+    if np.unique(xs[order]).size < 3:
+        return None
+    c = np.polyfit(xs[order] - xs[i], sse[order], 2)
+    if c[0] <= 0:
+        return None
+    s2 = sse[i] / max(n - k, 1)
+    return float(math.sqrt(s2 / c[0]))
+
+
+def _track_optima(fit: ScalarFit) -> list[float]:
+    """Each track's own best value of the knob, from the fit's runs (a parabola through the best
+    run and its neighbours, kept between them)."""
+    xs = np.array(sorted(fit.evaluations))
     out = []
-    for n in names:
-        v = params[n]
-        out += list(v) if effect.params[n].size else [v]
-    return np.array(out, dtype=float)
-
-
-def fit_effect(trials: Trials, name: str, meas: Measurement, index: dict, offset: float | None,
-               max_evaluations: int = 16, names=None, start_offset: float | None = None,
-               polish: int = 5, polish_width: float = 0.005):
-    """Fit an effect's fit parameters (bounded) and the time offset (None: free) to the data.
-
-    One parameter: a bounded Brent search of min over the offset of the RMSE (max_evaluations
-    runs at most). Several: three Gauss-Newton steps of a bounded trust-region least squares with
-    the offset as one more unknown (no run: the model is only interpolated again) and
-    finite-difference Jacobians of a per-mille of each range; it starts where every fit of the
-    effect starts, so its first runs are shared between fits (see Trials). Then each parameter
-    is polished by a bounded 1-D search within +-polish_width of its range (polish runs each,
-    offset re-estimated): the RMSE is not smooth at the scale of one time step (a contact that
-    starts a step earlier rebounds a little differently), which a Gauss-Newton step cannot
-    resolve. start_offset: where the offset starts (default: its estimate for the model without
-    the effect). Returns (params, rmse, evaluations, history [(params, rmse, offset)])."""
-    from scipy.optimize import least_squares, minimize_scalar
-
-    effect = trials.world.effect(name)
-    names = tuple(names or effect.fit)
-    x0, lo, hi, unpack = _vector(effect, names)
-    fixed = {k: v for k, v in trials.baseline[name][1].items() if k not in names}
-    history = []
-    cache = {}
-    free = offset is None
-    k = x0.size
-
-    def track_of(x):
-        key = tuple(np.round(x, 12))
-        if key not in cache:
-            params = {**fixed, **unpack(x)}
-            cache[key] = (params, trials.run({name: params}))
-        return cache[key]
-
-    def score(params, track, tau):
-        r = residuals(track, meas, index, tau)
-        ok = track.status == "completed" and np.all(np.isfinite(r))
-        history.append((params, rmse(r.reshape(-1, 3)) if ok else 1e3, tau))
-        return r if ok else np.full_like(r, 1e3)
-
-    def cost(x):
-        params, track = track_of(x)
-        tau = estimate_offset(track, meas, index) if free else offset
-        score(params, track, tau)
-        return history[-1][1]
-
-    if k == 1:
-        minimize_scalar(lambda v: cost(np.array([v])), bounds=(lo[0], hi[0]), method="bounded",
-                        options={"xatol": 2e-3 * (hi[0] - lo[0]), "maxiter": max_evaluations})
-        best = min(history, key=lambda h: h[1])
-        return best[0], best[1], len(cache), history
-
-    if free and start_offset is None:
-        start_offset = estimate_offset(trials.run({name: None}), meas, index)
-    if free:
-        z0 = np.append(x0, np.clip(start_offset, -0.5, 0.5))
-        zlo, zhi = np.append(lo, -0.5), np.append(hi, 0.5)
-    else:
-        z0, zlo, zhi = x0, lo, hi
-    step = np.append(1e-3 * (hi - lo), 1e-3)[:z0.size]
-    residual_at = {}
-
-    def fun(z):
-        params, track = track_of(z[:k])
-        r = score(params, track, float(z[k]) if free else offset)
-        residual_at[tuple(z)] = r
-        return r
-
-    def jac(z):
-        r0 = residual_at[tuple(z)]
-        J = np.empty((r0.size, z.size))
-        for i in range(z.size):
-            h = step[i] if z[i] + step[i] <= zhi[i] else -step[i]
-            zz = z.copy()
-            zz[i] += h
-            J[:, i] = (fun(zz) - r0) / h
-        return J
-
-    # the trust region starts a tenth of each range wide (10 ms for the offset); the unknowns are
-    # the changes from the start, as scipy sizes the first region by the start's own size
-    scale = np.append(0.1 * (hi - lo), 0.01)[:z0.size]
-    least_squares(lambda u: fun(z0 + u), np.zeros_like(z0), jac=lambda u: jac(z0 + u),
-                  bounds=(zlo - z0, zhi - z0), x_scale=scale, max_nfev=3, xtol=1e-3, ftol=1e-4)
-    for i in range(k):
-        x = _pack(min(history, key=lambda h: h[1])[0], names, effect)
-        width = polish_width * (hi[i] - lo[i])
-
-        def along(v, x=x, i=i):
-            xx = x.copy()
-            xx[i] = v
-            return cost(xx)
-
-        minimize_scalar(along, bounds=(max(lo[i], x[i] - width), min(hi[i], x[i] + width)),
-                        method="bounded", options={"xatol": 1e-2 * width, "maxiter": polish})
-    best = min(history, key=lambda h: h[1])
-    return best[0], best[1], len(cache), history
+    for t in range(fit.best.sse.size):
+        s = np.array([fit.evaluations[x].sse[t] for x in xs])
+        i = int(np.argmin(s))
+        v = xs[i]
+        if 0 < i < xs.size - 1:
+            c = np.polyfit(xs[i - 1:i + 2] - xs[i], s[i - 1:i + 2], 2)
+            if c[0] > 0:
+                v = float(np.clip(xs[i] - c[1] / (2 * c[0]), xs[i - 1], xs[i + 1]))
+        out.append(float(v))
+    return out
 
 
 def bic_delta(n: int, sse0: float, sse1: float, k: int) -> float:
@@ -157,17 +324,77 @@ def bic_delta(n: int, sse0: float, sse1: float, k: int) -> float:
     return n * math.log(max(sse1, 1e-300) / max(sse0, 1e-300)) + k * math.log(n)
 
 
-def signatures(trials: Trials, base, meas: Measurement, index: dict, offset: float, masses: dict,
-               radii: dict, gravity, has_drapery=False) -> list[dict]:
-    """Model-free (or residual) signatures pointing to physics."""
-    g = np.asarray(gravity, float)
-    out = []
+# ------------------------------------------------------------------ evidence
+def phase_growth(phase_track, track, meas: Measurement, index: dict, offset: float,
+                 has_drapery: bool = False) -> dict[str, float]:
+    """Net growth [m] of the (smoothed) position error while the model of `phase_track` is in each
+    phase, summed over the tracks, for the model `track` at time offset `offset`."""
+    from tdem.comparison import _smooth
+
+    out = {p: 0.0 for p in PHASES}
     for body, tr in meas.tracks.items():
         b = index[body]
         tm = tr.t + offset
-        ph = phases_at(base, b, tm, has_drapery)
+        err = np.linalg.norm(tr.position - model_at(track, b, tm), axis=1)
+        spacing = float(np.median(np.diff(tr.t)))
+        es = _smooth(err, max(1, int(round(0.1 / spacing))))
+        growth = np.diff(es)
+        ph = phases_at(phase_track, b, tm, has_drapery)[:-1]
+        for k, p in enumerate(PHASES):
+            out[p] += float(growth[ph == k].sum())
+    return out
+
+
+def rebound_error(track, meas: Measurement, index: dict, offset: float, gravity) -> float | None:
+    """Mean |model - measured| rebound speed ratio over the model's impacts where the data have
+    enough free-flight samples either side (tdem.comparison.compare)."""
+    from tdem.comparison import compare
+
+    rep = compare(track, meas, index, offset, gravity)
+    errs = [abs(i["model_ratio"] - i["measured_ratio"]) for b in rep["bodies"].values() for i in b["impacts"]
+            if i.get("measured_ratio") is not None and i.get("model_ratio") is not None]
+    return float(np.mean(errs)) if errs else None
+
+
+def residual_evidence(acts_in, base: Evaluation, fitted: Evaluation, meas, index, gravity,
+                      has_drapery=False) -> dict:
+    """Is the residual the effect removes in the phase where it acts? Growth of the error by phase
+    (the base model's phases) before and after; at impacts the rebound ratios. agrees: the phase
+    carries at least a fifth of the base error's growth and the effect removes half of it there
+    (impacts: a third of the rebound-ratio error)."""
+    g0 = phase_growth(base.track, base.track, meas, index, base.offset, has_drapery)
+    g1 = phase_growth(base.track, fitted.track, meas, index, fitted.offset, has_drapery)
+    pos = sum(max(0.0, v) for v in g0.values()) or 1.0
+    detail = {p: {"growth_before": g0[p], "growth_after": g1[p], "share_before": max(0.0, g0[p]) / pos}
+              for p in PHASES if p != "drapery_contact" or has_drapery}
+    checks = []
+    for p in acts_in:
+        if p == "impact":
+            e0 = rebound_error(base.track, meas, index, base.offset, gravity)
+            e1 = rebound_error(fitted.track, meas, index, fitted.offset, gravity)
+            detail["impact"]["rebound_ratio_error_before"], detail["impact"]["rebound_ratio_error_after"] = e0, e1
+            checks.append(e0 is not None and e1 is not None and e0 > 0.02 and e1 <= (1 - 1 / 3) * e0)
+        elif p in detail:
+            d = detail[p]
+            checks.append(d["share_before"] >= 0.2 and d["growth_after"] <= 0.5 * d["growth_before"])
+    return {"phases": detail, "agrees": bool(any(checks))}
+
+
+def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, radii: dict, gravity,
+               has_drapery=False) -> list[dict]:
+    """Model-free (or residual) signatures pointing to physics: in-flight deceleration against
+    speed squared and sideways acceleration (local parabolas of the data in the base model's
+    flights), the data lagging the model while rolling, and rebound ratios falling with impact
+    speed."""
+    g = np.asarray(gravity, float)
+    track, offset = base.track, base.offset
+    out = []
+    pooled = {"v2": [], "dec": [], "side": [], "cd_per": []}
+    for body, tr in meas.tracks.items():
+        b = index[body]
+        tm = tr.t + offset
+        ph = phases_at(track, b, tm, has_drapery)
         flight = ph == 0
-        # 1) in-flight non-gravity acceleration vs speed^2, from local parabolas of the data
         t, p = tr.t, tr.position
         step = max(5, int(round(0.5 / float(np.median(np.diff(t))))))
         acc_along, v2, acc_side = [], [], []
@@ -187,28 +414,42 @@ def signatures(trials: Trials, base, meas: Measurement, index: dict, offset: flo
             h = np.array([-v[1], v[0], 0.0])
             if np.linalg.norm(h) > 1e-9:
                 acc_side.append(a.dot(h / np.linalg.norm(h)))
-        if len(v2) >= 4:
+        area_per_mass = 1.225 * math.pi * radii[body] ** 2 / (2 * masses[body])
+        if len(v2) >= 2:
             v2a, da = np.array(v2), np.array(acc_along)
             kfit = float(np.dot(v2a, da) / np.dot(v2a, v2a))
-            pred = kfit * v2a
-            r2 = 1 - np.sum((da - pred) ** 2) / max(np.sum((da - da.mean()) ** 2), 1e-300)
-            cd = 2 * kfit * masses[body] / (1.225 * math.pi * radii[body] ** 2)
-            se = float(np.std(da - pred) / np.sqrt(max(len(da) / 5.0, 1.0)) / max(np.mean(v2a), 1e-9))
-            strong = kfit > 3 * se and kfit * v2a.max() > 0.05
-            out.append({"body": body, "signature": "in-flight deceleration ~ speed^2",
-                        "value": kfit, "unit": "1/m", "r2": float(r2), "implied_cd": cd,
-                        "points_to": "air_drag" if strong else None,
+            out.append({"body": body, "signature": "in-flight deceleration ~ speed^2", "value": kfit, "unit": "1/m",
+                        "implied_cd": kfit / area_per_mass, "points_to": None,
                         "text": f"{body}: in flight the data decelerate by {kfit:.3g}·v² "
-                                f"(R² {r2:.2f}, as air drag with cd ≈ {cd:.2g})"})
-        if len(acc_side) >= 4:
-            a_side = float(np.mean(acc_side))
-            se = float(np.std(acc_side) / np.sqrt(max(len(acc_side) / 5.0, 1.0)))
-            out.append({"body": body, "signature": "steady sideways acceleration in flight", "value": a_side,
-                        "unit": "m/s^2", "points_to": "body_force" if abs(a_side) > max(3 * se, 0.03) else None,
-                        "text": f"{body}: sideways acceleration in flight {a_side:+.3g} m/s²"})
-        # 2) residual in rolling: model ahead of the data along the motion
-        res = tr.position - model_at(base, b, tm)
-        vel = model_at(base, b, tm, "velocity")
+                                f"(as air drag with cd ≈ {kfit / area_per_mass:.2g}; {len(v2)} windows)"})
+            pooled["v2"] += list(v2a * area_per_mass)
+            pooled["dec"] += list(da)
+        pooled["side"] += acc_side
+    if len(pooled["v2"]) >= 4:
+        x, y = np.array(pooled["v2"]), np.array(pooled["dec"])  # x: v^2 rho A / 2m, so y = cd x
+        cd = float(np.dot(x, y) / np.dot(x, x))
+        sigma = float(np.sqrt(np.sum((y - cd * x) ** 2) / max(x.size - 1, 1)))
+        se = sigma / float(np.sqrt(np.dot(x, x)))
+        strong = cd > 3 * se and cd * x.max() > 0.05
+        out.append({"body": None, "signature": "in-flight deceleration ~ speed^2 (all tracks)", "value": cd,
+                    "uncertainty": se, "unit": "-", "implied_cd": cd, "points_to": "air_drag" if strong else None,
+                    "text": f"all tracks: in flight the data decelerate as air drag with cd = {cd:.3g} ± {se:.2g} "
+                            f"({x.size} windows)"})
+    if len(pooled["side"]) >= 4:
+        a = np.array(pooled["side"])
+        a_side = float(a.mean())
+        se = float(a.std(ddof=1) / math.sqrt(a.size))
+        out.append({"body": None, "signature": "steady sideways acceleration in flight (all tracks)",
+                    "value": a_side, "uncertainty": se, "unit": "m/s^2",
+                    "points_to": "body_force" if abs(a_side) > max(3 * se, 0.03) else None,
+                    "text": f"all tracks: sideways acceleration in flight {a_side:+.3g} ± {se:.2g} m/s² "
+                            f"({a.size} windows)"})
+    for body, tr in meas.tracks.items():
+        b = index[body]
+        tm = tr.t + offset
+        ph = phases_at(track, b, tm, has_drapery)
+        res = tr.position - model_at(track, b, tm)
+        vel = model_at(track, b, tm, "velocity")
         roll = ph == 2
         if roll.sum() >= 10:
             sp = np.linalg.norm(vel[roll], axis=1)
@@ -221,72 +462,412 @@ def signatures(trials: Trials, base, meas: Measurement, index: dict, offset: flo
                         "text": f"{body}: while rolling the data lag the model by an extra "
                                 f"{-coef[2]:+.3g} m/s² along the motion"
                                 + (" (the model rolls too far)" if coef[2] < -0.05 else "")})
+    # rebound ratios (measured over model) against the impact speed, all tracks together
+    from tdem.comparison import compare
+
+    rep = compare(track, meas, index, offset, g)
+    speed, ratio = [], []
+    for b in rep["bodies"].values():
+        for im in b["impacts"]:
+            if im.get("measured_ratio") and im.get("model_ratio"):
+                speed.append(float(np.linalg.norm(im["model_v_in"])))
+                ratio.append(im["measured_ratio"] / im["model_ratio"])
+    if len(speed) >= 4 and np.ptp(np.log(speed)) > 0.3:
+        x, y = np.log(speed), np.log(ratio)
+        slope, icpt = np.polyfit(x, y, 1)
+        r = y - (slope * x + icpt)
+        se = float(np.sqrt(np.sum(r * r) / max(len(x) - 2, 1)) / max(np.sqrt(np.sum((x - x.mean()) ** 2)), 1e-9))
+        out.append({"body": None, "signature": "rebound ratio against impact speed", "value": float(slope),
+                    "unit": "-", "points_to": "velocity_restitution" if slope < -max(2.5 * se, 0.05) else None,
+                    "text": f"rebound ratios (measured / model) scale as impact speed^{slope:+.2f} "
+                            f"(± {se:.2f}, {len(x)} impacts)"})
     return out
 
 
-def diagnose(trials: Trials, candidates: list[str], meas: Measurement, index: dict, masses: dict,
-             radii: dict, gravity, has_drapery=False, max_evaluations: int = 16, log=None,
-             offset: float | None = None) -> dict:
-    """Rank the candidate effects; offset: the time offset [s], None to fit it with each."""
-    base = trials.run({c: None for c in candidates})
-    fixed_offset = offset
-    offset = estimate_offset(base, meas, index) if fixed_offset is None else fixed_offset
-    r0 = residuals(base, meas, index, offset)
-    n = r0.size
-    sse0 = float(np.sum(r0 * r0))
-    rmse0 = rmse(r0.reshape(-1, 3))
-    floor = noise_floor(meas)
-    rows = []
-    for name in candidates:
-        eff = trials.world.effect(name)
-        params, r1, nev, hist = fit_effect(trials, name, meas, index, fixed_offset, max_evaluations,
-                                           start_offset=offset)
-        k = sum((eff.params[p].size or 1) for p in eff.fit)
-        sse1 = (r1 ** 2) * (n / 3)
-        score = bic_delta(n, sse0, sse1, k)
-        cut = 1 - r1 / rmse0 if rmse0 > 0 else 0.0
-        rows.append({"effect": name, "fitted": {p: params[p] for p in eff.fit}, "parameters": params,
-                     "free_parameters": k, "rmse_before": rmse0, "rmse_after": r1, "rmse_cut": cut,
-                     "score": score, "evaluations": nev, "explains": bool(cut >= EXPLAINS_CUT and score < 0),
-                     "hint": eff.hint})
-        if log:
-            log(f"  {name:22s} rmse {rmse0:.4f} -> {r1:.4f} m ({cut:+.0%}), score {score:.1f}, "
-                f"{nev} trials")
-    rows.sort(key=lambda r: r["score"])
-    for i, r in enumerate(rows):
-        r["rank"] = i + 1
-    sig = signatures(trials, base, meas, index, offset, masses, radii, gravity, has_drapery)
-    best = rows[0] if rows else None
-    if best and best["explains"]:
-        verdict = (f"{best['effect']} explains the residual: RMSE {best['rmse_before']:.3g} -> "
-                   f"{best['rmse_after']:.3g} m ({best['rmse_cut']:.0%} less) with "
-                   + ", ".join(f"{p} = {_fmt(v)}" for p, v in best["fitted"].items()))
+# ------------------------------------------------------------------ fitting one candidate
+def _fit_candidate(objective: Objective, trials, name: str, base: dict, start: Evaluation,
+                   max_evaluations: int, log=None) -> dict:
+    """Fit effect `name` on top of `base` settings (start: the evaluation of `base`); components
+    of a vector by forward selection."""
+    eff = trials.world.effect(name)
+    knobs = effect_knobs(eff)
+    baseline = trials.baseline
+    n = objective.n
+    kept: dict[Knob, float] = {}
+    fits: dict[Knob, ScalarFit] = {}
+    current = start
+    remaining = list(knobs)
+    first = True
+    while remaining:
+        trial = {}
+        for kn in remaining:
+            f = fit_scalar(objective, kn, lambda v, kn=kn: _settings(base, baseline, {**kept, kn: v}),
+                           null_eval=current, max_evaluations=max_evaluations)
+            trial[kn] = f
+        best = min(trial.values(), key=lambda f: f.best.sse.sum())
+        gain = bic_delta(n, current.sse.sum(), best.best.sse.sum(), 1)
+        if first or gain < -BIC_MIN:
+            if not first and gain >= -BIC_MIN:
+                break
+            kept[best.knob] = best.value
+            fits[best.knob] = best
+            current = best.best
+            remaining.remove(best.knob)
+            first = False
+            if len(knobs) > 1 and bic_delta(n, start.sse.sum(), current.sse.sum(), 1) >= -BIC_MIN:
+                break  # not even the best component pays for itself
+        else:
+            break
+    k = len(kept)
+    values = dict(kept)
+    fitted, unc, per_track = {}, {}, {}
+    for kn, f in fits.items():
+        sig = _profile_sigma(f, n, k)
+        opt = _track_optima(f)
+        across = float(np.std(opt, ddof=1) / math.sqrt(len(opt))) if len(opt) > 1 else None
+        unc[kn.label] = max(s for s in (sig, across, 0.0) if s is not None)
+        fitted[kn.label] = values[kn]
+        per_track[kn.label] = dict(zip(objective.bodies, opt))
+    return {"effect": name, "knobs": knobs, "kept": kept, "fits": fits, "fitted": fitted, "uncertainty": unc,
+            "per_track_values": per_track, "best": current, "free_parameters": k,
+            "dropped": [kn.label for kn in knobs if kn not in kept]}
+
+
+def _range_note(kn: Knob, value: float, sigma: float) -> dict:
+    if kn.physical is None:
+        return {"inside": None, "text": ""}
+    lo, hi, what = kn.physical
+    inside = lo - sigma <= value <= hi + sigma
+    rng = f"{lo:g}–{hi:g}" + (f" {kn.unit}" if kn.unit and kn.unit != "-" else "")
+    if inside:
+        text = f"within the range of {what} ({rng})"
     else:
-        verdict = (f"no candidate effect explains the residual (best cut "
-                   f"{(best['rmse_cut'] if best else 0):.0%}); RMSE {rmse0:.3g} m against a noise floor of "
-                   f"{floor:.3g} m estimated from the data")
-    return {"time_offset": offset, "rmse_base": rmse0, "noise_floor": floor, "samples": int(n // 3),
-            "ranking": rows, "signatures": sig, "verdict": verdict, "trials": trials.count}
+        text = f"beyond the range of {what} ({rng})"
+    return {"inside": bool(inside), "range": [lo, hi], "of": what, "text": text}
+
+
+def _describe(name: str, kn: Knob, value: float, note: dict) -> str:
+    if note.get("inside") is False:
+        if name == "air_drag" and value > kn.physical[1]:
+            return "a drag-like resistance stronger than air"
+        if name == "air_drag":
+            return "less drag than air would give"
+        if kn.effect is None and kn.param == "gravity":
+            return "gravity off by more than it can be"
+        return f"stronger than {kn.physical[2]}" if abs(value) > max(abs(kn.physical[0]), abs(kn.physical[1])) \
+            else f"outside {kn.physical[2]}"
+    return ""
+
+
+def _row(objective, cand: dict, start: Evaluation, rmse_before: float, rival_rmse: float | None, meas, index,
+         gravity, acts_in, has_drapery) -> dict:
+    n = objective.n
+    best = cand["best"]
+    k = max(cand["free_parameters"], 1)
+    score = bic_delta(n, start.sse.sum(), best.sse.sum(), k)
+    cut = 1 - best.rmse / rmse_before if rmse_before > 0 else 0.0
+    ranges, notes = {}, []
+    for kn, v in cand["kept"].items():
+        note = _range_note(kn, v, cand["uncertainty"][kn.label])
+        what = _describe(cand["effect"], kn, v, note)
+        if what:
+            note["text"] += f": {what}"
+        ranges[kn.label] = note
+    evidence = residual_evidence(acts_in, start, best, meas, index, gravity, has_drapery) if cand["kept"] else \
+        {"phases": {}, "agrees": False}
+    per = {}
+    agree = True
+    for kn, v in cand["kept"].items():
+        opts = cand["per_track_values"][kn.label]
+        sig = cand["uncertainty"][kn.label]
+        tol = max(0.5 * abs(v - kn.null), 3 * sig)
+        for body, x in opts.items():
+            ok = abs(x - v) <= tol
+            per.setdefault(body, {})[kn.label] = {"value": x, "agrees": bool(ok)}
+            agree = agree and ok
+    for t, body in enumerate(objective.bodies):
+        r0 = math.sqrt(start.sse[t] / (objective.counts[t] / 3))
+        r1 = math.sqrt(best.sse[t] / (objective.counts[t] / 3))
+        per.setdefault(body, {})["rmse_before"], per[body]["rmse_after"] = r0, r1
+    if not agree:
+        want = [b for b, d in per.items() if all(d[kn.label]["agrees"] for kn in cand["kept"])]
+        notes.append(f"the tracks disagree: only {', '.join(want) or 'none'} agree with the joint value")
+    explains = bool(cut >= EXPLAINS_CUT and score < -BIC_MIN and (rival_rmse is None or best.rmse < rival_rmse))
+    return {"effect": cand["effect"], "fitted": _pack(cand), "uncertainty": dict(cand["uncertainty"]),
+            "components_kept": [kn.label for kn in cand["kept"]], "components_dropped": cand["dropped"],
+            "physical_range": ranges, "free_parameters": cand["free_parameters"],
+            "rmse_before": rmse_before, "rmse_after": best.rmse, "rmse_cut": cut, "score": score,
+            "time_offset": best.offset, "acts_in": list(acts_in), "residual_agrees": evidence["agrees"],
+            "residual": evidence["phases"], "per_track": per, "tracks_agree": bool(agree), "notes": notes,
+            "explains": explains, "evaluations": sum(len(f.evaluations) for f in cand["fits"].values())}
+
+
+def _pack(cand: dict) -> dict:
+    """fitted values by parameter (vectors whole, unfitted components at their null)."""
+    out = {}
+    for kn in cand["knobs"]:
+        v = cand["kept"].get(kn, kn.null)
+        if kn.component is None:
+            out[kn.param] = v
+        else:
+            vec = out.get(kn.param, [0.0, 0.0, 0.0])
+            vec = list(vec)
+            vec[kn.component] = v
+            out[kn.param] = vec
+    return {p: (tuple(v) if isinstance(v, list) else v) for p, v in out.items()}
+
+
+# ------------------------------------------------------------------ the rival
+def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, start: Evaluation,
+                         parameters: list[BaseParameter], gravity: bool, max_evaluations: int) -> dict:
+    """The base model with its own parameters free (one coordinate sweep, each from the scenario's
+    value): the structural floor. gravity: also the vertical body force (body_force must be in
+    the World)."""
+    knobs = [p.knob() for p in parameters]
+    if gravity:
+        spec = trials.world.effect(GRAVITY[0]).params[GRAVITY[1]]
+        knobs.append(Knob("gravity", GRAVITY[0], GRAVITY[1], GRAVITY[2], 0.0, (-0.05, 0.05),
+                          (spec.minimum, spec.maximum), (-0.00981, 0.00981, "gravity (known to 0.1 %)"),
+                          "m/s^2"))
+    values: dict[Knob, float] = {}
+    current = start
+    fits = {}
+    for kn in knobs:
+        f = fit_scalar(objective, kn, lambda v, kn=kn: _settings(base_settings, trials.baseline, {**values, kn: v}),
+                       null_eval=current, scan=2, max_evaluations=max_evaluations)
+        if f.best.sse.sum() < current.sse.sum():
+            values[kn] = f.value
+            current = f.best
+        fits[kn] = f
+    n = objective.n
+    moved = [kn for kn in values if values[kn] != kn.null]
+    unc = {}
+    for kn in moved:
+        sig = _profile_sigma(fits[kn], n, len(moved))
+        opt = _track_optima(fits[kn])
+        across = float(np.std(opt, ddof=1) / math.sqrt(len(opt))) if len(opt) > 1 else None
+        unc[kn.label] = max(s for s in (sig, across, 0.0) if s is not None)
+    fitted = {kn.label: values[kn] for kn in moved}
+    nominal = {kn.label: kn.null for kn in knobs}
+    ranges = {kn.label: _range_note(kn, values[kn], unc[kn.label]) for kn in moved}
+    score = bic_delta(n, start.sse.sum(), current.sse.sum(), max(len(moved), 1))
+    objective(*_settings(base_settings, trials.baseline, {}))  # back to the scenario's parameters
+    return {"fitted": fitted, "nominal": nominal, "uncertainty": unc, "physical_range": ranges,
+            "rmse_after": current.rmse, "score": score, "best": current,
+            "evaluations": sum(len(f.evaluations) for f in fits.values())}
+
+
+# ------------------------------------------------------------------ diagnose
+def diagnose(trials, candidates: list[str], meas: Measurement, index: dict, masses: dict, radii: dict, gravity,
+             has_drapery=False, max_evaluations: int = 6, log=None, offset: float | None = None,
+             parameters: list[BaseParameter] = (), use_parameters=None, max_effects: int = 2) -> dict:
+    """Rank the candidate effects against the parameter-misfit rival, and select up to
+    max_effects of them (forward selection). offset: the time offset [s] (None: fitted with every
+    trial); parameters / use_parameters: the base-model parameters of the rival and how to give
+    the World their values (use_parameters(None) restores the scenario's)."""
+    say = log or (lambda s: None)
+    base_settings = {c: None for c in candidates}
+    floor = noise_floor(meas)
+    first = trials.run(base_settings)
+    window = offset
+    offset_source = "given"
+    if offset is None:
+        window = release_window(first, meas, index, floor)
+        offset_source = "release" if window is not None else "fitted"
+        window = window or (-OFFSET_WINDOW, OFFSET_WINDOW)
+    duration = trials.duration
+    latest = window[1] if isinstance(window, tuple) else window
+    trials.duration = min(duration, meas.t_max + latest + 2 * trials.output_every)  # no run past the data
+    try:
+        return _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drapery, max_evaluations,
+                         say, window, offset_source, floor, base_settings, parameters, use_parameters, max_effects)
+    finally:
+        trials.duration = duration
+
+
+def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drapery, max_evaluations, say, window,
+              offset_source, floor, base_settings, parameters, use_parameters, max_effects) -> dict:
+    objective = Objective(trials, meas, index, window, use_parameters)
+    start = objective(base_settings)
+    rmse0 = start.rmse
+    say(f"  base model: RMSE {rmse0:.4f} m, time offset {start.offset:+.3f} s ({offset_source})")
+    sig = signatures(start, meas, index, masses, radii, gravity, has_drapery)
+    want_gravity = GRAVITY[0] in [e.name for e in trials.world.effects]
+    rival = None
+    if parameters or want_gravity:
+        r = fit_parameter_misfit(objective, trials, base_settings, start, list(parameters), want_gravity,
+                                 max_evaluations=max(3, max_evaluations - 2))
+        cut = 1 - r["rmse_after"] / rmse0 if rmse0 > 0 else 0.0
+        rival = {"effect": "parameter misfit", "fitted": r["fitted"], "nominal": r["nominal"],
+                 "uncertainty": r["uncertainty"], "physical_range": r["physical_range"],
+                 "rmse_before": rmse0, "rmse_after": r["rmse_after"], "rmse_cut": cut, "score": r["score"],
+                 "evaluations": r["evaluations"], "time_offset": r["best"].offset,
+                 "explains": bool(cut >= EXPLAINS_CUT and r["score"] < -BIC_MIN)}
+        say(f"  {'parameter misfit':22s} rmse {rmse0:.4f} -> {r['rmse_after']:.4f} m ({cut:+.0%}) "
+            + ", ".join(f"{k}={_fmt(v)}" for k, v in r["fitted"].items()))
+    rival_rmse = rival["rmse_after"] if rival else None
+
+    selected, rounds = [], []
+    on = dict(base_settings)
+    current = start
+    remaining = list(candidates)
+    while remaining and len(selected) < max_effects:
+        rows = []
+        cands = {}
+        for name in remaining:
+            if name == GRAVITY[0] and not any(
+                    kn.component != GRAVITY[2] for kn in effect_knobs(trials.world.effect(name))):
+                continue
+            cand = _fit_candidate(objective, trials, name, on, current, max_evaluations)
+            acts = tuple(getattr(trials.world.effect(name), "acts_in", ()) or PHASES[:3])
+            row = _row(objective, cand, current, current.rmse, rival_rmse if not selected else None, meas, index,
+                       gravity, acts, has_drapery)
+            row["signature_agrees"] = any(s.get("points_to") == name for s in sig)
+            rows.append(row)
+            cands[name] = cand
+            say(f"  {name:22s} rmse {row['rmse_before']:.4f} -> {row['rmse_after']:.4f} m ({row['rmse_cut']:+.0%}), "
+                f"score {row['score']:.1f}, " + ", ".join(f"{k}={_fmt(v)}" for k, v in row["fitted"].items()))
+        rows.sort(key=lambda r: r["score"])
+        for i, r in enumerate(rows):
+            r["rank"] = i + 1
+        rounds.append({"with": [s["effect"] for s in selected], "rmse_before": current.rmse, "ranking": rows})
+        if not rows:
+            break
+        pick = _choose(rows)
+        if pick is None:
+            break
+        cand = cands[pick["effect"]]
+        selected.append({"effect": pick["effect"], "fitted": pick["fitted"], "uncertainty": pick["uncertainty"],
+                         "rmse_after": pick["rmse_after"], "kept": dict(cand["kept"])})
+        on = _settings(on, trials.baseline, cand["kept"])[0]
+        current = cand["best"]
+        remaining.remove(pick["effect"])
+        if len(selected) > 1:  # the earlier effects again, with the new one on
+            for s in selected[:-1]:
+                for kn, v in list(s["kept"].items()):
+                    others = {k: x for t in selected for k, x in t["kept"].items() if k is not kn}
+                    f = fit_scalar(objective, kn, lambda x, kn=kn: _settings(base_settings, trials.baseline,
+                                                                             {**others, kn: x}),
+                                   null_eval=None, scan=2, max_evaluations=4, center=v)
+                    if f.best.sse.sum() < current.sse.sum():
+                        s["kept"][kn] = f.value
+                        current = f.best
+                        s["fitted"] = _pack({"knobs": effect_knobs(trials.world.effect(s["effect"])),
+                                             "kept": s["kept"]})
+                        s["refitted_with"] = selected[-1]["effect"]
+                on = _settings(base_settings, trials.baseline,
+                               {k: x for t in selected for k, x in t["kept"].items()})[0]
+    final_rmse = current.rmse
+    for s in selected:
+        s["kept"] = {kn.label: v for kn, v in s["kept"].items()}
+    ranking = rounds[0]["ranking"] if rounds else []
+    verdict = _verdict(selected, ranking, rival, rmse0, final_rmse, floor)
+    return {"time_offset": start.offset, "time_offset_source": offset_source,
+            "time_offset_window": list(window) if isinstance(window, tuple) else window,
+            "rmse_base": rmse0, "noise_floor": floor, "samples": int(objective.n // 3),
+            "tracks": objective.bodies, "ranking": ranking, "parameter_misfit": rival,
+            "structural_floor": rival_rmse, "rounds": rounds, "selected": selected, "rmse_final": final_rmse,
+            "signatures": sig, "verdict": verdict, "trials": trials.count}
+
+
+def _choose(rows):
+    """The effect to accept from a round: among those that explain, the best score, unless one
+    with the evidence (residual in its phase, a signature) on its side comes within 10 % of its
+    RMSE."""
+    ok = [r for r in rows if r["explains"]]
+    if not ok:
+        return None
+    best = ok[0]
+    supported = [r for r in ok if r["residual_agrees"] and r.get("signature_agrees")]
+    if supported and supported[0] is not best and not (best["residual_agrees"] and best.get("signature_agrees")):
+        if supported[0]["rmse_after"] <= 1.1 * best["rmse_after"]:
+            return supported[0]
+    return best
+
+
+def _verdict(selected, ranking, rival, rmse0, final, floor) -> str:
+    if selected:
+        parts = []
+        for s in selected:
+            vals = ", ".join(f"{p} = {_fmt(v)}" for p, v in s["fitted"].items())
+            parts.append(f"{s['effect']} ({vals})")
+        text = (" and ".join(parts) + f" explain{'s' if len(selected) == 1 else ''} the residual: RMSE "
+                f"{rmse0:.3g} -> {final:.3g} m ({1 - final / rmse0:.0%} less)")
+        if rival is not None:
+            text += f"; wrong parameters alone reach {rival['rmse_after']:.3g} m"
+        return text
+    best = ranking[0] if ranking else None
+    text = (f"no candidate effect explains the residual (best cut {(best['rmse_cut'] if best else 0):.0%}); "
+            f"RMSE {rmse0:.3g} m against a noise floor of {floor:.3g} m")
+    if rival is not None:
+        text += (f"; the base model with its own parameters free reaches {rival['rmse_after']:.3g} m "
+                 f"({rival['rmse_cut']:.0%} less)" + (": wrong parameters explain it" if rival["explains"] else ""))
+    return text
 
 
 def _fmt(v):
-    if isinstance(v, tuple):
+    if isinstance(v, (tuple, list)):
         return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
     return f"{v:.4g}"
 
 
+def _fmt_pm(v, s):
+    if s is None or not math.isfinite(s):
+        return _fmt(v)
+    return f"{v:.3g} ± {s:.2g}"
+
+
 def table(diag: dict) -> str:
-    lines = [f"base model: position RMSE {diag['rmse_base']:.4f} m over {diag['samples']} samples "
-             f"(noise floor {diag['noise_floor']:.4f} m, time offset {diag['time_offset']:+.3f} s)", "",
-             f"{'rank':>4}  {'effect':22s} {'fitted':28s} {'RMSE after':>10} {'cut':>6} {'score':>9}  explains",
-             ]
-    for r in diag["ranking"]:
-        fitted = ", ".join(f"{p}={_fmt(v)}" for p, v in r["fitted"].items())
-        lines.append(f"{r['rank']:>4}  {r['effect']:22s} {fitted:28s} {r['rmse_after']:10.4f} "
-                     f"{r['rmse_cut']:6.0%} {r['score']:9.1f}  {'yes' if r['explains'] else 'no'}")
+    """The text report: per candidate the fitted value ± uncertainty, in or beyond its physical
+    range, RMSE before/after, where it acts and whether the residual agrees; the parameter-misfit
+    line; the signatures; the verdict."""
+    lines = [f"base model: position RMSE {diag['rmse_base']:.4f} m over {diag['samples']} samples of "
+             f"{len(diag['tracks'])} tracks (noise floor {diag['noise_floor']:.4f} m, time offset "
+             f"{diag['time_offset']:+.3f} s, {diag['time_offset_source']})"]
+    for k, rnd in enumerate(diag["rounds"]):
+        lines += ["", ("candidates" if not rnd["with"] else f"with {' + '.join(rnd['with'])} on")
+                  + f" (RMSE before {rnd['rmse_before']:.4f} m):",
+                  f"{'rank':>4}  {'effect':21s} {'fitted ± uncertainty':30s} {'RMSE after':>10} {'cut':>5} "
+                  f"{'score':>8}  {'acts in':16s} {'residual':8s} explains"]
+        for r in rnd["ranking"]:
+            fitted = ", ".join(f"{p}={_fmt_pm(v, r['uncertainty'].get(p))}" for p, v in _labels(r)) or "-"
+            lines.append(f"{r['rank']:>4}  {r['effect']:21s} {fitted:30s} {r['rmse_after']:10.4f} "
+                         f"{r['rmse_cut']:5.0%} {r['score']:8.1f}  {'+'.join(_short(p) for p in r['acts_in']):16s} "
+                         f"{'agrees' if r['residual_agrees'] else 'no':8s} {'yes' if r['explains'] else 'no'}")
+            extra = [n["text"] for n in r["physical_range"].values() if n.get("text")] + r["notes"]
+            if r["components_dropped"] and r["components_kept"]:
+                extra.append(f"components not needed: {', '.join(r['components_dropped'])}")
+            for e in extra:
+                lines.append(f"{'':6s}{e}")
+        if k == 0 and diag.get("parameter_misfit"):
+            p = diag["parameter_misfit"]
+            vals = ", ".join(f"{n}={_fmt_pm(v, p['uncertainty'].get(n))} (was {_fmt(p['nominal'][n])})"
+                             for n, v in p["fitted"].items()) or "none moved"
+            lines.append(f"{'rival':>4}  {'parameter misfit':21s} {vals}")
+            lines.append(f"{'':6s}RMSE {p['rmse_before']:.4f} -> {p['rmse_after']:.4f} m ({p['rmse_cut']:.0%}), "
+                         f"score {p['score']:.1f}: the structural floor (base model, own parameters free)"
+                         + ("; " + "; ".join(n["text"] for n in p["physical_range"].values() if n.get("text"))
+                            if p["physical_range"] else ""))
     lines.append("")
     lines.append("signatures in the data:")
     for s in diag["signatures"]:
         lines.append(f"  - {s['text']}" + (f"  -> {s['points_to']}" if s.get("points_to") else ""))
     lines += ["", "verdict: " + diag["verdict"]]
     return "\n".join(lines)
+
+
+def _labels(row):
+    """(label, value) of the fitted components of a row."""
+    out = []
+    for label in row["components_kept"]:
+        if "[" in label:
+            p, c = label[:-1].split("[")
+            out.append((label, row["fitted"][p][int(c)]))
+        else:
+            out.append((label, row["fitted"][label]))
+    return out
+
+
+def _short(phase: str) -> str:
+    return {"free_flight": "flight", "impact": "impact", "rolling_sliding": "rolling",
+            "drapery_contact": "drapery"}[phase]

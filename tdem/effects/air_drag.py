@@ -20,6 +20,7 @@ class AirDrag(Effect):
     params = SPEC.params
     fit = SPEC.fit
     hint = SPEC.hint
+    acts_in = SPEC.acts_in
 
     def setup(self, world) -> None:
         self.area = ti.field(ti.f64, shape=max(world.B, 1))

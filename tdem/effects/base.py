@@ -29,7 +29,7 @@ import taichi as ti
 
 from .params import Param
 
-RESERVED = {"active", "world", "name", "params", "fit", "doc", "hint", "values"}
+RESERVED = {"active", "world", "name", "params", "fit", "doc", "hint", "values", "acts_in"}
 _REGISTRY: dict[str, type] = {}
 
 
@@ -40,6 +40,9 @@ class Effect:
     params: dict[str, Param] = {}
     fit: tuple[str, ...] = ()
     hint: str = ""
+    acts_in: tuple[str, ...] = ("free_flight", "impact", "rolling_sliding")
+    """the phases (tdem.comparison.PHASES) in which the effect acts (diagnose checks the residual
+    there)."""
 
     def __init__(self, values: dict | None = None, active: bool = True):
         for p in self.params:

@@ -16,6 +16,7 @@ class BodyForce(Effect):
     params = SPEC.params
     fit = SPEC.fit
     hint = SPEC.hint
+    acts_in = SPEC.acts_in
 
     @ti.func
     def body_force(self, b, time):

@@ -22,6 +22,14 @@ class Param:
     maximum: float
     doc: str
     size: int | None = None
+    search: tuple[float, float] | None = None
+    """where `tdem diagnose` scans first (default: the bounds); it searches on towards the bounds
+    when the best value sits on an end of this range."""
+    physical: tuple[float, float, str] | None = None
+    """(low, high, of what): the range the named physical effect has in nature; a fitted value
+    outside it is reported as beyond it, not refused."""
+    components: tuple[int, ...] | None = None
+    """of a vector, the components diagnose fits as this effect (default all)."""
 
     def check(self, name: str, value) -> float | tuple:
         """The value as float (or tuple of floats); ValueError naming the bounds when it is out."""
@@ -51,6 +59,9 @@ class EffectSpec:
     """the parameters `tdem diagnose` fits (the others keep their values)."""
     hint: str = ""
     """what a residual that this effect explains looks like (printed by diagnose)."""
+    acts_in: tuple[str, ...] = ("free_flight", "impact", "rolling_sliding")
+    """the phases (tdem.comparison.PHASES) in which the effect acts: diagnose checks that the
+    residual it removes is there."""
     extra: dict = field(default_factory=dict)
 
 
@@ -59,39 +70,48 @@ BUILTIN: dict[str, EffectSpec] = {
         "Quadratic air drag on every free body: F = -1/2 rho_air cd A |v - wind| (v - wind), with A = "
         "pi R^2 and R the body's bounding radius about its centre of mass.",
         {
-            "cd": Param("-", 0.5, 0.0, 5.0, "Drag coefficient (a sphere about 0.47, a rough rock 0.6-1.2)."),
+            "cd": Param("-", 0.5, 0.0, 100.0, "Drag coefficient (a sphere about 0.47, a rough rock 0.6-1.2; "
+                        "larger values model a drag-like resistance stronger than air).",
+                        search=(0.0, 5.0), physical=(0.5, 1.2, "air drag on a rock")),
             "air_density": Param("kg/m^3", 1.225, 0.0, 2.0, "Air density rho_air."),
             "wind": Param("m/s", (0.0, 0.0, 0.0), -50.0, 50.0, "Wind velocity.", size=3),
         },
         fit=("cd",),
-        hint="in-flight deceleration growing with speed squared"),
+        hint="in-flight deceleration growing with speed squared",
+        acts_in=("free_flight",)),
     "rolling_resistance": EffectSpec(
         "Rolling resistance at slope contacts: a torque -coefficient F_n r w_r/|w_r| opposing the "
         "sphere's rolling angular velocity w_r (the part of w in the contact plane), with F_n the "
         "normal force and r the sphere radius; it never reverses the rolling within a step.",
         {
             "coefficient": Param("-", 0.05, 0.0, 1.0, "Rolling resistance coefficient mu_r "
-                                 "(lever arm of the normal force over the radius)."),
+                                 "(lever arm of the normal force over the radius).",
+                                 search=(0.0, 0.2), physical=(0.0, 0.3, "rolling resistance of a rock")),
         },
         fit=("coefficient",),
-        hint="rolling blocks that run out too far / stop too late"),
+        hint="rolling blocks that run out too far / stop too late",
+        acts_in=("rolling_sliding",)),
     "velocity_restitution": EffectSpec(
         "Velocity-dependent restitution of slope impacts: the normal dashpot is set per contact "
         "for e(v) = e0 (max(v, v_ref) / v_ref)^(-exponent), v the normal impact speed of the body "
         "and e0 the contact law's restitution.",
         {
-            "exponent": Param("-", 0.2, 0.0, 2.0, "How fast the restitution falls with impact speed."),
+            "exponent": Param("-", 0.2, 0.0, 2.0, "How fast the restitution falls with impact speed.",
+                              search=(0.0, 0.8), physical=(0.0, 0.5, "the speed dependence of rock restitution")),
             "reference_speed": Param("m/s", 1.0, 1e-3, 100.0, "Impact speed below which e = e0."),
         },
         fit=("exponent",),
-        hint="rebound ratios off at every impact, more so at fast impacts"),
+        hint="rebound ratios off at every impact, more so at fast impacts",
+        acts_in=("impact",)),
     "body_force": EffectSpec(
         "A constant body force field on every free body: F = m a (a steady wind load per unit mass, "
         "a tilted gravity, a slope that is not level in the survey frame).",
         {
             "acceleration": Param("m/s^2", (0.0, 0.0, 0.0), -20.0, 20.0, "Acceleration a of the field.",
-                                  size=3),
+                                  size=3, search=(-0.5, 0.5), physical=(-0.5, 0.5, "a wind load on a rock"),
+                                  components=(0, 1)),
         },
         fit=("acceleration",),
-        hint="a steady drift (e.g. sideways) growing with time squared"),
+        hint="a steady drift (e.g. sideways) growing with time squared; diagnose fits its horizontal "
+             "part (a vertical body force is gravity, fitted beside the base model's own parameters)"),
 }

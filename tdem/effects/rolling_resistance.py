@@ -18,6 +18,7 @@ class RollingResistance(Effect):
     params = SPEC.params
     fit = SPEC.fit
     hint = SPEC.hint
+    acts_in = SPEC.acts_in
 
     @ti.func
     def contact_torque(self, i, b, normal, normal_force, radius, dt):

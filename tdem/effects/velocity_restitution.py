@@ -19,6 +19,7 @@ class VelocityRestitution(Effect):
     params = SPEC.params
     fit = SPEC.fit
     hint = SPEC.hint
+    acts_in = SPEC.acts_in
 
     @ti.func
     def contact_damping(self, i, b, normal, velocity, zeta):

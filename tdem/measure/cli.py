@@ -250,6 +250,49 @@ def _offset(args, track, setup) -> float:
 
 
 # ------------------------------------------------------------------ diagnose
+def misfit_parameters(setup: Setup, overrides=()):
+    """The base model's own uncertain parameters for diagnose's parameter-misfit rival: per
+    contact law of a block with the slope (not the drapery), its restitution (or damping ratio),
+    friction angle and normal stiffness, with search ranges about the scenario's values; and
+    use_parameters(values), which recompiles the scenario with them and gives its parameters to
+    the trials' World (None: the scenario's own)."""
+    import dsl
+    from tdem.diagnosis import BaseParameter
+
+    out = []
+    for pair, law in (setup.scenario.tree.get("contacts") or {}).items():
+        if "drapery" in pair or not isinstance(law, dict):
+            continue
+        key = f"contacts.{pair}"
+        damping = law.get("damping") or {}
+        if "restitution" in damping:
+            e = float(damping["restitution"])
+            out.append(BaseParameter(f"{key}.damping.restitution", e, max(0.02, e - 0.3), min(0.98, e + 0.3),
+                                     (0.1, 0.8, "rock restitution")))
+        elif "ratio" in damping:
+            z = float(damping["ratio"])
+            out.append(BaseParameter(f"{key}.damping.ratio", z, max(0.0, z - 0.3), min(0.95, z + 0.3)))
+        if "friction_deg" in law:
+            f = float(law["friction_deg"])
+            out.append(BaseParameter(f"{key}.friction_deg", f, max(1.0, f - 10.0), min(85.0, f + 10.0),
+                                     (15.0, 50.0, "rock friction angles"), "deg"))
+        if "kn" in law:
+            k = float(law["kn"])
+            out.append(BaseParameter(f"{key}.kn", k, k / 4.0, k * 4.0, None, "N/m", log=True))
+    base = list(overrides)
+
+    def use_parameters(values):
+        if not values:
+            c = setup.compiled
+            setup.trials.use_model(c.model, c.timestep, c.safety, tag=0)
+            return
+        extra = [f"{k}={float(v)!r}" for k, v in sorted(values.items())]
+        c = dsl.compile(dsl.load(setup.scenario.file, overrides=base + extra))
+        setup.trials.use_model(c.model, c.timestep, c.safety, tag=tuple(extra))
+
+    return out, use_parameters
+
+
 def cmd_diagnose(args) -> int:
     from tdem.diagnosis import diagnose, table
 
@@ -260,16 +303,26 @@ def cmd_diagnose(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     sys.stderr.write(f"tdem: diagnosing {len(setup.candidates)} candidate effects "
                      f"({', '.join(setup.candidates)}) on one World\n")
+    params, use = misfit_parameters(setup, args.set or ())
     diag = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
                     setup.compiled.model.gravity, has_drapery=setup.has_drapery,
-                    max_evaluations=args.max_evaluations,
-                    log=lambda s: sys.stderr.write(s + "\n"))
+                    max_evaluations=args.max_evaluations, offset=_diagnose_offset(args),
+                    parameters=params, use_parameters=use, log=lambda s: sys.stderr.write(s + "\n"))
     diag["scenario"], diag["measurement"] = str(args.scenario), str(args.measured)
     _write_json(out / "diagnosis.json", diag)
     text = table(diag)
     (out / "diagnosis.txt").write_text(text + "\n")
     print(text)
     return EXIT_OK
+
+
+def _diagnose_offset(args):
+    if args.time_offset == "auto":
+        return None
+    try:
+        return float(args.time_offset)
+    except ValueError:
+        raise BadInput(f"--time-offset must be 'auto' or a number of seconds, got {args.time_offset!r}") from None
 
 
 # ------------------------------------------------------------------ calibrate
@@ -507,8 +560,9 @@ def add_parsers(sub) -> None:
                        help="model time = measured time + offset [s]; 'auto' (default) estimates it")
         if name != "compare":
             p.add_argument("--plugin", action="append", metavar="FILE", help="an effect plugin file to try too")
-            p.add_argument("--max-evaluations", type=int, default=16 if name == "diagnose" else 30,
-                           help="model runs per fitted effect (diagnose) or in all (calibrate)")
+            p.add_argument("--max-evaluations", type=int, default=6 if name == "diagnose" else 30,
+                           help="Brent steps per fitted parameter after its scan (diagnose) or model runs in "
+                                "all (calibrate)")
         if name == "calibrate":
             p.add_argument("--params", required=True,
                            help="comma-separated keys to fit: effects.<effect>.<parameter>[.<component>] "

@@ -1,0 +1,110 @@
+"""Diagnose on tracks made by another code: YADE 2023.02 (tests/data/yade_corpus/make_corpus.py),
+three releases of a sphere down a benched highwall, 8 s at 50 Hz, 1 cm noise, an unknown clock
+offset, and one hidden effect (or two, or none) that the tdem scenario lacks. tdem's own model
+differs from YADE's by its structure (its dashpot, facet contacts), so the base model is off even
+on the control. Required: the hidden effect ranks first with its parameter within 15 % of the
+truth and the RMSE cut by 80 % or more; drag and rolling resistance together are both found; on
+the control no effect explains more than 30 %; no fit is worse than the base model. One World for
+the module; each case is diagnosed once and its result shared by the tests that read it."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tdem.diagnosis import diagnose, table
+from tdem.measure.cli import misfit_parameters, prepare
+from tdem.measurement import load
+
+ROOT = Path(__file__).resolve().parents[1]
+CORPUS = ROOT / "tests" / "data" / "yade_corpus"
+META = json.loads((CORPUS / "corpus.json").read_text())
+_DONE = {}
+
+
+@pytest.fixture(scope="module")
+def setup():
+    s = prepare(CORPUS / "highwall.yaml", CORPUS / "control.csv", candidates=True)
+    s.misfit = misfit_parameters(s)
+    return s
+
+
+def _diagnosis(setup, case):
+    if case not in _DONE:
+        setup.meas = load(CORPUS / META["cases"][case]["file"], bodies=list(setup.compiled.block_names))
+        params, use = setup.misfit
+        _DONE[case] = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses,
+                               setup.radii, setup.compiled.model.gravity, parameters=params, use_parameters=use)
+    return _DONE[case]
+
+
+def _value(row, label):
+    if "[" in label:
+        p, c = label[:-1].split("[")
+        return row["fitted"][p][int(c)]
+    return row["fitted"][label]
+
+
+@pytest.mark.parametrize("case,effect,label,truth_key", [
+    ("air_drag", "air_drag", "cd", "cd"),
+    ("rolling_resistance", "rolling_resistance", "coefficient", "mu_r"),
+    ("side_force", "body_force", "acceleration[1]", "a_side"),
+    ("velocity_restitution", "velocity_restitution", "exponent", "exponent"),
+])
+def test_the_hidden_effect_ranks_first(setup, case, effect, label, truth_key):
+    d = _diagnosis(setup, case)
+    truth = META["cases"][case]["hidden"][truth_key]
+    first = d["ranking"][0]
+    print(table(d))
+    assert first["effect"] == effect
+    assert d["selected"] and d["selected"][0]["effect"] == effect
+    assert abs(_value(first, label) - truth) <= 0.15 * abs(truth), first["fitted"]
+    assert first["rmse_cut"] >= 0.8
+    assert first["explains"] and first["residual_agrees"]
+    assert abs(d["time_offset"] - META["cases"][case]["time_offset"]) < 0.02
+
+
+def test_drag_and_rolling_resistance_together(setup):
+    d = _diagnosis(setup, "drag_rolling")
+    print(table(d))
+    assert {s["effect"] for s in d["selected"]} == {"air_drag", "rolling_resistance"}
+    assert d["rmse_final"] <= 0.2 * d["rmse_base"]
+
+
+def test_the_control_claims_nothing(setup):
+    d = _diagnosis(setup, "control")
+    print(table(d))
+    assert not d["selected"], d["verdict"]
+    assert all(r["rmse_cut"] < 0.3 and not r["explains"] for r in d["ranking"]), d["ranking"]
+    assert "no candidate effect explains" in d["verdict"]
+    assert d["parameter_misfit"]["rmse_after"] == d["structural_floor"] <= d["rmse_base"]
+
+
+def test_no_fit_is_worse_than_the_base_model(setup):
+    for case in _DONE or ["control"]:
+        d = _diagnosis(setup, case)
+        for rnd in d["rounds"]:
+            for r in rnd["ranking"]:
+                assert r["rmse_after"] <= r["rmse_before"] * (1 + 1e-12), (case, r["effect"])
+        assert d["parameter_misfit"]["rmse_after"] <= d["rmse_base"] * (1 + 1e-12)
+
+
+def test_report_names_range_phase_and_rival(setup, tmp_path):
+    """diagnosis.json and the text table carry per candidate the value ± uncertainty, in or beyond
+    its physical range, RMSE before/after, the phase it acts in and whether the residual agrees,
+    and the parameter-misfit line; a drag far stronger than air is said to be so."""
+    from tdem.output import write_json_atomic
+
+    d = _diagnosis(setup, "air_drag")
+    write_json_atomic(tmp_path / "diagnosis.json", d)
+    back = json.loads((tmp_path / "diagnosis.json").read_text())
+    for r in back["ranking"]:
+        assert {"fitted", "uncertainty", "physical_range", "rmse_before", "rmse_after", "acts_in",
+                "residual_agrees", "per_track", "tracks_agree"} <= set(r)
+    drag = next(r for r in back["ranking"] if r["effect"] == "air_drag")
+    assert drag["physical_range"]["cd"]["inside"] is False and drag["acts_in"] == ["free_flight"]
+    assert drag["uncertainty"]["cd"] > 0
+    text = table(d)
+    assert "beyond the range of air drag on a rock (0.5–1.2): a drag-like resistance stronger than air" in text
+    assert "parameter misfit" in text and "structural floor" in text and "±" in text
+    assert "flight" in text and "agrees" in text
