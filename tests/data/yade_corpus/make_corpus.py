@@ -4,12 +4,13 @@ by YADE 2023.02 (an independent DEM code) with hidden effects the tdem scenario 
     python tests/data/yade_corpus/make_corpus.py            # needs `yade` (Debian package yade)
 
 The slope, sphere, releases and contact values are read from ``highwall.yaml`` (the matching tdem
-scenario), so both codes see the same facets. YADE runs the linear law with a viscous normal
-dashpot (ViscElMat / Law2_ScGeom_ViscElPhys_Basic, kn, ks = kt, cn, cs = 0 given explicitly,
-friction angle as in tdem, no local damping: NewtonIntegrator damping 0). YADE's dashpot never
-pulls (the normal force is clipped at 0), so its restitution at a given damping ratio is higher
-than exp(-zeta pi / sqrt(1 - zeta^2)); cn is set here for YADE's own law to rebound at the
-scenario's restitution (:func:`yade_damping_ratio`, a 1-DOF integration of the clipped law).
+scenario), so both codes see the same facets. YADE runs the contact law of Thoeni et al. (2014),
+which tdem follows: FrictViscoMat / Law2_ScGeom_FrictViscoPhys_CundallStrackVisco, a linear normal
+spring with a viscous normal dashpot that may pull (as tdem's), an incremental shear spring and
+Coulomb friction, no local damping (NewtonIntegrator damping 0). Its stiffnesses come from
+young and poisson (Kn = E R and Ks = nu Kn for a sphere on a facet), set here to give the
+scenario's kn and kt; its damping ratio betan is the one whose spring-dashpot rebounds at the
+scenario's restitution, zeta = -ln e / sqrt(pi^2 + ln^2 e), with the sphere's mass.
 
 The hidden effects are applied every step by a PyRunner between the contact loop and the
 integrator (forces and torques added to YADE's force container):
@@ -57,30 +58,11 @@ CASES = {
 }
 
 
-def yade_restitution(zeta: float, steps: int = 20000) -> float:
-    """Restitution of YADE's linear spring-dashpot whose normal force is clipped at 0 (no pull),
-    at damping ratio zeta: m x'' = -(k x + c x') while that is positive, 0 otherwise, from contact
-    at unit approach speed to separation (dimensionless, omega = 1; semi-implicit Euler at
-    pi/steps)."""
-    h = math.pi / steps
-    x, v = 0.0, 1.0
-    while x >= 0.0:
-        force = x + 2.0 * zeta * v  # pushing the bodies apart while positive
-        v -= max(force, 0.0) * h
-        x += v * h
-    return -v
-
-
-def yade_damping_ratio(e: float) -> float:
-    """The damping ratio for which YADE's clipped dashpot rebounds at restitution e (bisection)."""
-    lo, hi = 0.0, 1.0
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        if yade_restitution(mid) > e:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+def damping_ratio(e: float) -> float:
+    """Damping ratio of the linear spring-dashpot that rebounds at restitution e."""
+    if e >= 1.0:
+        return 0.0
+    return -math.log(e) / math.sqrt(math.pi ** 2 + math.log(e) ** 2)
 
 
 def read_scenario() -> dict:
@@ -111,20 +93,18 @@ def yade_main(spec_path: str, out_path: str) -> None:
     import numpy as np
     from yade import utils
     from yade.minieigenHP import Vector3
-    from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, ForceResetter, Ig2_Facet_Sphere_ScGeom,
-                              InsertionSortCollider, InteractionLoop, Ip2_ViscElMat_ViscElMat_ViscElPhys,
-                              Law2_ScGeom_ViscElPhys_Basic, NewtonIntegrator, Omega, PyRunner, ViscElMat)
+    from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, ForceResetter, FrictViscoMat, Ig2_Facet_Sphere_ScGeom,
+                              InsertionSortCollider, InteractionLoop, Ip2_FrictViscoMat_FrictViscoMat_FrictViscoPhys,
+                              Law2_ScGeom_FrictViscoPhys_CundallStrackVisco, NewtonIntegrator, Omega, PyRunner)
 
     O = Omega()
 
     spec = json.loads(Path(spec_path).read_text())
     geo, hidden = spec["geometry"], spec["hidden"]
     m, r, dt = geo["mass"], geo["radius"], geo["dt"]
-    # explicit parameters; YADE combines the two materials' values in series (1/(1/a + 1/b)), so
-    # each material carries twice the contact's value
-    c_n = 2.0 * spec["zeta"] * math.sqrt(geo["kn"] * m)
-    mat = ViscElMat(kn=2 * geo["kn"], ks=2 * geo["kt"], cn=2 * c_n, cs=0.0, density=geo["density"],
-                    frictionAngle=math.radians(geo["friction_deg"]))
+    # Kn = E R and Ks = nu Kn for a sphere of radius R on a facet (both materials alike)
+    mat = FrictViscoMat(young=geo["kn"] / r, poisson=geo["kt"] / geo["kn"], betan=damping_ratio(geo["restitution"]),
+                        density=geo["density"], frictionAngle=math.radians(geo["friction_deg"]))
     O.materials.append(mat)
     V = geo["vertices"]
     facets = [utils.facet([Vector3(*V[a]), Vector3(*V[b]), Vector3(*V[c])], material=mat, mask=0b1110)
@@ -138,7 +118,6 @@ def yade_main(spec_path: str, out_path: str) -> None:
         s.state.vel = Vector3(*rel["velocity"])
         s.state.angVel = Vector3(*rel["angular_velocity"])
     O.dt = dt
-    zeta_table = np.array(spec["zeta_table"])  # rows (restitution, damping ratio), restitution rising
     seen = set()
 
     def hidden_effects():
@@ -159,10 +138,9 @@ def yade_main(spec_path: str, out_path: str) -> None:
                     speed = abs(v.dot(n))
                     e = geo["restitution"] * (max(speed, hidden["reference_speed"]) / hidden["reference_speed"]) \
                         ** (-hidden["exponent"])
-                    z = float(np.interp(e, zeta_table[:, 0], zeta_table[:, 1]))
-                    i.phys.cn = 2.0 * z * math.sqrt(i.phys.kn * m)
+                    i.phys.cn = 2.0 * damping_ratio(e) * math.sqrt(i.phys.kn * m)
                 if "mu_r" in hidden:
-                    fn = i.phys.normalForce.norm()
+                    fn = i.phys.normalForce.dot(n)  # > 0 while it pushes the sphere off
                     w = body.state.angVel
                     w_roll = w - n * w.dot(n)
                     speed = w_roll.norm()
@@ -177,8 +155,8 @@ def yade_main(spec_path: str, out_path: str) -> None:
     O.engines = [
         ForceResetter(),
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()]),
-        InteractionLoop([Ig2_Facet_Sphere_ScGeom()], [Ip2_ViscElMat_ViscElMat_ViscElPhys()],
-                        [Law2_ScGeom_ViscElPhys_Basic()]),
+        InteractionLoop([Ig2_Facet_Sphere_ScGeom()], [Ip2_FrictViscoMat_FrictViscoMat_FrictViscoPhys()],
+                        [Law2_ScGeom_FrictViscoPhys_CundallStrackVisco()]),
         PyRunner(command="hidden_effects()", iterPeriod=1),
         NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),
     ]
@@ -202,14 +180,14 @@ def yade_main(spec_path: str, out_path: str) -> None:
 
 
 # ------------------------------------------------------------------ driver
-def run_case(geo: dict, hidden: dict, offset_steps: int, t_end: float, zeta: float, table) -> "np.ndarray":
+def run_case(geo: dict, hidden: dict, offset_steps: int, t_end: float) -> "np.ndarray":
     import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
         spec = Path(tmp) / "spec.json"
         out = Path(tmp) / "samples.npy"
         spec.write_text(json.dumps({"geometry": geo, "hidden": hidden, "offset_steps": offset_steps,
-                                    "t_end": t_end, "zeta": zeta, "zeta_table": table}))
+                                    "t_end": t_end}))
         proc = subprocess.run(["yade", "-n", "-j1", "-x", str(Path(__file__).resolve()), "--yade", str(spec),
                                str(out)], capture_output=True, text=True)
         if proc.returncode != 0 or not out.is_file():
@@ -231,19 +209,17 @@ def main() -> None:
     import numpy as np
 
     geo = read_scenario()
-    zeta = yade_damping_ratio(geo["restitution"])
-    table = [[yade_restitution(z), z] for z in np.linspace(0.999, 0.0, 120)]
     names = [r["name"] for r in geo["releases"]]
     rng = np.random.default_rng(SEED)
     per = int(round(1.0 / RATE / geo["dt"]))
     meta = {"generator": "tests/data/yade_corpus/make_corpus.py", "yade": "2023.02", "rate_hz": RATE,
-            "noise_m": NOISE, "seed": SEED, "damping_ratio_yade": zeta,
+            "noise_m": NOISE, "seed": SEED, "damping_ratio": damping_ratio(geo["restitution"]),
             "restitution": geo["restitution"], "cases": {}}
     for case, hidden in CASES.items():
         # the measuring clock starts 0.05-0.35 s before the release, on a whole time step
         offset_steps = int(rng.integers(int(0.05 / geo["dt"]), int(0.35 / geo["dt"])))
         c = offset_steps * geo["dt"]
-        raw = run_case(geo, hidden, offset_steps, T_MEASURED - c + 1e-9, zeta, table)
+        raw = run_case(geo, hidden, offset_steps, T_MEASURED - c + 1e-9)
         t_model = raw[:, 0]
         pos = raw[:, 1:].reshape(t_model.size, len(names), 3)
         t_meas = np.round((t_model + c) * RATE) / RATE
@@ -257,7 +233,7 @@ def main() -> None:
         write_csv(HERE / f"{case}.csv", names, t_all, p_all)
         meta["cases"][case] = {"hidden": hidden, "time_offset": -c, "file": f"{case}.csv"}
         print(f"{case}: {t_all.size} samples per track, clock offset {-c:+.4f} s")
-    raw = run_case(geo, {}, 0, T_MEASURED + 1e-9, zeta, table)
+    raw = run_case(geo, {}, 0, T_MEASURED + 1e-9)
     write_csv(HERE / "control_exact.csv", names, raw[:, 0],
               raw[:, 1:].reshape(raw.shape[0], len(names), 3))
     (HERE / "corpus.json").write_text(json.dumps(meta, indent=1) + "\n")
