@@ -33,6 +33,12 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
         # the same block alone by round-off, which the impacts amplify (0.8 m of run-out on the
         # highwall). Without it the results are bit for bit the same, and CPU steps no slower.
         fast_math=False,
+        # Taichi's own IR optimisations (CFG store forwarding, dead-store elimination, whole-kernel
+        # CSE) cost most of the compile time and grow faster than linearly with the kernel, and the
+        # many-steps kernel holds a whole step and the Verlet rebuild in one loop body; LLVM -O3
+        # still optimises the code. Without them a World compiles in half the time (5 s against 10 s
+        # of CPU for the highwall block), steps as fast, and gives the same state bit for bit.
+        advanced_optimization=False,
         debug=debug,
         log_level=ti.WARN if not os.environ.get("TDEM_TAICHI_LOG") else os.environ["TDEM_TAICHI_LOG"],
     )

@@ -140,7 +140,13 @@ class Broadphase:
     @ti.kernel
     def rebuild(self):
         """Re-bin all spheres (counting sort) and rebuild every sphere's Verlet lists, keeping the
-        tangential springs of the pairs that stay listed."""
+        tangential springs of the pairs that stay listed (one launch; see relist)."""
+        self.relist()
+
+    @ti.func
+    def relist(self):
+        """What rebuild does, as a function: at a kernel's top level its loops run in parallel
+        (unless serial), inside a World's many-steps loop they run in that loop's thread."""
         ti.loop_config(serialize=self.serial)
         for i in range(self.n_spheres):
             self.previous_count[i] = self.neighbour_count[i]

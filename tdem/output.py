@@ -47,7 +47,8 @@ class TrajectoryWriter:
 
 
 class BlockStatistics:
-    """Per-body peaks over the run: speed [m/s], kinetic energy [J] (translation + rotation)."""
+    """Per-body peaks over the run: speed [m/s], kinetic energy [J] (translation + rotation), over
+    the samples and, when the samples carry them, over every step of the World."""
 
     def __init__(self, body_mass: np.ndarray, principal_inertia: np.ndarray, bodies: list[int]):
         self.mass = body_mass
@@ -76,6 +77,11 @@ class BlockStatistics:
         self.peak_speed = np.where(better, speed, self.peak_speed)
         self.peak_speed_time = np.where(better, s.time, self.peak_speed_time)
         self.peak_kinetic = np.maximum(self.peak_kinetic, self.kinetic_energy(s))
+        if s.peak_speed is not None:  # the World's peaks over every step, between samples too
+            better = s.peak_speed > self.peak_speed
+            self.peak_speed = np.where(better, s.peak_speed, self.peak_speed)
+            self.peak_speed_time = np.where(better, s.peak_speed_time, self.peak_speed_time)
+            self.peak_kinetic = np.maximum(self.peak_kinetic, s.peak_kinetic)
 
     def per_block(self, names: list[str]) -> dict[str, dict]:
         out = {}

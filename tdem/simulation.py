@@ -1,5 +1,10 @@
 """The run loop: step a World for a duration, sample it every `output_every`, hand samples to
 observers (writers, recorders, progress bars), and stop with a clear error when the run blows up.
+
+Between two samples a serial World runs every step in one kernel launch (World.step); a sample is
+one more launch (tdem.snapshot). What must not be missed between samples is kept on the device
+every step: impacts and wire ruptures in their logs, the largest overlap, per-body peak speed and
+kinetic energy. Stop rules and gauge crossings are evaluated on the samples.
 """
 
 from __future__ import annotations
@@ -10,6 +15,9 @@ from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 import numpy as np
+
+from tdem.impacts import IMPACT_COLUMNS
+from tdem.wires import RUPTURE_COLUMNS
 
 
 @dataclass
@@ -29,6 +37,12 @@ class Sample:
     tdem.impacts.IMPACT_COLUMNS (body index, t_start, t_end, position, v_in, v_out, w_in, w_out)."""
     wires: dict | None = None
     """the drapery's state (World.wire_state): tension, broken, anchor_forces, ruptures."""
+    peak_speed: np.ndarray | None = None
+    """per body, the largest speed over every step so far [m/s] (None: not known)."""
+    peak_speed_time: np.ndarray | None = None
+    """per body, when that speed was reached [s]."""
+    peak_kinetic: np.ndarray | None = None
+    """per body, the largest kinetic energy (translation + rotation) over every step so far [J]."""
 
 
 class Observer(Protocol):
@@ -63,10 +77,24 @@ class RunResult:
 
 
 def sample_world(world) -> Sample:
-    s = world.body_state()
-    return Sample(world.time, world.step_count, s["position"], s["orientation"], s["velocity"],
-                  s["angular_velocity"], world.energy(), world.contact_count(), world.impacts.drain(),
-                  world.wire_state())
+    """The World now as a Sample, read back in one packed launch (tdem.snapshot)."""
+    return _take_sample(world)[0]
+
+
+def _take_sample(world) -> tuple[Sample, dict]:
+    snap = world.take_snapshot()
+    bodies = snap["bodies"]
+    impacts = world.impacts.drain() if snap["impact_count"] else np.zeros((0, len(IMPACT_COLUMNS)))
+    wires = None
+    if world.has_wires:
+        w = snap["wires"]
+        ruptures = world.wires.drain_ruptures() if snap["rupture_count"] else np.zeros((0, len(RUPTURE_COLUMNS)))
+        wires = {"tension": w[:, 0], "strain": w[:, 1], "plastic_strain": w[:, 2], "broken": w[:, 3] != 0,
+                 "peak_tension": w[:, 4], "anchor_forces": snap["anchor_forces"], "ruptures": ruptures}
+    sample = Sample(world.time, world.step_count, bodies[:, 0:3], bodies[:, 3:7], bodies[:, 7:10],
+                    bodies[:, 10:13], snap["energy"], snap["contacts"], impacts, wires,
+                    peak_speed=bodies[:, 13], peak_speed_time=bodies[:, 14], peak_kinetic=bodies[:, 15])
+    return sample, snap
 
 
 # A run may gain energy only by integration error; more than this fraction of the energy released
@@ -74,11 +102,12 @@ def sample_world(world) -> Sample:
 ENERGY_GAIN_LIMIT = 0.25
 
 
-def _check_sample(world, sample: Sample, first: Sample, lowest_potential: float) -> str | None:
+def _check_sample(sample: Sample, ratio: float, first: Sample, lowest_potential: float) -> str | None:
+    """Why the run diverged at this sample (None: it did not); ratio: the largest overlap over
+    radius since the previous sample."""
     for name in ("position", "velocity", "angular_velocity"):
         if not np.all(np.isfinite(getattr(sample, name))):
             return f"body {name} is no longer finite"
-    ratio = world.max_overlap_ratio_since_check()
     if not math.isfinite(ratio) or ratio > 1.0:
         return f"a sphere overlapped its partner by {ratio:.3g} times its radius"
     e0, e = first.energy, sample.energy
@@ -101,8 +130,7 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     steps_total = max(0, int(round(duration / world.dt)))
     per_sample = max(1, int(round(output_every / world.dt)))
     wall0 = time.perf_counter()
-    first = sample_world(world)
-    world.max_overlap_ratio_since_check()
+    first, _ = _take_sample(world)
     for obs in observers:
         obs.on_sample(first)
     e0 = first.energy
@@ -112,12 +140,13 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     samples = 1
     status = "completed"
     while world.step_count < steps_total:
-        n = min(per_sample, steps_total - world.step_count)
-        world.step(n)
-        world.check()
-        sample = sample_world(world)
+        # a serial world runs the whole interval in one launch; it stops early only at a
+        # non-finite state, which the check below then reports
+        world.step(min(per_sample, steps_total - world.step_count))
+        sample, snap = _take_sample(world)
+        world.raise_overflow(snap["overflow"])
         lowest_potential = min(lowest_potential, sample.energy["potential"])
-        problem = _check_sample(world, sample, first, lowest_potential)
+        problem = _check_sample(sample, snap["max_overlap_ratio"], first, lowest_potential)
         if problem is not None:
             raise Diverged(sample.time, sample.step, world.dt, world.critical.dt, problem)
         drift = max(drift, abs(sample.energy["total"] - e0["total"]))

@@ -168,6 +168,11 @@ class WireContacts:
     def rebuild(self):
         """Relist every block sphere's wires (after the grid was rebuilt) and the reverse lists.
         Keys and springs stay in their slots; new contacts find them by key."""
+        self.relist()
+
+    @ti.func
+    def relist(self):
+        """What rebuild does, as a function (called inside a World's many-steps loop too)."""
         ti.loop_config(serialize=self.world.serial)
         for c in range(self.count):
             self._list_wires(c)

@@ -18,10 +18,16 @@ from tdem.integrator import integrate_body
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
+from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
 from tdem.timestep import CriticalStep, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
 from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_reach
 from tdem.wires import Wires, node_wire_stiffness
+
+
+MAX_STEPS_PER_LAUNCH = 4096
+"""Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
+short enough that the host sees progress and interrupts."""
 
 
 class CapacityError(RuntimeError):
@@ -96,12 +102,19 @@ class World:
         self.anchor_bodies = self.drapery_nodes[model.body_fixed[self.drapery_nodes] != 0]
         self.body_load = ti.Vector.field(3, ti.f64, shape=max(B, 1))  # contact + wire force [N]
         self.max_overlap_ratio = ti.field(ti.f64, shape=())
+        self.nonfinite = ti.field(ti.i32, shape=())  # a body's state became NaN or infinite this launch
+        self.blew_up = False  # step() stopped at a non-finite state
+        n = max(B, 1)
+        self.body_peak_speed = ti.field(ti.f64, shape=n)  # over every step [m/s]
+        self.body_peak_speed_time = ti.field(ti.f64, shape=n)  # [s]
+        self.body_peak_kinetic = ti.field(ti.f64, shape=n)  # translation + rotation [J]
         self.contact_overflow = ti.field(ti.i32, shape=())
         self.dt_field = ti.field(ti.f64, shape=())
         self.dt_field[None] = self.dt
         self.gravity = ti.Vector.field(3, ti.f64, shape=())
         self.gravity[None] = model.gravity.tolist()
         self._bind_effects(effects)
+        self._snapshot = None  # packed sample read-back, made on first use
         self._place_spheres()
         self._rebuild_lists()
 
@@ -480,8 +493,12 @@ class World:
         for i in range(self.S):
             self._place_sphere(i)
 
-    @ti.kernel
-    def _step(self, old: ti.i32, new: ti.i32, time: ti.f64) -> ti.i32:
+    @ti.func
+    def _advance(self, old, new, step) -> ti.i32:
+        """One time step from step index ``step`` (time step * dt) with contact histories read at
+        parity ``old`` and written at ``new``; returns 1 when the Verlet lists must be rebuilt."""
+        dt = self.dt_field[None]
+        time = ti.cast(step, ti.f64) * dt
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._sphere_contacts(i, old, new)
@@ -534,17 +551,73 @@ class World:
                                    self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
                                    self.body_inv_inertia, self.body_mass, self.body_group,
                                    self.group_local_damping, self.body_damping_work)
+            self._watch_body(b, ti.cast(step + 1, ti.f64) * dt)
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._place_sphere(i)
             self.grid.track_displacement(i)
         return self.grid.take_rebuild_flag()
 
+    @ti.func
+    def _watch_body(self, b, time):
+        """After body b was advanced to ``time`` [s]: its peak speed and kinetic energy over every
+        step, and the non-finite flag (the run blew up)."""
+        v = self.body_vel[b]
+        speed = v.norm()
+        if speed > self.body_peak_speed[b]:
+            self.body_peak_speed[b] = speed
+            self.body_peak_speed_time[b] = time
+        kinetic = 0.5 * self.body_mass[b] * v.dot(v) + 0.5 * self.body_angmom[b].dot(self.body_angvel[b])
+        self.body_peak_kinetic[b] = ti.max(self.body_peak_kinetic[b], kinetic)
+        finite = 1
+        for k in ti.static(range(3)):
+            if not (ti.abs(self.body_pos[b][k]) <= 1.0e300 and ti.abs(v[k]) <= 1.0e300
+                    and ti.abs(self.body_angvel[b][k]) <= 1.0e300):
+                finite = 0
+        if finite == 0:
+            self.nonfinite[None] = 1
+
+    @ti.func
+    def _relist(self):
+        self.grid.relist()
+        if ti.static(self.has_wire_contacts):
+            self.wire_contacts.relist()
+
     @ti.kernel
-    def _energy_terms(self) -> ti.types.vector(7, ti.f64):
+    def _step(self, old: ti.i32, new: ti.i32, step: ti.i64) -> ti.i32:
+        """One step per launch (worlds whose loops run in parallel); the host rebuilds. Returns
+        1 (rebuild the lists) + 2 (a body's state is non-finite)."""
+        self.nonfinite[None] = 0
+        flags = self._advance(old, new, step)
+        return flags + 2 * self.nonfinite[None]
+
+    @ti.kernel
+    def _steps(self, n: ti.i32, parity: ti.i32, step: ti.i64, relist_first: ti.i32) -> ti.i32:
+        """Up to n steps in one launch (serial worlds), from step index ``step`` at history parity
+        ``parity``, the Verlet lists rebuilt here whenever a sphere moved more than half the skin
+        (and first, with relist_first = 1). Stops after a step that left a body's state
+        non-finite. Returns the number of steps done."""
+        # one call site each for the step and the rebuild: each is inlined once (compile time)
+        relist = relist_first
+        done = 0
+        self.nonfinite[None] = 0
+        ti.loop_config(serialize=True)
+        for k in range(n + 1):
+            if relist == 1:
+                self._relist()
+                relist = 0
+            if k < n and self.nonfinite[None] == 0:
+                old = (parity + k) % 2
+                relist = self._advance(old, 1 - old, step + k)
+                done += 1
+        return done
+
+    @ti.func
+    def energy_sums(self):
         """(translational, rotational, potential, elastic, friction work, damping work, wire plastic
-        work) [J], summed serially so the numbers are the same every run."""
-        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        work, work against the effects) [J], summed serially so the numbers are the same every run
+        (and the same in World.energy and in a packed sample)."""
+        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         ti.loop_config(serialize=True)
         for b in range(self.B):
             if self.body_fixed[b] == 0:
@@ -564,7 +637,18 @@ class World:
             for w in range(self.W):
                 out[3] += self.wires.elastic_energy[w]
                 out[6] += self.wires.plastic_work[w]
+        if ti.static(self.has_effects):
+            ti.loop_config(serialize=True)
+            for b in range(self.B):
+                out[7] += self.body_effect_work[b]
+            ti.loop_config(serialize=True)
+            for i in range(self.S):
+                out[7] += self.sphere_effect_work[i]
         return out
+
+    @ti.kernel
+    def _energy_terms(self) -> ti.types.vector(8, ti.f64):
+        return self.energy_sums()
 
     @ti.kernel
     def _pack_body_state(self, out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
@@ -577,31 +661,68 @@ class World:
                 out[b, 3 + k] = self.body_quat[b][k]
 
     # ---------------------------------------------------------------- public API
-    def step(self, n: int = 1) -> None:
-        """Advance n time steps."""
-        for k in range(int(n)):
-            old = self._parity
-            if self._step(old, 1 - old, (self.step_count + k) * self.dt):
-                self._rebuild_lists()
-            self._parity = 1 - old
-        self.step_count += int(n)
-        self.time = self.step_count * self.dt
+    def step(self, n: int = 1) -> int:
+        """Advance n time steps; returns the number done, which is n unless a body's state became
+        non-finite (the run blew up: ``nonfinite`` is then set and stepping stops there).
+
+        Serial worlds run up to MAX_STEPS_PER_LAUNCH steps in one kernel launch, the Verlet lists
+        rebuilt on the device; parallel ones launch once per step. Both give the same state bit
+        for bit."""
+        n = int(n)
+        done = 0
+        while done < n:
+            if self.serial:
+                chunk = min(n - done, MAX_STEPS_PER_LAUNCH)
+                did = int(self._steps(chunk, self._parity, self.step_count, 0))
+                blew_up = did < chunk
+            else:
+                old = self._parity
+                flags = int(self._step(old, 1 - old, self.step_count))
+                if flags & 1:
+                    self._rebuild_lists()
+                did, blew_up = 1, bool(flags & 2)
+            done += did
+            self.step_count += did
+            self._parity = (self._parity + did) % 2
+            self.time = self.step_count * self.dt
+            if blew_up:
+                self.blew_up = True
+                break
+        return done
 
     def _rebuild_lists(self) -> None:
+        if self.serial:  # the stepping kernel holds the rebuild (no second kernel to compile)
+            self._steps(0, self._parity, self.step_count, 1)
+            return
         self.grid.rebuild()
         if self.has_wire_contacts:
             self.wire_contacts.rebuild()
 
     def check(self) -> None:
         """Raise CapacityError if a per-sphere list overflowed since the last check."""
-        if self.contact_overflow[None] or self.grid.overflow[None]:
+        bits = OVERFLOW_CONTACTS * int(self.contact_overflow[None]) + OVERFLOW_GRID * int(self.grid.overflow[None])
+        if self.has_wire_contacts:
+            bits += OVERFLOW_WIRE_CONTACTS * int(self.wire_contacts.overflow[None])
+        self.raise_overflow(bits)
+
+    @staticmethod
+    def raise_overflow(bits: int) -> None:
+        """Raise CapacityError for the overflow bits (tdem.snapshot.OVERFLOW_*) that are set."""
+        if bits & (OVERFLOW_CONTACTS | OVERFLOW_GRID):
             raise CapacityError(
                 "a per-sphere neighbour, facet or contact list overflowed; raise neighbour_capacity, "
                 "facet_capacity or contact_capacity (or use larger facets / fewer overlapping spheres)")
-        if self.has_wire_contacts and self.wire_contacts.overflow[None]:
+        if bits & OVERFLOW_WIRE_CONTACTS:
             raise CapacityError(
                 "a block sphere had more drapery wires within reach than its list holds; raise "
                 "the wire contact capacity (blocks much larger than the mesh opening)")
+
+    def take_snapshot(self) -> dict:
+        """Everything a run samples, in one kernel launch (see tdem.snapshot.Snapshot.take); resets
+        the largest overlap ratio, like max_overlap_ratio_since_check."""
+        if self._snapshot is None or not np.array_equal(self._snapshot.anchors, self.anchor_bodies):
+            self._snapshot = Snapshot(self)
+        return self._snapshot.take()
 
     def body_state(self) -> dict[str, np.ndarray]:
         """Current body state: position (B,3) [m], orientation (B,4) wxyz, velocity (B,3) [m/s],
@@ -643,12 +764,13 @@ class World:
         self._rebuild_lists()
 
     def restart_clock(self) -> None:
-        """Time and step back to 0 and the dissipated-work books emptied (after an installation
+        """Time and step back to 0 and the dissipated-work books and the peaks emptied (after an installation
         phase), keeping the state."""
         self.time = 0.0
         self.step_count = 0
         for f in (self.sphere_friction_work, self.sphere_damping_work, self.body_damping_work,
-                  self.wires.plastic_work):
+                  self.wires.plastic_work, self.body_peak_speed, self.body_peak_speed_time,
+                  self.body_peak_kinetic):
             f.fill(0.0)
 
     def layout_mismatch(self, model: Model) -> str | None:
@@ -724,13 +846,15 @@ class World:
         self.time = 0.0
         self.step_count = 0
         self._parity = 0
+        self.blew_up = False
         state = [self.body_pos, self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
                  self.body_damping_work, self.body_load, self.body_fixed,
                  self.sphere_pos, self.sphere_force, self.sphere_torque, self.sphere_elastic,
                  self.sphere_friction_work, self.sphere_damping_work, self.contact_slots, self.contact_key,
                  self.contact_shear, self.contact_facet_count, self.pair_contact_count, self.contact_facet,
                  self.contact_history, self.pair_force, self.pair_point, self.max_overlap_ratio,
-                 self.contact_overflow]
+                 self.contact_overflow, self.nonfinite, self.body_peak_speed, self.body_peak_speed_time,
+                 self.body_peak_kinetic]
         g = self.grid
         state += [g.cell_count, g.cell_start, g.cell_fill, g.sorted_sphere, g.sphere_cell, g.sphere_hash,
                   g.reference_pos, g.neighbour, g.neighbour_count, g.neighbour_shear, g.neighbour_mirror,
@@ -788,14 +912,16 @@ class World:
         (stored in contact springs), friction_work and damping_work (dissipated so far), and their
         total, which stays constant up to the integration error. Velocities are leapfrog
         half-step values, so the kinetic term carries an O(dt) error of its own."""
-        tr, rot, pot, el, fw, dw, pw = (float(v) for v in self._energy_terms())
+        return self.energy_from_terms(self._energy_terms())
+
+    def energy_from_terms(self, terms) -> dict[str, float]:
+        """The energy dict from the 8 sums of energy_sums (see energy)."""
+        tr, rot, pot, el, fw, dw, pw, ew = (float(v) for v in terms)
         kin = tr + rot
         out = dict(kinetic=kin, translational=tr, rotational=rot, potential=pot, elastic=el,
                    friction_work=fw, damping_work=dw, plastic_work=pw,
                    total=kin + pot + el + fw + dw + pw)
         if self.has_effects:  # work against the effects (drag, rolling resistance, body force)
-            ew = float(self.body_effect_work.to_numpy()[:self.B].sum()
-                       + self.sphere_effect_work.to_numpy()[:self.S].sum())
             out["effect_work"] = ew
             out["total"] += ew
         return out

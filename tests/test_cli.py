@@ -53,7 +53,10 @@ def test_quick_start_rockfall_writes_the_output_contract(tmp_path):
     assert np.allclose(b["final_position"], data[-1, :3], atol=1e-6)
     # the block fell the 24 m wall and came to the toe ground
     assert b["final_position"][0] > 4.0 and b["final_position"][2] < 1.0
-    assert b["peak_speed"] == pytest.approx(np.max(np.linalg.norm(data[:, 3:6], axis=1)), rel=1e-6)
+    # the peak is taken over every step: at least the sampled one, and at most what gravity adds
+    # in one output interval (0.01 s) of free fall before the impact that ends it
+    sampled = np.max(np.linalg.norm(data[:, 3:6], axis=1))
+    assert sampled <= b["peak_speed"] <= sampled + 9.81 * 0.01
     assert (out / "recording.rrd").stat().st_size > 1000
 
 

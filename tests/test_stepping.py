@@ -1,0 +1,141 @@
+"""Many steps per kernel launch: the same run bit for bit however it is cut into launches, the
+parallel (one launch per step) path included, and what a run must not miss between samples
+(impacts, peaks) kept on the device every step."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import G, flat_square
+
+from dsl import ModelBuilder
+
+
+def _bouncing_clumps():
+    """Two clumps and a sphere dropped onto a floor of 8 triangles, released spinning and sliding:
+    impacts, rebuilds of the Verlet lists, facet edges and a block-block contact within 0.25 s."""
+    mb = ModelBuilder()
+    mb.add_group("block")
+    mb.add_group("slope")
+    mb.set_contact("block", "slope", kn=1e6, friction_deg=30, restitution=0.5)
+    mb.set_contact("block", "block", kn=1e6, friction_deg=25, restitution=0.6)
+    v, t = flat_square(half=1.0, n=2)
+    mb.add_facets(v, t, group="slope")
+    pair = [[0.0, 0.0, 0.0, 0.1], [0.12, 0.0, 0.0, 0.08]]
+    mb.add_body("a", pair, density=2650, position=(-0.2, 0.0, 0.25), velocity=(1.0, 0.2, 0.0),
+                angular_velocity=(0.0, 3.0, 1.0))
+    mb.add_body("b", pair, density=2650, position=(0.15, 0.05, 0.4), velocity=(-0.5, 0.0, 0.0),
+                orientation_deg=(0, 30, 60))
+    mb.add_sphere("c", 0.09, density=2650, position=(0.0, 0.4, 0.2), velocity=(0.3, -1.5, 0.0))
+    return mb.finalize()
+
+
+def _state(world):
+    s = world.body_state()
+    e = world.energy()
+    return np.concatenate([s["position"].ravel(), s["orientation"].ravel(), s["velocity"].ravel(),
+                           s["angular_velocity"].ravel(), [e[k] for k in sorted(e)]])
+
+
+@pytest.fixture(scope="module")
+def serial_world():
+    import tdem
+
+    return tdem.World(_bouncing_clumps(), dt=5e-5)
+
+
+STEPS = 5000
+
+
+def test_launch_size_does_not_change_the_run(serial_world):
+    """5000 steps as one launch-per-step-call loop of step(1), in uneven chunks, and in one call
+    give the same state, energies, impact log and rebuild count, bit for bit."""
+    w = serial_world
+    results = []
+    for cuts in ([1] * 600 + [STEPS - 600], [7, 333, 1, 2048, 4096], [STEPS]):
+        w.reset()
+        assert w.serial
+        done = 0
+        k = 0
+        while done < STEPS:
+            n = min(cuts[k % len(cuts)], STEPS - done)
+            assert w.step(n) == n
+            done += n
+            k += 1
+        results.append((_state(w), w.impacts.drain(), w.grid.stats()["rebuilds"], w.contact_count()))
+    ref = results[0]
+    assert ref[2] > 5 and len(ref[1]) >= 3  # the run rebuilt its lists and logged impacts
+    for r in results[1:]:
+        assert np.array_equal(r[0], ref[0])
+        assert np.array_equal(r[1], ref[1])
+        assert r[2] == ref[2] and r[3] == ref[3]
+
+
+def test_parallel_world_steps_like_the_serial_one(serial_world):
+    """The same Model run with parallel loops (one launch per step, the lists rebuilt by the host)
+    gives the serial World's many-steps result bit for bit."""
+    import tdem
+
+    w = serial_world
+    w.reset()
+    w.step(STEPS)
+    par = tdem.World(_bouncing_clumps(), dt=5e-5, parallel_threshold=0)
+    assert not par.serial
+    par.step(STEPS)
+    assert np.array_equal(_state(par), _state(w))
+    assert np.array_equal(par.impacts.drain(), w.impacts.drain())
+    assert par.grid.stats()["rebuilds"] == w.grid.stats()["rebuilds"]
+
+
+@pytest.fixture(scope="module")
+def ball_world():
+    """A ball (r = 0.1 m) 0.4 m above a floor of 2 triangles."""
+    import tdem
+
+    mb = ModelBuilder()
+    mb.set_contact("block", "slope", kn=1e6, friction_deg=30, restitution=0.5)
+    v, t = flat_square(half=1.0)
+    mb.add_facets(v, t, group="slope")
+    mb.add_sphere("ball", 0.1, density=2650, position=(0.3, 0.3, 0.5))
+    return tdem.World(mb.finalize(), dt=5e-5)
+
+
+def test_peak_speed_from_every_step_with_one_sample(ball_world):
+    """The ball dropped 0.4 m, run 0.5 s with output.every = 1 s (one sample at the end, after the
+    bounce): the peak speed is the impact speed sqrt(2 g h) (0.5 %), reached at sqrt(2 h / g),
+    and the impact is in the log, not lost between samples."""
+    from tdem.output import BlockStatistics
+    from tdem.simulation import run
+
+    w = ball_world
+    w.reset()
+    model = w.model
+    stats = BlockStatistics(model.body_mass, model.body_principal_inertia, [0])
+    impacts = []
+
+    class Impacts:
+        def on_sample(self, s):
+            impacts.extend(s.impacts)
+
+    result = run(w, 0.5, 1.0, [stats, Impacts()])
+    assert result.samples == 2
+    v_impact = math.sqrt(2 * G * 0.4)
+    assert stats.peak_speed[0] == pytest.approx(v_impact, rel=5e-3)
+    assert stats.peak_speed_time[0] == pytest.approx(math.sqrt(2 * 0.4 / G), abs=2e-3)
+    assert stats.peak_kinetic[0] == pytest.approx(0.5 * model.body_mass[0] * v_impact ** 2, rel=1e-2)
+    assert len(impacts) == 1 and impacts[0][8] == pytest.approx(-v_impact, rel=5e-3)
+
+
+def test_non_finite_state_stops_the_launch(ball_world):
+    """A body whose state turns non-finite (here a NaN velocity set from outside after 100 good
+    steps): step(n) stops after the first step that shows it and says so (blew_up), instead of
+    running the rest of the launch on NaNs; a good World reports nothing."""
+    w = ball_world
+    w.reset()
+    assert w.step(100) == 100 and not w.blew_up
+    w.set_body_velocity(0, [math.nan, 0.0, 0.0])
+    assert w.step(4000) == 1 and w.blew_up and w.step_count == 101
+    assert not np.all(np.isfinite(w.body_state()["position"]))
+    w.reset()
+    assert not w.blew_up and w.step(10) == 10 and np.all(np.isfinite(w.body_state()["position"]))
