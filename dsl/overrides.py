@@ -14,8 +14,6 @@ import re
 from collections.abc import Iterable
 from typing import Any
 
-import yaml
-
 from .errors import ScenarioError, format_key
 from .yamlsource import SourceMap, parse_value
 
@@ -33,10 +31,10 @@ def parse_override(text: str) -> tuple[tuple, Any]:
         raise ScenarioError(f"invalid key path '{raw_path}' in '{text}'", file=OVERRIDE_FILE)
     path = tuple(int(p) if p.isdigit() else p for p in parts)
     try:
-        value = parse_value(raw_value) if raw_value.strip() else None
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"cannot parse the value '{raw_value}': {exc}", file=OVERRIDE_FILE,
-                            key=format_key(path)) from None
+        value = parse_value(raw_value, OVERRIDE_FILE) if raw_value.strip() else None
+    except ScenarioError as exc:
+        raise ScenarioError(f"cannot parse the value '{raw_value}': {exc.message}",
+                            file=OVERRIDE_FILE, key=format_key(path)) from None
     return path, value
 
 
