@@ -157,6 +157,24 @@ def _walk(x: np.ndarray, z: np.ndarray, top_x: float):
     return s, xs, zs, nx, nz
 
 
+MAX_DRAPERY_NODES = 1_000_000
+"""Most nodes a drapery panel may have (checked before its pattern is made)."""
+
+
+def _check_node_count(spec: DraperySpec, length: float) -> None:
+    """DraperyError naming the opening when a panel of width x length [m] would have more than
+    MAX_DRAPERY_NODES nodes (a hexagonal mesh has two per twist, a twist per half mesh height)."""
+    rows = length / spec.opening + 1
+    if spec.pattern == "hexagonal":
+        rows = 2 * (length / (0.5 * (spec.mesh_height or 1.25 * spec.opening)) + 1)
+    count = (spec.width / spec.opening + 1) * rows
+    if count > MAX_DRAPERY_NODES:
+        raise DraperyError(f"an opening of {spec.opening:g} m over a panel {spec.width:.3g} m wide and "
+                           f"{length:.3g} m long makes {count:.3g} nodes, more than the "
+                           f"{MAX_DRAPERY_NODES:.0e} a drapery may have; use a coarser equivalent "
+                           "mesh (see tdem mesh-test)", ("opening",))
+
+
 def build_drapery(builder: ModelBuilder, spec: DraperySpec, vertices: np.ndarray,
                   triangles: np.ndarray, clear_of: np.ndarray | None = None) -> Drapery:
     """Lay the panel of `spec` over the slope (vertices, triangles) and add it to `builder`.
@@ -189,6 +207,7 @@ def build_drapery(builder: ModelBuilder, spec: DraperySpec, vertices: np.ndarray
         s, xs, zs, nx, nz = _walk(*_taut(xs[:end + 1], zs[:end + 1]), spec.top_x)
         end = len(s) - 1
     length = float(s[end])
+    _check_node_count(spec, length)
     make = PATTERNS[spec.pattern]
     kwargs = {}
     if spec.pattern == "hexagonal":

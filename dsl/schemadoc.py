@@ -257,9 +257,28 @@ output: {every: 0.01}
 """
 
 
+def _limits_text() -> str:
+    """The magnitudes every number is held to (dsl/limits.py), as a paragraph."""
+    from .limits import (DEFAULT_LARGEST_MAGNITUDE, DEFAULT_SMALLEST_POSITIVE, LARGEST_MAGNITUDE,
+                         SMALLEST_POSITIVE)
+    from .yamlsource import MAX_ALIAS_VALUES, MAX_DEPTH, MAX_DOCUMENT_BYTES, MAX_VALUES
+
+    largest = ", ".join(f"{v:g} {u}" if u != "-" else f"{v:g} (dimensionless)"
+                        for u, v in LARGEST_MAGNITUDE.items())
+    smallest = ", ".join(f"{v:g} {u}" for u, v in SMALLEST_POSITIVE.items())
+    return ("Beyond the bounds listed per key, no number may exceed the largest magnitude of its "
+            f"unit ({largest}; {DEFAULT_LARGEST_MAGNITUDE:g} for other units), and a number that "
+            f"must be above zero may not be below {smallest} for lengths or "
+            f"{DEFAULT_SMALLEST_POSITIVE:g} in other units: what a run derives from such values "
+            "(masses, time steps) overflows or underflows. A scenario file may be at most "
+            f"{MAX_DOCUMENT_BYTES / 1e6:g} MB and hold at most {MAX_VALUES} values, nested at most "
+            f"{MAX_DEPTH} deep; aliases (`*name`) may repeat at most {MAX_ALIAS_VALUES} values; tags "
+            "(`!!python/...`, `!!set`, `!custom`) are refused.\n")
+
+
 def reference_markdown() -> str:
     """The Markdown reference of every scenario key (the text of docs/scenario-reference.md)."""
-    out = [_INTRO]
+    out = [_INTRO, _limits_text()]
     _md(SCENARIO, "", out, 2)
     text = "\n".join(out).rstrip() + "\n"
     return text

@@ -12,6 +12,7 @@ import re
 from typing import Any
 
 from .errors import did_you_mean
+from .limits import largest_magnitude, smallest_positive
 from .schema import MISSING, SCENARIO, ListOf, MapOf, Node, Section, Tagged, Value
 from .yamlsource import SourceMap
 
@@ -244,6 +245,17 @@ def _scalar(v: Value, x: Any, path: tuple, source: SourceMap, top: tuple,
             raise wrong()
     if v.kind in ("number", "integer"):
         u = f" {v.unit}" if v.unit and v.unit != "-" else ""
+        largest = largest_magnitude(v.unit)
+        if abs(x) > largest:
+            shown = f"{x:g}" if isinstance(x, float) or abs(x) < 10 ** 300 else f"an integer of {len(str(abs(x)))} digits"
+            what = f"a quantity in {v.unit}" if v.unit and v.unit != "-" else "a dimensionless number"
+            raise source.error(path, f"{shown}{u} is beyond the largest magnitude tdem accepts for "
+                               f"{what} ({largest:g}{u}); no rockfall model needs it, and what a run "
+                               "derives from it (masses, time steps) would overflow")
+        if v.exclusive_minimum == 0.0 and 0 < x < smallest_positive(v.unit):
+            raise source.error(path, f"{x:g}{u} is below the smallest positive value tdem accepts "
+                               f"here ({smallest_positive(v.unit):g}{u}); the volumes, masses and "
+                               "time steps derived from it would underflow")
         if v.minimum is not None and x < v.minimum:
             raise source.error(path, f"{x:g}{u} is below the minimum {v.minimum:g}{u} (must be >= "
                                f"{v.minimum:g}{u})")

@@ -90,15 +90,63 @@ def _check_sample(world, sample: Sample, first: Sample, lowest_potential: float)
     return None
 
 
+MAX_STEPS = 1_000_000_000
+"""Most time steps one run may take (duration / dt)."""
+
+MAX_SAMPLES = 10_000_000
+"""Most output samples one run may write (duration / output_every)."""
+
+
+class RunTooLong(ValueError):
+    """A run that cannot be done: ``key`` is the scenario key to change (``duration``,
+    ``timestep``, ``output.every``)."""
+
+    def __init__(self, message: str, key: str):
+        self.key = key
+        super().__init__(message)
+
+
+def check_run_length(duration: float, dt: float, output_every: float, critical_dt: float | None = None,
+                     dt_fixed: bool = False) -> int:
+    """The number of steps of a run of ``duration`` [s] at ``dt`` [s] sampled every
+    ``output_every`` [s]; RunTooLong when the step is not a usable positive number or the run has
+    more than MAX_STEPS steps or MAX_SAMPLES samples. ``critical_dt`` [s] and ``dt_fixed`` (dt was
+    given, not derived from the critical step) only shape the message."""
+    where = "timestep.dt" if dt_fixed else "timestep"
+    origin = "" if dt_fixed or critical_dt is None else \
+        f" (the critical step of the stiffest contact on the lightest body is {critical_dt:.3g} s)"
+    if not (math.isfinite(dt) and dt > 0):
+        raise RunTooLong(f"the time step is {dt!r} s{origin}: it must be a positive finite number; "
+                         "check the masses (density, sizes) and stiffnesses (kn, kt, wires)", where)
+    if duration + dt == duration or not math.isfinite(duration / dt):
+        raise RunTooLong(f"the time step {dt:.3g} s{origin} is too small to advance the clock "
+                         f"over a duration of {duration:g} s", where)
+    steps = duration / dt
+    if steps > MAX_STEPS:
+        what = ("lower the duration or give a larger timestep.dt" if dt_fixed else
+                "lower the duration, or check the stiffnesses (kn, kt) and masses that set the "
+                "critical step")
+        raise RunTooLong(f"the run would take {steps:.3g} time steps of {dt:.3g} s{origin} over "
+                         f"{duration:g} s, more than the {MAX_STEPS:.0e} a run may take; {what}",
+                         "duration" if dt_fixed or critical_dt is None else where)
+    samples = duration / max(output_every, dt)
+    if samples > MAX_SAMPLES:
+        raise RunTooLong(f"output every {output_every:.3g} s over {duration:g} s gives {samples:.3g} "
+                         f"samples, more than the {MAX_SAMPLES:.0e} a run may write; sample less "
+                         "often", "output.every")
+    return max(0, int(round(steps)))
+
+
 def run(world, duration: float, output_every: float, observers: list[Observer] = (),
         progress: Callable[[float, float], None] | None = None,
         stop: Callable[[Sample], bool] | None = None) -> RunResult:
     """Advance `world` until `duration` [s], sampling every `output_every` [s].
 
     Observers get every good sample (the first at the start). Raises Diverged (after observers saw
-    the last good sample) when the state blows up; observers are not closed here.
+    the last good sample) when the state blows up; observers are not closed here. Raises
+    RunTooLong (before the first sample) for a run that cannot be done (check_run_length).
     """
-    steps_total = max(0, int(round(duration / world.dt)))
+    steps_total = check_run_length(duration, world.dt, output_every, world.critical.dt)
     per_sample = max(1, int(round(output_every / world.dt)))
     wall0 = time.perf_counter()
     first = sample_world(world)

@@ -27,6 +27,27 @@ class GeometryError(ValueError):
         self.subpath = tuple(subpath)
 
 
+MAX_GENERATED_FACETS = 1_000_000
+"""Most facets a generated slope may have (2 per profile piece per strip across the width)."""
+
+
+def _pieces(length: float, facet_size: float) -> int:
+    return max(1, math.ceil(length / facet_size - 1e-9))
+
+
+def _check_facet_count(points, width: float, facet_size: float) -> None:
+    """GeometryError naming facet_size when the surface would have more than
+    MAX_GENERATED_FACETS facets (before any array is made)."""
+    pts = np.asarray(points, dtype=np.float64)
+    lengths = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
+    along = sum(_pieces(float(v), facet_size) for v in lengths if v > 0)
+    count = 2.0 * along * _pieces(width, facet_size)
+    if count > MAX_GENERATED_FACETS:
+        raise GeometryError(f"facet_size {facet_size:g} m would make {count:.3g} facets, more than "
+                            f"the {MAX_GENERATED_FACETS:.0e} a generated slope may have; use a "
+                            "larger facet_size", ("facet_size",))
+
+
 def _subdivide_profile(points: list[tuple[float, float]], facet_size: float) -> np.ndarray:
     """Split each segment of an x-z polyline into pieces no longer than facet_size [m]."""
     out = [np.asarray(points[0], dtype=np.float64)]
@@ -35,7 +56,7 @@ def _subdivide_profile(points: list[tuple[float, float]], facet_size: float) -> 
         length = float(np.hypot(*(b - a)))
         if length <= 0.0:
             continue
-        n = max(1, math.ceil(length / facet_size - 1e-9))
+        n = _pieces(length, facet_size)
         for k in range(1, n + 1):
             out.append(a + (b - a) * (k / n))
     return np.array(out)
@@ -47,12 +68,14 @@ def extrude_profile(profile_xz, width: float, facet_size: float,
 
     profile_xz: (P,2) [m]; width [m]; facet_size [m]. Returns (vertices, triangles), upward normals.
     """
+    if width > 0 and facet_size > 0:
+        _check_facet_count(profile_xz, width, facet_size)
     prof = _subdivide_profile([tuple(p) for p in np.asarray(profile_xz, float)], facet_size)
     if prof.shape[0] < 2:
         raise GeometryError("the profile has zero length")
     if not width > 0:
         raise GeometryError("width must be positive")
-    m = max(1, math.ceil(width / facet_size - 1e-9))
+    m = _pieces(width, facet_size)
     ys = np.linspace(-width / 2.0, width / 2.0, m + 1)
     n_prof = prof.shape[0]
     vx = np.repeat(prof[:, 0], m + 1)
