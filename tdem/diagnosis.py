@@ -38,6 +38,9 @@ from tdem.measurement import Measurement
 EXPLAINS_CUT = 0.3
 """an effect explains the residual when it cuts the RMSE by at least this fraction (and lowers the
 BIC by BIC_MIN, and beats the parameter-misfit rival)."""
+EXPLAINS_CUT_NEXT = 0.1
+"""the cut a further effect needs beside those selected (what is left may be mostly the model's
+structure), with the residual in its phase and a signature both bearing it out."""
 BIC_MIN = 10.0
 """a parameter, a vector component or an effect is kept only when it lowers the BIC by this much."""
 OFFSET_WINDOW = 1.0
@@ -164,31 +167,38 @@ class Objective:
         return Evaluation(float(math.sqrt(sse.sum() / (self.n / 3))), sse, tau, track, ok)
 
 
-def release_window(track, meas: Measurement, index: dict, noise: float, half: float = 0.05):
-    """(lo, hi) of the time offset from the release, when every measured track starts at rest at
-    its release point: the time each leaves it (first sample farther than 5 noise), measured and
-    in the model; None when a track does not start there."""
+def release_offset(track, meas: Measurement, index: dict, noise: float, span: float = 0.25) -> float | None:
+    """The time offset from the release, when every measured track starts at rest at its release
+    point: fitted (model time = measured time + offset) to the samples from just before each track
+    leaves its release point (the first sample farther than 5 noise) to `span` seconds after, where
+    the model is the release and a short free flight; None when a track does not start there."""
+    from scipy.optimize import minimize_scalar
+
     thr = max(5.0 * noise, 0.02)
-    offsets = []
+    pieces, guesses = [], []
     for body, tr in meas.tracks.items():
         b = index[body]
         p0 = track.position[0, b]
         d = np.linalg.norm(tr.position - p0, axis=1)
-        if d[0] > thr or d.size < 3 or d[1] > thr:
+        if d.size < 3 or d[0] > thr or d[1] > thr or not (d > thr).any():
             return None
         k = int(np.argmax(d > thr))
-        if d[k] <= thr:
-            return None
         dm = np.linalg.norm(track.position[:, b] - p0, axis=1)
-        j = int(np.argmax(dm > thr))
-        if dm[j] <= thr or j == 0:
+        if not (dm > thr).any():
             return None
-        # interpolate both crossings of the threshold
-        tm = np.interp(thr, [dm[j - 1], dm[j]], [track.t[j - 1], track.t[j]])
-        tk = np.interp(thr, [d[k - 1], d[k]], [tr.t[k - 1], tr.t[k]]) if k > 0 else tr.t[0]
-        offsets.append(tm - tk)
-    tau = float(np.median(offsets))
-    return tau - half, tau + half
+        j = int(np.argmax(dm > thr))
+        guesses.append(float(track.t[j] - tr.t[k]))
+        sel = (tr.t >= tr.t[max(k - 3, 0)]) & (tr.t <= tr.t[k] + span)
+        pieces.append((b, tr.t[sel], tr.position[sel]))
+
+    def cost(tau):
+        return sum(float(np.sum((p - model_at(track, b, t + tau)) ** 2)) for b, t, p in pieces)
+
+    g = float(np.median(guesses))
+    grid = np.linspace(g - 0.06, g + 0.06, 25)
+    k = int(np.argmin([cost(x) for x in grid]))
+    a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    return float(minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": 1e-5}).x)
 
 
 # ------------------------------------------------------------------ settings
@@ -346,13 +356,17 @@ def phase_growth(phase_track, track, meas: Measurement, index: dict, offset: flo
 
 
 def rebound_error(track, meas: Measurement, index: dict, offset: float, gravity) -> float | None:
-    """Mean |model - measured| rebound speed ratio over the model's impacts where the data have
-    enough free-flight samples either side (tdem.comparison.compare)."""
+    """Mean |model - measured| rebound speed ratio at each track's first impact (where the model
+    and the data still fly the same path; the measured one from parabolas of the data either side,
+    tdem.comparison.compare)."""
     from tdem.comparison import compare
 
     rep = compare(track, meas, index, offset, gravity)
-    errs = [abs(i["model_ratio"] - i["measured_ratio"]) for b in rep["bodies"].values() for i in b["impacts"]
-            if i.get("measured_ratio") is not None and i.get("model_ratio") is not None]
+    errs = []
+    for b in rep["bodies"].values():
+        first = [i for i in b["impacts"] if i.get("measured_ratio") is not None and i.get("model_ratio") is not None]
+        if first:
+            errs.append(abs(first[0]["model_ratio"] - first[0]["measured_ratio"]))
     return float(np.mean(errs)) if errs else None
 
 
@@ -381,11 +395,11 @@ def residual_evidence(acts_in, base: Evaluation, fitted: Evaluation, meas, index
 
 
 def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, radii: dict, gravity,
-               has_drapery=False) -> list[dict]:
+               has_drapery=False, noise: float = 0.017) -> list[dict]:
     """Model-free (or residual) signatures pointing to physics: in-flight deceleration against
-    speed squared and sideways acceleration (local parabolas of the data in the base model's
-    flights), the data lagging the model while rolling, and rebound ratios falling with impact
-    speed."""
+    speed squared and sideways acceleration (local parabolas of the data where the data alone fly:
+    a parabola to within twice the noise (3-D RMS `noise` [m]) falling at g within 30 %), the data
+    lagging the model while rolling, and rebound ratios falling with impact speed."""
     g = np.asarray(gravity, float)
     track, offset = base.track, base.offset
     out = []
@@ -393,18 +407,19 @@ def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, r
     for body, tr in meas.tracks.items():
         b = index[body]
         tm = tr.t + offset
-        ph = phases_at(track, b, tm, has_drapery)
-        flight = ph == 0
         t, p = tr.t, tr.position
         step = max(5, int(round(0.5 / float(np.median(np.diff(t))))))
         acc_along, v2, acc_side = [], [], []
         for k in range(0, t.size - step, max(1, step // 2)):
             sl = slice(k, k + step)
-            if not flight[sl].all():
-                continue
             tt = t[sl] - t[sl].mean()
             co = np.array([np.polyfit(tt, p[sl, c], 2) for c in range(3)])
+            fit = np.column_stack([np.polyval(co[c], tt) for c in range(3)])
             a = 2 * co[:, 0] - g
+            # a free flight in the data alone: a parabola to the noise, falling at about g
+            if np.sqrt(np.mean((p[sl] - fit) ** 2)) > 2.0 * noise / math.sqrt(3) or \
+                    abs(2 * co[2, 0] - g[2]) > 0.3 * abs(g[2]):
+                continue
             v = co[:, 1]
             sp = np.linalg.norm(v)
             if sp < 0.5:
@@ -533,6 +548,65 @@ def _fit_candidate(objective: Objective, trials, name: str, base: dict, start: E
             "dropped": [kn.label for kn in knobs if kn not in kept]}
 
 
+def _fit_between(objective: Objective, trials, base_settings: dict, selected: list, solo: dict, current: Evaluation,
+                 max_evaluations: int) -> dict:
+    """Fit an effect beside those already selected: alone, each of them also took up the other's
+    part, so the search runs along the segment from the selected effects' values (t = 0, the
+    current model) to this effect's own fit on the base model (t = 1, the selected ones off), then
+    each of this effect's knobs about the best point of it (the selected ones held there)."""
+    from scipy.optimize import minimize_scalar
+
+    sel = {kn: v for t in selected for kn, v in t["kept"].items()}
+    own = dict(solo["kept"])
+
+    def point(t):
+        vals = {kn: kn.null + (1 - t) * (v - kn.null) for kn, v in sel.items()}
+        vals.update({kn: kn.null + t * (v - kn.null) for kn, v in own.items()})
+        return vals
+
+    evals = {0.0: current}
+
+    def f(t):
+        t = float(min(max(t, 0.0), 1.0))
+        if t not in evals:
+            evals[t] = objective(*_settings(base_settings, trials.baseline, point(t)))
+        return float(evals[t].sse.sum())
+
+    for t in (0.125, 0.25, 0.5, 1.0):
+        f(t)
+    ts = sorted(evals)
+    tb = min(evals, key=lambda t: evals[t].sse.sum())
+    i = ts.index(tb)
+    a, b = ts[max(i - 1, 0)], ts[min(i + 1, len(ts) - 1)]
+    if tb != 0.0 and b > a:
+        minimize_scalar(f, bounds=(a, b), method="bounded", options={"xatol": 1e-2 * (b - a), "maxiter": max_evaluations})
+    tb = min(evals, key=lambda t: evals[t].sse.sum())
+    vals = point(tb)
+    best = evals[tb]
+    fits = {}
+    for kn in own:
+        fixed = {k: v for k, v in vals.items() if k is not kn}
+        f_kn = fit_scalar(objective, kn, lambda x, kn=kn, fixed=fixed: _settings(base_settings, trials.baseline,
+                                                                                {**fixed, kn: x}),
+                          scan=2, max_evaluations=4, center=vals[kn] if vals[kn] != kn.null else None)
+        if f_kn.best.sse.sum() <= best.sse.sum():
+            vals[kn], best = f_kn.value, f_kn.best
+        fits[kn] = f_kn
+    n = objective.n
+    kept = {kn: vals[kn] for kn in own}
+    unc, per_track = {}, {}
+    for kn, f_kn in fits.items():
+        sig = _profile_sigma(f_kn, n, len(kept))
+        opt = _track_optima(f_kn)
+        across = float(np.std(opt, ddof=1) / math.sqrt(len(opt))) if len(opt) > 1 else None
+        unc[kn.label] = max(x for x in (sig, across, 0.0) if x is not None)
+        per_track[kn.label] = dict(zip(objective.bodies, opt))
+    return {"effect": solo["effect"], "knobs": solo["knobs"], "kept": kept, "fits": fits,
+            "fitted": {kn.label: v for kn, v in kept.items()}, "uncertainty": unc, "per_track_values": per_track,
+            "best": best, "free_parameters": len(kept), "dropped": solo["dropped"],
+            "others": {kn: vals[kn] for kn in sel}}
+
+
 def _range_note(kn: Knob, value: float, sigma: float) -> dict:
     if kn.physical is None:
         return {"inside": None, "text": ""}
@@ -592,12 +666,17 @@ def _row(objective, cand: dict, start: Evaluation, rmse_before: float, rival_rms
     if not agree:
         want = [b for b, d in per.items() if all(d[kn.label]["agrees"] for kn in cand["kept"])]
         notes.append(f"the tracks disagree: only {', '.join(want) or 'none'} agree with the joint value")
-    explains = bool(cut >= EXPLAINS_CUT and score < -BIC_MIN and (rival_rmse is None or best.rmse < rival_rmse))
+    significant = all(abs(v - kn.null) > 2 * cand["uncertainty"][kn.label] for kn, v in cand["kept"].items())
+    if cand["kept"] and not significant:
+        notes.append("its value is within two uncertainties of no effect")
+    explains = bool(cut >= EXPLAINS_CUT and score < -BIC_MIN and (rival_rmse is None or best.rmse < rival_rmse)
+                    and significant and agree)
     return {"effect": cand["effect"], "fitted": _pack(cand), "uncertainty": dict(cand["uncertainty"]),
             "components_kept": [kn.label for kn in cand["kept"]], "components_dropped": cand["dropped"],
             "physical_range": ranges, "free_parameters": cand["free_parameters"],
             "rmse_before": rmse_before, "rmse_after": best.rmse, "rmse_cut": cut, "score": score,
             "time_offset": best.offset, "acts_in": list(acts_in), "residual_agrees": evidence["agrees"],
+            "significant": bool(significant),
             "residual": evidence["phases"], "per_track": per, "tracks_agree": bool(agree), "notes": notes,
             "explains": explains, "evaluations": sum(len(f.evaluations) for f in cand["fits"].values())}
 
@@ -626,8 +705,9 @@ def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, star
     knobs = [p.knob() for p in parameters]
     if gravity:
         spec = trials.world.effect(GRAVITY[0]).params[GRAVITY[1]]
-        knobs.append(Knob("gravity", GRAVITY[0], GRAVITY[1], GRAVITY[2], 0.0, (-0.05, 0.05),
-                          (spec.minimum, spec.maximum), (-0.00981, 0.00981, "gravity (known to 0.1 %)"),
+        g = 0.001 * 9.81  # gravity is known to 0.1 %: its search range is a wall
+        knobs.append(Knob("gravity", GRAVITY[0], GRAVITY[1], GRAVITY[2], 0.0, (-g, g),
+                          (max(spec.minimum, -g), min(spec.maximum, g)), (-g, g, "gravity (known to 0.1 %)"),
                           "m/s^2"))
     values: dict[Knob, float] = {}
     current = start
@@ -660,7 +740,8 @@ def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, star
 # ------------------------------------------------------------------ diagnose
 def diagnose(trials, candidates: list[str], meas: Measurement, index: dict, masses: dict, radii: dict, gravity,
              has_drapery=False, max_evaluations: int = 6, log=None, offset: float | None = None,
-             parameters: list[BaseParameter] = (), use_parameters=None, max_effects: int = 2) -> dict:
+             parameters: list[BaseParameter] = (), use_parameters=None, max_effects: int = 2,
+             rival: bool = True) -> dict:
     """Rank the candidate effects against the parameter-misfit rival, and select up to
     max_effects of them (forward selection). offset: the time offset [s] (None: fitted with every
     trial); parameters / use_parameters: the base-model parameters of the rival and how to give
@@ -672,27 +753,28 @@ def diagnose(trials, candidates: list[str], meas: Measurement, index: dict, mass
     window = offset
     offset_source = "given"
     if offset is None:
-        window = release_window(first, meas, index, floor)
-        offset_source = "release" if window is not None else "fitted"
-        window = window or (-OFFSET_WINDOW, OFFSET_WINDOW)
+        window = release_offset(first, meas, index, floor)
+        offset_source = "release" if window is not None else "fitted with every trial"
+        window = (-OFFSET_WINDOW, OFFSET_WINDOW) if window is None else window
     duration = trials.duration
     latest = window[1] if isinstance(window, tuple) else window
     trials.duration = min(duration, meas.t_max + latest + 2 * trials.output_every)  # no run past the data
     try:
         return _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drapery, max_evaluations,
-                         say, window, offset_source, floor, base_settings, parameters, use_parameters, max_effects)
+                         say, window, offset_source, floor, base_settings, parameters if rival else (),
+                         use_parameters, max_effects, rival)
     finally:
         trials.duration = duration
 
 
 def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drapery, max_evaluations, say, window,
-              offset_source, floor, base_settings, parameters, use_parameters, max_effects) -> dict:
+              offset_source, floor, base_settings, parameters, use_parameters, max_effects, rival=True) -> dict:
     objective = Objective(trials, meas, index, window, use_parameters)
     start = objective(base_settings)
     rmse0 = start.rmse
     say(f"  base model: RMSE {rmse0:.4f} m, time offset {start.offset:+.3f} s ({offset_source})")
-    sig = signatures(start, meas, index, masses, radii, gravity, has_drapery)
-    want_gravity = GRAVITY[0] in [e.name for e in trials.world.effects]
+    sig = signatures(start, meas, index, masses, radii, gravity, has_drapery, floor)
+    want_gravity = rival and GRAVITY[0] in [e.name for e in trials.world.effects]
     rival = None
     if parameters or want_gravity:
         r = fit_parameter_misfit(objective, trials, base_settings, start, list(parameters), want_gravity,
@@ -708,21 +790,38 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
     rival_rmse = rival["rmse_after"] if rival else None
 
     selected, rounds = [], []
+    alone = {}  # effect -> (its fit on the base model, whether it explained alone)
     on = dict(base_settings)
     current = start
     remaining = list(candidates)
     while remaining and len(selected) < max_effects:
         rows = []
         cands = {}
+        # the residual signatures against the model as it now stands (the model-free ones are the same)
+        sig_now = sig if not selected else signatures(current, meas, index, masses, radii, gravity, has_drapery,
+                                                      floor)
         for name in remaining:
             if name == GRAVITY[0] and not any(
                     kn.component != GRAVITY[2] for kn in effect_knobs(trials.world.effect(name))):
                 continue
-            cand = _fit_candidate(objective, trials, name, on, current, max_evaluations)
+            if not selected:
+                cand = _fit_candidate(objective, trials, name, on, current, max_evaluations)
+                alone[name] = (cand, False)
+            elif alone[name][1]:  # it explained alone: between its own optimum and the selected ones'
+                cand = _fit_between(objective, trials, base_settings, selected, alone[name][0], current,
+                                    max_evaluations)
+            else:
+                continue
             acts = tuple(getattr(trials.world.effect(name), "acts_in", ()) or PHASES[:3])
             row = _row(objective, cand, current, current.rmse, rival_rmse if not selected else None, meas, index,
                        gravity, acts, has_drapery)
-            row["signature_agrees"] = any(s.get("points_to") == name for s in sig)
+            row["signature_agrees"] = any(s.get("points_to") == name for s in sig_now)
+            if selected and row["rmse_cut"] < EXPLAINS_CUT and row["rmse_cut"] >= EXPLAINS_CUT_NEXT:
+                row["explains"] = bool(row["score"] < -BIC_MIN and row["significant"] and row["tracks_agree"]
+                                       and row["residual_agrees"] and row["signature_agrees"])
+            elif row["explains"] and not (row["residual_agrees"] or row["signature_agrees"]):
+                row["explains"] = False
+                row["notes"].append(f"neither the residual in {'/'.join(acts)} nor a signature bears it out")
             rows.append(row)
             cands[name] = cand
             say(f"  {name:22s} rmse {row['rmse_before']:.4f} -> {row['rmse_after']:.4f} m ({row['rmse_cut']:+.0%}), "
@@ -730,6 +829,8 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
         rows.sort(key=lambda r: r["score"])
         for i, r in enumerate(rows):
             r["rank"] = i + 1
+            if not selected:
+                alone[r["effect"]] = (alone[r["effect"]][0], r["explains"])
         rounds.append({"with": [s["effect"] for s in selected], "rmse_before": current.rmse, "ranking": rows})
         if not rows:
             break
@@ -737,26 +838,18 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
         if pick is None:
             break
         cand = cands[pick["effect"]]
+        for t in selected:  # where the joint fit moved the effects selected before
+            for kn in t["kept"]:
+                t["kept"][kn] = cand.get("others", {}).get(kn, t["kept"][kn])
         selected.append({"effect": pick["effect"], "fitted": pick["fitted"], "uncertainty": pick["uncertainty"],
                          "rmse_after": pick["rmse_after"], "kept": dict(cand["kept"])})
         on = _settings(on, trials.baseline, cand["kept"])[0]
         current = cand["best"]
         remaining.remove(pick["effect"])
-        if len(selected) > 1:  # the earlier effects again, with the new one on
-            for s in selected[:-1]:
-                for kn, v in list(s["kept"].items()):
-                    others = {k: x for t in selected for k, x in t["kept"].items() if k is not kn}
-                    f = fit_scalar(objective, kn, lambda x, kn=kn: _settings(base_settings, trials.baseline,
-                                                                             {**others, kn: x}),
-                                   null_eval=None, scan=2, max_evaluations=4, center=v)
-                    if f.best.sse.sum() < current.sse.sum():
-                        s["kept"][kn] = f.value
-                        current = f.best
-                        s["fitted"] = _pack({"knobs": effect_knobs(trials.world.effect(s["effect"])),
-                                             "kept": s["kept"]})
-                        s["refitted_with"] = selected[-1]["effect"]
-                on = _settings(base_settings, trials.baseline,
-                               {k: x for t in selected for k, x in t["kept"].items()})[0]
+        if len(selected) > 1:  # all selected effects' values together, from where forward selection left them
+            current = _polish(objective, trials, base_settings, selected, current)
+            on = _settings(base_settings, trials.baseline,
+                           {k: x for t in selected for k, x in t["kept"].items()})[0]
     final_rmse = current.rmse
     for s in selected:
         s["kept"] = {kn.label: v for kn, v in s["kept"].items()}
@@ -768,6 +861,38 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
             "tracks": objective.bodies, "ranking": ranking, "parameter_misfit": rival,
             "structural_floor": rival_rmse, "rounds": rounds, "selected": selected, "rmse_final": final_rmse,
             "signatures": sig, "verdict": verdict, "trials": trials.count}
+
+
+def _polish(objective, trials, base_settings, selected, current, max_evaluations: int = 24) -> Evaluation:
+    """Nelder-Mead over every selected knob together (scaled by its value, a simplex of +-25 %),
+    from the forward-selection values; keeps the best run (never worse than `current`)."""
+    from scipy.optimize import minimize
+
+    knobs = [(s, kn) for s in selected for kn in s["kept"]]
+    x0 = np.array([s["kept"][kn] for s, kn in knobs])
+    scale = np.where(np.abs(x0) > 0, np.abs(x0), 1.0)
+    best = {"e": current, "x": x0}
+
+    def f(u):
+        x = u * scale
+        vals = {}
+        for (s, kn), v in zip(knobs, x):
+            vals[kn] = float(min(max(v, kn.bounds[0]), kn.bounds[1]))
+        e = objective(*_settings(base_settings, trials.baseline, vals))
+        if e.sse.sum() < best["e"].sse.sum():
+            best["e"], best["x"] = e, np.array(list(vals.values()))
+        return float(e.sse.sum())
+
+    u0 = x0 / scale
+    simplex = [u0] + [u0 + 0.25 * np.eye(u0.size)[i] * np.sign(u0[i] or 1.0) for i in range(u0.size)]
+    minimize(f, u0, method="Nelder-Mead", options={"initial_simplex": np.array(simplex), "maxfev": max_evaluations,
+                                                    "xatol": 5e-3, "fatol": 1e-9})
+    for (s, kn), v in zip(knobs, best["x"]):
+        s["kept"][kn] = float(v)
+    for s in selected:
+        s["fitted"] = _pack({"knobs": effect_knobs(trials.world.effect(s["effect"])), "kept": s["kept"]})
+        s["polished_together"] = True
+    return best["e"]
 
 
 def _choose(rows):

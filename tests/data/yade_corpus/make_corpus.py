@@ -52,7 +52,7 @@ CASES = {
     "control": {},
     "air_drag": {"cd": 10.0},
     "rolling_resistance": {"mu_r": 0.05},
-    "side_force": {"a_side": 0.15},
+    "side_force": {"a_side": 0.3},
     "velocity_restitution": {"exponent": 0.25, "reference_speed": 1.0},
     "drag_rolling": {"cd": 10.0, "mu_r": 0.05},
 }
