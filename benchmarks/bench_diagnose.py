@@ -2,11 +2,12 @@
 case with drag and rolling resistance together (tests/data/yade_corpus/drag_rolling.csv), as the
 command runs it (parameter-misfit rival, forward selection), in one process.
 
-    python benchmarks/bench_diagnose.py [--case drag_rolling] [--max-evaluations 6]
+    python benchmarks/bench_diagnose.py [--case drag_rolling|all] [--max-evaluations 6]
 
 Prints the time to prepare (load, compile the World), the diagnosis itself, the model runs it
-made, the time per run and the verdict. Target (issue 14): under 2 minutes on 2 cores. The
-checkout this file belongs to is the one measured.
+made, the time per run and the verdict; `--case all` diagnoses every case of the corpus on the
+same World and prints, per case, the truth beside what was selected. Target (issue 14): under
+2 minutes on 2 cores for one case. The checkout this file belongs to is the one measured.
 """
 
 from __future__ import annotations
@@ -26,26 +27,38 @@ def main() -> None:
     ap.add_argument("--case", default="drag_rolling", help="a case of the YADE corpus")
     ap.add_argument("--max-evaluations", type=int, default=6)
     a = ap.parse_args()
+    import json
+
     t0 = time.perf_counter()
     from tdem.diagnosis import diagnose
     from tdem.measure.cli import misfit_parameters, prepare
+    from tdem.measurement import load
 
-    setup = prepare(CORPUS / "highwall.yaml", CORPUS / f"{a.case}.csv", candidates=True)
+    meta = json.loads((CORPUS / "corpus.json").read_text())
+    cases = list(meta["cases"]) if a.case == "all" else [a.case]
+    setup = prepare(CORPUS / "highwall.yaml", CORPUS / f"{cases[0]}.csv", candidates=True)
     params, use = misfit_parameters(setup)
     setup.trials.run({c: None for c in setup.candidates})  # compiles the step kernel
     t1 = time.perf_counter()
-    count0 = setup.trials.count
-    d = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
-                 setup.compiled.model.gravity, parameters=params, use_parameters=use,
-                 max_evaluations=a.max_evaluations)
-    t2 = time.perf_counter()
-    runs = setup.trials.count - count0
-    print(f"case {a.case}: {len(setup.meas.tracks)} tracks of {setup.meas.t_max:.1f} s, "
-          f"{len(setup.candidates)} candidates ({', '.join(setup.candidates)})")
-    print(f"{'prepare + compile':24s} {t1 - t0:8.1f} s")
-    print(f"{'diagnose':24s} {t2 - t1:8.1f} s   ({runs} model runs, {(t2 - t1) / max(runs, 1):.2f} s per run)")
-    print(f"{'total':24s} {t2 - t0:8.1f} s")
-    print("verdict:", d["verdict"])
+    print(f"{len(setup.meas.tracks)} tracks of {setup.meas.t_max:.1f} s, {len(setup.candidates)} candidates "
+          f"({', '.join(setup.candidates)}); prepare + compile {t1 - t0:.1f} s")
+    for case in cases:
+        setup.meas = load(CORPUS / f"{case}.csv", bodies=list(setup.compiled.block_names))
+        count0 = setup.trials.count
+        t1 = time.perf_counter()
+        d = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
+                     setup.compiled.model.gravity, parameters=params, use_parameters=use,
+                     max_evaluations=a.max_evaluations)
+        t2 = time.perf_counter()
+        runs = setup.trials.count - count0
+        truth = meta["cases"][case]
+        print(f"\n{case}: hidden {truth['hidden'] or 'nothing'}, clock offset {truth['time_offset']:+.4f} s; "
+              f"found {d['time_offset']:+.4f} s ({d['time_offset_source']})")
+        print(f"  diagnose {t2 - t1:.1f} s ({runs} model runs, {(t2 - t1) / max(runs, 1):.2f} s per run)")
+        first = d["ranking"][0]
+        print(f"  ranks first: {first['effect']} {first['fitted']} (RMSE cut {first['rmse_cut']:.0%}); "
+              f"parameter misfit reaches {d['parameter_misfit']['rmse_cut']:.0%}")
+        print("  verdict:", d["verdict"])
 
 
 if __name__ == "__main__":

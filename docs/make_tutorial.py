@@ -5,7 +5,7 @@
 
 Every ```bash block of the tutorial that holds one `tdem ...` command (lines joined at a trailing
 backslash) is followed by a plain ``` block with what the command printed (standard error, then
-standard output, as a terminal shows a run of it). The commands run in this process
+standard output, as a terminal shows a run of it; Taichi's own start-up lines left out). The commands run in this process
 (tdem.cli.main), from a scratch folder that links the repository's scenarios/ and tests/, so their
 relative paths and `--out runs/...` folders read as in the text and nothing is written into the
 checkout. Runs are deterministic on the CPU, so the blocks are too.
@@ -47,12 +47,15 @@ def run(argv: list[str]) -> str:
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
         main(argv)
     text = err.getvalue() + out.getvalue()
-    return "\n".join(line.rstrip() for line in text.strip("\n").splitlines()) + "\n"
+    lines = [line.rstrip() for line in text.strip("\n").splitlines() if not line.startswith("[Taichi]")]
+    return "\n".join(lines) + "\n"
 
 
 def regenerate(text: str) -> tuple[str, list[str]]:
     """(the tutorial with every output block from a real run, the commands whose block changed)."""
     sys.path.insert(0, str(ROOT))
+    import taichi  # noqa: F401  (its banner is printed on import, not by a command)
+
     changed, parts, last = [], [], 0
     here = os.getcwd()
     with tempfile.TemporaryDirectory() as tmp:

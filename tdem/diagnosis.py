@@ -329,6 +329,12 @@ def _track_optima(fit: ScalarFit) -> list[float]:
     return out
 
 
+def _larger(*values):
+    """The largest of the values that are known (None: none is)."""
+    known = [v for v in values if v is not None and math.isfinite(v)]
+    return max(known) if known else None
+
+
 def bic_delta(n: int, sse0: float, sse1: float, k: int) -> float:
     """Change of the Bayesian information criterion from adding k parameters (negative is better)."""
     return n * math.log(max(sse1, 1e-300) / max(sse0, 1e-300)) + k * math.log(n)
@@ -540,7 +546,7 @@ def _fit_candidate(objective: Objective, trials, name: str, base: dict, start: E
         sig = _profile_sigma(f, n, k)
         opt = _track_optima(f)
         across = float(np.std(opt, ddof=1) / math.sqrt(len(opt))) if len(opt) > 1 else None
-        unc[kn.label] = max(s for s in (sig, across, 0.0) if s is not None)
+        unc[kn.label] = _larger(sig, across)
         fitted[kn.label] = values[kn]
         per_track[kn.label] = dict(zip(objective.bodies, opt))
     return {"effect": name, "knobs": knobs, "kept": kept, "fits": fits, "fitted": fitted, "uncertainty": unc,
@@ -599,7 +605,7 @@ def _fit_between(objective: Objective, trials, base_settings: dict, selected: li
         sig = _profile_sigma(f_kn, n, len(kept))
         opt = _track_optima(f_kn)
         across = float(np.std(opt, ddof=1) / math.sqrt(len(opt))) if len(opt) > 1 else None
-        unc[kn.label] = max(x for x in (sig, across, 0.0) if x is not None)
+        unc[kn.label] = _larger(sig, across)
         per_track[kn.label] = dict(zip(objective.bodies, opt))
     return {"effect": solo["effect"], "knobs": solo["knobs"], "kept": kept, "fits": fits,
             "fitted": {kn.label: v for kn, v in kept.items()}, "uncertainty": unc, "per_track_values": per_track,
@@ -642,7 +648,7 @@ def _row(objective, cand: dict, start: Evaluation, rmse_before: float, rival_rms
     cut = 1 - best.rmse / rmse_before if rmse_before > 0 else 0.0
     ranges, notes = {}, []
     for kn, v in cand["kept"].items():
-        note = _range_note(kn, v, cand["uncertainty"][kn.label])
+        note = _range_note(kn, v, cand["uncertainty"][kn.label] or 0.0)
         what = _describe(cand["effect"], kn, v, note)
         if what:
             note["text"] += f": {what}"
@@ -653,7 +659,7 @@ def _row(objective, cand: dict, start: Evaluation, rmse_before: float, rival_rms
     agree = True
     for kn, v in cand["kept"].items():
         opts = cand["per_track_values"][kn.label]
-        sig = cand["uncertainty"][kn.label]
+        sig = cand["uncertainty"][kn.label] or 0.0
         tol = max(0.5 * abs(v - kn.null), 3 * sig)
         for body, x in opts.items():
             ok = abs(x - v) <= tol
@@ -666,7 +672,7 @@ def _row(objective, cand: dict, start: Evaluation, rmse_before: float, rival_rms
     if not agree:
         want = [b for b, d in per.items() if all(d[kn.label]["agrees"] for kn in cand["kept"])]
         notes.append(f"the tracks disagree: only {', '.join(want) or 'none'} agree with the joint value")
-    significant = all(abs(v - kn.null) > 2 * cand["uncertainty"][kn.label] for kn, v in cand["kept"].items())
+    significant = all(abs(v - kn.null) > 2 * (cand["uncertainty"][kn.label] or 0.0) for kn, v in cand["kept"].items())
     if cand["kept"] and not significant:
         notes.append("its value is within two uncertainties of no effect")
     explains = bool(cut >= EXPLAINS_CUT and score < -BIC_MIN and (rival_rmse is None or best.rmse < rival_rmse)
@@ -726,10 +732,10 @@ def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, star
         sig = _profile_sigma(fits[kn], n, len(moved))
         opt = _track_optima(fits[kn])
         across = float(np.std(opt, ddof=1) / math.sqrt(len(opt))) if len(opt) > 1 else None
-        unc[kn.label] = max(s for s in (sig, across, 0.0) if s is not None)
+        unc[kn.label] = _larger(sig, across)
     fitted = {kn.label: values[kn] for kn in moved}
     nominal = {kn.label: kn.null for kn in knobs}
-    ranges = {kn.label: _range_note(kn, values[kn], unc[kn.label]) for kn in moved}
+    ranges = {kn.label: _range_note(kn, values[kn], unc[kn.label] or 0.0) for kn in moved}
     score = bic_delta(n, start.sse.sum(), current.sse.sum(), max(len(moved), 1))
     objective(*_settings(base_settings, trials.baseline, {}))  # back to the scenario's parameters
     return {"fitted": fitted, "nominal": nominal, "uncertainty": unc, "physical_range": ranges,
@@ -831,9 +837,9 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
             r["rank"] = i + 1
             if not selected:
                 alone[r["effect"]] = (alone[r["effect"]][0], r["explains"])
-        rounds.append({"with": [s["effect"] for s in selected], "rmse_before": current.rmse, "ranking": rows})
         if not rows:
             break
+        rounds.append({"with": [s["effect"] for s in selected], "rmse_before": current.rmse, "ranking": rows})
         pick = _choose(rows)
         if pick is None:
             break
