@@ -705,9 +705,9 @@ def _pack(cand: dict) -> dict:
 # ------------------------------------------------------------------ the rival
 def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, start: Evaluation,
                          parameters: list[BaseParameter], gravity: bool, max_evaluations: int) -> dict:
-    """The base model with its own parameters free (one coordinate sweep, each from the scenario's
-    value): the structural floor. gravity: also the vertical body force (body_force must be in
-    the World)."""
+    """The base model with its own parameters free (one coordinate sweep from the scenario's values,
+    each scanned at five points across its range, then Brent): the structural floor. gravity: also
+    the vertical body force (body_force must be in the World)."""
     knobs = [p.knob() for p in parameters]
     if gravity:
         spec = trials.world.effect(GRAVITY[0]).params[GRAVITY[1]]
@@ -720,7 +720,7 @@ def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, star
     fits = {}
     for kn in knobs:
         f = fit_scalar(objective, kn, lambda v, kn=kn: _settings(base_settings, trials.baseline, {**values, kn: v}),
-                       null_eval=current, scan=2, max_evaluations=max_evaluations)
+                       null_eval=current, scan=4, max_evaluations=max_evaluations)
         if f.best.sse.sum() < current.sse.sum():
             values[kn] = f.value
             current = f.best
