@@ -53,9 +53,10 @@ class ImpactLog:
             else:
                 ti.atomic_add(self.lost[None], 1)
 
-    def drain(self) -> np.ndarray:
-        """Finished impacts since the last drain, (N, len(IMPACT_COLUMNS)), sorted by end time."""
-        n = int(self.count[None])
+    def drain(self, count: int | None = None) -> np.ndarray:
+        """Finished impacts since the last drain, (N, len(IMPACT_COLUMNS)), sorted by end time;
+        count: how many were logged, when the caller read it already (a packed sample)."""
+        n = int(self.count[None]) if count is None else int(count)
         if n == 0:
             return np.zeros((0, len(IMPACT_COLUMNS)))
         rows = self.record.to_numpy()[:min(n, self.capacity)].copy()

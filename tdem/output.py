@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -31,14 +32,21 @@ class TrajectoryWriter:
         self.bodies = list(range(len(body_names))) if bodies is None else list(bodies)
         self._fh = open(self.part, "w", newline="")
         self._fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+        self._flushed = time.monotonic()
+
+    ROW = "%.9g,%s," + ",".join(["%.9g"] * 9)
+    FLUSH_EVERY = 1.0  # [s] of wall time: the .part file follows the run without a flush per sample
 
     def on_sample(self, s: Sample) -> None:
-        lines = []
-        for b in self.bodies:
-            x, v, w = s.position[b], s.velocity[b], s.angular_velocity[b]
-            lines.append(f"{s.time:.9g},{self.names[b]}," + ",".join(f"{val:.9g}" for val in (*x, *v, *w)))
+        rows = np.column_stack([s.position[self.bodies], s.velocity[self.bodies],
+                                s.angular_velocity[self.bodies]]).tolist()
+        t = float(s.time)
+        lines = [self.ROW % (t, self.names[b], *row) for b, row in zip(self.bodies, rows)]
         self._fh.write("\n".join(lines) + "\n")
-        self._fh.flush()
+        now = time.monotonic()
+        if now - self._flushed > self.FLUSH_EVERY:
+            self._fh.flush()
+            self._flushed = now
 
     def close(self) -> None:
         if not self._fh.closed:
@@ -69,14 +77,18 @@ class BlockStatistics:
         return ke
 
     def on_sample(self, s: Sample) -> None:
-        if self.first is None:
+        first = self.first is None
+        if first:
             self.first = s
         self.last = s
-        speed = np.linalg.norm(s.velocity, axis=1)
-        better = speed > self.peak_speed
-        self.peak_speed = np.where(better, speed, self.peak_speed)
-        self.peak_speed_time = np.where(better, s.time, self.peak_speed_time)
-        self.peak_kinetic = np.maximum(self.peak_kinetic, self.kinetic_energy(s))
+        # A sample with the World's peaks (over every step, this sample's included) needs no own
+        # reckoning, but the first sample comes before any step.
+        if first or s.peak_speed is None:
+            speed = np.linalg.norm(s.velocity, axis=1)
+            better = speed > self.peak_speed
+            self.peak_speed = np.where(better, speed, self.peak_speed)
+            self.peak_speed_time = np.where(better, s.time, self.peak_speed_time)
+            self.peak_kinetic = np.maximum(self.peak_kinetic, self.kinetic_energy(s))
         if s.peak_speed is not None:  # the World's peaks over every step, between samples too
             better = s.peak_speed > self.peak_speed
             self.peak_speed = np.where(better, s.peak_speed, self.peak_speed)

@@ -81,10 +81,12 @@ def sample_world(world) -> Sample:
     return _take_sample(world)[0]
 
 
-def _take_sample(world) -> tuple[Sample, dict]:
-    snap = world.take_snapshot()
+def _take_sample(world, snap: dict | None = None) -> tuple[Sample, dict]:
+    if snap is None:
+        snap = world.take_snapshot()
     bodies = snap["bodies"]
-    impacts = world.impacts.drain() if snap["impact_count"] else np.zeros((0, len(IMPACT_COLUMNS)))
+    impacts = world.impacts.drain(snap["impact_count"]) if snap["impact_count"] else \
+        np.zeros((0, len(IMPACT_COLUMNS)))
     wires = None
     if world.has_wires:
         w = snap["wires"]
@@ -190,8 +192,8 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     while world.step_count < steps_total:
         # a serial world runs the whole interval in one launch; it stops early only at a
         # non-finite state, which the check below then reports
-        world.step(min(per_sample, steps_total - world.step_count))
-        sample, snap = _take_sample(world)
+        _, snap = world.step_and_snapshot(min(per_sample, steps_total - world.step_count))
+        sample, snap = _take_sample(world, snap)
         world.raise_overflow(snap["overflow"])
         lowest_potential = min(lowest_potential, sample.energy["potential"])
         problem = _check_sample(sample, snap["max_overlap_ratio"], first, lowest_potential)

@@ -3,7 +3,8 @@
 The run loop samples a World every output interval. Reading each quantity on its own (body state,
 energy, contact counts, overflow flags, overlap, impact and rupture counts, wire tensions) costs a
 kernel launch or a field copy each, more than the stepping between two samples on a small world.
-`Snapshot.take()` packs them all into one f64 array in one launch and unpacks it into numpy views.
+`Snapshot.take()` packs them all into one f64 array in one launch and unpacks it into numpy views;
+a serial World packs it at the end of its stepping launch (World.step_and_snapshot).
 The energy terms are World.energy_sums, so they are the numbers World.energy gives bit for bit.
 """
 
@@ -23,24 +24,46 @@ OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS = 1, 2, 4
 
 @ti.data_oriented
 class Snapshot:
-    """Packed read-back of one World (built by the World, one kernel compiled on first use)."""
+    """Packed read-back of one World (built by the World). ``pack`` is a Taichi function, so a
+    serial World's stepping kernel packs the sample at the end of the same launch."""
 
     def __init__(self, world):
         self.world = world
         B, W = world.B, world.W
-        self.anchors = np.asarray(world.anchor_bodies, dtype=np.int32)
-        self.A = len(self.anchors)
-        self.anchor = ti.field(ti.i32, shape=max(self.A, 1))
-        if self.A:
-            self.anchor.from_numpy(self.anchors)
+        self.anchors = np.zeros(0, dtype=np.int32)
+        self._anchor_source = None
+        self.anchor = ti.field(ti.i32, shape=max(B, 1))  # bodies whose load is read [N]
+        self.anchor_count = ti.field(ti.i32, shape=())
+        self.B, self.W, self.has_wires = B, W, world.has_wires
         self.o_energy = B * BODY_COLUMNS
         self.o_scalars = self.o_energy + ENERGY_TERMS
         self.o_wires = self.o_scalars + SCALARS
         self.o_anchors = self.o_wires + (WIRE_COLUMNS * W if world.has_wires else 0)
-        self.size = self.o_anchors + (3 * self.A if world.has_wires else 0)
+        self.set_anchors(world.anchor_bodies)
 
-    @ti.kernel
-    def _pack(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    def set_anchors(self, anchors) -> None:
+        """The bodies whose load (World.body_load) a sample reads (the drapery's anchors)."""
+        d = self.__dict__  # attribute reads on a data-oriented class cost a microsecond each
+        if anchors is d["_anchor_source"]:
+            return
+        d["_anchor_source"] = anchors
+        anchors = np.asarray(anchors, dtype=np.int32)
+        if np.array_equal(anchors, d["anchors"]):
+            return
+        self.anchors = anchors
+        if len(anchors):
+            full = np.zeros(max(self.world.B, 1), np.int32)
+            full[:len(anchors)] = anchors
+            self.anchor.from_numpy(full)
+        self.anchor_count[None] = len(anchors)
+
+    def buffer(self) -> np.ndarray:
+        """An array to pack one sample into."""
+        d = self.__dict__
+        return np.empty(d["o_anchors"] + (3 * len(d["anchors"]) if d["has_wires"] else 0))
+
+    @ti.func
+    def pack(self, out: ti.template()):
         w = self.world
         ti.loop_config(serialize=w.serial)
         for b in range(w.B):
@@ -90,31 +113,42 @@ class Snapshot:
                 out[o + 2] = ws.plastic_strain[i]
                 out[o + 3] = ti.cast(ws.broken[i], ti.f64)
                 out[o + 4] = ws.peak_tension[i]
-            for a in range(self.A):
+            ti.loop_config(serialize=True)
+            for a in range(self.anchor_count[None]):
                 for k in ti.static(range(3)):
                     out[self.o_anchors + 3 * a + k] = w.body_load[self.anchor[a]][k]
 
+    @ti.kernel
+    def _pack(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        self.pack(out)
+
     def take(self) -> dict:
-        """The World now, in one launch: ``bodies`` (B, 16) as BODY_COLUMNS, ``energy`` (the
+        """The World now, in one launch (see unpack)."""
+        self.set_anchors(self.world.anchor_bodies)
+        out = self.buffer()
+        self._pack(out)
+        return self.unpack(out)
+
+    def unpack(self, out: np.ndarray) -> dict:
+        """Views of a packed sample: ``bodies`` (B, 16) as BODY_COLUMNS, ``energy`` (the
         World.energy dict), ``contacts`` (sphere-facet, sphere pairs and block-wire),
         ``impact_count`` and ``rupture_count`` (logged, not yet drained), ``overflow`` (bits
-        OVERFLOW_*), ``max_overlap_ratio`` (largest overlap / radius since the previous take, which
-        this take resets) and, with wires, ``wires`` (W, 5) as WIRE_COLUMNS and ``anchor_forces``
-        (A, 3) [N]."""
-        w = self.world
-        out = np.empty(self.size)
-        self._pack(out)
-        s = out[self.o_scalars:self.o_wires]
+        OVERFLOW_*), ``max_overlap_ratio`` (largest overlap / radius since the previous sample,
+        which packing resets) and, with wires, ``wires`` (W, 5) as WIRE_COLUMNS and
+        ``anchor_forces`` (A, 3) [N]."""
+        d = self.__dict__
+        o_energy, o_scalars, o_wires, o_anchors = d["o_energy"], d["o_scalars"], d["o_wires"], d["o_anchors"]
+        s = out[o_scalars:o_wires].tolist()
         snap = {
-            "bodies": out[:self.o_energy].reshape(w.B, BODY_COLUMNS),
-            "energy": w.energy_from_terms(out[self.o_energy:self.o_scalars]),
+            "bodies": out[:o_energy].reshape(d["B"], BODY_COLUMNS),
+            "energy": d["world"].energy_from_terms(out[o_energy:o_scalars].tolist()),
             "contacts": int(s[0]) + int(s[1]),
             "impact_count": int(s[2]),
             "rupture_count": int(s[3]),
             "overflow": int(s[4]),
-            "max_overlap_ratio": float(s[5]),
+            "max_overlap_ratio": s[5],
         }
-        if w.has_wires:
-            snap["wires"] = out[self.o_wires:self.o_anchors].reshape(w.W, WIRE_COLUMNS)
-            snap["anchor_forces"] = out[self.o_anchors:].reshape(self.A, 3)
+        if d["has_wires"]:
+            snap["wires"] = out[o_wires:o_anchors].reshape(d["W"], WIRE_COLUMNS)
+            snap["anchor_forces"] = out[o_anchors:].reshape(-1, 3)
         return snap

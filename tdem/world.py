@@ -114,7 +114,8 @@ class World:
         self.gravity = ti.Vector.field(3, ti.f64, shape=())
         self.gravity[None] = model.gravity.tolist()
         self._bind_effects(effects)
-        self._snapshot = None  # packed sample read-back, made on first use
+        self._snapshot = Snapshot(self)  # packed sample read-back
+        self._no_sample = np.zeros(1)
         self._place_spheres()
         self._rebuild_lists()
 
@@ -592,13 +593,16 @@ class World:
         return flags + 2 * self.nonfinite[None]
 
     @ti.kernel
-    def _steps(self, n: ti.i32, parity: ti.i32, step: ti.i64, relist_first: ti.i32) -> ti.i32:
-        """Up to n steps in one launch (serial worlds), from step index ``step`` at history parity
-        ``parity``, the Verlet lists rebuilt here whenever a sphere moved more than half the skin
-        (and first, with relist_first = 1). Stops after a step that left a body's state
-        non-finite. Returns the number of steps done."""
+    def _steps(self, n: ti.i32, step: ti.i64, mode: ti.i32,
+               sample: ti.types.ndarray(dtype=ti.f64, ndim=1)) -> ti.i32:
+        """Up to n steps in one launch (serial worlds) from step index ``step``. mode: the history
+        parity (bit 0), rebuild the Verlet lists first (bit 1), pack the sample into ``sample`` at
+        the end (bit 2, see Snapshot). The lists are rebuilt here whenever a sphere moved more
+        than half the skin. Stops after a step that left a body's state non-finite. Returns the
+        number of steps done (few scalar arguments: each costs microseconds of launch)."""
+        parity = mode & 1
+        relist = (mode >> 1) & 1
         # one call site each for the step and the rebuild: each is inlined once (compile time)
-        relist = relist_first
         done = 0
         self.nonfinite[None] = 0
         ti.loop_config(serialize=True)
@@ -610,6 +614,8 @@ class World:
                 old = (parity + k) % 2
                 relist = self._advance(old, 1 - old, step + k)
                 done += 1
+        if (mode >> 2) & 1 == 1:
+            self._snapshot.pack(sample)
         return done
 
     @ti.func
@@ -663,36 +669,55 @@ class World:
     # ---------------------------------------------------------------- public API
     def step(self, n: int = 1) -> int:
         """Advance n time steps; returns the number done, which is n unless a body's state became
-        non-finite (the run blew up: ``nonfinite`` is then set and stepping stops there).
+        non-finite (the run blew up: ``blew_up`` is then set and stepping stops there).
 
         Serial worlds run up to MAX_STEPS_PER_LAUNCH steps in one kernel launch, the Verlet lists
         rebuilt on the device; parallel ones launch once per step. Both give the same state bit
         for bit."""
-        n = int(n)
+        return self._advance_host(int(n), None)[0]
+
+    def step_and_snapshot(self, n: int) -> tuple[int, dict]:
+        """step(n), then take_snapshot(); a serial World packs the sample at the end of its last
+        stepping launch (one launch per output interval)."""
+        d = self.__dict__  # attribute reads on a data-oriented class cost a microsecond each
+        snapshot = d["_snapshot"]
+        snapshot.set_anchors(d["anchor_bodies"])
+        out = snapshot.buffer() if d["serial"] else None
+        done, packed = self._advance_host(int(n), out)
+        return done, snapshot.unpack(out) if packed else self.take_snapshot()
+
+    def _advance_host(self, n: int, sample) -> tuple[int, bool]:
+        """Steps done, and whether the last launch packed ``sample`` (serial worlds)."""
+        d = self.__dict__
         done = 0
+        packed = False
+        serial = d["serial"]
+        steps = self._steps if serial else None
         while done < n:
-            if self.serial:
+            if serial:
                 chunk = min(n - done, MAX_STEPS_PER_LAUNCH)
-                did = int(self._steps(chunk, self._parity, self.step_count, 0))
+                packed = sample is not None and done + chunk >= n
+                did = int(steps(chunk, d["step_count"], d["_parity"] + 4 * packed,
+                                sample if packed else d["_no_sample"]))
                 blew_up = did < chunk
             else:
-                old = self._parity
-                flags = int(self._step(old, 1 - old, self.step_count))
+                old = d["_parity"]
+                flags = int(self._step(old, 1 - old, d["step_count"]))
                 if flags & 1:
                     self._rebuild_lists()
                 did, blew_up = 1, bool(flags & 2)
             done += did
-            self.step_count += did
-            self._parity = (self._parity + did) % 2
-            self.time = self.step_count * self.dt
+            d["step_count"] += did
+            d["_parity"] = (d["_parity"] + did) % 2
+            d["time"] = d["step_count"] * d["dt"]
             if blew_up:
-                self.blew_up = True
+                d["blew_up"] = True
                 break
-        return done
+        return done, packed
 
     def _rebuild_lists(self) -> None:
         if self.serial:  # the stepping kernel holds the rebuild (no second kernel to compile)
-            self._steps(0, self._parity, self.step_count, 1)
+            self._steps(0, self.step_count, self._parity + 2, self._no_sample)
             return
         self.grid.rebuild()
         if self.has_wire_contacts:
@@ -720,8 +745,6 @@ class World:
     def take_snapshot(self) -> dict:
         """Everything a run samples, in one kernel launch (see tdem.snapshot.Snapshot.take); resets
         the largest overlap ratio, like max_overlap_ratio_since_check."""
-        if self._snapshot is None or not np.array_equal(self._snapshot.anchors, self.anchor_bodies):
-            self._snapshot = Snapshot(self)
         return self._snapshot.take()
 
     def body_state(self) -> dict[str, np.ndarray]:
@@ -918,10 +941,11 @@ class World:
         """The energy dict from the 8 sums of energy_sums (see energy)."""
         tr, rot, pot, el, fw, dw, pw, ew = (float(v) for v in terms)
         kin = tr + rot
+        has_effects = self.__dict__["has_effects"]
         out = dict(kinetic=kin, translational=tr, rotational=rot, potential=pot, elastic=el,
                    friction_work=fw, damping_work=dw, plastic_work=pw,
                    total=kin + pot + el + fw + dw + pw)
-        if self.has_effects:  # work against the effects (drag, rolling resistance, body force)
+        if has_effects:  # work against the effects (drag, rolling resistance, body force)
             out["effect_work"] = ew
             out["total"] += ew
         return out
