@@ -19,30 +19,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tdem.model import ContactLaw, Model
+from tdem.laws.params import (HertzMindlinLaw, LinearLaw, damping_ratio_from_restitution,
+                              restitution_from_damping_ratio)  # noqa: F401 (dsl exports them)
+from tdem.model import Model
 
 from .geometry.clumps import ClumpShape
 from .geometry.rotations import matrix_from_quat, quat_from_euler_xyz_deg, quat_from_matrix, quat_multiply
 
 
-def damping_ratio_from_restitution(restitution: float) -> float:
-    """Damping ratio zeta [-] of a linear spring-dashpot with normal restitution e in (0, 1]:
-    zeta = -ln e / sqrt(pi^2 + ln^2 e); e = 1 gives 0."""
-    e = float(restitution)
-    if not 0.0 < e <= 1.0:
-        raise ValueError(f"restitution must be in (0, 1], got {e:g}")
-    if e == 1.0:
-        return 0.0
-    ln_e = math.log(e)
-    return -ln_e / math.sqrt(math.pi ** 2 + ln_e ** 2)
-
-
-def restitution_from_damping_ratio(damping_ratio: float) -> float:
-    """Inverse of :func:`damping_ratio_from_restitution`: e = exp(-zeta pi / sqrt(1 - zeta^2))."""
-    z = float(damping_ratio)
-    if not 0.0 <= z < 1.0:
-        raise ValueError(f"damping ratio must be in [0, 1), got {z:g}")
-    return math.exp(-z * math.pi / math.sqrt(1.0 - z * z))
+def _dashpot_ratio(restitution: float | None, damping_ratio: float | None) -> float:
+    """zeta of a law's normal dashpot from a restitution or a damping ratio (at most one)."""
+    if restitution is not None and damping_ratio is not None:
+        raise ValueError("give restitution or damping_ratio, not both")
+    if restitution is not None:
+        return damping_ratio_from_restitution(restitution)
+    if damping_ratio is not None:
+        zeta = float(damping_ratio)
+        if not 0.0 <= zeta < 1.0:
+            raise ValueError(f"damping ratio must be in [0, 1), got {zeta:g}")
+        return zeta
+    return 0.0
 
 
 @dataclass
@@ -63,7 +59,7 @@ class ModelBuilder:
     def __init__(self) -> None:
         self.group_names: list[str] = []
         self._group_damping: list[float] = []
-        self._laws: dict[tuple[int, int], ContactLaw] = {}
+        self._laws: dict[tuple[int, int], LinearLaw | HertzMindlinLaw] = {}
         self._bodies: list[dict] = []
         self._spheres: list[np.ndarray] = []  # per body: (n,4) offsets in principal frame + r
         self._vertices: list[np.ndarray] = []
@@ -117,19 +113,34 @@ class ModelBuilder:
             raise ValueError(f"tangential stiffness must not be negative, got {kt:g} N/m")
         if not 0.0 <= float(friction_deg) < 90.0:
             raise ValueError(f"friction angle must be in [0, 90) deg, got {friction_deg}")
-        if restitution is not None and damping_ratio is not None:
-            raise ValueError("give restitution or damping_ratio, not both")
-        if restitution is not None:
-            zeta = damping_ratio_from_restitution(restitution)
-        elif damping_ratio is not None:
-            zeta = float(damping_ratio)
-            if not 0.0 <= zeta < 1.0:
-                raise ValueError(f"damping ratio must be in [0, 1), got {zeta:g}")
-        else:
-            zeta = 0.0
-        self._laws[(min(a, b), max(a, b))] = ContactLaw(
+        zeta = _dashpot_ratio(restitution, damping_ratio)
+        self._laws[(min(a, b), max(a, b))] = LinearLaw(
             normal_stiffness=kn, tangential_stiffness=kt,
             friction_coefficient=math.tan(math.radians(float(friction_deg))), damping_ratio=zeta)
+
+    def set_hertz_mindlin(self, group_a: str | int, group_b: str | int, youngs_modulus: float,
+                          poisson_ratio: float = 0.25, friction_deg: float = 30.0,
+                          restitution: float | None = None, damping_ratio: float | None = None,
+                          impact_speed: float = 20.0) -> None:
+        """Set the Hertz-Mindlin law between two groups of one material (tdem.laws.hertz_mindlin).
+
+        youngs_modulus: E [Pa] > 0; poisson_ratio: nu in [0, 0.5); friction_deg as set_contact;
+        restitution e in (0, 1] or damping_ratio zeta = -beta in [0, 1) of the Tsuji dashpot (at
+        most one; none = no viscous damping); impact_speed [m/s]: the largest impact speed the
+        automatic time step is made for.
+        """
+        a, b = self.group_index(group_a), self.group_index(group_b)
+        if not 0.0 <= float(friction_deg) < 90.0:
+            raise ValueError(f"friction angle must be in [0, 90) deg, got {friction_deg}")
+        law = HertzMindlinLaw(youngs_modulus=float(youngs_modulus), poisson_ratio=float(poisson_ratio),
+                              friction_coefficient=math.tan(math.radians(float(friction_deg))),
+                              damping_ratio=_dashpot_ratio(restitution, damping_ratio),
+                              impact_speed=float(impact_speed))
+        why = law.problem()
+        if why is not None or not all(map(math.isfinite, (law.youngs_modulus, law.impact_speed))):
+            raise ValueError(f"Hertz-Mindlin law {why or 'has non-finite parameters'}: E = "
+                             f"{youngs_modulus:g} Pa, nu = {poisson_ratio:g}, impact speed {impact_speed:g} m/s")
+        self._laws[(min(a, b), max(a, b))] = law
 
     def set_gravity(self, gravity) -> None:
         """Gravitational acceleration (3,) [m/s^2]."""

@@ -86,14 +86,24 @@ def compile(scenario: Scenario) -> CompiledScenario:  # noqa: A001 - the public 
     for key, c in t.get("contacts", {}).items():
         ga, gb = key.split("-")
         damping = c.get("damping", {})
+        dashpot = {"restitution": damping.get("restitution"), "damping_ratio": damping.get("ratio")}
         with _at(scenario, ("contacts", key)):
-            b.set_contact(ga, gb, kn=c["kn"], kt=c.get("kt"), kt_over_kn=c.get("kt_over_kn", 0.3),
-                          friction_deg=c["friction_deg"], restitution=damping.get("restitution"),
-                          damping_ratio=damping.get("ratio"))
+            if c["law"] == "hertz_mindlin":
+                b.set_hertz_mindlin(ga, gb, youngs_modulus=c["youngs_modulus"], poisson_ratio=c["poisson_ratio"],
+                                    friction_deg=c["friction_deg"], impact_speed=c["impact_speed"], **dashpot)
+            else:
+                b.set_contact(ga, gb, kn=c["kn"], kt=c.get("kt"), kt_over_kn=c.get("kt_over_kn", 0.3),
+                              friction_deg=c["friction_deg"], **dashpot)
         law = b._laws[tuple(sorted((b.group_index(ga), b.group_index(gb))))]
-        derived["contacts"][key] = {
-            "kn": law.normal_stiffness, "kt": law.tangential_stiffness,
-            "friction_coefficient": law.friction_coefficient, "damping_ratio": law.damping_ratio}
+        if law.name == "linear":
+            derived["contacts"][key] = {
+                "kn": law.normal_stiffness, "kt": law.tangential_stiffness,
+                "friction_coefficient": law.friction_coefficient, "damping_ratio": law.damping_ratio}
+        else:
+            derived["contacts"][key] = {
+                "law": law.name, "effective_modulus": law.effective_modulus,
+                "effective_shear_modulus": law.effective_shear_modulus,
+                "friction_coefficient": law.friction_coefficient, "damping_ratio": law.damping_ratio}
 
     vertices = np.zeros((0, 3))
     triangles = np.zeros((0, 3), np.int32)

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from typing import Any, Union
 
 from tdem.effects.params import BUILTIN as BUILTIN_EFFECTS
+from tdem.laws.params import REQUIRED as LAW_REQUIRED
+from tdem.laws.params import SPECS as LAW_SPECS
 
 
 class _Missing:
@@ -87,6 +89,8 @@ class Tagged:
     variants: dict[str, Section]
     tag: str = "kind"
     required: bool = False
+    default: str | None = None
+    """The variant used when the tag key is not written (None: the tag must be given)."""
 
 
 @dataclass
@@ -460,20 +464,6 @@ _STOP = Section(
     },
 )
 
-_DAMPING = Section(
-    "Viscous normal dashpot, from a coefficient of restitution or a damping ratio "
-    "(exactly one). Omit for no viscous damping.",
-    {
-        "restitution": Value("number", "Normal coefficient of restitution e of a linear "
-                             "spring-dashpot; zeta = -ln e / sqrt(pi^2 + ln^2 e).", unit="-",
-                             exclusive_minimum=0.0, maximum=1.0),
-        "ratio": Value("number", "Damping ratio zeta of the normal dashpot, "
-                       "c_n = 2 zeta sqrt(m k_n).", unit="-", minimum=0.0, exclusive_maximum=1.0),
-    },
-    one_of=[("restitution", "ratio")],
-    fill_default=False,
-)
-
 def _wire_section(doc: str, required_curve: bool) -> Section:
     keys = {
         "diameter": Value("number", "Wire diameter.", unit="m", required=True, exclusive_minimum=0.0),
@@ -578,23 +568,35 @@ _DRAPERY = Section(
 )
 
 
-_CONTACT = Section(
-    "Contact law between two groups: F_n = k_n u_n (compression only), incremental tangential "
-    "spring k_t, Coulomb cap |F_t| <= |F_n| tan(friction).",
-    {
-        "law": Value("string", "Contact law.", default="linear", choices=("linear",)),
-        "kn": Value("number", "Normal stiffness k_n.", unit="N/m", required=True,
-                    exclusive_minimum=0.0),
-        "kt_over_kn": Value("number", "Tangential stiffness as a fraction of k_n.", unit="-",
-                            default=0.3, minimum=0.0),
-        "kt": Value("number", "Tangential stiffness k_t (instead of kt_over_kn).", unit="N/m",
-                    minimum=0.0),
-        "friction_deg": Value("number", "Friction angle phi (Coulomb coefficient tan phi).",
-                              unit="deg", required=True, minimum=0.0, exclusive_maximum=90.0),
-        "damping": _DAMPING,
-    },
-    one_of=[("kt_over_kn", "kt")],
-    one_of_default={0: "kt_over_kn"},
+def _law_section(name: str) -> Section:
+    """A contact law's keys, from its declaration in tdem.laws.params (and its dashpot)."""
+    spec = LAW_SPECS[name]
+    keys: dict[str, Node] = {}
+    for key, prm in spec.params.items():
+        required = prm.default is LAW_REQUIRED
+        keys[key] = Value("number", prm.doc, unit=prm.unit, required=required,
+                          default=MISSING if required or prm.default is None else prm.default,
+                          minimum=prm.minimum, maximum=prm.maximum,
+                          exclusive_minimum=prm.exclusive_minimum, exclusive_maximum=prm.exclusive_maximum)
+    keys["damping"] = Section(
+        spec.damping_doc,
+        {
+            "restitution": Value("number", spec.restitution_doc, unit="-", exclusive_minimum=0.0,
+                                 maximum=1.0),
+            "ratio": Value("number", spec.ratio_doc, unit="-", minimum=0.0, exclusive_maximum=1.0),
+        },
+        one_of=[("restitution", "ratio")],
+        fill_default=False,
+    )
+    return Section(spec.doc, keys, one_of=list(spec.one_of), one_of_default=dict(spec.one_of_default))
+
+
+_CONTACT = Tagged(
+    "Contact law between two groups, selected by `law` (default `linear`); the laws, their "
+    "formulas and sources are in the README (Contact laws).",
+    {name: _law_section(name) for name in LAW_SPECS},
+    tag="law",
+    default="linear",
 )
 
 def _effect_section(name: str) -> Section:

@@ -83,6 +83,10 @@ def _json(node: Node) -> dict:
         for name, variant in node.variants.items():
             tag = {node.tag: {"const": name, "description": f"{node.tag} = {name}"}}
             variants.append(_json_section(variant, extra=tag))
+        if node.default is not None:  # the default variant also matches without its tag
+            default = variants[list(node.variants).index(node.default)]
+            default["required"] = [r for r in default["required"] if r != node.tag]
+            return {"type": "object", "description": node.doc, "oneOf": variants}
         return {"type": "object", "description": node.doc, "required": [node.tag],
                 "oneOf": variants}
     if isinstance(node, MapOf):
@@ -171,12 +175,12 @@ def _default_text(node: Node, key: str, section: Section | None) -> str:
     return "{}" if isinstance(node, MapOf) else "[]"
 
 
-def _md_table(section: Section, prefix: str, tag: tuple[str, str] | None = None) -> list[str]:
+def _md_table(section: Section, prefix: str, tag: tuple[str, str, bool] | None = None) -> list[str]:
     rows = ["| key | type | unit | default | constraints | description |",
             "|---|---|---|---|---|---|"]
     if tag is not None:
-        rows.append(f"| `{prefix}.{tag[0]}` | string | | **required** | `{tag[1]}` | "
-                    "selects this variant |")
+        rows.append(f"| `{prefix}.{tag[0]}` | string | | {_fmt(tag[1]) if tag[2] else '**required**'} | "
+                    f"`{tag[1]}` | selects this variant |")
     for key, child in section.keys.items():
         path = f"{prefix}.{key}" if prefix else key
         unit = child.unit if isinstance(child, Value) and child.unit else ""
@@ -203,12 +207,13 @@ def _md(node: Node, prefix: str, out: list[str], level: int) -> None:
             if not isinstance(child, Value):
                 _md(child, f"{prefix}.{key}" if prefix else key, out, level + 1)
     elif isinstance(node, Tagged):
+        default = f" (default `{node.default}`)" if node.default is not None else ""
         out += [f"{h} `{prefix}`", "", node.doc, "",
-                f"`{node.tag}` selects the variant: "
+                f"`{node.tag}` selects the variant{default}: "
                 + ", ".join(f"`{k}`" for k in node.variants) + ".", ""]
         for name, variant in node.variants.items():
             out += [f"{h}# `{prefix}` with `{node.tag}: {name}`", "", variant.doc, ""]
-            out += _md_table(variant, prefix, tag=(node.tag, name)) + [""]
+            out += _md_table(variant, prefix, tag=(node.tag, name, name == node.default)) + [""]
             for key, child in variant.keys.items():
                 if not isinstance(child, Value):
                     _md(child, f"{prefix}.{key}", out, level + 2)

@@ -165,10 +165,10 @@ def _section(node: Section, data: Any, path: tuple, source: SourceMap,
 def _tagged(node: Tagged, data: Any, path: tuple, source: SourceMap) -> dict:
     data = _mapping(data, path, source, node.doc.split(".")[0].lower())
     kinds = list(node.variants)
-    if node.tag not in data:
+    if node.tag not in data and node.default is None:
         raise source.error(path + (node.tag,), f"missing required key '{node.tag}' (one of "
                            + ", ".join(f"'{k}'" for k in kinds) + ")")
-    tag = data[node.tag]
+    tag = data.get(node.tag, node.default)
     if not isinstance(tag, str) or tag not in node.variants:
         hint = did_you_mean(tag, kinds) if isinstance(tag, str) else ""
         got = f"'{tag}'" if isinstance(tag, str) else describe_got(tag)

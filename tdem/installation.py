@@ -84,8 +84,7 @@ def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float
     h.update(f"wire_contact={bool(model.wire_contact)}".encode())
     for pair in sorted(model.contact_laws):
         law = model.contact_laws[pair]
-        h.update(repr((pair, law.normal_stiffness, law.tangential_stiffness, law.friction_coefficient,
-                       law.damping_ratio)).encode())
+        h.update(repr((pair, *law.key())).encode())
     return h.hexdigest()[:24]
 
 

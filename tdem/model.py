@@ -15,21 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tdem.laws.params import HertzMindlinLaw, LinearLaw
 
-@dataclass
-class ContactLaw:
-    """Linear spring / incremental tangential spring / Coulomb law for one pair of groups.
 
-    normal_stiffness: k_n [N/m]; tangential_stiffness: k_t [N/m];
-    friction_coefficient: tan(phi) [-]; damping_ratio: zeta of the normal dashpot [-],
-    with c_n = 2 zeta sqrt(m_eff k_n) and m_eff the (reduced) body mass.
-    """
-
-    normal_stiffness: float
-    tangential_stiffness: float
-    friction_coefficient: float
-    damping_ratio: float = 0.0
-
+ContactLaw = LinearLaw
+"""The linear law's coefficients (the name the Model API has always had; tdem.laws.params)."""
 
 @dataclass
 class Model:
@@ -40,8 +30,9 @@ class Model:
     """Names of all groups (body groups and facet groups share one index space)."""
     group_local_damping: np.ndarray
     """(G,) Cundall local non-viscous damping coefficient per group [-], 0 = none."""
-    contact_laws: dict[tuple[int, int], ContactLaw]
-    """Laws keyed by (group_a, group_b) with a <= b. A pair without a law never interacts."""
+    contact_laws: dict[tuple[int, int], LinearLaw | HertzMindlinLaw]
+    """Laws keyed by (group_a, group_b) with a <= b (tdem.laws.params: the law and its
+    coefficients). A pair without a law never interacts."""
 
     # --- bodies -------------------------------------------------------------------------------
     body_names: list[str]
@@ -161,7 +152,7 @@ class Model:
     def group_count(self) -> int:
         return len(self.group_names)
 
-    def law(self, group_a: int, group_b: int) -> ContactLaw | None:
+    def law(self, group_a: int, group_b: int) -> LinearLaw | HertzMindlinLaw | None:
         return self.contact_laws.get((min(group_a, group_b), max(group_a, group_b)))
 
     def check(self) -> None:
@@ -216,7 +207,6 @@ class Model:
         for (a, b), law in self.contact_laws.items():
             if not (0 <= a < G and 0 <= b < G):
                 raise ValueError(f"contact law for unknown group pair {(a, b)}")
-            if law.normal_stiffness <= 0 or law.tangential_stiffness < 0 or law.friction_coefficient < 0:
-                raise ValueError(f"contact law {(a, b)} has non-physical parameters")
-            if not 0.0 <= law.damping_ratio < 1.0:
-                raise ValueError(f"contact law {(a, b)} damping ratio must be in [0, 1)")
+            why = law.problem()
+            if why is not None:
+                raise ValueError(f"contact law {(a, b)} {why}")

@@ -3,7 +3,10 @@
 For a mass m on a spring k the explicit scheme is stable for dt < 2 sqrt(m/k); contacts stack and
 clumps have rotational modes, so the critical step we report is the smaller, conservative
 sqrt(m/k) of the lightest body against the stiffest spring it can meet, taken over translation and
-rotation (I / (k l^2), l the body's farthest sphere surface from its centre of mass). The step used is
+rotation (I / (k l^2), l the body's farthest sphere surface from its centre of mass). Each law
+says how stiff it gets for a body (``critical_stiffness(mass, radius)``, tdem.laws.params): the
+linear law max(k_n, k_t); Hertz-Mindlin, which stiffens with the overlap, its tangent stiffness
+S_n = 2 E* sqrt(R u) at the overlap of a head-on impact of the body at the law's impact_speed. The step used is
 safety × that value; YADE's wire examples use 0.2 sqrt(m / 2k).
 """
 
@@ -31,23 +34,23 @@ class CriticalStep:
 def critical_timestep(model: Model, extra_stiffness: np.ndarray | None = None) -> CriticalStep:
     """Critical dt of `model`; extra_stiffness (B,) adds per-body springs acting on the centre of
     mass (the wires on a drapery node) [N/m]."""
-    G = model.group_count
-    k_group = np.zeros(G)
+    laws_of_group: dict[int, list] = {g: [] for g in range(model.group_count)}
     for (a, b), law in model.contact_laws.items():
-        k = max(law.normal_stiffness, law.tangential_stiffness)
-        # a body may touch several partners at once; count two springs for a pair of groups
-        k_group[a] = max(k_group[a], k)
-        k_group[b] = max(k_group[b], k)
+        laws_of_group[a].append(law)
+        if b != a:
+            laws_of_group[b].append(law)
     best = CriticalStep(float("inf"), -1, 0.0, 0.0)
     for b in range(model.body_count):
         if model.body_fixed[b]:
             continue
-        k_contact = k_group[model.body_group[b]]
+        m = model.body_mass[b]
+        s0, n = model.body_sphere_start[b], model.body_sphere_count[b]
+        radius = float(np.max(model.sphere_radius[s0:s0 + n]))
+        k_contact = max([law.critical_stiffness(float(m), radius)
+                         for law in laws_of_group[int(model.body_group[b])]], default=0.0)
         k = k_contact + (float(extra_stiffness[b]) if extra_stiffness is not None else 0.0)
         if k <= 0:
             continue
-        m = model.body_mass[b]
-        s0, n = model.body_sphere_start[b], model.body_sphere_count[b]
         reach = np.max(np.linalg.norm(model.sphere_offset[s0:s0 + n], axis=1) + model.sphere_radius[s0:s0 + n])
         dt = np.sqrt(m / k)
         if k_contact > 0:  # contacts act at the surface and turn the body; wires pull on its centre

@@ -22,7 +22,7 @@ gather their share without atomics and the sums come out in the same order every
 import numpy as np
 import taichi as ti
 
-from tdem.contact_law import linear_contact
+from tdem.laws.base import Contact
 from tdem.math3d import vec3
 
 
@@ -305,9 +305,11 @@ class WireContacts:
                     if o >= 0:
                         ft_old = self.shear[old, c, o]
                     spin = normal * (0.5 * wb.dot(normal))
-                    f, ft_new, e_el, w_f, w_d = linear_contact(
-                        overlap, normal, vi - vq, spin, ft_old, wd.law_kn[gi, gn], wd.law_kt[gi, gn],
-                        wd.law_mu[gi, gn], wd.law_zeta[gi, gn], m_eff, dt)
+                    # the wire taken as a sphere of its radius for the laws that use R*
+                    contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vq, spin=spin,
+                                      shear=ft_old, effective_mass=m_eff,
+                                      effective_radius=ri * radius / (ri + radius))
+                    f, ft_new, e_el, w_f, w_d = wd.laws.force(gi, gn, contact, wd.laws.damping_ratio(gi, gn), dt)
                     f_k = f
                     ft = ft_new
                     force += f

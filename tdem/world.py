@@ -12,9 +12,9 @@ import taichi as ti
 
 from tdem import backend
 from tdem.broadphase import Broadphase
-from tdem.contact_law import linear_contact
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
+from tdem.laws.base import Contact, ContactLaws, law_names
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
@@ -227,30 +227,16 @@ class World:
             self.vertex_facets.from_numpy(topo.vertex_facets)
 
     def _allocate_laws(self, m: Model) -> None:
+        """The contact law units of the laws the Model uses (tdem.laws.base.ContactLaws); which
+        pairs of groups touch at all (law_active) is read by the broad phase."""
         G = max(m.group_count, 1)
-        self.law_active = ti.field(ti.i32, shape=(G, G))
-        self.law_kn = ti.field(ti.f64, shape=(G, G))
-        self.law_kt = ti.field(ti.f64, shape=(G, G))
-        self.law_mu = ti.field(ti.f64, shape=(G, G))
-        self.law_zeta = ti.field(ti.f64, shape=(G, G))
+        self.laws = ContactLaws(m)
+        self.law_active = self.laws.active
         self.group_local_damping = ti.field(ti.f64, shape=G)
         self._load_laws(m)
 
     def _load_laws(self, m: Model) -> None:
-        G = max(m.group_count, 1)
-        arrays = {k: np.zeros((G, G)) for k in ("active", "kn", "kt", "mu", "zeta")}
-        for (a, b), law in m.contact_laws.items():
-            for i, j in ((a, b), (b, a)):
-                arrays["active"][i, j] = 1
-                arrays["kn"][i, j] = law.normal_stiffness
-                arrays["kt"][i, j] = law.tangential_stiffness
-                arrays["mu"][i, j] = law.friction_coefficient
-                arrays["zeta"][i, j] = law.damping_ratio
-        self.law_active.from_numpy(arrays["active"].astype(np.int32))
-        self.law_kn.from_numpy(arrays["kn"])
-        self.law_kt.from_numpy(arrays["kt"])
-        self.law_mu.from_numpy(arrays["mu"])
-        self.law_zeta.from_numpy(arrays["zeta"])
+        self.laws.load(m)
         if m.group_count:
             self.group_local_damping.from_numpy(m.group_local_damping)
 
@@ -355,10 +341,10 @@ class World:
                     elif self.body_fixed[b] == 1:
                         m_eff = mj
                     spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
-                    f, ft, e_el, w_f, w_d = linear_contact(
-                        overlap, normal, vi - vj, spin, self.grid.neighbour_shear[i, k],
-                        self.law_kn[gi, gj], self.law_kt[gi, gj], self.law_mu[gi, gj],
-                        self.law_zeta[gi, gj], m_eff, dt)
+                    contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vj, spin=spin,
+                                      shear=self.grid.neighbour_shear[i, k], effective_mass=m_eff,
+                                      effective_radius=ri * rj / (ri + rj))
+                    f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
                     pair_force = f
                     shear = ft
                     force += f
@@ -418,14 +404,14 @@ class World:
             o = self.contact_history[i, s]
             if o >= 0:
                 ft_old = self.contact_shear[old, i, o]
-            zeta = self.law_zeta[gi, gf]
+            zeta = self.laws.damping_ratio(gi, gf)
             if ti.static(len(self._damping_effects) > 0):
                 for e in ti.static(self._damping_effects):
                     if e.active[None] == 1:
                         zeta = e.contact_damping(i, b, normal, vb, zeta)
-            f, ft, e_el, w_f, w_d = linear_contact(
-                overlap, normal, vi, spin, ft_old, self.law_kn[gi, gf], self.law_kt[gi, gf],
-                self.law_mu[gi, gf], zeta, mb, dt)
+            contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi, spin=spin, shear=ft_old,
+                              effective_mass=mb, effective_radius=ri)  # a facet is flat
+            f, ft, e_el, w_f, w_d = self.laws.force(gi, gf, contact, zeta, dt)
             self.contact_shear[new, i, s] = ft
             force += f
             torque += (cp - cb).cross(f)
@@ -670,6 +656,8 @@ class World:
                      "curve_strain", "curve_force", "curve_points"):
             if not np.array_equal(getattr(a, name), getattr(b, name)):
                 return f"{name} differ"
+        if law_names(a) != law_names(b):
+            return f"the contact laws used differ ({law_names(b)} != {law_names(a)}: each law is compiled in)"
         if a.wire_count and a.wire_contact != b.wire_contact:
             return "block-wire contact is on in one and off in the other"
         if self.has_wire_contacts:

@@ -9,6 +9,7 @@ by Coulomb, |F_t| <= mu max(F_n, 0). Energies are returned so the run can show i
 
 import taichi as ti
 
+from tdem.laws.base import LawUnit, carried_shear, coulomb_slider, dashpot_work
 from tdem.math3d import vec3
 
 
@@ -46,45 +47,28 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
             dashpot *= contact_time / (contact_time - dt)
     normal_force = normal_stiffness * overlap + dashpot * damped_speed
 
-    # Carry the stored shear force into the current tangent plane (keeping its magnitude), then
-    # rotate it with the pair's twist about the normal.
-    ft = shear_force_old
-    old_mag = ft.norm()
-    ft = ft - normal * ft.dot(normal)
-    new_mag = ft.norm()
-    if new_mag > 0.0:
-        ft = ft * (old_mag / new_mag)
-    ft = ft + spin_about_normal.cross(ft) * dt
-
-    friction_work = 0.0
-    cap = friction_coefficient * ti.max(normal_force, 0.0)
-    # 1) the cap fell below the stored force (the normal force dropped): the spring relaxes through
-    #    the slider, which takes the released energy (|F_old|^2 - F_cap^2) / 2 k_t.
-    mag = ft.norm()
-    if mag > cap:
-        if tangential_stiffness > 0.0:
-            friction_work += 0.5 * (mag * mag - cap * cap) / tangential_stiffness
-        ft = ft * (cap / mag)
-    # 2) load the spring by this step's sliding; beyond the cap the slider slips by
-    #    (|F_trial| - F_cap) / k_t at force F_cap.
+    ft = carried_shear(shear_force_old, normal, spin_about_normal, dt)
     sliding_velocity = relative_velocity - normal * approach_speed
-    ft = ft - tangential_stiffness * sliding_velocity * dt
-    mag = ft.norm()
-    if mag > cap:
-        if tangential_stiffness > 0.0:
-            friction_work += (mag - cap) * cap / tangential_stiffness
-        ft = ft * (cap / mag)
+    ft, friction_work = coulomb_slider(ft, sliding_velocity, tangential_stiffness,
+                                       friction_coefficient * ti.max(normal_force, 0.0), dt)
 
     elastic = 0.5 * normal_stiffness * overlap * overlap
     if tangential_stiffness > 0.0:
         elastic += 0.5 * ft.dot(ft) / tangential_stiffness
-    # The dashpot force of this step acts while the bodies move from the last half step's velocity
-    # to the next one (leapfrog): its work is F (v_prev + v_next) / 2 dt. v_next is estimated from
-    # this contact's own normal force on the effective mass; with v_prev alone the work of an
-    # impact came out a few percent (~ dt / contact time) too large and the energy total stepped up.
-    approach_next = approach_speed
-    if effective_mass > 0.0:
-        approach_next -= normal_force / effective_mass * dt
-    dashpot_work = dashpot * damped_speed * 0.5 * (approach_speed + approach_next) * dt
+    work = dashpot_work(dashpot * damped_speed, approach_speed, normal_force, effective_mass, dt)
     force = -normal * normal_force + ft
-    return force, ft, elastic, friction_work, dashpot_work
+    return force, ft, elastic, friction_work, work
+
+
+@ti.data_oriented
+class Linear(LawUnit):
+    """The linear law as a unit: k_n, k_t, mu and zeta per pair of groups (tdem.laws.params.LinearLaw)."""
+
+    name = "linear"
+    coefficients = ("kn", "kt", "mu", "zeta")
+
+    @ti.func
+    def force(self, ga, gb, contact, zeta, dt):
+        return linear_contact(contact.overlap, contact.normal, contact.relative_velocity, contact.spin,
+                              contact.shear, self.kn[ga, gb], self.kt[ga, gb], self.mu[ga, gb], zeta,
+                              contact.effective_mass, dt)

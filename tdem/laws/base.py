@@ -1,0 +1,189 @@
+"""Contact law units on Taichi fields, and the set of them a World holds.
+
+A :class:`LawUnit` holds its coefficients per pair of groups, (G, G) Taichi fields named as in
+its Model dataclass's ``coefficients()`` (tdem.laws.params), and implements
+
+``force(self, ga, gb, contact, zeta, dt) -> (force, shear, elastic, friction_work, damping_work)``
+    the force [N] on the body whose geometry and motion relative to its partner are ``contact``
+    (a :data:`Contact`), the tangential force to keep for the next step [N], the energy stored in
+    the contact now [J] and the work dissipated this step by friction and by the dashpot [J];
+    ``zeta`` is the dashpot's damping ratio for this contact (the law's own, or as an effect
+    changed it, see tdem.effects.velocity_restitution).
+
+Every law shipped keeps the same history per contact: the tangential force F_t (3,) [N], carried
+into the current tangent plane each step (``history`` below); the World stores it in its contact
+slots. :class:`ContactLaws` is what the World holds: the units of the laws its Model uses and which
+unit serves each pair of groups; a call site calls ``laws.force``, which compiles a branch per law
+present (``ti.static``), so a World with only the linear law compiles only the linear law.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import taichi as ti
+
+from tdem.math3d import vec3
+
+Contact = ti.types.struct(
+    overlap=ti.f64,  # u_n > 0 [m]
+    normal=vec3,  # unit vector from this body to the partner
+    relative_velocity=vec3,  # of this body's contact point relative to the partner's [m/s]
+    spin=vec3,  # mean angular velocity of the pair projected on the normal [rad/s]
+    shear=vec3,  # the stored tangential force F_t of the last step [N]
+    effective_mass=ti.f64,  # m* [kg]
+    effective_radius=ti.f64,  # R* = r1 r2 / (r1 + r2), or r against a flat facet [m]
+)
+"""A contact as a law sees it (the same for sphere pairs, slope facets and wires)."""
+
+
+@ti.func
+def carried_shear(shear_force_old, normal, spin_about_normal, dt):
+    """The stored tangential force [N] carried into the current tangent plane (keeping its
+    magnitude), then rotated with the pair's twist about the normal."""
+    ft = shear_force_old
+    old_mag = ft.norm()
+    ft = ft - normal * ft.dot(normal)
+    new_mag = ft.norm()
+    if new_mag > 0.0:
+        ft = ft * (old_mag / new_mag)
+    return ft + spin_about_normal.cross(ft) * dt
+
+
+@ti.func
+def coulomb_slider(ft, sliding_velocity, tangential_stiffness, cap, dt):
+    """The incremental tangential spring dF_t = -k_t v_s dt [N] behind a Coulomb slider with cap
+    [N]; returns (F_t, work of the slider this step [J])."""
+    friction_work = 0.0
+    # 1) the cap fell below the stored force (the normal force dropped): the spring relaxes through
+    #    the slider, which takes the released energy (|F_old|^2 - F_cap^2) / 2 k_t.
+    mag = ft.norm()
+    if mag > cap:
+        if tangential_stiffness > 0.0:
+            friction_work += 0.5 * (mag * mag - cap * cap) / tangential_stiffness
+        ft = ft * (cap / mag)
+    # 2) load the spring by this step's sliding; beyond the cap the slider slips by
+    #    (|F_trial| - F_cap) / k_t at force F_cap.
+    ft = ft - tangential_stiffness * sliding_velocity * dt
+    mag = ft.norm()
+    if mag > cap:
+        if tangential_stiffness > 0.0:
+            friction_work += (mag - cap) * cap / tangential_stiffness
+        ft = ft * (cap / mag)
+    return ft, friction_work
+
+
+@ti.func
+def dashpot_work(dashpot_force, approach_speed, normal_force, effective_mass, dt):
+    """Work of the normal dashpot force [N] this step [J]. It acts while the bodies move from the
+    last half step's velocity to the next one (leapfrog): its work is F (v_prev + v_next) / 2 dt,
+    v_next estimated from this contact's own normal force on the effective mass; with v_prev alone
+    the work of an impact came out a few percent (~ dt / contact time) too large and the energy
+    total stepped up."""
+    approach_next = approach_speed
+    if effective_mass > 0.0:
+        approach_next -= normal_force / effective_mass * dt
+    return dashpot_force * 0.5 * (approach_speed + approach_next) * dt
+
+
+@ti.data_oriented
+class LawUnit:
+    """Base of the law units: coefficient fields per pair of groups, loaded from the Model."""
+
+    name: str = ""
+    coefficients: tuple[str, ...] = ()
+    history = "the tangential force F_t (3,) [N], carried into the tangent plane every step"
+
+    def __init__(self, group_count: int):
+        G = max(group_count, 1)
+        self.G = G
+        for c in self.coefficients:
+            setattr(self, c, ti.field(ti.f64, shape=(G, G)))
+
+    def load(self, model) -> None:
+        """Copy the coefficients of the Model's pairs that use this law (others: 0)."""
+        arrays = {c: np.zeros((self.G, self.G)) for c in self.coefficients}
+        for (a, b), law in model.contact_laws.items():
+            if law.name == self.name:
+                for c, v in law.coefficients().items():
+                    arrays[c][a, b] = arrays[c][b, a] = v
+        for c in self.coefficients:
+            getattr(self, c).from_numpy(arrays[c])
+
+    @ti.func
+    def damping_ratio(self, ga, gb) -> ti.f64:
+        return self.zeta[ga, gb]
+
+
+def _unit_classes() -> dict[str, type]:
+    from .hertz_mindlin import HertzMindlin
+    from .linear import Linear
+
+    return {"linear": Linear, "hertz_mindlin": HertzMindlin}
+
+
+def law_names(model) -> list[str]:
+    """The laws a Model uses, in a fixed order (that of tdem.laws.params.LAWS)."""
+    from .params import LAWS
+
+    used = {law.name for law in model.contact_laws.values()}
+    return [n for n in LAWS if n in used]
+
+
+@ti.data_oriented
+class ContactLaws:
+    """The law units of a World: one per law its Model uses, and per pair of groups whether it
+    has a law (``active``) and which unit serves it (``kind``, an index into ``units``)."""
+
+    def __init__(self, model):
+        G = max(model.group_count, 1)
+        self.G = G
+        classes = _unit_classes()
+        self.names = law_names(model)
+        self.units = [classes[n](model.group_count) for n in self.names]
+        self.active = ti.field(ti.i32, shape=(G, G))
+        self.kind = ti.field(ti.i32, shape=(G, G))
+        self.load(model)
+
+    def load(self, model) -> None:
+        """Coefficients of `model` (which must use the same laws) into the fields."""
+        if law_names(model) != self.names:
+            raise ValueError(f"this World's contact laws are {self.names}, the Model's "
+                             f"{law_names(model)}")
+        active = np.zeros((self.G, self.G), np.int32)
+        kind = np.zeros((self.G, self.G), np.int32)
+        for (a, b), law in model.contact_laws.items():
+            active[a, b] = active[b, a] = 1
+            kind[a, b] = kind[b, a] = self.names.index(law.name)
+        self.active.from_numpy(active)
+        self.kind.from_numpy(kind)
+        for u in self.units:
+            u.load(model)
+
+    @ti.func
+    def damping_ratio(self, ga, gb) -> ti.f64:
+        """zeta of the dashpot of the pair's law."""
+        zeta = 0.0
+        if ti.static(len(self.units) == 1):
+            zeta = self.units[0].damping_ratio(ga, gb)
+        else:
+            for k in ti.static(range(len(self.units))):
+                if self.kind[ga, gb] == k:
+                    zeta = self.units[k].damping_ratio(ga, gb)
+        return zeta
+
+    @ti.func
+    def force(self, ga, gb, contact, zeta, dt):
+        """The pair's law applied to `contact` (see LawUnit.force)."""
+        f = vec3(0.0, 0.0, 0.0)
+        shear = vec3(0.0, 0.0, 0.0)
+        elastic = 0.0
+        friction_work = 0.0
+        damping_work = 0.0
+        if ti.static(len(self.units) == 1):
+            f, shear, elastic, friction_work, damping_work = self.units[0].force(ga, gb, contact, zeta, dt)
+        else:
+            for k in ti.static(range(len(self.units))):
+                if self.kind[ga, gb] == k:
+                    f, shear, elastic, friction_work, damping_work = self.units[k].force(
+                        ga, gb, contact, zeta, dt)
+        return f, shear, elastic, friction_work, damping_work
