@@ -53,6 +53,12 @@ def hertz_duration(m, v):
 
 @pytest.fixture(scope="module")
 def impacts():
+    return run_impacts()
+
+
+def run_impacts():
+    """Build the impact world, run every impact to its end (also used by
+    benchmarks/hertz_mindlin_table.py)."""
     b = ModelBuilder()
     b.set_gravity([0, 0, 0])
     verts, tris = flat_square(half=10.0, n=4)
@@ -240,6 +246,10 @@ VR = dict(e0=0.6, exponent=0.3, reference_speed=0.5, speeds=[0.5, 1.0, 4.0])
 
 @pytest.fixture(scope="module")
 def gravity_world():
+    return make_gravity_world()
+
+
+def make_gravity_world():
     """A clump bouncing undamped with friction (group clump), and three spheres for the
     velocity-dependent restitution, far from each other, on one floor."""
     from tdem.effects import builtin_class
@@ -260,7 +270,9 @@ def gravity_world():
     return w, model, clump, balls, effect
 
 
-def test_undamped_bouncing_clump_keeps_its_energy(gravity_world):
+def bounce_clump(gravity_world, duration=1.2):
+    """Run the clump for `duration` [s] undamped; returns (largest |total energy - initial| [J],
+    its kinetic energy at the first impact (at least) [J], its impacts, friction work [J])."""
     w, model, clump, balls, effect = gravity_world
     effect.enable(False)
     w.reset()
@@ -271,13 +283,17 @@ def test_undamped_bouncing_clump_keeps_its_energy(gravity_world):
     ke_impact = (0.5 * m * np.sum(model.body_velocity[clump] ** 2) + m * 9.81 * 0.25
                  + 0.5 * np.sum(inertia * model.body_angular_velocity[clump] ** 2))
     drift, friction = 0.0, 0.0
-    while w.time < 1.2:
+    while w.time < duration:
         w.step(250)
         en = w.energy()
         drift = max(drift, abs(en["total"] - e0))
         friction = en["friction_work"]
     rows = w.impacts.drain()
-    impacts = int(np.sum(rows[:, 0] == clump))
+    return drift, ke_impact, int(np.sum(rows[:, 0] == clump)), friction
+
+
+def test_undamped_bouncing_clump_keeps_its_energy(gravity_world):
+    drift, ke_impact, impacts, friction = bounce_clump(gravity_world)
     assert impacts >= 2, "the clump should bounce more than once"
     assert friction != 0.0  # its spin and slip loaded the tangential springs
     assert drift < 0.01 * ke_impact, f"energy drift {drift:.3g} J of {ke_impact:.3g} J"
@@ -294,3 +310,60 @@ def test_velocity_restitution_on_the_hertz_dashpot(gravity_world):
     for k, speed in enumerate(VR["speeds"]):
         e = VR["e0"] * (max(speed, VR["reference_speed"]) / VR["reference_speed"]) ** (-VR["exponent"])
         assert v[k] / speed == pytest.approx(e, rel=0.02), f"impact at {speed} m/s"
+
+
+HERTZ_SCENARIO = """\
+scenario: hertz
+duration: 0.1
+materials:
+  rock: {density: 2650}
+contacts:
+  block-slope:
+    law: hertz_mindlin
+    youngs_modulus: 1.0e9
+    poisson_ratio: 0.25
+    friction_deg: 30
+    damping: {restitution: 0.5}
+  block-block: {kn: 1.0e6, friction_deg: 30}
+slope:
+  generate: {kind: incline, angle_deg: 10, length: 4, width: 2}
+blocks:
+  - name: b1
+    shape: {kind: sphere, radius: 0.1}
+    material: rock
+    release: {position: [0, 0, 1]}
+"""
+
+
+def test_scenario_names_the_law_per_pair():
+    import dsl
+
+    c = dsl.compile(dsl.loads(HERTZ_SCENARIO, file="hertz.yaml"))
+    m = c.model
+    g = m.group_names.index
+    hertz, linear = m.law(g("block"), g("slope")), m.law(g("block"), g("block"))
+    assert hertz.name == "hertz_mindlin" and linear.name == "linear"  # law: linear is the default
+    assert hertz.effective_modulus == pytest.approx(E_STAR, rel=1e-12)
+    assert hertz.damping_ratio == pytest.approx(damping_ratio_from_restitution(0.5), rel=1e-12)
+    assert hertz.impact_speed == 20.0  # the default
+
+
+POISSON = "    poisson_ratio: 0.25\n"  # line 9 of HERTZ_SCENARIO
+
+
+@pytest.mark.parametrize("text, line, key, words", [
+    (HERTZ_SCENARIO.replace(POISSON, POISSON + "    kn: 1.0e6\n"), 10, "contacts.block-slope.kn",
+     "unknown key 'kn'"),
+    (HERTZ_SCENARIO.replace(POISSON, "    poisson_ratio: 0.5\n"), 9, "contacts.block-slope.poisson_ratio",
+     "< 0.5"),
+    (HERTZ_SCENARIO.replace("    youngs_modulus: 1.0e9\n", ""), 6, "contacts.block-slope.youngs_modulus",
+     "missing required key"),
+])
+def test_scenario_errors_name_the_key(text, line, key, words):
+    import dsl
+    from dsl import ScenarioError
+
+    with pytest.raises(ScenarioError) as info:
+        dsl.compile(dsl.loads(text, file="hertz.yaml"))
+    e = info.value
+    assert (e.line, e.key) == (line, key) and words in e.message, str(e)
