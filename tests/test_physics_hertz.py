@@ -15,7 +15,7 @@ nu = 0.25, spheres of R = 0.1 m, 2650 kg/m^3, on a flat floor (R* = R, m* = m).
   compressive part of the contact (the dashpot pulls at its end: 3.4 % less impulse at e = 0.5);
 - oblique impact in the sticking regime: angular momentum about the floor is kept (2e-3),
   the friction impulse stays below the Coulomb limit mu (1 + e) m v_n, and the rebound matches the
-  contact's equations of motion integrated with 100 times finer steps (1 %);
+  contact's equations of motion integrated with about 300 times finer steps (1 %);
 - the linear-law sphere beside them keeps its exact restitution (1 %);
 - an undamped clump bouncing under gravity with friction keeps its total energy within 1 % of its
   kinetic energy at the first impact;

@@ -8,7 +8,10 @@ compiles into its step kernel only when the effect is in the World's list:
     added to body b's load before integration (world frame, [N], [N m] about the centre of mass);
     the World books their work so the energy balance closes.
 ``contact_damping(self, i, b, normal, velocity, zeta) -> zeta``
-    the damping ratio of the normal dashpot of sphere i's contact with a slope facet.
+    the damping ratio of the normal dashpot of sphere i's contact with a slope facet, whichever
+    contact law the pair has: every law shipped (tdem.laws) sets its dashpot from zeta and maps
+    a restitution e to zeta = -ln e / sqrt(pi^2 + ln^2 e) (linear: c_n = 2 zeta sqrt(m k_n);
+    hertz_mindlin: c_n = 2 sqrt(5/6) zeta sqrt(S_n m*)).
 ``contact_torque(self, i, b, normal, normal_force, radius, dt) -> torque``
     an extra torque on sphere i's body from a slope contact (e.g. rolling resistance).
 

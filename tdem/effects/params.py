@@ -78,7 +78,9 @@ BUILTIN: dict[str, EffectSpec] = {
     "velocity_restitution": EffectSpec(
         "Velocity-dependent restitution of slope impacts: the normal dashpot is set per contact "
         "for e(v) = e0 (max(v, v_ref) / v_ref)^(-exponent), v the normal impact speed of the body "
-        "and e0 the contact law's restitution.",
+        "and e0 the contact law's restitution. Works with both contact laws (linear and "
+        "hertz_mindlin): each sets its dashpot from a damping ratio zeta that maps to e the same "
+        "way, zeta = -ln e / sqrt(pi^2 + ln^2 e).",
         {
             "exponent": Param("-", 0.2, 0.0, 2.0, "How fast the restitution falls with impact speed."),
             "reference_speed": Param("m/s", 1.0, 1e-3, 100.0, "Impact speed below which e = e0."),
