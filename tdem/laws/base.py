@@ -87,7 +87,9 @@ def dashpot_work(dashpot_force, approach_speed, normal_force, effective_mass, dt
 
 @ti.data_oriented
 class LawUnit:
-    """Base of the law units: coefficient fields per pair of groups, loaded from the Model."""
+    """Base of the law units: coefficient fields per pair of groups, loaded from the Model. Every
+    law has a viscous normal dashpot set from a damping ratio ``zeta`` (a coefficient of each),
+    which contact_damping effects change per contact."""
 
     name: str = ""
     coefficients: tuple[str, ...] = ()
