@@ -22,7 +22,7 @@ gather their share without atomics and the sums come out in the same order every
 import numpy as np
 import taichi as ti
 
-from tdem.laws.base import Contact
+from tdem.laws.base import Contact, book, no_books
 from tdem.math3d import vec3
 
 
@@ -273,12 +273,7 @@ class WireContacts:
                             self.history[c, k] = o
                             claimed |= ti.i64(1) << o
         # 3) the law
-        force = vec3(0.0, 0.0, 0.0)
-        torque = vec3(0.0, 0.0, 0.0)
-        elastic = 0.0
-        friction_work = 0.0
-        damping_work = 0.0
-        worst = 0.0
+        books = no_books()
         for k in range(K):
             f_k = vec3(0.0, 0.0, 0.0)
             ft = vec3(0.0, 0.0, 0.0)
@@ -317,21 +312,16 @@ class WireContacts:
                     f, ft_new, e_el, w_f, w_d = wd.laws.force(gi, gn, contact, wd.laws.damping_ratio(gi, gn), dt)
                     f_k = f
                     ft = ft_new
-                    force += f
-                    torque += (cp - cb).cross(f)
-                    elastic += e_el
-                    friction_work += w_f
-                    damping_work += w_d
-                    worst = ti.max(worst, overlap / ti.min(ri, radius))
+                    books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, radius))
             self.force[c, k] = f_k
             self.shear[new, c, k] = ft
         self.slots[new, c] = K
-        wd.sphere_force[i] += force
-        wd.sphere_torque[i] += torque
-        wd.sphere_elastic[i] += elastic
-        wd.sphere_friction_work[i] += friction_work
-        wd.sphere_damping_work[i] += damping_work
-        ti.atomic_max(wd.max_overlap_ratio[None], worst)
+        wd.sphere_force[i] += books.force
+        wd.sphere_torque[i] += books.torque
+        wd.sphere_elastic[i] += books.elastic
+        wd.sphere_friction_work[i] += books.friction_work
+        wd.sphere_damping_work[i] += books.damping_work
+        ti.atomic_max(wd.max_overlap_ratio[None], books.worst)
 
     @ti.func
     def force_on_node(self, n) -> vec3:

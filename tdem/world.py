@@ -14,7 +14,7 @@ from tdem import backend
 from tdem.broadphase import Broadphase
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
-from tdem.laws.base import Contact, ContactLaws, law_names
+from tdem.laws.base import Contact, ContactLaws, book, law_names, no_books
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
@@ -319,13 +319,8 @@ class World:
         wb = self.body_angvel[b]
         mb = self.body_mass[b]
         dt = self.dt_field[None]
-        force = vec3(0.0, 0.0, 0.0)
-        torque = vec3(0.0, 0.0, 0.0)
-        elastic = 0.0
-        friction_work = 0.0
-        damping_work = 0.0
+        books = no_books()
         effect_work = 0.0
-        worst = 0.0
         n_new = 0
         # Sphere pairs: the lower-numbered sphere computes the pair once and stores the force in
         # its neighbour slot; the partner gathers it in _gather_pair_forces (no atomics).
@@ -360,12 +355,7 @@ class World:
                     f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
                     pair_force = f
                     shear = ft
-                    force += f
-                    torque += (cp - cb).cross(f)
-                    elastic += e_el
-                    friction_work += w_f
-                    damping_work += w_d
-                    worst = ti.max(worst, overlap / ti.min(ri, rj))
+                    books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
                     pairs += 1
                 self.grid.neighbour_shear[i, k] = shear
                 self.pair_force[i, k] = pair_force
@@ -426,30 +416,25 @@ class World:
                               effective_mass=mb, effective_radius=ri)  # a facet is flat
             f, ft, e_el, w_f, w_d = self.laws.force(gi, gf, contact, zeta, dt)
             self.contact_shear[new, i, s] = ft
-            force += f
-            torque += (cp - cb).cross(f)
+            books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ri)
             if ti.static(len(self._torque_effects) > 0):
                 fn = -f.dot(normal)
                 for e in ti.static(self._torque_effects):
                     if e.active[None] == 1:
                         extra = e.contact_torque(i, b, normal, fn, ri, dt)
-                        torque += extra
+                        books.torque += extra
                         effect_work -= extra.dot(wb) * dt
-            elastic += e_el
-            friction_work += w_f
-            damping_work += w_d
-            worst = ti.max(worst, overlap / ri)
         self.contact_slots[new, i] = n_new
         self.contact_facet_count[i] = n_new
         self.pair_contact_count[i] = pairs
-        self.sphere_force[i] = force
-        self.sphere_torque[i] = torque
-        self.sphere_elastic[i] = elastic
-        self.sphere_friction_work[i] += friction_work
-        self.sphere_damping_work[i] += damping_work
+        self.sphere_force[i] = books.force
+        self.sphere_torque[i] = books.torque
+        self.sphere_elastic[i] = books.elastic
+        self.sphere_friction_work[i] += books.friction_work
+        self.sphere_damping_work[i] += books.damping_work
         if ti.static(len(self._torque_effects) > 0):
             self.sphere_effect_work[i] += effect_work
-        ti.atomic_max(self.max_overlap_ratio[None], worst)
+        ti.atomic_max(self.max_overlap_ratio[None], books.worst)
 
     @ti.func
     def _gather_pair_forces(self, i):

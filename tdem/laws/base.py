@@ -35,6 +35,35 @@ Contact = ti.types.struct(
 )
 """A contact as a law sees it (the same for sphere pairs, slope facets and wires)."""
 
+Books = ti.types.struct(
+    force=vec3,  # on the sphere [N]
+    torque=vec3,  # about its body's centre of mass [N m]
+    elastic=ti.f64,  # stored in its contacts now [J]
+    friction_work=ti.f64,  # this step [J]
+    damping_work=ti.f64,  # this step [J]
+    worst=ti.f64,  # largest overlap / radius [-]
+)
+"""What a sphere's contacts of one kind add up to in a step (each call site keeps one)."""
+
+
+@ti.func
+def no_books():
+    return Books(force=vec3(0.0, 0.0, 0.0), torque=vec3(0.0, 0.0, 0.0), elastic=0.0, friction_work=0.0,
+                 damping_work=0.0, worst=0.0)
+
+
+@ti.func
+def book(books, force, lever, elastic, friction_work, damping_work, overlap_ratio):
+    """books with one contact's force [N] acting at `lever` [m] from the body's centre, its energy
+    terms [J] and its overlap over the smaller radius added."""
+    books.force += force
+    books.torque += lever.cross(force)
+    books.elastic += elastic
+    books.friction_work += friction_work
+    books.damping_work += damping_work
+    books.worst = ti.max(books.worst, overlap_ratio)
+    return books
+
 
 @ti.func
 def carried_shear(shear_force_old, normal, spin_about_normal, dt):
