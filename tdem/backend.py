@@ -10,11 +10,17 @@ _ARCHS = {"cpu": "cpu", "cuda": "cuda", "gpu": "gpu", "vulkan": "vulkan"}
 _current: str | None = None
 
 
+class BackendUnavailable(RuntimeError):
+    """The requested arch has no device here: Taichi would silently run on the CPU instead."""
+
+
 def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> str:
     """Initialise Taichi once (later calls with the same arch are no-ops).
 
     arch: "cpu" or "cuda" (or "gpu"/"vulkan"); positions, velocities and all physics run in f64.
-    threads: CPU worker threads (default: all cores). Returns the arch in use.
+    threads: CPU worker threads (default: all cores). Returns the arch in use. Raises
+    BackendUnavailable when a GPU arch is asked for and Taichi finds no such device (it would
+    fall back to the CPU without saying so in anything a run writes).
     """
     global _current
     if arch not in _ARCHS:
@@ -39,8 +45,20 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
     if threads:
         kwargs["cpu_max_num_threads"] = int(threads)
     ti.init(**kwargs)
+    used = actual_arch()
+    if arch != "cpu" and used == "cpu":
+        ti.reset()
+        raise BackendUnavailable(f"--arch {arch}: Taichi found no {arch} device on this machine (it "
+                                 "would run on the CPU instead); run with --arch cpu, or on a "
+                                 f"machine with a working {arch} driver")
     _current = arch
     return arch
+
+
+def actual_arch() -> str:
+    """The arch Taichi runs on now: 'cpu' (x64, arm64), 'cuda', 'vulkan', 'metal'..."""
+    name = ti.lang.impl.current_cfg().arch.name
+    return "cpu" if name in ("x64", "arm64") else name
 
 
 def current_arch() -> str | None:

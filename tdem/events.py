@@ -110,12 +110,19 @@ class RockfallMonitor:
 
     def per_block(self, final_position: np.ndarray | None = None) -> dict[str, dict]:
         """Per watched body: state ('at_rest', 'moving', 'left_domain'), rest_position (None if
-        not at rest at the end), rest_time, impacts with the slope, gauge crossings."""
+        not at rest at the end), rest_time, impacts with the slope, gauge crossings. A body that
+        left the domain (off the side of the slope, through it, past its end) has no run-out or
+        drop height: where it ended is outside the model, so ``run_out`` and ``drop_height`` are
+        None (they override tdem.output.BlockStatistics.per_block's, and run-out statistics leave
+        it out) and ``left_domain_position`` says where it left [m]."""
         out = {}
         for b in self.bodies:
             at_rest = self.fates.state(b) == "at_rest"
             left = not np.isnan(self.fates.left_at[b])
+            outside = {"run_out": None, "drop_height": None} if left else {}
             out[self.names[b]] = {
+                **outside,
+                "left_domain_position": self.fates.left_position[b].tolist() if left else None,
                 "state": self.fates.state(b),
                 "rest_position": self.fates.rest_position[b].tolist() if at_rest else None,
                 "rest_time": float(self.fates.rest_since[b]) if at_rest else None,

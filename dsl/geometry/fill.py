@@ -30,7 +30,7 @@ import numpy as np
 from tdem.surface import closest_distance, winding_number
 
 from .clumps import ClumpShape, MassProperties, principal_frame, union_mass_properties
-from .slopes import GeometryError
+from .slopes import GeometryError, trimesh_load
 
 
 @dataclass
@@ -59,12 +59,7 @@ def load_solid(path: str | Path, scale: float = 1.0):
     import trimesh
 
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"block mesh file not found: {path}")
-    try:
-        mesh = trimesh.load(str(path), force="mesh", process=True)
-    except Exception as exc:
-        raise GeometryError(f"cannot read block mesh {path}: {exc}") from None
+    mesh = trimesh_load(path, "block mesh", force="mesh", process=True)
     if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
         raise GeometryError(f"block mesh {path} contains no triangles")
     mesh.apply_scale(float(scale))

@@ -214,19 +214,36 @@ def transform_vertices(vertices, scale: float = 1.0, rotate_deg=(0.0, 0.0, 0.0),
     return v @ rot.T + np.asarray(translate, dtype=np.float64).reshape(1, 3)
 
 
+def trimesh_load(path: Path, what: str = "mesh file", **kwargs):
+    """``trimesh.load(path, **kwargs)`` with every failure a GeometryError that says what is
+    wrong with the file (trimesh raises many exception types, and an ImportError of an optional
+    decoder such as charset_normalizer for text that is not UTF-8). FileNotFoundError when
+    there is no such file."""
+    import trimesh
+
+    path = Path(path)
+    if path.is_dir():
+        raise GeometryError(f"{what} {path} is a folder, not a file")
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} not found: {path}")
+    try:
+        return trimesh.load(str(path), **kwargs)
+    except ImportError as exc:
+        raise GeometryError(f"cannot read {what} {path}: it is neither UTF-8 text nor a binary "
+                            f"mesh trimesh recognises (decoding other text needs {exc.name or exc}: "
+                            "pip install charset-normalizer, or save the file as UTF-8)") from None
+    except MemoryError:
+        raise GeometryError(f"cannot read {what} {path}: it is too large to load") from None
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise GeometryError(f"cannot read {what} {path}: {exc or type(exc).__name__}") from None
+
+
 def load_mesh_file(path: str | Path, scale: float = 1.0, rotate_deg=(0.0, 0.0, 0.0),
                    translate=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
     """Read a triangle mesh with trimesh (STL, OBJ, PLY, OFF, GLB...), merge duplicate vertices,
     apply the transform. Raises FileNotFoundError or GeometryError."""
-    import trimesh
-
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"mesh file not found: {path}")
-    try:
-        mesh = trimesh.load(str(path), force="mesh", process=True)
-    except Exception as exc:  # trimesh raises many types for unreadable files
-        raise GeometryError(f"cannot read mesh file {path}: {exc}") from None
+    mesh = trimesh_load(path, force="mesh", process=True)
     faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))))
     verts = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
     if faces.size == 0 or verts.size == 0:

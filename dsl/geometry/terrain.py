@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .rotations import matrix_from_euler_xyz_deg
-from .slopes import GeometryError, facets_from_arrays, highwall_profile
+from .slopes import GeometryError, facets_from_arrays, highwall_profile, trimesh_load
 
 ROUGHNESS_MODES = 96
 
@@ -83,14 +83,9 @@ def load_mesh_parts(path: str | Path, scale: float = 1.0, rotate_deg=(0.0, 0.0, 
     import trimesh
 
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"mesh file not found: {path}")
-    try:
-        kwargs = ({"split_objects": True, "split_groups": True, "group_material": False,
-                   "maintain_order": True} if path.suffix.lower() == ".obj" else {})
-        loaded = trimesh.load(str(path), process=False, **kwargs)
-    except Exception as exc:  # trimesh raises many types for unreadable files
-        raise GeometryError(f"cannot read mesh file {path}: {exc}") from None
+    kwargs = ({"split_objects": True, "split_groups": True, "group_material": False,
+               "maintain_order": True} if path.suffix.lower() == ".obj" else {})
+    loaded = trimesh_load(path, process=False, **kwargs)
     pieces = []
     if isinstance(loaded, trimesh.Scene):
         for node in loaded.graph.nodes_geometry:
