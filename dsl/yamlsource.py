@@ -139,6 +139,13 @@ def parse_yaml(text: str, file: str = "<string>") -> tuple[Any, SourceMap]:
                 exc.context_mark.line != exc.problem_mark.line:
             problem += f" (the construct started on line {exc.context_mark.line + 1})"
         raise ScenarioError(f"malformed YAML: {problem}", file=file, line=line) from None
+    except yaml.reader.ReaderError as exc:  # a character YAML does not allow: locate it
+        line = text.count("\n", 0, exc.position) + 1
+        what = f"character #x{exc.character:04x}" if isinstance(exc.character, int) else \
+            f"byte #x{exc.character[0]:02x}" if exc.character else "character"
+        raise ScenarioError(f"malformed YAML: unacceptable {what} (column "
+                            f"{exc.position - text.rfind(chr(10), 0, exc.position)}): {exc.reason}",
+                            file=file, line=line) from None
     except yaml.YAMLError as exc:
         raise ScenarioError(f"malformed YAML: {exc}", file=file) from None
     finally:
