@@ -147,6 +147,30 @@ def _finish(data: Any, source: SourceMap, file: str, base_dir: Path) -> Sweep:
     return sweep
 
 
+MAX_RUNS = 100_000
+"""Most runs one sweep file may plan (points x replicates); each is a scenario checked up front."""
+
+
+def check_runs(sweep: Sweep) -> list[Scenario]:
+    """Every run's validated scenario, in plan order: what ``tdem sweep`` checks before it writes
+    anything and ``tdem validate SWEEP`` reports. The first bad run is a ScenarioError at the
+    sweep file's key that makes it (see :meth:`Sweep.load_run`)."""
+    return [sweep.load_run(r) for r in sweep.runs]
+
+
+def _run_count(sweep: Sweep) -> int:
+    t = sweep.tree
+    if not t["vary"]:
+        points = 1
+    elif t["method"] == "grid":
+        points = 1
+        for v in t["vary"]:
+            points *= len(v.get("values", [None]))
+    else:
+        points = int(t.get("samples", 1))
+    return points * int(t["replicates"])
+
+
 def _check(sweep: Sweep) -> None:
     t, src = sweep.tree, sweep.source
     if not sweep.scenario_path.is_file():
@@ -177,6 +201,12 @@ def _check(sweep: Sweep) -> None:
             raise src.error(("seeds",), f"{len(t['seeds'])} seeds for {t['replicates']} "
                             "replicates: give one seed per replicate")
         t["replicates"] = len(t["seeds"])
+    n = _run_count(sweep)
+    if n > MAX_RUNS:
+        key = ("replicates",) if t["replicates"] > 1 and ("replicates",) in src.locations else \
+            ("samples",) if t["method"] != "grid" else ("vary",)
+        raise src.error(key, f"the sweep makes {n:.3g} runs, more than the {MAX_RUNS} one sweep "
+                        "file may plan; split it into several sweeps")
 
 
 def _inverse_cdf(d: dict, u: np.ndarray) -> np.ndarray:
