@@ -16,6 +16,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -136,7 +137,8 @@ def _load(path: Path, world, nodes: np.ndarray) -> None:
 
 def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float = 1e-3,
             max_time: float = 5.0, check_every: float = 0.01, cache_dir: str | os.PathLike | None = None,
-            use_cache: bool = True, settling_damping: float = 0.0) -> InstallResult:
+            use_cache: bool = True, settling_damping: float = 0.0,
+            progress: Callable[[float, float], None] | None = None) -> InstallResult:
     """Settle the mesh (bodies `nodes`) with the bodies `hold` held still; then release them.
 
     kinetic_threshold [J]: the mesh is settled when its kinetic energy is below it;
@@ -145,7 +147,8 @@ def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float
     seen to slow the settling of the small test drapery, 0.7 needing > 3 s against 1 s at 0.2). The world's clock is reset to 0
     and its energy books restart, so a run starts from the installed mesh. ``world`` is expected
     at its Model's initial state (new or reset); with the cache, a run starts from the saved
-    mesh whether it settled it or loaded it, so it is the same run either way.
+    mesh whether it settled it or loaded it, so it is the same run either way. ``progress`` is
+    called after each check with (simulated time, max_time) [s].
     """
     wall0 = time.perf_counter()
     nodes = np.asarray(nodes, dtype=np.int64)
@@ -171,6 +174,8 @@ def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float
             world.step(per_check)
             world.check()
             ke = _mesh_kinetic_energy(world, nodes)
+            if progress is not None:
+                progress(world.time, max_time)
             if not np.isfinite(ke):
                 raise RuntimeError("the drapery became unstable while settling; lower the time step")
             # at least a few checks, so a mesh released at rest is not taken as settled at once
