@@ -27,42 +27,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from tdem.progress import SimulatedTime
+
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
-
-
-class Progress:
-    """A one-line progress bar on stderr, shown only on a terminal and only once a run has taken
-    more than `after` seconds of wall time."""
-
-    def __init__(self, enabled: bool | None = None, after: float = 2.0, width: int = 30):
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self.after = after
-        self.width = width
-        self.start = time.perf_counter()
-        self.shown = False
-        self._last = 0.0
-
-    def __call__(self, t: float, duration: float) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        elapsed = now - self.start
-        if elapsed < self.after or now - self._last < 0.1:
-            return
-        self._last = now
-        frac = min(1.0, t / duration) if duration > 0 else 1.0
-        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
-        bar = "#" * int(frac * self.width)
-        sys.stderr.write(f"\r  [{bar:<{self.width}}] {frac * 100:5.1f}%  t = {t:7.3f} s  "
-                         f"elapsed {elapsed:6.1f} s  eta {eta:6.1f} s")
-        sys.stderr.flush()
-        self.shown = True
-
-    def done(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
 
 
 class RecordingObserver:
@@ -155,12 +123,14 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     import tdem
     from tdem import simulation
     from tdem.events import RockfallMonitor
-    from tdem.output import BlockStatistics, TrajectoryWriter, write_json_atomic
+    from tdem.backend import actual_arch
+    from tdem.output import BlockStatistics, TrajectoryWriter, remove_stale, write_json_atomic
 
     import numpy as np
 
     scenario = dsl.load(scenario_path, overrides=list(overrides))
     compiled = dsl.compile(scenario)
+    planned_steps(scenario, compiled)  # a run that cannot end: refused before Taichi starts
     tdem.init(arch)
     from tdem.world import World
 
@@ -168,10 +138,9 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     try:
         world = World(model, dt=compiled.timestep, safety=compiled.safety or 0.2)
     except ValueError as exc:
-        raise dsl.ScenarioError(str(exc), file=str(scenario_path), key="timestep") from None
+        raise scenario.error(("timestep",), str(exc)) from None
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(out_dir)
     block_set = set(compiled.block_names)
     blocks = [b for b in range(model.body_count) if not model.body_fixed[b] and model.body_names[b] in block_set]
     installation = None
@@ -184,9 +153,17 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         if not quiet:
             sys.stderr.write(f"tdem: installing the drapery ({len(compiled.drapery['nodes'])} nodes, "
                              f"{model.wire_count} wires): settling under gravity...\n")
-        installation = install(world, compiled.drapery["nodes"], np.asarray(blocks, dtype=np.int64),
-                               kinetic_threshold=inst["kinetic_threshold"], max_time=inst["max_time"],
-                               use_cache=inst["cache"])
+        with SimulatedTime("installing the drapery", inst["max_time"],
+                           enabled=None if progress is None else progress) as settling:
+            try:
+                installation = install(world, compiled.drapery["nodes"],
+                                       np.asarray(blocks, dtype=np.int64),
+                                       kinetic_threshold=inst["kinetic_threshold"],
+                                       max_time=inst["max_time"], use_cache=inst["cache"],
+                                       progress=settling)
+            except RuntimeError as exc:  # the mesh blew up while settling
+                raise scenario.error(("timestep",), f"{exc} (dt = {world.dt:.4g} s, critical "
+                                     f"{world.critical.dt:.4g} s)") from None
         if not quiet:
             how = "from the cache" if installation.from_cache else (
                 f"in {installation.simulated_time:.2f} s simulated ({installation.wall_time:.1f} s)")
@@ -206,7 +183,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
                              scene=(compiled.name,)) if recording else None)
     if rec is not None:
         observers.append(rec)
-    bar = Progress(enabled=None if progress is None else progress)
+    bar = SimulatedTime(compiled.name, compiled.duration, enabled=None if progress is None else progress)
     if world.dt > world.critical.dt and not quiet:
         sys.stderr.write(f"tdem: warning: dt = {world.dt:.4g} s is above the critical time step "
                          f"{world.critical.dt:.4g} s; the run may become unstable\n")
@@ -224,7 +201,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     except simulation.Diverged as exc:
         status, message, exit_code = "diverged", str(exc), EXIT_BAD_INPUT
     finally:
-        bar.done()
+        bar.close()
         writer.close()
         monitor.write_events(out / "events.csv")
         if rec is not None:
@@ -246,7 +223,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         "status": status,
         "message": message,
         "tdem_version": tdem.__version__,
-        "arch": arch,
+        "arch": actual_arch(),
         "parameters": compiled.effective,
         "dt": world.dt,
         "critical_dt": world.critical.dt,
@@ -273,17 +250,64 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         "stop": {"when": list(compiled.stop.when), "stopped_early": bool(
             result is not None and world.step_count < int(round(compiled.duration / world.dt)))},
     }
+    written = ["trajectory.csv", "events.csv"] + (["recording.rrd"] if rec is not None else []) + \
+        ["summary.json"]
+    summary["outputs"] = written
     write_json_atomic(out / "summary.json", summary)
+    remove_stale(out, written, OUTPUT_NAMES)
     return RunOutcome(summary, out, exit_code, message)
+
+
+OUTPUT_NAMES = ("trajectory.csv", "events.csv", "recording.rrd", "summary.json")
+"""What `tdem run` writes into its folder (summary.json lists those of each run)."""
+
+
+def output_folder(path) -> Path:
+    """The --out folder, created and checked writable (tdem.output.prepare_output_folder); a
+    ScenarioError naming --out when it cannot hold the outputs."""
+    import dsl
+    from tdem.output import OutputFolderError, prepare_output_folder
+
+    try:
+        return prepare_output_folder(path)
+    except OutputFolderError as exc:
+        raise dsl.ScenarioError(str(exc), file="--out") from None
+
+
+def planned_steps(scenario, compiled) -> int:
+    """The time steps of the scenario's run, as tdem.World chooses its step (the fixed dt, or
+    safety x the critical step of the Model and its wires), without starting Taichi; a
+    ScenarioError at the key to change (duration, timestep, output.every) for a run that cannot
+    be done (tdem.simulation.check_run_length), shared by tdem run and tdem validate."""
+    from tdem.simulation import RunTooLong, check_run_length
+    from tdem.timestep import critical_timestep
+    from tdem.wires import node_wire_stiffness
+
+    critical = critical_timestep(compiled.model, node_wire_stiffness(compiled.model)).dt
+    fixed = compiled.timestep is not None
+    if fixed:
+        dt = compiled.timestep
+    elif critical == float("inf"):
+        raise scenario.error(("timestep",), "no contact can happen, so no automatic time step: "
+                             "give a fixed dt (timestep: {dt: ...})")
+    else:
+        dt = (compiled.safety or 0.2) * critical
+    try:
+        return check_run_length(compiled.duration, dt, compiled.output_every,
+                                None if fixed else critical, dt_fixed=fixed)
+    except RunTooLong as exc:
+        raise scenario.error(tuple(exc.key.split(".")), str(exc)) from None
 
 
 def _cmd_run(args) -> int:
     import dsl
 
+    from tdem.backend import BackendUnavailable
+
     try:
         outcome = run_scenario(args.scenario, args.out, args.set or (), arch=args.arch,
                                recording=not args.no_recording)
-    except dsl.ScenarioError as exc:
+    except (dsl.ScenarioError, BackendUnavailable) as exc:
         _print_error(str(exc))
         return EXIT_BAD_INPUT
     if outcome.exit_code != EXIT_OK:
@@ -294,8 +318,9 @@ def _cmd_run(args) -> int:
                      f"{s['wall_time']:.1f} s; wrote {outcome.out_dir}/trajectory.csv, summary.json"
                      f"{', recording.rrd' if not args.no_recording else ''}\n")
     for name, b in s["blocks"].items():
+        run_out = "left the model" if b["run_out"] is None else f"{b['run_out']:.2f} m"
         sys.stderr.write(f"  {name}: final position [{', '.join(f'{v:.2f}' for v in b['final_position'])}] m, "
-                         f"run-out {b['run_out']:.2f} m, peak speed {b['peak_speed']:.2f} m/s, "
+                         f"run-out {run_out}, peak speed {b['peak_speed']:.2f} m/s, "
                          f"peak kinetic energy {b['peak_kinetic_energy'] / 1e3:.2f} kJ\n")
     return EXIT_OK
 
@@ -305,21 +330,26 @@ def _cmd_validate(args) -> int:
     from dsl.sweep import is_sweep_file, load_sweep
 
     if not args.set and is_sweep_file(args.scenario):  # a sweep file: check it as a sweep
+        from dsl.sweep import check_runs
+
         try:
             sweep = load_sweep(args.scenario)
+            check_runs(sweep)  # every run's scenario, as tdem sweep checks them
         except dsl.ScenarioError as exc:
             _print_error(str(exc))
             return EXIT_BAD_INPUT
         print(f"{args.scenario}: ok — sweep '{sweep.tree['sweep']}', {len(sweep.runs)} runs")
         return EXIT_OK
     try:
-        compiled = dsl.compile(dsl.load(args.scenario, overrides=args.set or ()))
+        scenario = dsl.load(args.scenario, overrides=args.set or ())
+        compiled = dsl.compile(scenario)
+        steps = planned_steps(scenario, compiled)
     except dsl.ScenarioError as exc:
         _print_error(str(exc))
         return EXIT_BAD_INPUT
     m = compiled.model
     print(f"{args.scenario}: ok — scenario '{compiled.name}', {m.body_count} bodies, "
-          f"{m.sphere_count} spheres, {m.facet_count} facets, {compiled.duration:g} s")
+          f"{m.sphere_count} spheres, {m.facet_count} facets, {compiled.duration:g} s, {steps} steps")
     return EXIT_OK
 
 
@@ -341,6 +371,7 @@ def _cmd_view(args) -> int:
 def _cmd_sweep(args) -> int:
     import dsl
     from tdem import sweeps
+    from tdem.backend import BackendUnavailable
 
     try:
         df = sweeps.run(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
@@ -348,6 +379,9 @@ def _cmd_sweep(args) -> int:
                         plots=False if args.no_plots else None, quiet=False,
                         max_runs=args.max_runs)
     except dsl.ScenarioError as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
+    except BackendUnavailable as exc:
         _print_error(str(exc))
         return EXIT_BAD_INPUT
     except sweeps.SweepError as exc:
@@ -449,6 +483,22 @@ def _cmd_mesh_test(args) -> int:
     return EXIT_OK
 
 
+def _count(minimum: int):
+    """argparse type: an integer >= minimum (a count of workers, runs, a batch size)."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+        if n < minimum:
+            raise argparse.ArgumentTypeError(f"must be {minimum} or more, got {n}")
+        return n
+
+    parse.__name__ = "count"
+    return parse
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # usage errors are bad input too: exit 2 with one line
         self.print_usage(sys.stderr)
@@ -482,13 +532,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "one of the same sweep is continued)")
     sw.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. "
                     "tcp://10.0.0.5:8786 (default: a local cluster)")
-    sw.add_argument("--workers", type=int, default=None, help="local cluster worker processes "
+    sw.add_argument("--workers", type=_count(0), default=None, help="local cluster worker processes "
                     "(default: the CPU count); 0 runs in this process without Dask")
-    sw.add_argument("--batch", type=int, default=None, help="runs per world (default: the sweep "
+    sw.add_argument("--batch", type=_count(1), default=None, help="runs per world (default: the sweep "
                     "file's batch)")
     sw.add_argument("--csv", action="store_true", help="also write results.csv")
     sw.add_argument("--no-plots", action="store_true", help="do not write plots/*.png")
-    sw.add_argument("--max-runs", type=int, default=None, help="start at most this many runs now")
+    sw.add_argument("--max-runs", type=_count(0), default=None, help="start at most this many runs now")
     sw.add_argument("--arch", choices=["cpu", "cuda"], default="cpu")
     sw.set_defaults(func=_cmd_sweep)
     sc = sub.add_parser("sweep-compare", help="drapery efficiency from a sweep with and one "

@@ -11,12 +11,54 @@ from __future__ import annotations
 import json
 import math
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from tdem.rotation import rotational_energy
 from tdem.simulation import Sample
+
+class OutputFolderError(ValueError):
+    """An output folder (``--out``) that cannot hold the outputs: an existing file, a path that
+    cannot be created, a folder that is not writable. The message names the folder."""
+
+
+def _probe_writable(folder: Path) -> None:
+    """OSError unless a file can be created in ``folder`` (and it is removed again)."""
+    fd, name = tempfile.mkstemp(dir=folder, prefix=".tdem-", suffix=".probe")
+    os.close(fd)
+    os.unlink(name)
+
+
+def prepare_output_folder(path: str | os.PathLike) -> Path:
+    """Create the output folder ``path`` (and its parents) if missing and check that files can be
+    written in it; OutputFolderError otherwise. Call it once the input is known to be good, so a
+    refused run leaves no folder behind."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise OutputFolderError(f"'{out}' is an existing file, not a folder; give a folder (it is "
+                                "created if missing)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputFolderError(f"cannot create the output folder '{out}': "
+                                f"{exc.strerror or exc}") from None
+    try:
+        _probe_writable(out)
+    except OSError as exc:
+        raise OutputFolderError(f"the output folder '{out}' is not writable: "
+                                f"{exc.strerror or exc}") from None
+    return out
+
+
+def remove_stale(out: Path, written: list[str], names: tuple[str, ...]) -> None:
+    """Remove the outputs ``names`` an earlier run left in ``out`` that this run did not write
+    (a recording.rrd beside the outputs of a run without one), once this run's are complete."""
+    for name in names:
+        if name not in written:
+            (out / name).unlink(missing_ok=True)
+
 
 TRAJECTORY_COLUMNS = ["t", "body", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz"]
 

@@ -54,11 +54,12 @@ def plan(sweep, quiet: bool = True) -> dict:
     from tdem.timestep import critical_timestep
     from tdem.wires import node_wire_stiffness
 
+    from dsl.sweep import check_runs
+
     groups: dict[str, dict] = {}
     masses: dict[str, float | None] = {}
     runs = []
-    for r in sweep.runs:
-        sc = sweep.load_run(r)
+    for r, sc in zip(sweep.runs, check_runs(sweep)):
         g = world_signature(sc)
         m = mass_signature(sc)
         step = sc.tree["timestep"]
@@ -158,14 +159,26 @@ def run(sweep_path, out, workers: int | None = None, scheduler: str | None = Non
     ignored). batch: runs per world (default: the sweep file's ``batch``). max_runs: stop after
     starting this many runs (for tests and trials; the rest run on the next call).
     """
+    import dsl
     from dsl.sweep import load_sweep
+    from tdem.output import OutputFolderError, prepare_output_folder
 
     out = Path(out)
     sweep = load_sweep(sweep_path)
-    out.mkdir(parents=True, exist_ok=True)
     plan_path = out / "plan.json"
     digest = sweep.digest()
-    if plan_path.exists():
+    the_plan = None
+    if not plan_path.is_file():  # a new sweep: every run checked before anything is written
+        the_plan = plan(sweep)
+    if arch != "cpu":  # a GPU arch without its device is refused here, not in every worker
+        import tdem
+
+        tdem.init(arch)
+    try:
+        prepare_output_folder(out)
+    except OutputFolderError as exc:
+        raise dsl.ScenarioError(str(exc), file="--out") from None
+    if the_plan is None:
         the_plan = json.loads(plan_path.read_text())
         if the_plan.get("digest") != digest:
             raise SweepError(f"{out} holds the results of another sweep (or of an earlier version of "
@@ -173,8 +186,7 @@ def run(sweep_path, out, workers: int | None = None, scheduler: str | None = Non
                              "--out folder")
         _log(quiet, f"continuing {the_plan['sweep']} in {out}")
     else:
-        _log(quiet, f"planning {len(sweep.runs)} runs of {sweep.scenario_path}")
-        the_plan = plan(sweep)
+        _log(quiet, f"planned {len(sweep.runs)} runs of {sweep.scenario_path}")
         write_json_atomic(plan_path, the_plan)
     store = _Store(out)
     done = load_records(out)
@@ -188,17 +200,24 @@ def run(sweep_path, out, workers: int | None = None, scheduler: str | None = Non
     scenario = the_plan["scenario"]
     points = the_plan["points"]
     if batches:
-        if scheduler is None and workers == 0:
-            for b in batches:
-                _batch_task(scenario, b["items"], b["dt"], arch, points, str(out), b["batch_id"])
-                _log(quiet, f"batch {b['batch_id']} done")
-        else:
-            _run_dask(batches, scenario, arch, points, out, store, workers, scheduler, quiet)
+        from tdem.progress import Count
+
+        with Count(f"sweep {the_plan['sweep']}", len(pending), "run",
+                   enabled=False if quiet else None) as bar:
+            if scheduler is None and workers == 0:
+                for b in batches:
+                    _batch_task(scenario, b["items"], b["dt"], arch, points, str(out), b["batch_id"])
+                    bar.step(len(b["items"]))
+                    if bar.bar.disable:
+                        _log(quiet, f"batch {b['batch_id']} done")
+            else:
+                _run_dask(batches, scenario, arch, points, out, store, workers, scheduler, quiet, bar)
     return collect(out, csv=sweep.tree["outputs"]["csv"] if csv is None else csv,
                    plots=sweep.tree["outputs"]["plots"] if plots is None else plots)
 
 
-def _run_dask(batches, scenario, arch, points, out: Path, store: _Store, workers, scheduler, quiet):
+def _run_dask(batches, scenario, arch, points, out: Path, store: _Store, workers, scheduler, quiet,
+              bar=None):
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -217,13 +236,17 @@ def _run_dask(batches, scenario, arch, points, out: Path, store: _Store, workers
                                  pure=False) for b in batches]
         for fut in as_completed(futures):
             try:
-                for rec in fut.result():
+                recs = fut.result()
+                for rec in recs:
                     store.write(rec)
             except Exception as exc:  # noqa: BLE001 - a lost worker: those runs are redone on restart
                 _log(quiet, f"a batch failed in the cluster ({type(exc).__name__}: {exc}); its runs "
                             "stay pending for the next start")
                 continue
-            _log(quiet, f"batch {fut.key} done")
+            if bar is not None and not bar.bar.disable:
+                bar.step(len(recs))
+            else:
+                _log(quiet, f"batch {fut.key} done")
     finally:
         client.close()
         if cluster is not None:

@@ -85,6 +85,7 @@ def write_comparison_plots(with_df, without_df, folder: str | Path) -> list[Path
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for df, label in ((with_df, "with drapery"), (without_df, "without")):
         ro = np.sort(df[df["status"] == "ok"]["run_out"].to_numpy(dtype=float))
+        ro = ro[np.isfinite(ro)]  # blocks that left the model have no run-out
         if ro.size:
             ax.step(ro, 1.0 - np.arange(ro.size) / ro.size, where="post", label=label)
     ax.set_xlabel("run-out [m]")

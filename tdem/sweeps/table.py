@@ -44,8 +44,8 @@ def rows(record: dict, columns: list[str]) -> list[dict]:
         row = dict(head)
         row.update({"body": b["body"], "block": b.get("block") or "",
                     "mc_index": -1 if b.get("mc_index") is None else int(b["mc_index"]),
-                    "mass": b["mass"], "state": b["state"], "run_out": b["run_out"],
-                    "drop_height": b["drop_height"], "peak_speed": b["peak_speed"],
+                    "mass": b["mass"], "state": b["state"], "run_out": _num(b["run_out"]),
+                    "drop_height": _num(b["drop_height"]), "peak_speed": b["peak_speed"],
                     "peak_kinetic_energy": b["peak_kinetic_energy"], "impacts": b["impacts"],
                     "crossings": b.get("crossings", 0)})
         for name, key in (("release", "release_position"), ("final", "final_position"),
@@ -141,8 +141,12 @@ def hazard(df) -> dict:
                             "reached": int(reached.sum()),
                             "min_distance": _pct(ok[f"{p}.min_distance"].to_numpy() if n else [])}
     if n:
+        # blocks that left the model (no run-out: they end outside it) are counted, not measured
         ro = np.sort(ok["run_out"].to_numpy(dtype=np.float64))
-        out["run_out"] = {**_pct(ro), "std": float(ro.std()),
+        left = int(np.sum(~np.isfinite(ro)))
+        ro = ro[np.isfinite(ro)]
+        out["run_out"] = {**_pct(ro), "std": float(ro.std()) if ro.size else None,
+                          "left_domain": left,
                           "exceedance": {"distance": ro.tolist(),
                                          "probability": (1.0 - np.arange(ro.size) / ro.size).tolist()}}
         out["impact_zone"] = {f"final_{a}": _pct(ok[f"final_{a}"].to_numpy()) for a in "xy"}
