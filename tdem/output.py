@@ -11,12 +11,55 @@ from __future__ import annotations
 import json
 import math
 import os
+import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
 from tdem.rotation import rotational_energy
 from tdem.simulation import Sample
+
+class OutputFolderError(ValueError):
+    """An output folder (``--out``) that cannot hold the outputs: an existing file, a path that
+    cannot be created, a folder that is not writable. The message names the folder."""
+
+
+def _probe_writable(folder: Path) -> None:
+    """OSError unless a file can be created in ``folder`` (and it is removed again)."""
+    fd, name = tempfile.mkstemp(dir=folder, prefix=".tdem-", suffix=".probe")
+    os.close(fd)
+    os.unlink(name)
+
+
+def prepare_output_folder(path: str | os.PathLike) -> Path:
+    """Create the output folder ``path`` (and its parents) if missing and check that files can be
+    written in it; OutputFolderError otherwise. Call it once the input is known to be good, so a
+    refused run leaves no folder behind."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise OutputFolderError(f"'{out}' is an existing file, not a folder; give a folder (it is "
+                                "created if missing)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputFolderError(f"cannot create the output folder '{out}': "
+                                f"{exc.strerror or exc}") from None
+    try:
+        _probe_writable(out)
+    except OSError as exc:
+        raise OutputFolderError(f"the output folder '{out}' is not writable: "
+                                f"{exc.strerror or exc}") from None
+    return out
+
+
+def remove_stale(out: Path, written: list[str], names: tuple[str, ...]) -> None:
+    """Remove the outputs ``names`` an earlier run left in ``out`` that this run did not write
+    (a recording.rrd beside the outputs of a run without one), once this run's are complete."""
+    for name in names:
+        if name not in written:
+            (out / name).unlink(missing_ok=True)
+
 
 TRAJECTORY_COLUMNS = ["t", "body", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz"]
 
@@ -31,14 +74,21 @@ class TrajectoryWriter:
         self.bodies = list(range(len(body_names))) if bodies is None else list(bodies)
         self._fh = open(self.part, "w", newline="")
         self._fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+        self._flushed = time.monotonic()
+
+    ROW = "%.9g,%s," + ",".join(["%.9g"] * 9)
+    FLUSH_EVERY = 1.0  # [s] of wall time: the .part file follows the run without a flush per sample
 
     def on_sample(self, s: Sample) -> None:
-        lines = []
-        for b in self.bodies:
-            x, v, w = s.position[b], s.velocity[b], s.angular_velocity[b]
-            lines.append(f"{s.time:.9g},{self.names[b]}," + ",".join(f"{val:.9g}" for val in (*x, *v, *w)))
+        rows = np.column_stack([s.position[self.bodies], s.velocity[self.bodies],
+                                s.angular_velocity[self.bodies]]).tolist()
+        t = float(s.time)
+        lines = [self.ROW % (t, self.names[b], *row) for b, row in zip(self.bodies, rows)]
         self._fh.write("\n".join(lines) + "\n")
-        self._fh.flush()
+        now = time.monotonic()
+        if now - self._flushed > self.FLUSH_EVERY:
+            self._fh.flush()
+            self._flushed = now
 
     def close(self) -> None:
         if not self._fh.closed:
@@ -69,14 +119,18 @@ class BlockStatistics:
         return ke
 
     def on_sample(self, s: Sample) -> None:
-        if self.first is None:
+        first = self.first is None
+        if first:
             self.first = s
         self.last = s
-        speed = np.linalg.norm(s.velocity, axis=1)
-        better = speed > self.peak_speed
-        self.peak_speed = np.where(better, speed, self.peak_speed)
-        self.peak_speed_time = np.where(better, s.time, self.peak_speed_time)
-        self.peak_kinetic = np.maximum(self.peak_kinetic, self.kinetic_energy(s))
+        # A sample with the World's peaks (over every step, this sample's included) needs no own
+        # reckoning, but the first sample comes before any step.
+        if first or s.peak_speed is None:
+            speed = np.linalg.norm(s.velocity, axis=1)
+            better = speed > self.peak_speed
+            self.peak_speed = np.where(better, speed, self.peak_speed)
+            self.peak_speed_time = np.where(better, s.time, self.peak_speed_time)
+            self.peak_kinetic = np.maximum(self.peak_kinetic, self.kinetic_energy(s))
         if s.peak_speed is not None:  # the World's peaks over every step, between samples too
             better = s.peak_speed > self.peak_speed
             self.peak_speed = np.where(better, s.peak_speed, self.peak_speed)

@@ -12,9 +12,9 @@ import taichi as ti
 
 from tdem import backend
 from tdem.broadphase import Broadphase
-from tdem.contact_law import linear_contact
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
+from tdem.laws.base import Contact, ContactLaws, book, law_names, no_books
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
@@ -114,7 +114,8 @@ class World:
         self.gravity = ti.Vector.field(3, ti.f64, shape=())
         self.gravity[None] = model.gravity.tolist()
         self._bind_effects(effects)
-        self._snapshot = None  # packed sample read-back, made on first use
+        self._snapshot = Snapshot(self)  # packed sample read-back
+        self._no_sample = np.zeros(1)
         self._place_spheres()
         self._rebuild_lists()
 
@@ -240,30 +241,16 @@ class World:
             self.vertex_facets.from_numpy(topo.vertex_facets)
 
     def _allocate_laws(self, m: Model) -> None:
+        """The contact law units of the laws the Model uses (tdem.laws.base.ContactLaws); which
+        pairs of groups touch at all (law_active) is read by the broad phase."""
         G = max(m.group_count, 1)
-        self.law_active = ti.field(ti.i32, shape=(G, G))
-        self.law_kn = ti.field(ti.f64, shape=(G, G))
-        self.law_kt = ti.field(ti.f64, shape=(G, G))
-        self.law_mu = ti.field(ti.f64, shape=(G, G))
-        self.law_zeta = ti.field(ti.f64, shape=(G, G))
+        self.laws = ContactLaws(m)
+        self.law_active = self.laws.active
         self.group_local_damping = ti.field(ti.f64, shape=G)
         self._load_laws(m)
 
     def _load_laws(self, m: Model) -> None:
-        G = max(m.group_count, 1)
-        arrays = {k: np.zeros((G, G)) for k in ("active", "kn", "kt", "mu", "zeta")}
-        for (a, b), law in m.contact_laws.items():
-            for i, j in ((a, b), (b, a)):
-                arrays["active"][i, j] = 1
-                arrays["kn"][i, j] = law.normal_stiffness
-                arrays["kt"][i, j] = law.tangential_stiffness
-                arrays["mu"][i, j] = law.friction_coefficient
-                arrays["zeta"][i, j] = law.damping_ratio
-        self.law_active.from_numpy(arrays["active"].astype(np.int32))
-        self.law_kn.from_numpy(arrays["kn"])
-        self.law_kt.from_numpy(arrays["kt"])
-        self.law_mu.from_numpy(arrays["mu"])
-        self.law_zeta.from_numpy(arrays["zeta"])
+        self.laws.load(m)
         if m.group_count:
             self.group_local_damping.from_numpy(m.group_local_damping)
 
@@ -333,13 +320,8 @@ class World:
         wb = self.body_angvel[b]
         mb = self.body_mass[b]
         dt = self.dt_field[None]
-        force = vec3(0.0, 0.0, 0.0)
-        torque = vec3(0.0, 0.0, 0.0)
-        elastic = 0.0
-        friction_work = 0.0
-        damping_work = 0.0
+        books = no_books()
         effect_work = 0.0
-        worst = 0.0
         n_new = 0
         # Sphere pairs: the lower-numbered sphere computes the pair once and stores the force in
         # its neighbour slot; the partner gathers it in _gather_pair_forces (no atomics).
@@ -368,18 +350,13 @@ class World:
                     elif self.body_fixed[b] == 1:
                         m_eff = mj
                     spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
-                    f, ft, e_el, w_f, w_d = linear_contact(
-                        overlap, normal, vi - vj, spin, self.grid.neighbour_shear[i, k],
-                        self.law_kn[gi, gj], self.law_kt[gi, gj], self.law_mu[gi, gj],
-                        self.law_zeta[gi, gj], m_eff, dt)
+                    contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vj, spin=spin,
+                                      shear=self.grid.neighbour_shear[i, k], effective_mass=m_eff,
+                                      effective_radius=ri * rj / (ri + rj))
+                    f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
                     pair_force = f
                     shear = ft
-                    force += f
-                    torque += (cp - cb).cross(f)
-                    elastic += e_el
-                    friction_work += w_f
-                    damping_work += w_d
-                    worst = ti.max(worst, overlap / ti.min(ri, rj))
+                    books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
                     pairs += 1
                 self.grid.neighbour_shear[i, k] = shear
                 self.pair_force[i, k] = pair_force
@@ -431,39 +408,34 @@ class World:
             o = self.contact_history[i, s]
             if o >= 0:
                 ft_old = self.contact_shear[old, i, o]
-            zeta = self.law_zeta[gi, gf]
+            zeta = self.laws.damping_ratio(gi, gf)
             if ti.static(len(self._damping_effects) > 0):
                 for e in ti.static(self._damping_effects):
                     if e.active[None] == 1:
                         zeta = e.contact_damping(i, b, normal, vb, zeta)
-            f, ft, e_el, w_f, w_d = linear_contact(
-                overlap, normal, vi, spin, ft_old, self.law_kn[gi, gf], self.law_kt[gi, gf],
-                self.law_mu[gi, gf], zeta, mb, dt)
+            contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi, spin=spin, shear=ft_old,
+                              effective_mass=mb, effective_radius=ri)  # a facet is flat
+            f, ft, e_el, w_f, w_d = self.laws.force(gi, gf, contact, zeta, dt)
             self.contact_shear[new, i, s] = ft
-            force += f
-            torque += (cp - cb).cross(f)
+            books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ri)
             if ti.static(len(self._torque_effects) > 0):
                 fn = -f.dot(normal)
                 for e in ti.static(self._torque_effects):
                     if e.active[None] == 1:
                         extra = e.contact_torque(i, b, normal, fn, ri, dt)
-                        torque += extra
+                        books.torque += extra
                         effect_work -= extra.dot(wb) * dt
-            elastic += e_el
-            friction_work += w_f
-            damping_work += w_d
-            worst = ti.max(worst, overlap / ri)
         self.contact_slots[new, i] = n_new
         self.contact_facet_count[i] = n_new
         self.pair_contact_count[i] = pairs
-        self.sphere_force[i] = force
-        self.sphere_torque[i] = torque
-        self.sphere_elastic[i] = elastic
-        self.sphere_friction_work[i] += friction_work
-        self.sphere_damping_work[i] += damping_work
+        self.sphere_force[i] = books.force
+        self.sphere_torque[i] = books.torque
+        self.sphere_elastic[i] = books.elastic
+        self.sphere_friction_work[i] += books.friction_work
+        self.sphere_damping_work[i] += books.damping_work
         if ti.static(len(self._torque_effects) > 0):
             self.sphere_effect_work[i] += effect_work
-        ti.atomic_max(self.max_overlap_ratio[None], worst)
+        ti.atomic_max(self.max_overlap_ratio[None], books.worst)
 
     @ti.func
     def _gather_pair_forces(self, i):
@@ -592,13 +564,16 @@ class World:
         return flags + 2 * self.nonfinite[None]
 
     @ti.kernel
-    def _steps(self, n: ti.i32, parity: ti.i32, step: ti.i64, relist_first: ti.i32) -> ti.i32:
-        """Up to n steps in one launch (serial worlds), from step index ``step`` at history parity
-        ``parity``, the Verlet lists rebuilt here whenever a sphere moved more than half the skin
-        (and first, with relist_first = 1). Stops after a step that left a body's state
-        non-finite. Returns the number of steps done."""
+    def _steps(self, n: ti.i32, step: ti.i64, mode: ti.i32,
+               sample: ti.types.ndarray(dtype=ti.f64, ndim=1)) -> ti.i32:
+        """Up to n steps in one launch (serial worlds) from step index ``step``. mode: the history
+        parity (bit 0), rebuild the Verlet lists first (bit 1), pack the sample into ``sample`` at
+        the end (bit 2, see Snapshot). The lists are rebuilt here whenever a sphere moved more
+        than half the skin. Stops after a step that left a body's state non-finite. Returns the
+        number of steps done (few scalar arguments: each costs microseconds of launch)."""
+        parity = mode & 1
+        relist = (mode >> 1) & 1
         # one call site each for the step and the rebuild: each is inlined once (compile time)
-        relist = relist_first
         done = 0
         self.nonfinite[None] = 0
         ti.loop_config(serialize=True)
@@ -610,6 +585,8 @@ class World:
                 old = (parity + k) % 2
                 relist = self._advance(old, 1 - old, step + k)
                 done += 1
+        if (mode >> 2) & 1 == 1:
+            self._snapshot.pack(sample)
         return done
 
     @ti.func
@@ -663,36 +640,55 @@ class World:
     # ---------------------------------------------------------------- public API
     def step(self, n: int = 1) -> int:
         """Advance n time steps; returns the number done, which is n unless a body's state became
-        non-finite (the run blew up: ``nonfinite`` is then set and stepping stops there).
+        non-finite (the run blew up: ``blew_up`` is then set and stepping stops there).
 
         Serial worlds run up to MAX_STEPS_PER_LAUNCH steps in one kernel launch, the Verlet lists
         rebuilt on the device; parallel ones launch once per step. Both give the same state bit
         for bit."""
-        n = int(n)
+        return self._advance_host(int(n), None)[0]
+
+    def step_and_snapshot(self, n: int) -> tuple[int, dict]:
+        """step(n), then take_snapshot(); a serial World packs the sample at the end of its last
+        stepping launch (one launch per output interval)."""
+        d = self.__dict__  # attribute reads on a data-oriented class cost a microsecond each
+        snapshot = d["_snapshot"]
+        snapshot.set_anchors(d["anchor_bodies"])
+        out = snapshot.buffer() if d["serial"] else None
+        done, packed = self._advance_host(int(n), out)
+        return done, snapshot.unpack(out) if packed else self.take_snapshot()
+
+    def _advance_host(self, n: int, sample) -> tuple[int, bool]:
+        """Steps done, and whether the last launch packed ``sample`` (serial worlds)."""
+        d = self.__dict__
         done = 0
+        packed = False
+        serial = d["serial"]
+        steps = self._steps if serial else None
         while done < n:
-            if self.serial:
+            if serial:
                 chunk = min(n - done, MAX_STEPS_PER_LAUNCH)
-                did = int(self._steps(chunk, self._parity, self.step_count, 0))
+                packed = sample is not None and done + chunk >= n
+                did = int(steps(chunk, d["step_count"], d["_parity"] + 4 * packed,
+                                sample if packed else d["_no_sample"]))
                 blew_up = did < chunk
             else:
-                old = self._parity
-                flags = int(self._step(old, 1 - old, self.step_count))
+                old = d["_parity"]
+                flags = int(self._step(old, 1 - old, d["step_count"]))
                 if flags & 1:
                     self._rebuild_lists()
                 did, blew_up = 1, bool(flags & 2)
             done += did
-            self.step_count += did
-            self._parity = (self._parity + did) % 2
-            self.time = self.step_count * self.dt
+            d["step_count"] += did
+            d["_parity"] = (d["_parity"] + did) % 2
+            d["time"] = d["step_count"] * d["dt"]
             if blew_up:
-                self.blew_up = True
+                d["blew_up"] = True
                 break
-        return done
+        return done, packed
 
     def _rebuild_lists(self) -> None:
         if self.serial:  # the stepping kernel holds the rebuild (no second kernel to compile)
-            self._steps(0, self._parity, self.step_count, 1)
+            self._steps(0, self.step_count, self._parity + 2, self._no_sample)
             return
         self.grid.rebuild()
         if self.has_wire_contacts:
@@ -720,8 +716,6 @@ class World:
     def take_snapshot(self) -> dict:
         """Everything a run samples, in one kernel launch (see tdem.snapshot.Snapshot.take); resets
         the largest overlap ratio, like max_overlap_ratio_since_check."""
-        if self._snapshot is None or not np.array_equal(self._snapshot.anchors, self.anchor_bodies):
-            self._snapshot = Snapshot(self)
         return self._snapshot.take()
 
     def body_state(self) -> dict[str, np.ndarray]:
@@ -792,6 +786,8 @@ class World:
                      "curve_strain", "curve_force", "curve_points"):
             if not np.array_equal(getattr(a, name), getattr(b, name)):
                 return f"{name} differ"
+        if law_names(a) != law_names(b):
+            return f"the contact laws used differ ({law_names(b)} != {law_names(a)}: each law is compiled in)"
         if a.wire_count and a.wire_contact != b.wire_contact:
             return "block-wire contact is on in one and off in the other"
         if self.has_wire_contacts:
@@ -918,10 +914,11 @@ class World:
         """The energy dict from the 8 sums of energy_sums (see energy)."""
         tr, rot, pot, el, fw, dw, pw, ew = (float(v) for v in terms)
         kin = tr + rot
+        has_effects = self.__dict__["has_effects"]
         out = dict(kinetic=kin, translational=tr, rotational=rot, potential=pot, elastic=el,
                    friction_work=fw, damping_work=dw, plastic_work=pw,
                    total=kin + pot + el + fw + dw + pw)
-        if self.has_effects:  # work against the effects (drag, rolling resistance, body force)
+        if has_effects:  # work against the effects (drag, rolling resistance, body force)
             out["effect_work"] = ew
             out["total"] += ew
         return out
