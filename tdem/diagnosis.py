@@ -285,7 +285,32 @@ def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | N
     best = to_u(best_v)
     i = us.index(min(us, key=lambda u: abs(u - best)))
     a, b = us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
-    # the null winning the scan means the data do not ask for the knob: no local search
+    if best_v == knob.null and 0 < i < len(us) - 1:
+        # the null won the scan: one run at the vertex of the parabola through it and its
+        # neighbours decides whether the data ask for the knob at all (the local search follows
+        # only if that run improves on the null)
+        uu = np.array(us[i - 1:i + 2])
+        c = np.polyfit(uu - uu[1], [f(u) for u in uu], 2)
+        if c[0] > 0:
+            vertex = uu[1] - c[1] / (2 * c[0])
+            if a < vertex < b and f(vertex) < f(uu[1]):
+                best_v = min(evals, key=lambda v: evals[v].sse.sum())
+                best = to_u(best_v)
+                us = sorted(to_u(v) for v in evals)
+                i = us.index(min(us, key=lambda u: abs(u - best)))
+                a, b = us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
+    elif best_v == knob.null and len(us) > 1:
+        # the null won at an end of the range: look closer to it (a quarter, a sixteenth of the way
+        # to its neighbour) before deciding the data do not ask for the knob
+        nb = us[1] if i == 0 else us[-2]
+        for k in (4.0, 16.0):
+            if f(best + (nb - best) / k) < f(best):
+                break
+        best_v = min(evals, key=lambda v: evals[v].sse.sum())
+        best = to_u(best_v)
+        us = sorted(to_u(v) for v in evals)
+        i = us.index(min(us, key=lambda u: abs(u - best)))
+        a, b = us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
     if b > a and max_evaluations > 0 and best_v != knob.null:
         minimize_scalar(f, bounds=(a, b), method="bounded",
                         options={"xatol": 1e-2 * (b - a), "maxiter": max_evaluations})
