@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 
 class _Timed:
-    """Wraps tdem.cli.RecordingObserver, adding up the wall time spent in it."""
+    """Wraps tdem.app.cli.RecordingObserver, adding up the wall time spent in it."""
 
     spent = 0.0
 
@@ -59,7 +59,8 @@ class _Timed:
 
 
 def bench_scenario(scenario: str, overrides: list[str], repeat: int) -> None:
-    from tdem import cli
+    from tdem.app import cli
+    import viz.observer
 
     cli.RecordingObserver = _Timed(cli.RecordingObserver)
     tmp = Path(tempfile.mkdtemp(prefix="bench_recording_"))

@@ -8,7 +8,7 @@ Every release is drawn along the crest (y uniform in [-8, 8] m, push-off speed u
 [0.5, 2] m/s, Latin hypercube); the scenario is otherwise unchanged. Wall time includes planning,
 world compilation and writing the results; runs per hour = runs / wall time * 3600. Every batch
 size runs all --runs releases in one fresh process of its own, so a process compiles a world once
-and then reuses it (tdem.sweeps.runner.world_for); --no-reuse builds a new world per batch, as
+and then reuses it (tdem.app.sweeps.runner.world_for); --no-reuse builds a new world per batch, as
 before worlds were reused. The checkout this file belongs to is the one measured.
 """
 
@@ -82,7 +82,7 @@ def main() -> int:
     n = args.per_process
     t0 = time.perf_counter()
     for r in sw.runs[:n]:
-        cmd = [sys.executable, "-m", "tdem.cli", "run", str(SCENARIO), "--out", str(tmp / "proc" / r.run_id),
+        cmd = [sys.executable, "-m", "tdem.app.cli", "run", str(SCENARIO), "--out", str(tmp / "proc" / r.run_id),
                "--no-recording"] + sum((["--set", o] for o in r.overrides), [])
         subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                        env=dict(os.environ))
@@ -111,7 +111,7 @@ def _one_batch_size(f: Path, args) -> int:
     b, out = args.one.split(" ", 1)
     t0 = time.perf_counter()
     import tdem
-    from tdem.sweeps import runner
+    from tdem.app.sweeps import runner
 
     if args.no_reuse:
         runner.KEEP_WORLDS = 0

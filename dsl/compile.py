@@ -16,6 +16,7 @@ from tdem.stopping import StopRule
 from tdem.surface import closest_distance, surface_above, surface_below
 
 from .builder import ModelBuilder
+from .effects import effect_specs
 from .errors import ScenarioError
 from .geometry import clumps
 from .geometry.fill import mesh_block
@@ -55,6 +56,16 @@ class CompiledScenario:
     drapery: dict | None = None
     """The drapery, when there is one: node bodies, anchor bodies, wire indices, link kinds,
     rupture force per wire [N], total mass [kg], install settings."""
+    effects: list[dict] = field(default_factory=list)
+    """The ``effects:`` section as specs (dsl.effect_specs): {name, params, file, key}."""
+    scenario: Scenario | None = field(default=None, repr=False, compare=False)
+    """The Scenario it was compiled from (for errors located at its keys)."""
+
+    def error(self, path: tuple, message: str) -> ScenarioError:
+        """A ScenarioError at the scenario key ``path`` (file and line), or naming the file."""
+        if self.scenario is not None:
+            return self.scenario.error(path, message)
+        return ScenarioError(message, file=self.source)
 
 
 @contextlib.contextmanager
@@ -177,7 +188,7 @@ def compile(scenario: Scenario) -> CompiledScenario:  # noqa: A001 - the public 
         safety=float(step["safety"]) if "safety" in step else None,
         output_every=float(t["output"]["every"]), effective=effective, source=scenario.file,
         block_names=[bd["name"] for bd in bodies], bodies=bodies, gauges=gauges, stop=stop,
-        drapery=drapery)
+        drapery=drapery, effects=effect_specs(scenario), scenario=scenario)
 
 
 def drapery_spec(scenario: Scenario):

@@ -4,7 +4,7 @@ A spec is a dict ``{name, params, file, key}``: the built-in effect name (or, fo
 name it registers, possibly None until loaded), its parameter values, the plugin file (absolute
 path, None for built-ins) and the scenario key path, for error messages. Built-in parameters are
 checked here against :mod:`tdem.effects.params`; a plugin's are checked when it is loaded
-(``tdem.cli``), against the bounds the plugin declares.
+(``tdem.app.cli``), against the bounds the plugin declares.
 """
 
 from __future__ import annotations

@@ -19,8 +19,8 @@ def __getattr__(name):
         from tdem.backend import init
 
         return init
-    if name == "sweep":  # tdem.sweep(path, out, ...) -> results table (tdem.sweeps.run)
-        from tdem.sweeps import run
+    if name == "sweep":  # tdem.sweep(path, out, ...) -> results table (tdem.app.sweeps.run)
+        from tdem.app.sweeps import run
 
         return run
     raise AttributeError(f"module 'tdem' has no attribute {name!r}")

@@ -1,3 +1,3 @@
-from tdem.cli import main
+from tdem.app.cli import main
 
 raise SystemExit(main())

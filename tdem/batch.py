@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from tdem.model import Model
+from tdem.model import Model, fields_with, first_difference
 
 
 def same_world(a: Model, b: Model) -> bool:
-    """Whether two Models share the static world (facets, groups, laws, gravity)."""
-    return (a.group_names == b.group_names and a.contact_laws == b.contact_laws
-            and np.array_equal(a.group_local_damping, b.group_local_damping)
-            and np.array_equal(a.vertices, b.vertices) and np.array_equal(a.facets, b.facets)
-            and np.array_equal(a.facet_group, b.facet_group) and np.array_equal(a.gravity, b.gravity))
+    """Whether two Models share the static world: every field that does not belong to single
+    bodies or spheres (slope, groups, contact laws, damping, gravity, wires; tdem.model roles)."""
+    return first_difference(a, b, SHARED) is None
+
+
+SHARED = fields_with("layout", "geometry", "parameter", exclude_per=("body", "sphere"))
+"""The Model fields runs put in one world must have in common."""
 
 
 def merge_models(models: list[Model], prefixes: list[str] | None = None) -> tuple[Model, list[np.ndarray]]:

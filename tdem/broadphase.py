@@ -212,6 +212,14 @@ class Broadphase:
         self.max_displacement[None] = 0.0
         return flag
 
+    def state_fields(self) -> dict:
+        """The lists and the sphere-pair springs kept in them (tdem.state): what a step changes."""
+        return {n: getattr(self, n) for n in (
+            "cell_count", "cell_start", "cell_fill", "sorted_sphere", "sphere_cell", "sphere_hash",
+            "reference_pos", "neighbour", "neighbour_count", "neighbour_shear", "neighbour_mirror",
+            "previous_neighbour", "previous_shear", "previous_count", "facet_neighbour",
+            "facet_neighbour_count", "max_displacement", "overflow", "rebuild_count")}
+
     def stats(self) -> dict[str, float]:
         S = self.n_spheres
         return {

@@ -53,6 +53,11 @@ class ImpactLog:
             else:
                 ti.atomic_add(self.lost[None], 1)
 
+    def state_fields(self) -> dict:
+        """Open contacts and the impacts logged and not yet drained (tdem.state)."""
+        return {n: getattr(self, n) for n in ("in_contact", "start_time", "start_position", "incoming_velocity",
+                                              "incoming_angular_velocity", "count", "lost", "record")}
+
     def drain(self) -> np.ndarray:
         """Finished impacts since the last drain, (N, len(IMPACT_COLUMNS)), sorted by end time."""
         n = int(self.count[None])

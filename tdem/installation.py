@@ -19,10 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from tdem.model import fields_with
 from tdem.rotation import quat_to_matrix
 from tdem.wire_contacts import wire_contact_clients, wire_half_reach
 
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 
 
 @dataclass
@@ -63,29 +64,40 @@ def _blocks_near_mesh(model, nodes: np.ndarray, margin: float = 0.5) -> np.ndarr
 
 
 def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float, dt: float,
-                     damping: float = 0.0) -> str:
-    """Hash of what the settled mesh depends on (not the blocks)."""
+                     damping: float = 0.0, effects=()) -> str:
+    """Hash of everything the settled mesh depends on: the world's own Model fields (slope, groups,
+    laws, damping, gravity, wires; every role but the release state, tdem.model roles), every field
+    of the mesh's node bodies and spheres, the blocks it may rest on, the effects acting while it
+    settles (the classes and parameters of those switched on) and the settling settings."""
     h = hashlib.sha256()
     h.update(f"v{CACHE_VERSION} thr={threshold!r} tmax={max_time!r} dt={dt!r} damp={damping!r}".encode())
-    for arr in (model.vertices, model.facets, model.facet_group, model.wire_nodes, model.wire_rest_length,
-                model.wire_curve, model.wire_stiffness_factor, model.curve_strain, model.curve_force,
-                model.curve_points, model.gravity, model.group_local_damping, nodes,
-                model.body_position[nodes], model.body_mass[nodes], model.body_fixed[nodes],
-                model.body_group[nodes], model.sphere_radius[model.body_sphere_start[nodes]]):
-        a = np.ascontiguousarray(arr)
-        h.update(str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
+
+    def add(name, value):
+        if isinstance(value, np.ndarray):
+            a = np.ascontiguousarray(value)
+            h.update(name.encode() + str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
+        else:
+            h.update(f"{name}={value!r}".encode())
+
+    for name in fields_with("layout", "geometry", "parameter", exclude_per=("body", "sphere")):
+        value = getattr(model, name)
+        add(name, sorted(value.items()) if isinstance(value, dict) else value)
+    spheres = model.body_sphere_start[nodes]
+    for name in fields_with("geometry", "parameter", "initial", per=("body",)):
+        add(name, getattr(model, name)[nodes])
+    for name in fields_with("geometry", per=("sphere",)):
+        add(name, getattr(model, name)[spheres])
     clients = _blocks_near_mesh(model, nodes)
     if len(clients):  # the mesh may come to rest on a block held under it
         bodies = np.unique(model.sphere_body[clients])
         for arr in (model.body_position[bodies], model.body_orientation[bodies], model.sphere_offset[clients],
                     model.sphere_radius[clients]):
-            a = np.ascontiguousarray(arr)
-            h.update(str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
-    h.update(f"wire_contact={bool(model.wire_contact)}".encode())
-    for pair in sorted(model.contact_laws):
-        law = model.contact_laws[pair]
-        h.update(repr((pair, law.normal_stiffness, law.tangential_stiffness, law.friction_coefficient,
-                       law.damping_ratio)).encode())
+            add("near", arr)
+    for e in effects:  # an effect switched off does nothing to the mesh
+        if not e.enabled:
+            continue
+        add(f"effect {type(e).__module__}.{type(e).__qualname__}",
+            (e.enabled, sorted((k, v) for k, v in e.values.items())))
     return h.hexdigest()[:24]
 
 
@@ -96,7 +108,7 @@ def _mesh_kinetic_energy(world, nodes: np.ndarray) -> float:
 
 def _save(path: Path, world, nodes: np.ndarray) -> None:
     spheres = world.model.body_sphere_start[nodes]
-    p = world._parity
+    p = world.parity
     part = path.with_name(path.name + ".part.npz")
     np.savez(part, position=world.body_pos.to_numpy()[nodes],
              plastic_strain=world.wires.plastic_strain.to_numpy(), broken=world.wires.broken.to_numpy(),
@@ -122,7 +134,7 @@ def _load(path: Path, world, nodes: np.ndarray) -> None:
     world.wires.broken.from_numpy(data["broken"])
     world.wires.peak_tension.from_numpy(data["peak"])
     spheres = world.model.body_sphere_start[nodes]
-    p = world._parity
+    p = world.parity
     for field, name in ((world.contact_slots, "slots"), (world.contact_key, "keys"), (world.contact_shear, "shear")):
         arr = field.to_numpy()
         arr[p, spheres] = data[name]
@@ -157,7 +169,9 @@ def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float
     if use_cache:
         folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
         folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{installation_key(world.model, nodes, kinetic_threshold, max_time, world.dt, settling_damping)}.npz"
+        key = installation_key(world.model, nodes, kinetic_threshold, max_time, world.dt, settling_damping,
+                               world.effects)
+        path = folder / f"{key}.npz"
     damping = world.group_local_damping.to_numpy()
     world.group_local_damping.from_numpy(np.maximum(damping, settling_damping))
     if path is not None and path.exists():
@@ -199,7 +213,7 @@ def install(world, nodes: np.ndarray, hold: np.ndarray, kinetic_threshold: float
 
 class Reinstaller:
     """The drapery installation for repeated trials on one World (``after_reset`` of
-    tdem.comparison.Trials): World.reset() puts the mesh back where it was built, so every trial
+    tdem.app.comparison.Trials): World.reset() puts the mesh back where it was built, so every trial
     loads the settled mesh again. The first call installs as `tdem run` does (from the scenario's
     cache or by settling) and keeps the installed mesh in a private cache; every call then loads
     it from there, so all trials start from the same state as a run from the cache does. A trial
@@ -229,7 +243,8 @@ class Reinstaller:
         self.calls += 1
         if self.first is None:
             self.first = self._install(world, use_cache=self.use_cache)
-            key = installation_key(world.model, self.nodes, self.kinetic_threshold, self.max_time, world.dt)
+            key = installation_key(world.model, self.nodes, self.kinetic_threshold, self.max_time, world.dt,
+                                   effects=world.effects)
             _save(self.cache_dir / f"{key}.npz", world, self.nodes)
             world.reset()
         return self._install(world, use_cache=True, cache_dir=self.cache_dir)

@@ -220,3 +220,75 @@ class Model:
                 raise ValueError(f"contact law {(a, b)} has non-physical parameters")
             if not 0.0 <= law.damping_ratio < 1.0:
                 raise ValueError(f"contact law {(a, b)} damping ratio must be in [0, 1)")
+
+
+# ------------------------------------------------------------------------------ field roles
+FIELD_ROLES: dict[str, tuple[str, str]] = {
+    # name: (role, what it is indexed by)
+    "group_names": ("layout", "group"),
+    "group_local_damping": ("parameter", "group"),
+    "contact_laws": ("parameter", "group"),
+    "body_names": ("label", "body"),
+    "body_mass": ("parameter", "body"),
+    "body_principal_inertia": ("parameter", "body"),
+    "body_position": ("initial", "body"),
+    "body_orientation": ("initial", "body"),
+    "body_velocity": ("initial", "body"),
+    "body_angular_velocity": ("initial", "body"),
+    "body_group": ("geometry", "body"),
+    "body_fixed": ("geometry", "body"),
+    "body_sphere_start": ("geometry", "body"),
+    "body_sphere_count": ("geometry", "body"),
+    "sphere_body": ("geometry", "sphere"),
+    "sphere_offset": ("geometry", "sphere"),
+    "sphere_radius": ("geometry", "sphere"),
+    "vertices": ("layout", "vertex"),
+    "facets": ("layout", "facet"),
+    "facet_group": ("layout", "facet"),
+    "gravity": ("parameter", "global"),
+    "wire_nodes": ("layout", "wire"),
+    "wire_rest_length": ("geometry", "wire"),
+    "wire_curve": ("layout", "wire"),
+    "wire_stiffness_factor": ("layout", "wire"),
+    "curve_strain": ("layout", "curve"),
+    "curve_force": ("layout", "curve"),
+    "curve_points": ("layout", "curve"),
+    "wire_contact": ("layout", "global"),
+}
+"""The role of every Model field, from which everything that asks "can this World run that
+Model?" is derived:
+
+- ``layout``: built into the World's fields and kernels once (the slope, the wire graph and its
+  curves): a World runs only Models equal in these (World.layout_mismatch);
+- ``geometry``: what the bodies are made of and which are held (reloaded by World.reset, but a
+  trial that changes them is another experiment: tdem.reparam refuses it);
+- ``parameter``: materials, contact laws, damping, gravity (trials change them freely);
+- ``initial``: the release state (poses and velocities), the start of every run;
+- ``label``: names, for output only.
+
+The second entry says what a field is indexed by: ``body``/``sphere`` fields belong to single
+bodies (runs batched in one world differ in them, tdem.batch), the others are the world's own."""
+
+ROLES = ("layout", "geometry", "parameter", "initial", "label")
+
+
+def fields_with(*roles: str, per: tuple[str, ...] | None = None, exclude_per: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """Names of the Model fields having one of ``roles`` (all roles when none), indexed by one of
+    ``per`` (any when None) and by none of ``exclude_per``, in declaration order."""
+    for r in roles:
+        if r not in ROLES:
+            raise ValueError(f"unknown field role {r!r}; roles: {ROLES}")
+    return tuple(n for n, (role, index) in FIELD_ROLES.items()
+                 if (not roles or role in roles) and (per is None or index in per) and index not in exclude_per)
+
+
+def first_difference(a: Model, b: Model, names) -> str | None:
+    """The first of the Model fields ``names`` in which a and b differ (None: equal in all)."""
+    for name in names:
+        x, y = getattr(a, name), getattr(b, name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if np.shape(x) != np.shape(y) or not np.array_equal(x, y):
+                return name
+        elif x != y:
+            return name
+    return None

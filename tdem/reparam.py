@@ -12,31 +12,23 @@ from __future__ import annotations
 
 import numpy as np
 
+from tdem.model import fields_with, first_difference
 from tdem.timestep import critical_timestep
 from tdem.wires import node_wire_stiffness
 
-# arrays that fix the World's geometry and topology (sizes, neighbour search, wires)
-GEOMETRY = ("vertices", "facets", "facet_group", "body_group", "body_sphere_start", "body_sphere_count",
-            "sphere_body", "sphere_offset", "sphere_radius", "wire_nodes", "wire_rest_length",
-            "wire_curve", "wire_stiffness_factor", "curve_strain", "curve_force", "curve_points")
-# arrays copied into fields once, refreshed here
-PARAMETERS = ("body_mass", "body_principal_inertia", "group_local_damping", "gravity")
+# what a trial may not change: the World's layout and what its bodies are made of (tdem.model roles)
+GEOMETRY = fields_with("layout", "geometry")
 
 
 def geometry_difference(a, b) -> str | None:
     """The first geometry array in which Models a and b differ (None: same geometry)."""
-    if a.group_names != b.group_names or a.body_count != b.body_count:
+    if a.body_count != b.body_count:
         return "the bodies or groups"
-    for name in GEOMETRY:
-        x, y = getattr(a, name, None), getattr(b, name, None)
-        if x is None and y is None:
-            continue
-        if x is None or y is None or np.shape(x) != np.shape(y) or not np.array_equal(x, y):
-            return name
+    what = first_difference(a, b, GEOMETRY)
+    if what is not None:
+        return {"group_names": "the bodies or groups", "body_fixed": "which bodies are fixed"}.get(what, what)
     if sorted(a.contact_laws) != sorted(b.contact_laws):
         return "the set of contact pairs"
-    if not np.array_equal(a.body_fixed, b.body_fixed):
-        return "which bodies are fixed"
     return None
 
 

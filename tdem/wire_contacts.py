@@ -361,6 +361,14 @@ class WireContacts:
             arr[parity] = data[name]
             field.from_numpy(arr)
 
+    def state_fields(self) -> dict:
+        """Block-wire contacts (tdem.state): candidate lists, keys and springs of both step parities."""
+        if not self.active:
+            return {}
+        return {n: getattr(self, n) for n in (
+            "candidate", "candidate_count", "key", "shear", "slots", "history", "force", "lever",
+            "reverse_start", "reverse_fill", "reverse_entry", "overflow")}
+
     def clear(self) -> None:
         """No contacts, no springs (a fresh World's state)."""
         self.key.fill(-1)

@@ -173,6 +173,13 @@ class Wires:
             f += self.node_wire_sign[s] * self.tension[w] * self.direction[w]
         return f
 
+    def state_fields(self) -> dict:
+        """What loading does to the wires (tdem.state): plastic strains, broken flags, tensions,
+        energies, peaks and the ruptures not yet drained. Rest lengths are Model parameters."""
+        return {n: getattr(self, n) for n in (
+            "plastic_strain", "broken", "tension", "strain", "direction", "elastic_energy", "plastic_work",
+            "peak_tension", "rupture_count", "rupture_record")}
+
     def drain_ruptures(self) -> np.ndarray:
         """Ruptures since the last drain, rows as RUPTURE_COLUMNS, sorted by time then wire."""
         n = int(self.rupture_count[None])

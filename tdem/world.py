@@ -16,12 +16,18 @@ from tdem.contact_law import linear_contact
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
-from tdem.model import Model
+from tdem.model import Model, fields_with, first_difference
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.timestep import CriticalStep, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
 from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_reach
 from tdem.wires import Wires, node_wire_stiffness
+
+
+LAYOUT = fields_with("layout")
+"""Model fields built into a World once (tdem.model roles): it runs only Models equal in them."""
+BODY_GEOMETRY = fields_with("geometry", per=("body", "sphere"))
+"""What effects take from the bodies when they bind (bounding radii): equal for a World with effects."""
 
 
 class CapacityError(RuntimeError):
@@ -666,12 +672,11 @@ class World:
         if a.sphere_count and (a.sphere_radius.min() != b.sphere_radius.min()
                                or a.sphere_radius.max() != b.sphere_radius.max()):
             return "smallest or largest sphere radius differs (Verlet skin and grid cell are compiled in)"
-        for name in ("vertices", "facets", "facet_group", "wire_nodes", "wire_curve", "wire_stiffness_factor",
-                     "curve_strain", "curve_force", "curve_points"):
-            if not np.array_equal(getattr(a, name), getattr(b, name)):
-                return f"{name} differ"
-        if a.wire_count and a.wire_contact != b.wire_contact:
+        what = first_difference(a, b, LAYOUT)
+        if what == "wire_contact" and a.wire_count:
             return "block-wire contact is on in one and off in the other"
+        if what is not None and what != "wire_contact":
+            return f"{what} differ"
         if self.has_wire_contacts:
             wc = self.wire_contacts
             clients = wire_contact_clients(b)
@@ -682,9 +687,7 @@ class World:
                     or b.sphere_radius[clients].max() != wc.client_radius_max
                     or not np.array_equal(b.sphere_radius[nodes], a.sphere_radius[nodes])):
                 return "wire lengths or node or block radii differ (the wire-contact reach is compiled in)"
-        if self.effects and any(not np.array_equal(getattr(a, n), getattr(b, n)) for n in
-                                ("body_sphere_start", "body_sphere_count", "sphere_body", "sphere_offset",
-                                 "sphere_radius", "body_group")):
+        if self.effects and first_difference(a, b, BODY_GEOMETRY) is not None:
             return "a World with effects resets only to Models with the same spheres (effects hold per-body data)"
         return None
 
@@ -724,32 +727,61 @@ class World:
         self.time = 0.0
         self.step_count = 0
         self._parity = 0
-        state = [self.body_pos, self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
-                 self.body_damping_work, self.body_load, self.body_fixed,
-                 self.sphere_pos, self.sphere_force, self.sphere_torque, self.sphere_elastic,
-                 self.sphere_friction_work, self.sphere_damping_work, self.contact_slots, self.contact_key,
-                 self.contact_shear, self.contact_facet_count, self.pair_contact_count, self.contact_facet,
-                 self.contact_history, self.pair_force, self.pair_point, self.max_overlap_ratio,
-                 self.contact_overflow]
-        g = self.grid
-        state += [g.cell_count, g.cell_start, g.cell_fill, g.sorted_sphere, g.sphere_cell, g.sphere_hash,
-                  g.reference_pos, g.neighbour, g.neighbour_count, g.neighbour_shear, g.neighbour_mirror,
-                  g.previous_neighbour, g.previous_shear, g.previous_count, g.facet_neighbour,
-                  g.facet_neighbour_count, g.max_displacement, g.overflow, g.rebuild_count]
-        im = self.impacts
-        state += [im.in_contact, im.start_time, im.start_position, im.incoming_velocity,
-                  im.incoming_angular_velocity, im.count, im.lost, im.record]
-        w = self.wires
-        state += [w.plastic_strain, w.broken, w.tension, w.strain, w.direction, w.elastic_energy,
-                  w.plastic_work, w.peak_tension, w.rupture_count, w.rupture_record]
-        if self.has_effects:
-            state += [self.body_effect_work, self.sphere_effect_work]
-        for f in state:
-            f.fill(0)
+        for _, fields in self._state_parts():
+            for f in fields.values():
+                f.fill(0)
         self.wire_contacts.clear()
         self._load_bodies(m)
         self._place_spheres()
         self._rebuild_lists()
+
+    # ---------------------------------------------------------------- state
+    def state_fields(self) -> dict:
+        """The World's own evolving fields (tdem.state): body poses, velocities and loads, whether
+        each body is held, sphere positions and forces, the slope-contact histories (both step
+        parities), the energy books and the overlap and overflow watches."""
+        names = ["body_pos", "body_vel", "body_quat", "body_angmom", "body_angvel", "body_damping_work",
+                 "body_load", "body_fixed", "sphere_pos", "sphere_force", "sphere_torque", "sphere_elastic",
+                 "sphere_friction_work", "sphere_damping_work", "contact_slots", "contact_key", "contact_shear",
+                 "contact_facet_count", "pair_contact_count", "contact_facet", "contact_history", "pair_force",
+                 "pair_point", "max_overlap_ratio", "contact_overflow"]
+        if self.has_effects:
+            names += ["body_effect_work", "sphere_effect_work"]
+        return {n: getattr(self, n) for n in names}
+
+    def _state_parts(self) -> list[tuple[str, dict]]:
+        """Every part's declared state fields, by part name."""
+        parts = [("world", self.state_fields()), ("grid", self.grid.state_fields()),
+                 ("impacts", self.impacts.state_fields()), ("wires", self.wires.state_fields()),
+                 ("wire_contacts", self.wire_contacts.state_fields())]
+        parts += [(f"effects.{e.name}", e.state_fields()) for e in self.effects]
+        return parts
+
+    @property
+    def parity(self) -> int:
+        """Which slot of the double-buffered contact histories holds the current step."""
+        return self._parity
+
+    def state(self):
+        """Everything that evolves, as a tdem.state.State of numpy arrays (a copy)."""
+        from tdem.state import State, read_fields
+
+        arrays = {}
+        for name, fields in self._state_parts():
+            arrays.update(read_fields(name, fields))
+        return State(arrays, self.time, self.step_count, self._parity, self.dt)
+
+    def load_state(self, state) -> None:
+        """Continue from ``state`` (taken from this World or one of the same layout, Model and
+        effects): the World then steps on bit for bit as the one it was taken from. The time step
+        must be the state's (ValueError otherwise: the stored springs and clock belong to it)."""
+        from tdem.state import write_fields
+
+        if state.dt != self.dt:
+            raise ValueError(f"the state was taken at dt = {state.dt!r} s, this World steps at {self.dt!r} s")
+        for name, fields in self._state_parts():
+            write_fields(name, fields, state.arrays)
+        self.time, self.step_count, self._parity = float(state.time), int(state.step_count), int(state.parity)
 
     def set_body_kinematic(self, body: int, velocity) -> None:
         """Drive a body at a constant velocity [m/s], whatever the loads (a test clamp, a moving

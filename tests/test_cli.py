@@ -1,6 +1,6 @@
 """The `tdem` command end to end: the output contract, physics through scenario files, bad input.
 
-Runs go in-process through tdem.cli.main (one Taichi process for the suite) except the Quick start
+Runs go in-process through tdem.app.cli.main (one Taichi process for the suite) except the Quick start
 command, which runs as a subprocess exactly as the README writes it.
 """
 
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tdem.cli import main
+from tdem.app.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 SCEN = ROOT / "scenarios"

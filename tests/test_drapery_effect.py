@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import yaml
 
-from tdem.cli import run_scenario
+from tdem.app.cli import run_scenario
 
 SCEN = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "drapery_behind.yaml"
 STEEL_WIRE = ["drapery.wire.curve_units=stress",

@@ -8,7 +8,7 @@ import pytest
 
 import dsl
 from tdem import World
-from tdem.cli import main
+from tdem.app.cli import main
 from tdem.installation import install
 
 SCEN = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "drapery_small.yaml"

@@ -14,10 +14,10 @@ SHORT = ["duration=0.05", "drapery.install.max_time=0.05", "output.every=0.01"]
 
 def test_drapery_trials_reproduce_a_fresh_run(tmp_path):
     import dsl
-    from tdem.comparison import compare, synthetic
+    from tdem.app.comparison import compare, synthetic
     from tdem.installation import install
-    from tdem.measure.cli import prepare
-    from tdem.measurement import Track, write
+    from tdem.app.measure.cli import prepare
+    from tdem.app.measurement import Track, write
     from tdem.simulation import run
     from tdem.world import World
 

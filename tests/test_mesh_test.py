@@ -16,7 +16,7 @@ import pytest
 
 import dsl
 from dsl.mesh_test import tensile_panel
-from tdem.cli import main
+from tdem.app.cli import main
 from tdem.panel_test import equivalent_curve, pull
 
 # The hexagonal 8x10 / 2.7 mm panel as tests/test_drapery_mesh.py pulls it, in N per metre of width

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tdem.comparison import compare, synthetic
-from tdem.diagnosis import diagnose
-from tdem.measure.cli import prepare
-from tdem.measurement import MeasurementError, Track, load, write
+from tdem.app.comparison import compare, synthetic
+from tdem.app.diagnosis import diagnose
+from tdem.app.measure.cli import prepare
+from tdem.app.measurement import MeasurementError, Track, load, write
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "measurement" / "throw_and_roll.yaml"
@@ -160,7 +160,7 @@ BAD = {
 
 @pytest.mark.parametrize("name", sorted(BAD))
 def test_bad_measurements_exit_2(tmp_path, capsys, name):
-    from tdem.cli import main
+    from tdem.app.cli import main
 
     text, needle = BAD[name]
     f = tmp_path / name
@@ -178,7 +178,7 @@ def test_bad_measurements_exit_2(tmp_path, capsys, name):
     ("effects.air_drag.cdx", "has no parameter 'cdx'"),
 ])
 def test_calibrate_bad_keys_exit_2(setup, tmp_path, capsys, params, needle):
-    from tdem.cli import main
+    from tdem.app.cli import main
 
     f = tmp_path / "m.csv"
     write(f, setup.meas.tracks)
@@ -188,7 +188,7 @@ def test_calibrate_bad_keys_exit_2(setup, tmp_path, capsys, params, needle):
 
 
 def test_calibrate_resolves_scenario_keys(setup):
-    from tdem.measure.cli import parse_params
+    from tdem.app.measure.cli import parse_params
 
     keys = parse_params("contacts.block-slope.friction_deg,blocks.ball.release.velocity[0],effects.body_force"
                         ".acceleration[1]", setup, ["blocks[0].release.velocity[0]=5:9"])
@@ -203,7 +203,7 @@ def test_cli_compare_and_calibrate(setup, tmp_path, capsys):
     parameter: data made with damping ratio 0.2, the scenario says 0.3; the fit must come within
     5 % of 0.2 and cut the RMSE by 80 %, writing the plot and a calibrated scenario."""
     import dsl
-    from tdem.cli import main
+    from tdem.app.cli import main
 
     _data(setup, "air_drag", {"cd": 1.0}, seed=8)
     f = tmp_path / "m.csv"

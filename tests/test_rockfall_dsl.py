@@ -11,7 +11,7 @@ import dsl
 from dsl import ScenarioError
 from dsl.geometry.raster import load_raster, read_raster, triangulate_grid
 from dsl.schema import SCENARIO, iter_key_paths
-from tdem.cli import main
+from tdem.app.cli import main
 from tdem.surface import closest_distance, elevations_at
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tdem.cli import run_scenario
-from tdem.events import EVENT_COLUMNS
+from tdem.app.cli import run_scenario
+from tdem.app.events import EVENT_COLUMNS
 from tdem.gauges import Gauge, GaugeMonitor
 from tdem.simulation import Sample
 

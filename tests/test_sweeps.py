@@ -16,8 +16,8 @@ import pytest
 
 import dsl
 from dsl.sweep import load_sweep, loads_sweep
-from tdem import sweeps
-from tdem.cli import main
+from tdem.app import sweeps
+from tdem.app.cli import main
 
 DATA = Path(__file__).resolve().parent / "data" / "sweep"
 SWEEP = DATA / "incline_sweep.yaml"
@@ -144,7 +144,7 @@ def test_statistics_match_numpy_on_the_results_table(batched):
 def test_killed_sweep_restarts_with_exactly_one_result_per_run(batched, tmp_path):
     out = tmp_path / "killed"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "tdem.cli", "sweep", str(SWEEP), "--out", str(out),
+    proc = subprocess.Popen([sys.executable, "-m", "tdem.app.cli", "sweep", str(SWEEP), "--out", str(out),
                              "--workers", "0", "--batch", "1"], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     runs = out / "runs"
@@ -184,13 +184,13 @@ def _physics(rec: dict) -> str:
 
 
 def _one(the_plan: dict, item: dict, dt: float) -> dict:
-    from tdem.sweeps.runner import run_batch
+    from tdem.app.sweeps.runner import run_batch
 
     return run_batch(the_plan["scenario"], [item], dt)[0]
 
 
 def test_a_reused_world_gives_the_records_of_a_fresh_world():
-    from tdem.sweeps import runner
+    from tdem.app.sweeps import runner
     from tdem.timestep import critical_timestep
 
     pl = sweeps.plan(load_sweep(SWEEP))
@@ -225,7 +225,7 @@ def test_a_reused_world_gives_the_records_of_a_fresh_world():
 def drapery_sweep(tmp_path_factory):
     """The two-run drapery sweep through the CLI, each run in a world of its own (a fresh process
     of worlds, so the first run builds one and settles the mesh)."""
-    from tdem.sweeps import runner
+    from tdem.app.sweeps import runner
 
     runner._worlds.clear()
     out = tmp_path_factory.mktemp("drapery")
@@ -234,7 +234,7 @@ def drapery_sweep(tmp_path_factory):
 
 
 def test_drapery_runs_reuse_one_world_and_the_settled_mesh(drapery_sweep):
-    from tdem.sweeps import runner
+    from tdem.app.sweeps import runner
 
     out = drapery_sweep
     df = pd.read_parquet(out / "results.parquet")
@@ -303,8 +303,8 @@ def test_sweep_reference_is_generated_from_the_schema():
 
 def test_plots_of_a_gauge_quantity_without_spread(batched, tmp_path):
     """A horizontal gauge over a flat floor gives every release the same passing height (1 m)."""
-    from tdem.sweeps.plots import write_plots
-    from tdem.sweeps.table import hazard
+    from tdem.app.sweeps.plots import write_plots
+    from tdem.app.sweeps.table import hazard
 
     out, _ = batched
     df = pd.read_parquet(out / "results.parquet")
@@ -317,7 +317,7 @@ def test_plots_of_a_gauge_quantity_without_spread(batched, tmp_path):
 
 
 def test_drapery_efficiency_is_the_relative_reduction():
-    from tdem.sweeps.table import efficiency
+    from tdem.app.sweeps.table import efficiency
 
     def hz(p95, prob, ro):
         return {"gauges": {"toe": {"probability": prob,
@@ -357,7 +357,7 @@ def test_shipped_sweep_files_load_and_expand(path):
 
 
 def test_tdem_validate_checks_a_sweep_file_as_a_sweep(tmp_path, capsys):
-    from tdem.cli import main
+    from tdem.app.cli import main
 
     assert main(["validate", str(ROOT / "sweeps" / "highwall_no_drapery_mc.yaml")]) == 0
     assert "ok — sweep 'highwall-no-drapery-mc', 24 runs" in capsys.readouterr().out

@@ -12,7 +12,7 @@ import pytest
 from test_cli import SCEN, read_trajectory
 from test_viz_layers import _rows, blueprint_views
 from test_viz_recording import _read
-from tdem.cli import main
+from tdem.app.cli import main
 
 rr_chunk = pytest.importorskip("rerun.chunk")
 

@@ -413,7 +413,7 @@ def test_plot_colours_follow_the_bodies_and_energy_terms_differ(tmp_path):
 def test_recording_observer_draws_wire_nodes_as_drapery(tmp_path):
     """The application layer's observer: wire-node bodies become the drapery (not posed bodies), the
     tension ratio is tension / the force at the curve's last point, the impacts become events."""
-    from tdem.cli import RecordingObserver
+    from viz.observer import RecordingObserver
     from tdem.model import Model
     from tdem.simulation import Sample
 

@@ -17,8 +17,8 @@ def main():
     import dsl
     import tdem
     from tdem import effects as fx
-    from tdem.comparison import Trials, model_at
-    from tdem.measurement import Track, write
+    from tdem.app.comparison import Trials, model_at
+    from tdem.app.measurement import Track, write
     from tdem.world import World
 
     tdem.init("cpu")

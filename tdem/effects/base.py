@@ -75,6 +75,13 @@ class Effect:
     def setup(self, world) -> None:
         """Allocate and fill per-body fields (called once by the World)."""
 
+    def state_fields(self) -> dict:
+        """Fields this effect changes while the World steps (name -> Taichi field; tdem.state):
+        none for the built-ins, whose per-body fields are parameters. A plugin that keeps
+        history (a per-contact memory, say) declares it here, so reset, checkpoints and trial
+        reloads carry it."""
+        return {}
+
     def set(self, **values) -> None:
         """Set parameters (checked against their bounds); takes effect at the next step."""
         for p, v in values.items():

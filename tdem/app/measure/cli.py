@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tdem.cli import EXIT_BAD_INPUT, EXIT_OK, _print_error
+from tdem.app.cli import EXIT_BAD_INPUT, EXIT_OK, _print_error
 
 
 class BadInput(Exception):
@@ -45,8 +45,8 @@ class Setup:
 class _EffectsOnly:
     """What --params needs of the World, before it is built: its effects by name."""
 
-    def __init__(self, effects):
-        self.effects = effects
+    def __init__(self, classes):
+        self.effects = [_Declared(cls, spec) for cls, spec in classes]
 
     def effect(self, name):
         for e in self.effects:
@@ -55,43 +55,29 @@ class _EffectsOnly:
         raise KeyError(name)
 
 
+class _Declared:
+    """An effect class with its scenario values, not yet built (no Taichi fields)."""
+
+    def __init__(self, cls, spec):
+        self.name, self.params, self.fit = cls.name, cls.params, cls.fit
+        self.values = {p: s.default for p, s in cls.params.items()}
+        self.values.update(spec.get("params", {}))
+
+
 def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: bool = False,
             crossings_path=None, params=None) -> Setup:
     """Load the scenario (its effects on), the candidate effects (off), one World for all trials
     (a drapery is installed again after every reset), the measurement and optionally a measured
-    gauge-crossing table. Raises dsl.ScenarioError or BadInput."""
-    import dsl
+    gauge-crossing table; the World comes from tdem.app.assembly, as every command's does.
+    Raises dsl.ScenarioError or BadInput."""
     import tdem
-    from tdem import effects as fx
-    from tdem.comparison import Trials
+    from tdem.app import assembly
+    from tdem.app.comparison import Trials
+    from tdem.app.measurement import MeasurementError, load, load_crossings
     from tdem.effects.base import body_bounding_radius
-    from tdem.measurement import MeasurementError, load, load_crossings
 
-    scenario = dsl.load(scenario_path, overrides=list(overrides))
-    compiled = dsl.compile(scenario)
-    tdem.init("cpu")
-    effects = []
-    for spec in dsl.effect_specs(scenario):
-        try:
-            cls = fx.load_plugin(spec["file"], spec["name"]) if spec["file"] else fx.builtin_class(spec["name"])
-            effects.append(cls(spec["params"], active=True))
-        except ValueError as exc:
-            raise scenario.error(spec["key"], str(exc)) from None
-    names = {e.name for e in effects}
-    cand = []
-    if candidates:
-        for name in fx.BUILTIN:
-            if name not in names:
-                effects.append(fx.builtin_class(name)(active=False))
-                cand.append(name)
-        for p in plugins:
-            try:
-                cls = fx.load_plugin(p)
-            except ValueError as exc:
-                raise BadInput(str(exc)) from None
-            if cls.name not in names and cls.name not in cand:
-                effects.append(cls(active=False))
-                cand.append(cls.name)
+    scenario, compiled = assembly.load(scenario_path, overrides)
+    classes, cand = assembly.effect_classes(compiled, candidates=candidates, plugins=plugins)
     model = compiled.model
     release = {n: model.body_position[i] for i, n in enumerate(model.body_names)}
     try:
@@ -105,32 +91,21 @@ def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: 
     for w in meas.warnings:
         sys.stderr.write(f"tdem: warning: {w}\n")
     if params is not None:  # --params / --bounds of calibrate, checked before the World is built
-        parse_params(params[0], Setup(scenario, compiled, _EffectsOnly(effects), None, meas, {}, cand, {}, {}),
+        parse_params(params[0], Setup(scenario, compiled, _EffectsOnly(classes), None, meas, {}, cand, {}, {}),
                      params[1])
-    # the World (kernel compilation, seconds) only once the inputs are known to be good
-    from tdem.world import World
-
-    try:
-        world = World(model, dt=compiled.timestep, safety=compiled.safety or 0.2, effects=effects)
-    except ValueError as exc:
-        raise scenario.error(("timestep",), str(exc)) from None
     if crossings_path is not None:
         try:
             meas.crossings = load_crossings(crossings_path, list(compiled.block_names),
                                             [g.name for g in compiled.gauges])
         except MeasurementError as exc:
             raise BadInput(str(exc)) from None
+    # the World (kernel compilation, seconds) only once the inputs are known to be good
+    tdem.init("cpu")
+    world = assembly.build_world(compiled, assembly.create_effects(compiled, classes))
+    a = assembly.Assembly(scenario, compiled, world, classes, assembly.free_blocks(compiled), cand)
     index = {n: model.body_names.index(n) for n in meas.tracks}
     radius = body_bounding_radius(model)
-    installer = None
-    if compiled.drapery is not None:
-        from tdem.installation import Reinstaller
-
-        inst = compiled.drapery["install"]
-        blocks = [b for b in range(model.body_count)
-                  if not model.body_fixed[b] and model.body_names[b] in set(compiled.block_names)]
-        installer = Reinstaller(compiled.drapery["nodes"], blocks, inst["kinetic_threshold"],
-                                inst["max_time"], inst["cache"])
+    installer = a.reinstaller()
     trials = Trials(world, compiled.duration, compiled.output_every, after_reset=installer,
                     gauges=compiled.gauges, watch=sorted(index.values()))
     return Setup(scenario, compiled, world, trials, meas,
@@ -139,20 +114,20 @@ def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: 
 
 
 def _write_json(path: Path, data) -> None:
-    from tdem.output import write_json_atomic
+    from tdem.app.output import write_json_atomic
 
     write_json_atomic(path, data)
 
 
 def _record(setup: Setup, path: Path, settings=None, extra=None) -> None:
     """Run once more with a recording: model and measurement side by side with the residual."""
-    from tdem.cli import RecordingObserver
+    from viz.observer import RecordingObserver
 
     rec = RecordingObserver(path, setup.compiled.model, gauges=setup.compiled.gauges, comparison=True,
                             scene=(setup.compiled.name, "comparison"))
     track = setup.trials.run(settings, observers=[rec])
     offset = extra.get("offset", 0.0) if extra else 0.0
-    from tdem.comparison import model_at
+    from tdem.app.comparison import model_at
 
     for body, tr in setup.meas.tracks.items():
         b = setup.index[body]
@@ -170,7 +145,7 @@ def _record(setup: Setup, path: Path, settings=None, extra=None) -> None:
 
 # ------------------------------------------------------------------ compare
 def compare_table(rep: dict) -> str:
-    from tdem.comparison import PHASES
+    from tdem.app.comparison import PHASES
 
     out = [f"time offset {rep['time_offset']:+.3f} s (model time = measured time + offset); "
            f"position RMSE {rep['position_rmse']:.4f} m"]
@@ -218,7 +193,7 @@ def compare_table(rep: dict) -> str:
 
 
 def cmd_compare(args) -> int:
-    from tdem.comparison import compare, estimate_offset
+    from tdem.app.comparison import compare, estimate_offset
 
     setup = prepare(args.scenario, args.measured, args.set or (), crossings_path=args.crossings)
     out = Path(args.out)
@@ -239,7 +214,7 @@ def cmd_compare(args) -> int:
 
 
 def _offset(args, track, setup) -> float:
-    from tdem.comparison import estimate_offset
+    from tdem.app.comparison import estimate_offset
 
     if args.time_offset == "auto":
         return estimate_offset(track, setup.meas, setup.index)
@@ -251,7 +226,7 @@ def _offset(args, track, setup) -> float:
 
 # ------------------------------------------------------------------ diagnose
 def cmd_diagnose(args) -> int:
-    from tdem.diagnosis import diagnose, table
+    from tdem.app.diagnosis import diagnose, table
 
     setup = prepare(args.scenario, args.measured, args.set or (), plugins=args.plugin or (), candidates=True)
     if not setup.candidates:
@@ -276,7 +251,7 @@ def cmd_diagnose(args) -> int:
 def parse_params(text: str, setup: Setup, bounds=()) -> list:
     """--params (comma-separated keys) -> [FitKey]; BadInput naming the key that cannot be fitted."""
     from dsl.schema import SCENARIO
-    from tdem.measure.params import KeyError_, parse_bounds, resolve
+    from tdem.app.measure.params import KeyError_, parse_bounds, resolve
 
     try:
         bmap = parse_bounds(bounds)
@@ -341,7 +316,7 @@ def cmd_calibrate(args) -> int:
     from scipy.optimize import minimize, minimize_scalar
 
     import dsl
-    from tdem.comparison import estimate_offset, residuals, rmse
+    from tdem.app.comparison import estimate_offset, residuals, rmse
 
     setup = prepare(args.scenario, args.measured, args.set or (), plugins=args.plugin or (), candidates=True,
                     params=(args.params, args.bounds))

@@ -65,72 +65,6 @@ class Progress:
             sys.stderr.flush()
 
 
-class RecordingObserver:
-    """Feeds samples to a viz.recording.Recording written beside its final name, renamed on close.
-
-    Blocks are logged as poses with their plots; the impacts each sample carries become events; the
-    drapery's node bodies (the ends of the model's wires) are drawn as wires, coloured by tension /
-    rupture force when the sample carries the wire state (``Sample.wires``: a dict with ``tension``
-    (W,) [N], ``broken`` (W,) and optionally ``anchor_forces`` (A,3) [N], anchors in node order)."""
-
-    def __init__(self, path: Path, model, dt: float | None = None, gauges=(), scene: tuple[str, ...] = (),
-                 comparison: bool = False):
-        import numpy as np
-
-        from viz.recording import Recording, application_id
-
-        self.path = path
-        self.part = path.with_name(path.name + ".part")
-        wires = np.asarray(getattr(model, "wire_nodes", np.zeros((0, 2))), dtype=np.int64).reshape(-1, 2)
-        self.nodes = np.unique(wires)  # drapery node bodies
-        bodies = np.setdiff1d(np.arange(model.body_count), self.nodes)
-        gauges = list(gauges or ())
-        self.recording = Recording(self.part, model, application_id(*scene), dt=dt, bodies=bodies,
-                                   drapery=self.nodes.size > 0, gauges=bool(gauges), comparison=comparison)
-        self.recording.log_static()
-        self._gauges_drawn = False
-        if gauges:
-            self.log_gauges(gauges)
-        if self.nodes.size:
-            self.wires = np.searchsorted(self.nodes, wires)  # wire ends as indices into self.nodes
-            c = np.asarray(model.wire_curve, dtype=np.int64)
-            last = np.asarray(model.curve_points, dtype=np.int64)[c] - 1
-            self.rupture_force = np.asarray(model.curve_force)[c, last]
-            anchors = np.flatnonzero(np.asarray(model.body_fixed)[self.nodes] != 0)
-            self.recording.log_drapery_static(anchors, model.body_position[self.nodes])
-
-    def on_sample(self, s) -> None:
-        rec = self.recording
-        rec.log_sample(s.time, s.step, s.position, s.orientation, s.velocity, s.angular_velocity, s.energy)
-        impacts = getattr(s, "impacts", None)
-        if impacts is not None and len(impacts):
-            if self.nodes.size:  # mesh nodes touching the slope are not rockfall impacts
-                import numpy as np
-
-                impacts = impacts[~np.isin(impacts[:, 0].astype(np.int64), self.nodes)]
-            rec.log_impacts(impacts)
-        if self.nodes.size:
-            state = getattr(s, "wires", None) or {}
-            tension = state.get("tension")
-            ratio = None if tension is None else tension / self.rupture_force
-            rec.log_drapery(s.time, s.step, s.position[self.nodes], self.wires, ratio, state.get("broken"),
-                            state.get("anchor_forces"))
-
-    def log_gauges(self, gauges) -> None:
-        """Draw gauges (tdem.gauges.Gauge objects or {name, kind, points} dicts), once."""
-        if not self._gauges_drawn:
-            self.recording.log_gauges(gauges)
-            self._gauges_drawn = True
-
-    def log_crossings(self, crossings) -> None:
-        """Log gauge crossings (tdem.gauges.Crossing objects or dicts) as events."""
-        self.recording.log_gauge_crossings(crossings)
-
-    def close(self) -> None:
-        self.recording.close()
-        os.replace(self.part, self.path)
-
-
 @dataclass
 class RunOutcome:
     summary: dict
@@ -145,95 +79,48 @@ def _print_error(message: str) -> None:
 
 def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, overrides=(),
                  arch: str = "cpu", recording: bool = True, progress: bool | None = None,
-                 quiet: bool = False) -> RunOutcome:
-    """Run one scenario file into out_dir (trajectory.csv, summary.json, recording.rrd).
+                 quiet: bool = False, cache=None) -> RunOutcome:
+    """Run one scenario file into out_dir (trajectory.csv, summary.json, events.csv, recording.rrd),
+    its world built by tdem.app.assembly (effects, drapery installation, monitors).
 
     Raises dsl.ScenarioError for bad input (before anything is written). An unstable run does not
     raise: its outcome has exit_code 2, status "diverged" in the summary and the kept output.
+    cache: a tdem.app.assembly.WorldCache to reuse compiled worlds across calls (tests, scripts).
     """
-    import dsl
     import tdem
     from tdem import simulation
-    from tdem.events import RockfallMonitor
-    from tdem.output import BlockStatistics, TrajectoryWriter, write_json_atomic
+    from tdem.app.assembly import assemble
+    from tdem.app.output import write_json_atomic
 
-    import numpy as np
-
-    scenario = dsl.load(scenario_path, overrides=list(overrides))
-    compiled = dsl.compile(scenario)
-    tdem.init(arch)
-    from tdem.world import World
-
-    model = compiled.model
-    try:
-        world = World(model, dt=compiled.timestep, safety=compiled.safety or 0.2)
-    except ValueError as exc:
-        raise dsl.ScenarioError(str(exc), file=str(scenario_path), key="timestep") from None
-
+    a = assemble(scenario_path, overrides, arch=arch, cache=cache)
+    compiled, world, model = a.compiled, a.world, a.model
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    block_set = set(compiled.block_names)
-    blocks = [b for b in range(model.body_count) if not model.body_fixed[b] and model.body_names[b] in block_set]
-    installation = None
-    drapery_monitor = None
-    if compiled.drapery is not None:
-        from tdem.drapery_monitor import DraperyMonitor
-        from tdem.installation import install
-
-        inst = compiled.drapery["install"]
-        if not quiet:
-            sys.stderr.write(f"tdem: installing the drapery ({len(compiled.drapery['nodes'])} nodes, "
-                             f"{model.wire_count} wires): settling under gravity...\n")
-        installation = install(world, compiled.drapery["nodes"], np.asarray(blocks, dtype=np.int64),
-                               kinetic_threshold=inst["kinetic_threshold"], max_time=inst["max_time"],
-                               use_cache=inst["cache"])
-        if not quiet:
-            how = "from the cache" if installation.from_cache else (
-                f"in {installation.simulated_time:.2f} s simulated ({installation.wall_time:.1f} s)")
-            sys.stderr.write(f"tdem: drapery installed {how}"
-                             f"{'' if installation.settled else ' (NOT settled: max_time reached)'}\n")
-        drapery_monitor = DraperyMonitor(compiled.drapery["rupture_force"], world.anchor_bodies)
-    writer = TrajectoryWriter(out / "trajectory.csv", model.body_names, blocks)
-    stats = BlockStatistics(model.body_mass, model.body_principal_inertia, blocks)
-    monitor = RockfallMonitor(model, model.body_names, blocks, compiled.gauges, compiled.stop)
-    observers = [writer, stats, monitor]
-    if drapery_monitor is not None:
-        observers.append(drapery_monitor)
-        monitor.event_sources = [drapery_monitor.events]
-    # One Rerun application id per scenario: the viewer gives every recording of an id the layout and
-    # camera of the first one it opened, so runs of one scenario share them, other scenarios get theirs.
-    rec = (RecordingObserver(out / "recording.rrd", model, gauges=compiled.gauges,
-                             scene=(compiled.name,)) if recording else None)
-    if rec is not None:
-        observers.append(rec)
+    a.install(quiet=quiet)
+    obs = a.monitors(out, recording=recording)
     bar = Progress(enabled=None if progress is None else progress)
     if world.dt > world.critical.dt and not quiet:
         sys.stderr.write(f"tdem: warning: dt = {world.dt:.4g} s is above the critical time step "
                          f"{world.critical.dt:.4g} s; the run may become unstable\n")
     if not quiet:
+        fx = ", ".join(e.name for e in world.effects if e.enabled)
         sys.stderr.write(
             f"tdem: {compiled.name}: {model.body_count} bodies, {model.sphere_count} spheres, "
             f"{model.facet_count} facets; dt = {world.dt:.4g} s (critical {world.critical.dt:.4g} s), "
-            f"{int(round(compiled.duration / world.dt))} steps\n")
+            f"{int(round(compiled.duration / world.dt))} steps{f'; effects: {fx}' if fx else ''}\n")
     status, message, exit_code = "completed", "", EXIT_OK
     wall0 = time.perf_counter()
     result = None
     try:
-        result = simulation.run(world, compiled.duration, compiled.output_every, observers, progress=bar,
-                                stop=monitor.stop)
+        result = a.run(obs.all, stop=obs.stop, progress=bar)
     except simulation.Diverged as exc:
         status, message, exit_code = "diverged", str(exc), EXIT_BAD_INPUT
     finally:
         bar.done()
-        writer.close()
-        monitor.write_events(out / "events.csv")
-        if rec is not None:
-            if hasattr(rec, "log_gauges") and compiled.gauges:
-                rec.log_gauges(compiled.gauges)
-                rec.log_crossings(monitor.gauges.crossings)
-            rec.close()
+        obs.close()
     wall = time.perf_counter() - wall0
 
+    stats, monitor = obs.stats, obs.monitor
     e_first = stats.first.energy if stats.first else {}
     e_last = stats.last.energy if stats.last else {}
     released = 0.0
@@ -248,6 +135,8 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         "tdem_version": tdem.__version__,
         "arch": arch,
         "parameters": compiled.effective,
+        "effects": {e.name: {"active": e.enabled, **{k: list(v) if isinstance(v, tuple) else v
+                                                     for k, v in e.values.items()}} for e in world.effects},
         "dt": world.dt,
         "critical_dt": world.critical.dt,
         "dt_safety": world.dt / world.critical.dt if world.critical.dt > 0 else None,
@@ -267,9 +156,9 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         "broadphase": world.grid.stats(),
         "blocks": monitor.summarize(stats.per_block(model.body_names), compiled.bodies),
         "gauges": monitor.gauge_summary(),
-        "drapery": None if drapery_monitor is None else {
-            **drapery_monitor.summary(model.wire_count),
-            "installation": vars(installation)},
+        "drapery": None if obs.drapery is None else {
+            **obs.drapery.summary(model.wire_count),
+            "installation": vars(a.installation)},
         "stop": {"when": list(compiled.stop.when), "stopped_early": bool(
             result is not None and world.step_count < int(round(compiled.duration / world.dt)))},
     }
@@ -312,8 +201,11 @@ def _cmd_validate(args) -> int:
             return EXIT_BAD_INPUT
         print(f"{args.scenario}: ok — sweep '{sweep.tree['sweep']}', {len(sweep.runs)} runs")
         return EXIT_OK
+    from tdem.app.assembly import effect_classes, load
+
     try:
-        compiled = dsl.compile(dsl.load(args.scenario, overrides=args.set or ()))
+        compiled = load(args.scenario, args.set or ())[1]
+        effect_classes(compiled)  # plugins load and their parameters are in bounds
     except dsl.ScenarioError as exc:
         _print_error(str(exc))
         return EXIT_BAD_INPUT
@@ -340,7 +232,7 @@ def _cmd_view(args) -> int:
 
 def _cmd_sweep(args) -> int:
     import dsl
-    from tdem import sweeps
+    from tdem.app import sweeps
 
     try:
         df = sweeps.run(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
@@ -365,7 +257,7 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_sweep_compare(args) -> int:
-    from tdem import sweeps
+    from tdem.app import sweeps
 
     try:
         eff = sweeps.compare(args.with_dir, args.without_dir, args.out)
@@ -402,12 +294,18 @@ def _cmd_mesh_test(args) -> int:
     import dsl
     import tdem
     from dsl.mesh_test import tensile_panel
-    from tdem.output import write_csv_atomic
+    from tdem.app.output import write_csv_atomic
     from tdem.panel_test import equivalent_curve, pull
 
+    from tdem.app.assembly import effect_classes, load
+
     try:
-        panel = tensile_panel(dsl.load(args.scenario, overrides=args.set or ()), width=args.width,
-                              length=args.length, direction=args.direction)
+        # the scenario is read and checked by the one assembly path, its effects too (a broken
+        # plugin fails here as in every command); the flat panel of a lab tensile test is pulled
+        # without them (no gravity, no drag: the mesh's own response)
+        scenario, compiled = load(args.scenario, args.set or ())
+        effect_classes(compiled)
+        panel = tensile_panel(scenario, width=args.width, length=args.length, direction=args.direction)
     except dsl.ScenarioError as exc:
         _print_error(str(exc))
         return EXIT_BAD_INPUT
@@ -514,7 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     mt.add_argument("--out", default=None, help="folder for mesh_test.csv (created if missing)")
     mt.add_argument("--arch", choices=["cpu", "cuda"], default="cpu", help="Taichi backend (default cpu)")
     mt.set_defaults(func=_cmd_mesh_test)
-    from tdem.measure.cli import add_parsers as _measure_parsers
+    from tdem.app.measure.cli import add_parsers as _measure_parsers
 
     _measure_parsers(sub)  # compare, diagnose, calibrate
     return p

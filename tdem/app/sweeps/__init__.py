@@ -1,5 +1,5 @@
 """Parameter sweeps and Monte Carlo hazard studies (the application layer: joins dsl and the
-engine, like tdem.cli).
+engine, like tdem.app.cli).
 
     import tdem
     table = tdem.sweep("sweeps/highwall_mc.yaml", "runs/mc", workers=0)   # a pandas DataFrame
@@ -28,7 +28,7 @@ import os
 import sys
 from pathlib import Path
 
-from tdem.output import write_json_atomic
+from tdem.app.output import write_json_atomic
 
 __all__ = ["SweepError", "collect", "compare", "load_records", "plan", "run"]
 
@@ -141,10 +141,20 @@ def _batches(the_plan: dict, pending: list[dict], batch: int) -> list[dict]:
 
 def _batch_task(scenario: str, items: list[dict], dt, arch: str, points: list, out: str | None,
                 batch_id: str) -> list[dict]:
-    from tdem.sweeps.runner import run_batch
+    from tdem.app.sweeps.runner import run_batch
 
     return run_batch(scenario, items, dt, arch=arch, points=points,
                      on_result=_Writer(out) if out else None, batch_id=batch_id)
+
+
+def _check_effects(sweep) -> None:
+    """The base scenario's effects load (plugins found, importable, registering an effect with
+    these parameters) before any run starts, as for every command (tdem.app.assembly); each run's
+    own values are checked again when it is compiled."""
+    from tdem.app.assembly import effect_classes, load
+
+    if sweep.runs:
+        effect_classes(load(sweep.scenario_path, sweep.runs[0].overrides)[1])
 
 
 def run(sweep_path, out, workers: int | None = None, scheduler: str | None = None,
@@ -162,6 +172,7 @@ def run(sweep_path, out, workers: int | None = None, scheduler: str | None = Non
 
     out = Path(out)
     sweep = load_sweep(sweep_path)
+    _check_effects(sweep)
     out.mkdir(parents=True, exist_ok=True)
     plan_path = out / "plan.json"
     digest = sweep.digest()
@@ -233,7 +244,7 @@ def _run_dask(batches, scenario, arch, points, out: Path, store: _Store, workers
 def collect(out, csv: bool = False, plots: bool = True):
     """Build results.parquet (+ results.csv), hazard.json and plots/ from the run records in
     ``out``; returns the table."""
-    from tdem.sweeps.table import frame, hazard
+    from tdem.app.sweeps.table import frame, hazard
 
     out = Path(out)
     the_plan = json.loads((out / "plan.json").read_text())
@@ -253,7 +264,7 @@ def collect(out, csv: bool = False, plots: bool = True):
     hz["runs_pending"] = len(the_plan["runs"]) - len(records)
     write_json_atomic(out / "hazard.json", hz)
     if plots and len(df):
-        from tdem.sweeps.plots import write_plots
+        from tdem.app.sweeps.plots import write_plots
 
         write_plots(df, hz, out / "plots", title=the_plan["sweep"])
     return df
@@ -264,8 +275,8 @@ def compare(with_dir, without_dir, out=None) -> dict:
     ``efficiency.json`` and comparison plots into ``out`` (default: ``with_dir``)."""
     import pandas as pd
 
-    from tdem.sweeps.plots import write_comparison_plots
-    from tdem.sweeps.table import efficiency
+    from tdem.app.sweeps.plots import write_comparison_plots
+    from tdem.app.sweeps.table import efficiency
 
     with_dir, without_dir = Path(with_dir), Path(without_dir)
     out = Path(out) if out is not None else with_dir

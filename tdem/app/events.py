@@ -146,7 +146,7 @@ class RockfallMonitor:
 
     def summarize(self, blocks: dict[str, dict], bodies: list[dict] | None = None) -> dict:
         """Add the rockfall results to the per-block summary entries (keyed by body name; from
-        tdem.output.BlockStatistics.per_block) in place: state, rest_position, impacts,
+        tdem.app.output.BlockStatistics.per_block) in place: state, rest_position, impacts,
         gauge_crossings, and from ``bodies`` (dicts with name, block, test, index) which block,
         test or Monte Carlo draw each body is. Returns ``blocks``."""
         info = {b["name"]: b for b in (bodies or [])}

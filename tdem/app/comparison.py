@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tdem.measurement import Measurement
+from tdem.app.measurement import Measurement
 
 PHASES = ("free_flight", "impact", "rolling_sliding", "drapery_contact")
 IMPACT_WINDOW = 0.05
@@ -454,7 +454,7 @@ def synthetic(track: ModelTrack, names: dict[str, int], rate: float = 50.0, nois
               seed: int = 0, t_end: float | None = None):
     """Synthetic measurements from a model track: positions at `rate` [Hz] (interpolated from the
     model samples), Gaussian noise of `noise` [m] per coordinate. Returns {body: Track}."""
-    from tdem.measurement import Track
+    from tdem.app.measurement import Track
 
     rng = np.random.default_rng(seed)
     t_end = track.t[-1] if t_end is None else t_end

@@ -25,30 +25,23 @@ import traceback
 
 import numpy as np
 
+from tdem.app.assembly import Assembly, WorldCache
+
 RECORD_VERSION = 1
 KEEP_WORLDS = 3
 """Worlds kept per process for reuse (their Taichi fields are never freed, so only a few)."""
 
-_worlds: list = []
+_worlds = WorldCache(KEEP_WORLDS)  # this process's worlds, most recently used first
 _install_dir: list[str] = []
 _lock = threading.Lock()  # a Dask worker with several threads runs one batch at a time here
 
 
-def world_for(model, dt: float):
-    """A World for ``model`` stepping at ``dt`` [s]: one this process built before, reset to
-    ``model`` (same results as a new one, without compiling), or a new one. Returns (world,
-    reused)."""
-    from tdem.world import World
-
-    for k, w in enumerate(_worlds):
-        if w.layout_mismatch(model) is None:
-            w.reset(model, dt=dt)
-            _worlds.insert(0, _worlds.pop(k))
-            return w, True
-    w = World(model, dt=dt)
-    _worlds.insert(0, w)
-    del _worlds[KEEP_WORLDS:]
-    return w, False
+def world_for(compiled, classes, model, dt: float):
+    """A World for ``model`` (one run's, or a merged batch's) with the effects of ``classes``
+    stepping at ``dt`` [s], from this process's cache of worlds (tdem.app.assembly.WorldCache:
+    reset to ``model`` when the layout and effect classes match, without compiling). Returns
+    (world, reused)."""
+    return _worlds.get(compiled, classes, model=model, dt=dt)
 
 
 def _process_install_dir() -> str:
@@ -145,10 +138,13 @@ def _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id) -> l
         if on_result is not None:
             on_result(rec)
 
+    from tdem.app.assembly import effect_classes, load
+
     compiled = []
     for it in items:
         try:
-            compiled.append((it, dsl.compile(dsl.load(scenario_path, overrides=it["overrides"]))))
+            c = load(scenario_path, it["overrides"])[1]
+            compiled.append((it, c, effect_classes(c)[0]))
         except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the sweep goes on
             emit(_failed(it, exc, "compile", dt))
     groups = [compiled] if compiled else []
@@ -156,14 +152,16 @@ def _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id) -> l
         from tdem.batch import same_world
 
         base = compiled[0][1].model
-        if any(c.drapery is not None or c.model.wire_count for _, c in compiled) or \
-                not all(same_world(base, c.model) for _, c in compiled):
+        # runs share a world only with the same effects, at the same values (they are per world)
+        if any(c.drapery is not None or c.model.wire_count for _, c, _ in compiled) or \
+                not all(same_world(base, c.model) for _, c, _ in compiled) or \
+                any(c.effects != compiled[0][1].effects for _, c, _ in compiled):
             groups = [[x] for x in compiled]
     for group in groups:
         try:
             _simulate(group, dt, points, emit, batch_id)
         except Exception as exc:  # noqa: BLE001
-            pending = [(it, c) for it, c in group if it["run_id"] not in records]
+            pending = [x for x in group if x[0]["run_id"] not in records]
             if len(group) > 1:  # find the culprit: one world per run
                 for one in pending:
                     try:
@@ -171,7 +169,7 @@ def _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id) -> l
                     except Exception as exc1:  # noqa: BLE001
                         emit(_failed(one[0], exc1, "simulate", dt, batch_id=batch_id, batch_size=1))
             else:
-                for it, _ in pending:
+                for it, *_ in pending:
                     emit(_failed(it, exc, "simulate", dt, batch_id=batch_id, batch_size=1))
     return [records[it["run_id"]] for it in items]
 
@@ -179,19 +177,19 @@ def _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id) -> l
 def _simulate(group, dt: float, points, emit, batch_id: str) -> None:
     from tdem import simulation
     from tdem.batch import merge_models
-    from tdem.events import RockfallMonitor
-    from tdem.output import BlockStatistics
+    from tdem.app.events import RockfallMonitor
+    from tdem.app.output import BlockStatistics
 
     wall0 = time.perf_counter()
-    models = [c.model for _, c in group]
+    models = [c.model for _, c, _ in group]
     if len(group) == 1:
         model, indices = models[0], [np.arange(models[0].body_count)]
     else:
-        model, indices = merge_models(models, [it["run_id"] for it, _ in group])
-    world, reused = world_for(model, dt)
+        model, indices = merge_models(models, [it["run_id"] for it, _, _ in group])
+    world, reused = world_for(group[0][1], group[0][2], model, dt)
     compile_wall = time.perf_counter() - wall0
     runs = []
-    for (it, c), idx in zip(group, indices):
+    for (it, c, classes), idx in zip(group, indices):
         names = set(c.block_names)
         own = [b for b in range(c.model.body_count)
                if not c.model.body_fixed[b] and c.model.body_names[b] in names]
@@ -202,20 +200,17 @@ def _simulate(group, dt: float, points, emit, batch_id: str) -> None:
         observers = [stats, monitor, pm]
         drapery = installed = None
         if c.drapery is not None:
-            from tdem.drapery_monitor import DraperyMonitor
-            from tdem.installation import install
-
-            inst = c.drapery["install"]
-            installed = install(world, c.drapery["nodes"], np.asarray(blocks, dtype=np.int64),
-                                kinetic_threshold=inst["kinetic_threshold"], max_time=inst["max_time"],
-                                use_cache=True,
-                                cache_dir=None if inst["cache"] else _process_install_dir())
+            from tdem.app.drapery_monitor import DraperyMonitor
+            # a drapery run has a world to itself; cached always (the process's own folder when
+            # the scenario keeps none), so every run of the sweep starts from the same mesh
+            run = Assembly(c.scenario, c, world, classes, np.asarray(blocks, dtype=np.int64))
+            installed = run.install(cache_dir=None if c.drapery["install"]["cache"] else _process_install_dir())
             drapery = DraperyMonitor(c.drapery["rupture_force"], world.anchor_bodies)
             observers.append(drapery)
         runs.append(dict(item=it, compiled=c, blocks=blocks, stats=stats, monitor=monitor,
                          points=pm, observers=observers, drapery=drapery, installed=installed))
     active = list(range(len(runs)))
-    duration = max(c.duration for _, c in group)
+    duration = max(c.duration for _, c, _ in group)
     output_every = group[0][1].output_every
 
     def finish(r: int, sample) -> None:

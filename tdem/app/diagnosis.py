@@ -8,9 +8,9 @@ import math
 
 import numpy as np
 
-from tdem.comparison import (PHASES, Trials, estimate_offset, model_at, noise_floor, phases_at, residuals,
+from tdem.app.comparison import (PHASES, Trials, estimate_offset, model_at, noise_floor, phases_at, residuals,
                              rmse)
-from tdem.measurement import Measurement
+from tdem.app.measurement import Measurement
 
 EXPLAINS_CUT = 0.3
 """a candidate 'explains' the residual when it cuts the RMSE by at least this fraction and its

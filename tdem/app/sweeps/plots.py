@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tdem.sweeps.table import PERCENTILES, gauge_names
+from tdem.app.sweeps.table import PERCENTILES, gauge_names
 
 
 def _plt():

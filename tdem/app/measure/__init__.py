@@ -1,0 +1,1 @@
+"""`tdem compare / diagnose / calibrate` (tdem.app.measure.cli): the application layer of the measurement loop."""

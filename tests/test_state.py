@@ -1,0 +1,90 @@
+"""World.state() / World.load_state(): everything that evolves, as numpy arrays.
+
+Run, save, run on; load, run on: the two continuations are the same bit for bit (every state
+array, the clock). A clump bouncing on a tessellated slope (facet contact histories across facet
+boundaries, sphere-pair springs between two blocks) and a drapery (wires with plastic strain,
+block-wire contacts) are checked; reset equals a fresh World; a state saved to .npz reloads."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dsl
+from tdem.state import State
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _world(name, overrides=()):
+    from tdem.app.assembly import assemble
+
+    return assemble(ROOT / "scenarios" / "verification" / name, overrides, arch=None)
+
+
+def _same(a: State, b: State):
+    assert (a.time, a.step_count, a.parity) == (b.time, b.step_count, b.parity)
+    assert a.arrays.keys() == b.arrays.keys()
+    for k in a.arrays:
+        assert np.array_equal(a.arrays[k], b.arrays[k], equal_nan=True), k
+
+
+@pytest.fixture(scope="module")
+def two_blocks():
+    """Two clumps dropped onto the tessellated slope, one onto the other (pair springs too)."""
+    a = _world("tessellated_drop.yaml")
+    return a
+
+
+def test_round_trip_is_bit_for_bit(two_blocks, tmp_path):
+    w = two_blocks.world
+    w.reset()
+    w.step(1500)  # into the first contacts
+    saved = w.state()
+    path = saved.save(tmp_path / "s.npz")
+    w.step(1500)
+    first = w.state()
+    assert first.step_count == 3000 and w.contact_count() >= 0
+
+    w.reset()
+    w.step(7)  # somewhere else entirely
+    w.load_state(State.load(path))
+    _same(w.state(), saved)
+    w.step(1500)
+    _same(w.state(), first)
+
+
+def test_reset_is_a_fresh_world(two_blocks):
+    from tdem.world import World
+
+    w = two_blocks.world
+    w.reset()
+    w.step(500)
+    w.reset()
+    fresh = World(w.model, dt=w.dt)
+    _same(w.state(), fresh.state())
+
+
+def test_state_of_another_time_step_is_refused(two_blocks):
+    w = two_blocks.world
+    s = w.state()
+    s.dt = w.dt * 2
+    with pytest.raises(ValueError, match="dt"):
+        w.load_state(s)
+
+
+def test_drapery_state_round_trip():
+    """The small verification drapery (wires, anchors, block-wire contacts): after its install,
+    a block lands in the mesh; continuing from a state saved mid-impact is bit for bit."""
+    a = _world("drapery_small.yaml", ["duration=0.6"])
+    a.install()
+    w = a.world
+    assert w.has_wires and w.has_wire_contacts
+    w.step(2000)
+    saved = w.state()
+    assert "wires.plastic_strain" in saved.arrays and "wire_contacts.shear" in saved.arrays
+    w.step(2000)
+    first = w.state()
+    w.load_state(saved)
+    w.step(2000)
+    _same(w.state(), first)
