@@ -10,7 +10,7 @@ import dsl or viz.
     tdem schema
     tdem mesh-test SCENARIO.yaml [--set ...] [--width 1.0] [--length 0.5] [--direction along|across]
                    [--out DIR]   (uniaxial tensile test of the scenario's drapery mesh)
-    tdem compare | diagnose | calibrate SCENARIO.yaml MEASURED.csv --out DIR   (tdem/measure/cli.py)
+    tdem compare | diagnose | calibrate SCENARIO.yaml MEASURED.csv --out DIR   (tdem/app/measure/cli.py)
     tdem sweep SWEEP.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--batch N] [--csv]
     tdem sweep-compare WITH_DIR WITHOUT_DIR [--out DIR]
 

@@ -1,5 +1,5 @@
 """`tdem compare / diagnose / calibrate`: the model against measurements (application layer, like
-tdem/cli.py: it joins dsl, the engine and viz).
+tdem/app/cli.py: it joins dsl, the engine and viz).
 
     tdem compare   SCENARIO MEASURED --out DIR                       compare.json, compare.txt, recording.rrd
     tdem diagnose  SCENARIO MEASURED --out DIR [--plugin FILE ...]   diagnosis.json, diagnosis.txt
