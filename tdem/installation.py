@@ -81,7 +81,9 @@ def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float
 
     for name in fields_with("layout", "geometry", "parameter", exclude_per=("body", "sphere")):
         value = getattr(model, name)
-        add(name, sorted(value.items()) if isinstance(value, dict) else value)
+        if name == "contact_laws":  # each law's own key: its kind and parameters
+            value = [(pair, value[pair].key()) for pair in sorted(value)]
+        add(name, value)
     spheres = model.body_sphere_start[nodes]
     for name in fields_with("geometry", "parameter", "initial", per=("body",)):
         add(name, getattr(model, name)[nodes])
@@ -92,21 +94,12 @@ def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float
         bodies = np.unique(model.sphere_body[clients])
         for arr in (model.body_position[bodies], model.body_orientation[bodies], model.sphere_offset[clients],
                     model.sphere_radius[clients]):
-<<<<<<< HEAD
             add("near", arr)
     for e in effects:  # an effect switched off does nothing to the mesh
         if not e.enabled:
             continue
         add(f"effect {type(e).__module__}.{type(e).__qualname__}",
             (e.enabled, sorted((k, v) for k, v in e.values.items())))
-=======
-            a = np.ascontiguousarray(arr)
-            h.update(str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
-    h.update(f"wire_contact={bool(model.wire_contact)}".encode())
-    for pair in sorted(model.contact_laws):
-        law = model.contact_laws[pair]
-        h.update(repr((pair, *law.key())).encode())
->>>>>>> main
     return h.hexdigest()[:24]
 
 

@@ -207,11 +207,9 @@ class Model:
         for (a, b), law in self.contact_laws.items():
             if not (0 <= a < G and 0 <= b < G):
                 raise ValueError(f"contact law for unknown group pair {(a, b)}")
-<<<<<<< HEAD
-            if law.normal_stiffness <= 0 or law.tangential_stiffness < 0 or law.friction_coefficient < 0:
-                raise ValueError(f"contact law {(a, b)} has non-physical parameters")
-            if not 0.0 <= law.damping_ratio < 1.0:
-                raise ValueError(f"contact law {(a, b)} damping ratio must be in [0, 1)")
+            why = law.problem()
+            if why is not None:
+                raise ValueError(f"contact law {(a, b)} {why}")
 
 
 # ------------------------------------------------------------------------------ field roles
@@ -284,8 +282,3 @@ def first_difference(a: Model, b: Model, names) -> str | None:
         elif x != y:
             return name
     return None
-=======
-            why = law.problem()
-            if why is not None:
-                raise ValueError(f"contact law {(a, b)} {why}")
->>>>>>> main
