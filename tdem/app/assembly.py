@@ -31,6 +31,31 @@ def load(scenario, overrides=()) -> tuple:
     return scenario, dsl.compile(scenario)
 
 
+def planned_steps(scenario, compiled) -> int:
+    """The time steps of the scenario's run, as tdem.World chooses its step (the fixed dt, or
+    safety x the critical step of the Model and its wires), without starting Taichi; a
+    ScenarioError at the key to change (duration, timestep, output.every) for a run that cannot
+    be done (tdem.simulation.check_run_length), shared by tdem run and tdem validate."""
+    from tdem.simulation import RunTooLong, check_run_length
+    from tdem.timestep import critical_timestep
+    from tdem.wires import node_wire_stiffness
+
+    critical = critical_timestep(compiled.model, node_wire_stiffness(compiled.model)).dt
+    fixed = compiled.timestep is not None
+    if fixed:
+        dt = compiled.timestep
+    elif critical == float("inf"):
+        raise scenario.error(("timestep",), "no contact can happen, so no automatic time step: "
+                             "give a fixed dt (timestep: {dt: ...})")
+    else:
+        dt = (compiled.safety or 0.2) * critical
+    try:
+        return check_run_length(compiled.duration, dt, compiled.output_every,
+                                None if fixed else critical, dt_fixed=fixed)
+    except RunTooLong as exc:
+        raise scenario.error(tuple(exc.key.split(".")), str(exc)) from None
+
+
 def effect_classes(compiled, candidates: bool = False, plugins=()) -> tuple[list, list[str]]:
     """The effect classes and their specs for a compiled scenario: its own effects (on, with their
     parameters), then, when ``candidates``, every built-in it lacks and each plugin file of
@@ -188,20 +213,30 @@ class Assembly:
     def has_drapery(self) -> bool:
         return self.compiled.drapery is not None
 
-    def install(self, cache_dir=None, quiet: bool = True, progress=None):
+    def install(self, cache_dir=None, quiet: bool = True, progress: bool | None = False):
         """Settle the drapery under gravity (or load it from the cache) before the blocks go;
-        nothing without a drapery. Returns the InstallResult (or None)."""
+        nothing without a drapery. progress: a bar over the settling time (None: on a terminal).
+        A mesh that blows up while settling is a ScenarioError at ``timestep``. Returns the
+        InstallResult (or None)."""
         if not self.has_drapery:
             return None
+        from tdem.app.progress import SimulatedTime
         from tdem.installation import install
 
         inst = self.compiled.drapery["install"]
         if not quiet:
             sys.stderr.write(f"tdem: installing the drapery ({len(self.compiled.drapery['nodes'])} nodes, "
                              f"{self.model.wire_count} wires): settling under gravity...\n")
-        self.installation = install(self.world, self.compiled.drapery["nodes"], self.blocks,
-                                    kinetic_threshold=inst["kinetic_threshold"], max_time=inst["max_time"],
-                                    use_cache=inst["cache"] or cache_dir is not None, cache_dir=cache_dir)
+        with SimulatedTime("installing the drapery", inst["max_time"], enabled=progress) as settling:
+            try:
+                self.installation = install(self.world, self.compiled.drapery["nodes"], self.blocks,
+                                            kinetic_threshold=inst["kinetic_threshold"], max_time=inst["max_time"],
+                                            use_cache=inst["cache"] or cache_dir is not None, cache_dir=cache_dir,
+                                            progress=settling)
+            except RuntimeError as exc:  # the mesh blew up while settling
+                w = self.world
+                raise self.compiled.error(("timestep",), f"{exc} (dt = {w.dt:.4g} s, critical "
+                                          f"{w.critical.dt:.4g} s)") from None
         if not quiet:
             r = self.installation
             how = "from the cache" if r.from_cache else (
@@ -258,6 +293,7 @@ def assemble(scenario, overrides=(), arch: str | None = "cpu", candidates: bool 
     import tdem
 
     scenario, compiled = load(scenario, overrides)
+    planned_steps(scenario, compiled)  # a run that cannot end: refused before Taichi starts
     classes, cand = effect_classes(compiled, candidates=candidates, plugins=plugins)
     if arch is not None:
         tdem.init(arch)
@@ -299,6 +335,13 @@ class RunObservers:
             self.recording = viz.observer.RecordingObserver(self.out / "recording.rrd", model,
                                                             gauges=c.gauges, scene=(c.name,))
         self.compiled = c
+
+    @property
+    def written(self) -> list[str]:
+        """The files this run writes into its folder (summary.json aside)."""
+        if self.out is None:
+            return []
+        return ["trajectory.csv", "events.csv"] + (["recording.rrd"] if self.recording is not None else [])
 
     @property
     def all(self) -> list:
