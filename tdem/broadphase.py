@@ -11,6 +11,7 @@ Pairs inside one clump and group pairs without a contact law are never listed.
 import numpy as np
 import taichi as ti
 
+from tdem.fieldio import FieldGroup
 from tdem.math3d import closest_point_on_triangle
 from tdem.model import Model
 from tdem.topology import HASH_PRIMES, bin_facets, next_pow2
@@ -70,11 +71,12 @@ class Broadphase:
         self.facet_bucket_count = ti.field(ti.i32, shape=bins.table_size)
         self.facet_entry_cell = ti.Vector.field(3, ti.i32, shape=N)
         self.facet_entry = ti.field(ti.i32, shape=N)
-        self.facet_bucket_start.from_numpy(bins.bucket_start)
-        self.facet_bucket_count.from_numpy(bins.bucket_count)
+        fields = [self.facet_bucket_start, self.facet_bucket_count]
+        arrays = [bins.bucket_start, bins.bucket_count]
         if len(bins.entry_facet):
-            self.facet_entry_cell.from_numpy(bins.entry_cell)
-            self.facet_entry.from_numpy(bins.entry_facet)
+            fields += [self.facet_entry_cell, self.facet_entry]
+            arrays += [bins.entry_cell, bins.entry_facet]
+        FieldGroup(fields).load(arrays)  # one kernel, not one per field
 
     @ti.func
     def _cell_of(self, x):

@@ -3,8 +3,9 @@
 The run loop samples a World every output interval. Reading each quantity on its own (body state,
 energy, contact counts, overflow flags, overlap, impact and rupture counts, wire tensions) costs a
 kernel launch or a field copy each, more than the stepping between two samples on a small world.
-`Snapshot.take()` packs them all into one f64 array in one launch and unpacks it into numpy views;
-a serial World packs it at the end of its stepping launch (World.step_and_snapshot).
+`Snapshot.pack` packs them all into one f64 array and `unpack` makes numpy views of it. A serial
+World packs it in its stepping kernel (World.take_snapshot, World.step_and_snapshot: no kernel of
+its own to compile, and at the end of a stepping launch no launch of its own either).
 The energy terms are World.energy_sums, so they are the numbers World.energy gives bit for bit.
 """
 
@@ -24,8 +25,7 @@ OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS = 1, 2, 4
 
 @ti.data_oriented
 class Snapshot:
-    """Packed read-back of one World (built by the World). ``pack`` is a Taichi function, so a
-    serial World's stepping kernel packs the sample at the end of the same launch."""
+    """Packed read-back of one World (built by the World); ``pack`` is a Taichi function."""
 
     def __init__(self, world):
         self.world = world
@@ -63,7 +63,7 @@ class Snapshot:
         return np.empty(d["o_anchors"] + (3 * len(d["anchors"]) if d["has_wires"] else 0))
 
     @ti.func
-    def pack(self, out: ti.template()):
+    def pack(self, out: ti.template(), reset_overlap):
         w = self.world
         ti.loop_config(serialize=w.serial)
         for b in range(w.B):
@@ -102,7 +102,8 @@ class Snapshot:
         out[s + 3] = ti.cast(w.wires.rupture_count[None], ti.f64)
         out[s + 4] = ti.cast(overflow, ti.f64)
         out[s + 5] = w.max_overlap_ratio[None]
-        w.max_overlap_ratio[None] = 0.0
+        if reset_overlap == 1:
+            w.max_overlap_ratio[None] = 0.0
         if ti.static(w.has_wires):
             ws = w.wires
             ti.loop_config(serialize=w.serial)
@@ -119,18 +120,11 @@ class Snapshot:
                     out[self.o_anchors + 3 * a + k] = w.body_load[self.anchor[a]][k]
 
     @ti.kernel
-    def _pack(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-        self.pack(out)
-
-    def take(self) -> dict:
-        """The World now, in one launch (see unpack)."""
-        self.set_anchors(self.world.anchor_bodies)
-        out = self.buffer()
-        self._pack(out)
-        return self.unpack(out)
+    def _pack(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1), reset_overlap: ti.i32):
+        self.pack(out, reset_overlap)
 
     def unpack(self, out: np.ndarray) -> dict:
-        """Views of a packed sample: ``bodies`` (B, 16) as BODY_COLUMNS, ``energy`` (the
+        """Views of a packed sample (World.take_snapshot): ``bodies`` (B, 16) as BODY_COLUMNS, ``energy`` (the
         World.energy dict), ``contacts`` (sphere-facet, sphere pairs and block-wire),
         ``impact_count`` and ``rupture_count`` (logged, not yet drained), ``overflow`` (bits
         OVERFLOW_*), ``max_overlap_ratio`` (largest overlap / radius since the previous sample,

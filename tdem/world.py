@@ -12,6 +12,7 @@ import taichi as ti
 
 from tdem import backend
 from tdem.broadphase import Broadphase
+from tdem.fieldio import FieldGroup
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
 from tdem.laws.base import Contact, ContactLaws, book, law_names, no_books
@@ -115,6 +116,7 @@ class World:
         self.gravity[None] = model.gravity.tolist()
         self._bind_effects(effects)
         self._snapshot = Snapshot(self)  # packed sample read-back
+        self._reset_fields = self._state_fields()
         self._no_sample = np.zeros(1)
         self._place_spheres()
         self._rebuild_lists()
@@ -161,17 +163,17 @@ class World:
 
     def _load_bodies(self, m: Model) -> None:
         if m.body_count:
-            self.body_pos.from_numpy(m.body_position)
-            self.body_vel.from_numpy(m.body_velocity)
-            self.body_quat.from_numpy(m.body_orientation / np.linalg.norm(m.body_orientation, axis=1)[:, None])
-            self.body_inv_inertia.from_numpy(1.0 / m.body_principal_inertia)
-            self.body_mass.from_numpy(m.body_mass)
-            self.body_group.from_numpy(m.body_group)
-            self.body_fixed.from_numpy(m.body_fixed)
-            self.body_sphere_start.from_numpy(m.body_sphere_start)
-            self.body_sphere_count.from_numpy(m.body_sphere_count)
-            self.body_angvel.from_numpy(m.body_angular_velocity)
-            self.body_angmom.from_numpy(self._angular_momentum(m.body_orientation, m.body_angular_velocity))
+            if self.__dict__.get("_body_fields") is None:
+                self._body_fields = FieldGroup([
+                    self.body_pos, self.body_vel, self.body_quat, self.body_inv_inertia, self.body_mass,
+                    self.body_group, self.body_fixed, self.body_sphere_start, self.body_sphere_count,
+                    self.body_angvel, self.body_angmom])
+            self._body_fields.load([
+                m.body_position, m.body_velocity,
+                m.body_orientation / np.linalg.norm(m.body_orientation, axis=1)[:, None],
+                1.0 / m.body_principal_inertia, m.body_mass, m.body_group, m.body_fixed,
+                m.body_sphere_start, m.body_sphere_count, m.body_angular_velocity,
+                self._angular_momentum(m.body_orientation, m.body_angular_velocity)])
 
     def _angular_momentum(self, quat: np.ndarray, angvel: np.ndarray) -> np.ndarray:
         """World angular momentum L = R I R^T w for each body."""
@@ -206,9 +208,9 @@ class World:
 
     def _load_spheres(self, m: Model) -> None:
         if m.sphere_count:
-            self.sphere_body.from_numpy(m.sphere_body)
-            self.sphere_offset.from_numpy(m.sphere_offset)
-            self.sphere_radius.from_numpy(m.sphere_radius)
+            if self.__dict__.get("_sphere_fields") is None:
+                self._sphere_fields = FieldGroup([self.sphere_body, self.sphere_offset, self.sphere_radius])
+            self._sphere_fields.load([m.sphere_body, m.sphere_offset, m.sphere_radius])
 
     def _allocate_facets(self, m: Model) -> None:
         welded = weld_vertices(m.vertices, m.facets)
@@ -227,18 +229,15 @@ class World:
         self.vertex_facet_start = ti.field(ti.i32, shape=max(len(topo.vertex_facet_start), 1))
         self.vertex_facets = ti.field(ti.i32, shape=max(len(topo.vertex_facets), 1))
         if m.facet_count:
-            self.vertex.from_numpy(m.vertices)
-            self.facet_vertex.from_numpy(welded)
-            self.facet_edge.from_numpy(topo.facet_edges)
-            self.facet_group.from_numpy(m.facet_group)
             tri = m.vertices[m.facets]
             nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
             nrm /= np.maximum(np.linalg.norm(nrm, axis=1), 1e-300)[:, None]
-            self.facet_normal.from_numpy(nrm)
-            self.edge_facet_start.from_numpy(topo.edge_facet_start)
-            self.edge_facets.from_numpy(topo.edge_facets)
-            self.vertex_facet_start.from_numpy(topo.vertex_facet_start)
-            self.vertex_facets.from_numpy(topo.vertex_facets)
+            pairs = [(self.vertex, m.vertices), (self.facet_vertex, welded), (self.facet_edge, topo.facet_edges),
+                     (self.facet_group, m.facet_group), (self.facet_normal, nrm),
+                     (self.edge_facet_start, topo.edge_facet_start), (self.edge_facets, topo.edge_facets),
+                     (self.vertex_facet_start, topo.vertex_facet_start), (self.vertex_facets, topo.vertex_facets)]
+            pairs = [(f, a) for f, a in pairs if len(a)]  # a slope without edges keeps its empty lists
+            FieldGroup([f for f, _ in pairs]).load([a for _, a in pairs])
 
     def _allocate_laws(self, m: Model) -> None:
         """The contact law units of the laws the Model uses (tdem.laws.base.ContactLaws); which
@@ -568,7 +567,8 @@ class World:
                sample: ti.types.ndarray(dtype=ti.f64, ndim=1)) -> ti.i32:
         """Up to n steps in one launch (serial worlds) from step index ``step``. mode: the history
         parity (bit 0), rebuild the Verlet lists first (bit 1), pack the sample into ``sample`` at
-        the end (bit 2, see Snapshot). The lists are rebuilt here whenever a sphere moved more
+        the end (bit 2, see Snapshot) and keep the largest overlap ratio instead of resetting it
+        (bit 3). The lists are rebuilt here whenever a sphere moved more
         than half the skin. Stops after a step that left a body's state non-finite. Returns the
         number of steps done (few scalar arguments: each costs microseconds of launch)."""
         parity = mode & 1
@@ -586,7 +586,7 @@ class World:
                 relist = self._advance(old, 1 - old, step + k)
                 done += 1
         if (mode >> 2) & 1 == 1:
-            self._snapshot.pack(sample)
+            self._snapshot.pack(sample, 1 - ((mode >> 3) & 1))
         return done
 
     @ti.func
@@ -622,20 +622,6 @@ class World:
             for i in range(self.S):
                 out[7] += self.sphere_effect_work[i]
         return out
-
-    @ti.kernel
-    def _energy_terms(self) -> ti.types.vector(8, ti.f64):
-        return self.energy_sums()
-
-    @ti.kernel
-    def _pack_body_state(self, out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
-        for b in range(self.B):
-            for k in ti.static(range(3)):
-                out[b, k] = self.body_pos[b][k]
-                out[b, 7 + k] = self.body_vel[b][k]
-                out[b, 10 + k] = self.body_angvel[b][k]
-            for k in ti.static(range(4)):
-                out[b, 3 + k] = self.body_quat[b][k]
 
     # ---------------------------------------------------------------- public API
     def step(self, n: int = 1) -> int:
@@ -713,17 +699,24 @@ class World:
                 "a block sphere had more drapery wires within reach than its list holds; raise "
                 "the wire contact capacity (blocks much larger than the mesh opening)")
 
-    def take_snapshot(self) -> dict:
-        """Everything a run samples, in one kernel launch (see tdem.snapshot.Snapshot.take); resets
-        the largest overlap ratio, like max_overlap_ratio_since_check."""
-        return self._snapshot.take()
+    def take_snapshot(self, reset_overlap: bool = True) -> dict:
+        """Everything a run samples, in one kernel launch (see tdem.snapshot.Snapshot.unpack);
+        resets the largest overlap ratio (like max_overlap_ratio_since_check) unless told not to.
+        A serial World packs it in its stepping kernel (no kernel of its own to compile)."""
+        d = self.__dict__
+        snapshot = d["_snapshot"]
+        snapshot.set_anchors(d["anchor_bodies"])
+        out = snapshot.buffer()
+        if d["serial"]:
+            self._steps(0, d["step_count"], d["_parity"] + 4 + 8 * (not reset_overlap), out)
+        else:
+            snapshot._pack(out, int(reset_overlap))
+        return snapshot.unpack(out)
 
     def body_state(self) -> dict[str, np.ndarray]:
         """Current body state: position (B,3) [m], orientation (B,4) wxyz, velocity (B,3) [m/s],
         angular_velocity (B,3) [rad/s, world]. Velocities are the leapfrog half-step values."""
-        packed = np.zeros((max(self.B, 1), 13))
-        self._pack_body_state(packed)
-        packed = packed[:self.B]
+        packed = self.take_snapshot(reset_overlap=False)["bodies"]
         return {"position": packed[:, 0:3], "orientation": packed[:, 3:7],
                 "velocity": packed[:, 7:10], "angular_velocity": packed[:, 10:13]}
 
@@ -762,10 +755,11 @@ class World:
         phase), keeping the state."""
         self.time = 0.0
         self.step_count = 0
-        for f in (self.sphere_friction_work, self.sphere_damping_work, self.body_damping_work,
-                  self.wires.plastic_work, self.body_peak_speed, self.body_peak_speed_time,
-                  self.body_peak_kinetic):
-            f.fill(0.0)
+        if self.__dict__.get("_clock_fields") is None:
+            self._clock_fields = FieldGroup([
+                self.sphere_friction_work, self.sphere_damping_work, self.body_damping_work,
+                self.wires.plastic_work, self.body_peak_speed, self.body_peak_speed_time, self.body_peak_kinetic])
+        self._clock_fields.fill()
 
     def layout_mismatch(self, model: Model) -> str | None:
         """Why this World's compiled kernels cannot run ``model`` (None: they can, see reset):
@@ -823,26 +817,8 @@ class World:
         self.drapery_nodes = np.unique(m.wire_nodes)
         self.anchor_bodies = self.drapery_nodes[m.body_fixed[self.drapery_nodes] != 0]
 
-    def reset(self, model: Model | None = None, dt: float | None = None) -> None:
-        """Back to the Model's initial state, exactly as a fresh World of the same Model and effects
-        starts: body poses and velocities, contact histories, neighbour lists, energy books, the
-        impact log and the wires. Effect parameters are kept (set them for the next trial).
-
-        model: start from this Model instead (one of the same layout, see layout_mismatch), and
-        keep it; dt: new time step [s]. The World then runs exactly as a fresh
-        ``World(model, dt=...)`` would, without compiling its kernels again (sweeps reuse worlds)."""
-        if model is not None:
-            self._load_model(model)
-        if dt is not None:
-            if not dt > 0:
-                raise ValueError(f"time step must be positive, got {dt}")
-            self.dt = float(dt)
-            self.dt_field[None] = self.dt
-        m = self.model
-        self.time = 0.0
-        self.step_count = 0
-        self._parity = 0
-        self.blew_up = False
+    def _state_fields(self) -> FieldGroup:
+        """Every field reset() clears, with its fill value (contact keys -1, the rest 0)."""
         state = [self.body_pos, self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
                  self.body_damping_work, self.body_load, self.body_fixed,
                  self.sphere_pos, self.sphere_force, self.sphere_torque, self.sphere_elastic,
@@ -864,9 +840,33 @@ class World:
                   w.plastic_work, w.peak_tension, w.rupture_count, w.rupture_record]
         if self.has_effects:
             state += [self.body_effect_work, self.sphere_effect_work]
-        for f in state:
-            f.fill(0)
-        self.wire_contacts.clear()
+        fill = [0] * len(state)
+        wc = self.wire_contacts  # what WireContacts.clear() does
+        state += [wc.key, wc.shear, wc.slots, wc.force, wc.lever, wc.history, wc.overflow]
+        fill += [-1, 0, 0, 0, 0, 0, 0]
+        return FieldGroup(state, fill)
+
+    def reset(self, model: Model | None = None, dt: float | None = None) -> None:
+        """Back to the Model's initial state, exactly as a fresh World of the same Model and effects
+        starts: body poses and velocities, contact histories, neighbour lists, energy books, the
+        impact log and the wires. Effect parameters are kept (set them for the next trial).
+
+        model: start from this Model instead (one of the same layout, see layout_mismatch), and
+        keep it; dt: new time step [s]. The World then runs exactly as a fresh
+        ``World(model, dt=...)`` would, without compiling its kernels again (sweeps reuse worlds)."""
+        if model is not None:
+            self._load_model(model)
+        if dt is not None:
+            if not dt > 0:
+                raise ValueError(f"time step must be positive, got {dt}")
+            self.dt = float(dt)
+            self.dt_field[None] = self.dt
+        m = self.model
+        self.time = 0.0
+        self.step_count = 0
+        self._parity = 0
+        self.blew_up = False
+        self._reset_fields.fill()
         self._load_bodies(m)
         self._place_spheres()
         self._rebuild_lists()
@@ -908,7 +908,7 @@ class World:
         (stored in contact springs), friction_work and damping_work (dissipated so far), and their
         total, which stays constant up to the integration error. Velocities are leapfrog
         half-step values, so the kinetic term carries an O(dt) error of its own."""
-        return self.energy_from_terms(self._energy_terms())
+        return self.take_snapshot(reset_overlap=False)["energy"]
 
     def energy_from_terms(self, terms) -> dict[str, float]:
         """The energy dict from the 8 sums of energy_sums (see energy)."""
@@ -940,20 +940,10 @@ class World:
             out[body[j]] = True
         return out | self.wire_contacts.touching_bodies()
 
-    @ti.kernel
-    def _count_contacts(self) -> ti.i32:
-        n = 0
-        for i in range(self.S):
-            n += self.contact_facet_count[i] + self.pair_contact_count[i]
-        return n
-
     def contact_count(self) -> int:
         """Number of active contacts (a sphere pair counts once; block-wire contacts included)."""
-        n = int(self._count_contacts())
-        return n + self.wire_contacts.contact_count() if self.has_wire_contacts else n
+        return self.take_snapshot(reset_overlap=False)["contacts"]
 
     def max_overlap_ratio_since_check(self) -> float:
         """Largest overlap / sphere radius seen since the last call (and reset it)."""
-        v = float(self.max_overlap_ratio[None])
-        self.max_overlap_ratio[None] = 0.0
-        return v
+        return self.take_snapshot()["max_overlap_ratio"]

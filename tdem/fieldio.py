@@ -1,0 +1,144 @@
+"""Many fields filled, loaded from numpy or read back in one kernel launch.
+
+Taichi compiles its `field.fill`, `from_numpy` and `to_numpy` once per field, and every compiled
+kernel costs tens of milliseconds (LLVM optimises each one with Taichi's runtime). A World has
+some sixty fields, so loading a Model and resetting compiled well over a hundred small kernels, more
+than the stepping kernel itself. A FieldGroup does the same for a fixed list of fields with one
+kernel per operation.
+"""
+
+import math
+
+import numpy as np
+import taichi as ti
+
+
+def _components(f) -> int:
+    if hasattr(f, "n"):
+        if getattr(f, "m", 1) != 1:
+            raise TypeError("FieldGroup takes scalar and vector fields only")
+        return int(f.n)
+    return 1
+
+
+@ti.data_oriented
+class FieldGroup:
+    """A fixed list of scalar or vector fields; fill values per field (default 0)."""
+
+    def __init__(self, fields, fill=None):
+        self.fields = list(fields)
+        self.fill_values = [0] * len(self.fields) if fill is None else list(fill)
+        if len(self.fill_values) != len(self.fields):
+            raise ValueError("one fill value per field")
+        self.shapes = [tuple(f.shape) for f in self.fields]
+        self.comps = [_components(f) for f in self.fields]
+        self.strides = []
+        self.offsets = []
+        offset = 0
+        for shape, comps in zip(self.shapes, self.comps):
+            strides = [1] * len(shape)
+            for d in range(len(shape) - 2, -1, -1):
+                strides[d] = strides[d + 1] * shape[d + 1]
+            self.strides.append(tuple(strides))
+            self.offsets.append(offset)
+            offset += math.prod(shape) * comps
+        self.size = offset
+        # the fields in runs of at most 32 (Taichi warns when one static loop unrolls more)
+        self.runs = tuple(tuple(range(a, min(a + 32, len(self.fields)))) for a in range(0, len(self.fields), 32))
+
+    # Each kernel is one serial task: dozens of small parallel loops would each be an offloaded
+    # task of its own, which compiles slower and runs no faster for the sizes of a World.
+    @ti.kernel
+    def _fill(self):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for run in ti.static(self.runs):
+                for k in ti.static(run):
+                    f = ti.static(self.fields[k])
+                    if ti.static(len(self.shapes[k]) == 0):
+                        f[None] = ti.zero(f[None]) + ti.static(self.fill_values[k])
+                    else:
+                        for I in ti.grouped(ti.ndrange(*self.shapes[k])):
+                            f[I] = ti.zero(f[I]) + ti.static(self.fill_values[k])
+
+    @ti.func
+    def _flat(self, I, k: ti.template()):
+        flat = 0
+        for d in ti.static(range(len(self.shapes[k]))):
+            flat += I[d] * ti.static(self.strides[k][d])
+        return flat
+
+    @ti.func
+    def _load_one(self, f: ti.template(), I, buf: ti.template(), o, k: ti.template()):
+        if ti.static(hasattr(f, "n")):
+            for c in ti.static(range(self.comps[k])):
+                f[I][c] = ti.cast(buf[o + c], f.dtype)
+        else:
+            f[I] = ti.cast(buf[o], f.dtype)
+
+    @ti.func
+    def _read_one(self, f: ti.template(), I, buf: ti.template(), o, k: ti.template()):
+        if ti.static(hasattr(f, "n")):
+            for c in ti.static(range(self.comps[k])):
+                buf[o + c] = ti.cast(f[I][c], ti.f64)
+        else:
+            buf[o] = ti.cast(f[I], ti.f64)
+
+    @ti.kernel
+    def _load(self, buf: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for run in ti.static(self.runs):
+                for k in ti.static(run):
+                    f = ti.static(self.fields[k])
+                    if ti.static(len(self.shapes[k]) == 0):
+                        self._load_one(f, None, buf, ti.static(self.offsets[k]), k)
+                    else:
+                        for I in ti.grouped(ti.ndrange(*self.shapes[k])):
+                            o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
+                            self._load_one(f, I, buf, o, k)
+
+    @ti.kernel
+    def _read(self, buf: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for run in ti.static(self.runs):
+                for k in ti.static(run):
+                    f = ti.static(self.fields[k])
+                    if ti.static(len(self.shapes[k]) == 0):
+                        self._read_one(f, None, buf, ti.static(self.offsets[k]), k)
+                    else:
+                        for I in ti.grouped(ti.ndrange(*self.shapes[k])):
+                            o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
+                            self._read_one(f, I, buf, o, k)
+
+    def fill(self) -> None:
+        """Every field to its fill value, in one launch."""
+        if self.fields:
+            self._fill()
+
+    def load(self, arrays) -> None:
+        """Each field from the array at its place in ``arrays`` (numpy, the field's shape, plus
+        the vector's length), in one launch. Integers travel as f64 (exact below 2^53)."""
+        if len(arrays) != len(self.fields):
+            raise ValueError(f"{len(arrays)} arrays for {len(self.fields)} fields")
+        buf = np.empty(self.size)
+        for a, shape, comps, o in zip(arrays, self.shapes, self.comps, self.offsets):
+            a = np.asarray(a)
+            want = shape + ((comps,) if comps > 1 or a.ndim > len(shape) else ())
+            if a.shape != want:
+                raise ValueError(f"array of shape {a.shape} for a field of shape {want}")
+            buf[o:o + a.size] = a.reshape(-1)
+        if self.fields:
+            self._load(buf)
+
+    def read(self) -> list[np.ndarray]:
+        """Every field as a numpy array (f64 values; vectors with a last axis), in one launch."""
+        buf = np.empty(self.size)
+        if self.fields:
+            self._read(buf)
+        out = []
+        for shape, comps, o in zip(self.shapes, self.comps, self.offsets):
+            n = math.prod(shape) * comps
+            out.append(buf[o:o + n].reshape(shape + ((comps,) if comps > 1 else ())))
+        return out
