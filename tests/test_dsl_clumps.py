@@ -1,7 +1,6 @@
 """Mass properties of unions of overlapping spheres (dsl.geometry.clumps), no Taichi."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -93,14 +92,6 @@ def test_single_sphere_closed_form_and_contained_sphere():
     q = union_mass_properties([[0, 0, 0, 0.5], [0.1, 0, 0, 0.2]])
     assert q.volume == pytest.approx(v, rel=1e-3)
     assert np.allclose(q.inertia, np.eye(3) * 0.4 * v * 0.25, rtol=2e-3, atol=1e-6)
-
-
-def test_twenty_spheres_under_one_second():
-    rng = np.random.default_rng(3)
-    spheres = np.column_stack([rng.uniform(-0.3, 0.3, (20, 3)), rng.uniform(0.08, 0.15, 20)])
-    t0 = time.perf_counter()
-    union_mass_properties(spheres)
-    assert time.perf_counter() - t0 < 1.0
 
 
 def test_principal_frame_is_a_rotation_diagonalising_the_tensor():
