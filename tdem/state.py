@@ -7,7 +7,8 @@ broad phase its Verlet lists and the sphere-pair springs kept in them; the impac
 (plastic strains, broken flags, peaks, ruptures); the block-wire contacts. ``World.state()`` reads
 them all into one :class:`State` with the clock; ``World.load_state()`` puts one back, after which
 the World steps on exactly as the one it was taken from (bit for bit). ``World.reset()`` clears
-every declared field the same way, so nothing can be forgotten in a list kept by hand.
+every declared field the same way (one tdem.fieldio.FieldGroup, one kernel launch each), so nothing
+can be forgotten in a list kept by hand.
 """
 
 from __future__ import annotations
@@ -61,22 +62,3 @@ class State:
                 raise ValueError(f"{path}: state version {int(clock[4])}, this tdem reads {STATE_VERSION}")
             arrays = {k[2:]: data[k] for k in data.files if k.startswith("a:")}
         return cls(arrays, float(clock[0]), int(clock[1]), int(clock[2]), float(clock[3]))
-
-
-def read_fields(prefix: str, fields: dict) -> dict[str, np.ndarray]:
-    """``{prefix.name: field.to_numpy()}`` for a part's declared fields."""
-    return {f"{prefix}.{name}": f.to_numpy() for name, f in fields.items()}
-
-
-def write_fields(prefix: str, fields: dict, arrays: dict[str, np.ndarray]) -> None:
-    """Load a part's declared fields from ``arrays`` (ValueError naming a missing or misshapen one)."""
-    for name, f in fields.items():
-        key = f"{prefix}.{name}"
-        if key not in arrays:
-            raise ValueError(f"the state has no {key} (taken from a World of another kind)")
-        a = arrays[key]
-        a = a if a.flags.c_contiguous else a.copy()  # (ascontiguousarray would make 0-d 1-d)
-        try:
-            f.from_numpy(a)
-        except Exception as exc:  # Taichi's own message names no field
-            raise ValueError(f"state array {key} of shape {a.shape} does not fit this World: {exc}") from None
