@@ -91,8 +91,12 @@ class FieldGroup:
             for run in ti.static(self.runs):
                 for k in ti.static(run):
                     f = ti.static(self.fields[k])
-                    if ti.static(len(self.shapes[k]) == 0):
-                        self._load_one(f, None, buf, ti.static(self.offsets[k]), k)
+                    if ti.static(len(self.shapes[k]) == 0):  # a 0-d field: f[None]
+                        if ti.static(hasattr(f, "n")):
+                            for c in ti.static(range(self.comps[k])):
+                                f[None][c] = ti.cast(buf[ti.static(self.offsets[k]) + c], f.dtype)
+                        else:
+                            f[None] = ti.cast(buf[ti.static(self.offsets[k])], f.dtype)
                     else:
                         for I in ti.grouped(ti.ndrange(*self.shapes[k])):
                             o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
@@ -105,8 +109,12 @@ class FieldGroup:
             for run in ti.static(self.runs):
                 for k in ti.static(run):
                     f = ti.static(self.fields[k])
-                    if ti.static(len(self.shapes[k]) == 0):
-                        self._read_one(f, None, buf, ti.static(self.offsets[k]), k)
+                    if ti.static(len(self.shapes[k]) == 0):  # a 0-d field: f[None]
+                        if ti.static(hasattr(f, "n")):
+                            for c in ti.static(range(self.comps[k])):
+                                buf[ti.static(self.offsets[k]) + c] = ti.cast(f[None][c], ti.f64)
+                        else:
+                            buf[ti.static(self.offsets[k])] = ti.cast(f[None], ti.f64)
                     else:
                         for I in ti.grouped(ti.ndrange(*self.shapes[k])):
                             o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
