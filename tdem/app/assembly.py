@@ -57,7 +57,8 @@ def planned_steps(scenario, compiled) -> int:
 
 
 def effect_classes(compiled, candidates: bool = False, plugins=()) -> tuple[list, list[str]]:
-    """The effect classes and their specs for a compiled scenario: its own effects (on, with their
+    """The effect classes and their specs for a compiled scenario (or a loaded dsl.Scenario, for
+    a command that does not compile it whole, such as mesh-test): its own effects (on, with their
     parameters), then, when ``candidates``, every built-in it lacks and each plugin file of
     ``plugins`` (off, at their defaults), for diagnose to try. Returns ([(class, spec)], the
     candidate names). A plugin that is missing, fails to import or registers nothing is a
@@ -65,7 +66,7 @@ def effect_classes(compiled, candidates: bool = False, plugins=()) -> tuple[list
     from tdem import effects as fx
 
     out, names = [], set()
-    for spec in compiled.effects:
+    for spec in (compiled.effects if hasattr(compiled, "effects") else dsl.effect_specs(compiled)):
         try:
             cls = fx.load_plugin(spec["file"], spec["name"]) if spec["file"] else fx.builtin_class(spec["name"])
         except (ValueError, KeyError) as exc:

@@ -295,14 +295,14 @@ def _cmd_mesh_test(args) -> int:
     from tdem.app.output import write_csv_atomic
     from tdem.panel_test import equivalent_curve, pull
 
-    from tdem.app.assembly import effect_classes, load
+    from tdem.app.assembly import effect_classes
 
     try:
         # the scenario is read and checked by the one assembly path, its effects too (a broken
         # plugin fails here as in every command); the flat panel of a lab tensile test is pulled
         # without them (no gravity, no drag: the mesh's own response)
-        scenario, compiled = load(args.scenario, args.set or ())
-        effect_classes(compiled)
+        scenario = dsl.load(args.scenario, overrides=args.set or ())
+        effect_classes(scenario)  # (a panel's scenario may have no slope: it is not compiled whole)
         panel = tensile_panel(scenario, width=args.width, length=args.length, direction=args.direction)
     except dsl.ScenarioError as exc:
         _print_error(str(exc))
