@@ -30,9 +30,9 @@ def main() -> None:
     import json
 
     t0 = time.perf_counter()
-    from tdem.diagnosis import diagnose
-    from tdem.measure.cli import misfit_parameters, prepare
-    from tdem.measurement import load
+    from tdem.app.diagnosis import diagnose
+    from tdem.app.measure.cli import misfit_parameters, prepare
+    from tdem.app.measurement import load
 
     meta = json.loads((CORPUS / "corpus.json").read_text())
     cases = list(meta["cases"]) if a.case == "all" else [a.case]

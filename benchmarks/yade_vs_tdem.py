@@ -27,7 +27,7 @@ CORPUS = ROOT / "tests" / "data" / "yade_corpus"
 
 def tdem_track(overrides=()):
     import dsl
-    from tdem.comparison import Trials
+    from tdem.app.comparison import Trials
     from tdem.world import World
 
     c = dsl.compile(dsl.load(CORPUS / "highwall.yaml", overrides=list(overrides)))
@@ -36,7 +36,7 @@ def tdem_track(overrides=()):
 
 
 def report(label, track, names, yade) -> None:
-    from tdem.comparison import PHASES, compare, model_at, phases_at
+    from tdem.app.comparison import PHASES, compare, model_at, phases_at
 
     print(f"\n{label}")
     print(f"  {'track':16s} {'RMSE 0-3 s':>10} {'RMSE 0-8 s':>10}  parts by 5 cm at")
@@ -73,10 +73,10 @@ def report(label, track, names, yade) -> None:
 def yade_tracks(restitution: float | None):
     import make_corpus as mc
 
-    from tdem.measurement import Measurement, Track
+    from tdem.app.measurement import Measurement, Track
 
     if restitution is None:
-        from tdem.measurement import load
+        from tdem.app.measurement import load
 
         return load(CORPUS / "control_exact.csv")
     geo = mc.read_scenario()

@@ -6,7 +6,7 @@
 Every ```bash block of the tutorial that holds one `tdem ...` command (lines joined at a trailing
 backslash) is followed by a plain ``` block with what the command printed (standard error, then
 standard output, as a terminal shows a run of it; Taichi's own start-up lines left out). The commands run in this process
-(tdem.cli.main), from a scratch folder that links the repository's scenarios/ and tests/, so their
+(tdem.app.cli.main), from a scratch folder that links the repository's scenarios/ and tests/, so their
 relative paths and `--out runs/...` folders read as in the text and nothing is written into the
 checkout. Runs are deterministic on the CPU, so the blocks are too.
 """
@@ -41,7 +41,7 @@ def commands(text: str) -> list[tuple[re.Match, list[str]]]:
 
 def run(argv: list[str]) -> str:
     """What `tdem ARGV` prints (stderr, then stdout), run in this process."""
-    from tdem.cli import main
+    from tdem.app.cli import main
 
     err, out = io.StringIO(), io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):

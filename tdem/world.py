@@ -12,11 +12,12 @@ import taichi as ti
 
 from tdem import backend
 from tdem.broadphase import Broadphase
+from tdem.fieldio import FieldGroup
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
 from tdem.laws.base import Contact, ContactLaws, book, law_names, no_books
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
-from tdem.model import Model
+from tdem.model import Model, fields_with, first_difference
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
 from tdem.timestep import CriticalStep, critical_timestep
@@ -25,6 +26,10 @@ from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_rea
 from tdem.wires import Wires, node_wire_stiffness
 
 
+LAYOUT = fields_with("layout")
+"""Model fields built into a World once (tdem.model roles): it runs only Models equal in them."""
+BODY_GEOMETRY = fields_with("geometry", per=("body", "sphere"))
+"""What effects take from the bodies when they bind (bounding radii): equal for a World with effects."""
 MAX_STEPS_PER_LAUNCH = 4096
 """Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
 short enough that the host sees progress and interrupts."""
@@ -115,6 +120,7 @@ class World:
         self.gravity[None] = model.gravity.tolist()
         self._bind_effects(effects)
         self._snapshot = Snapshot(self)  # packed sample read-back
+        self._reset_fields = self._state_fields()
         self._no_sample = np.zeros(1)
         self._place_spheres()
         self._rebuild_lists()
@@ -161,17 +167,17 @@ class World:
 
     def _load_bodies(self, m: Model) -> None:
         if m.body_count:
-            self.body_pos.from_numpy(m.body_position)
-            self.body_vel.from_numpy(m.body_velocity)
-            self.body_quat.from_numpy(m.body_orientation / np.linalg.norm(m.body_orientation, axis=1)[:, None])
-            self.body_inv_inertia.from_numpy(1.0 / m.body_principal_inertia)
-            self.body_mass.from_numpy(m.body_mass)
-            self.body_group.from_numpy(m.body_group)
-            self.body_fixed.from_numpy(m.body_fixed)
-            self.body_sphere_start.from_numpy(m.body_sphere_start)
-            self.body_sphere_count.from_numpy(m.body_sphere_count)
-            self.body_angvel.from_numpy(m.body_angular_velocity)
-            self.body_angmom.from_numpy(self._angular_momentum(m.body_orientation, m.body_angular_velocity))
+            if self.__dict__.get("_body_fields") is None:
+                self._body_fields = FieldGroup([
+                    self.body_pos, self.body_vel, self.body_quat, self.body_inv_inertia, self.body_mass,
+                    self.body_group, self.body_fixed, self.body_sphere_start, self.body_sphere_count,
+                    self.body_angvel, self.body_angmom])
+            self._body_fields.load([
+                m.body_position, m.body_velocity,
+                m.body_orientation / np.linalg.norm(m.body_orientation, axis=1)[:, None],
+                1.0 / m.body_principal_inertia, m.body_mass, m.body_group, m.body_fixed,
+                m.body_sphere_start, m.body_sphere_count, m.body_angular_velocity,
+                self._angular_momentum(m.body_orientation, m.body_angular_velocity)])
 
     def _angular_momentum(self, quat: np.ndarray, angvel: np.ndarray) -> np.ndarray:
         """World angular momentum L = R I R^T w for each body."""
@@ -206,9 +212,9 @@ class World:
 
     def _load_spheres(self, m: Model) -> None:
         if m.sphere_count:
-            self.sphere_body.from_numpy(m.sphere_body)
-            self.sphere_offset.from_numpy(m.sphere_offset)
-            self.sphere_radius.from_numpy(m.sphere_radius)
+            if self.__dict__.get("_sphere_fields") is None:
+                self._sphere_fields = FieldGroup([self.sphere_body, self.sphere_offset, self.sphere_radius])
+            self._sphere_fields.load([m.sphere_body, m.sphere_offset, m.sphere_radius])
 
     def _allocate_facets(self, m: Model) -> None:
         welded = weld_vertices(m.vertices, m.facets)
@@ -227,18 +233,15 @@ class World:
         self.vertex_facet_start = ti.field(ti.i32, shape=max(len(topo.vertex_facet_start), 1))
         self.vertex_facets = ti.field(ti.i32, shape=max(len(topo.vertex_facets), 1))
         if m.facet_count:
-            self.vertex.from_numpy(m.vertices)
-            self.facet_vertex.from_numpy(welded)
-            self.facet_edge.from_numpy(topo.facet_edges)
-            self.facet_group.from_numpy(m.facet_group)
             tri = m.vertices[m.facets]
             nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
             nrm /= np.maximum(np.linalg.norm(nrm, axis=1), 1e-300)[:, None]
-            self.facet_normal.from_numpy(nrm)
-            self.edge_facet_start.from_numpy(topo.edge_facet_start)
-            self.edge_facets.from_numpy(topo.edge_facets)
-            self.vertex_facet_start.from_numpy(topo.vertex_facet_start)
-            self.vertex_facets.from_numpy(topo.vertex_facets)
+            pairs = [(self.vertex, m.vertices), (self.facet_vertex, welded), (self.facet_edge, topo.facet_edges),
+                     (self.facet_group, m.facet_group), (self.facet_normal, nrm),
+                     (self.edge_facet_start, topo.edge_facet_start), (self.edge_facets, topo.edge_facets),
+                     (self.vertex_facet_start, topo.vertex_facet_start), (self.vertex_facets, topo.vertex_facets)]
+            pairs = [(f, a) for f, a in pairs if len(a)]  # a slope without edges keeps its empty lists
+            FieldGroup([f for f, _ in pairs]).load([a for _, a in pairs])
 
     def _allocate_laws(self, m: Model) -> None:
         """The contact law units of the laws the Model uses (tdem.laws.base.ContactLaws); which
@@ -568,7 +571,8 @@ class World:
                sample: ti.types.ndarray(dtype=ti.f64, ndim=1)) -> ti.i32:
         """Up to n steps in one launch (serial worlds) from step index ``step``. mode: the history
         parity (bit 0), rebuild the Verlet lists first (bit 1), pack the sample into ``sample`` at
-        the end (bit 2, see Snapshot). The lists are rebuilt here whenever a sphere moved more
+        the end (bit 2, see Snapshot) and keep the largest overlap ratio instead of resetting it
+        (bit 3). The lists are rebuilt here whenever a sphere moved more
         than half the skin. Stops after a step that left a body's state non-finite. Returns the
         number of steps done (few scalar arguments: each costs microseconds of launch)."""
         parity = mode & 1
@@ -586,7 +590,7 @@ class World:
                 relist = self._advance(old, 1 - old, step + k)
                 done += 1
         if (mode >> 2) & 1 == 1:
-            self._snapshot.pack(sample)
+            self._snapshot.pack(sample, 1 - ((mode >> 3) & 1))
         return done
 
     @ti.func
@@ -622,20 +626,6 @@ class World:
             for i in range(self.S):
                 out[7] += self.sphere_effect_work[i]
         return out
-
-    @ti.kernel
-    def _energy_terms(self) -> ti.types.vector(8, ti.f64):
-        return self.energy_sums()
-
-    @ti.kernel
-    def _pack_body_state(self, out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
-        for b in range(self.B):
-            for k in ti.static(range(3)):
-                out[b, k] = self.body_pos[b][k]
-                out[b, 7 + k] = self.body_vel[b][k]
-                out[b, 10 + k] = self.body_angvel[b][k]
-            for k in ti.static(range(4)):
-                out[b, 3 + k] = self.body_quat[b][k]
 
     # ---------------------------------------------------------------- public API
     def step(self, n: int = 1) -> int:
@@ -713,17 +703,24 @@ class World:
                 "a block sphere had more drapery wires within reach than its list holds; raise "
                 "the wire contact capacity (blocks much larger than the mesh opening)")
 
-    def take_snapshot(self) -> dict:
-        """Everything a run samples, in one kernel launch (see tdem.snapshot.Snapshot.take); resets
-        the largest overlap ratio, like max_overlap_ratio_since_check."""
-        return self._snapshot.take()
+    def take_snapshot(self, reset_overlap: bool = True) -> dict:
+        """Everything a run samples, in one kernel launch (see tdem.snapshot.Snapshot.unpack);
+        resets the largest overlap ratio (like max_overlap_ratio_since_check) unless told not to.
+        A serial World packs it in its stepping kernel (no kernel of its own to compile)."""
+        d = self.__dict__
+        snapshot = d["_snapshot"]
+        snapshot.set_anchors(d["anchor_bodies"])
+        out = snapshot.buffer()
+        if d["serial"]:
+            self._steps(0, d["step_count"], d["_parity"] + 4 + 8 * (not reset_overlap), out)
+        else:
+            snapshot._pack(out, int(reset_overlap))
+        return snapshot.unpack(out)
 
     def body_state(self) -> dict[str, np.ndarray]:
         """Current body state: position (B,3) [m], orientation (B,4) wxyz, velocity (B,3) [m/s],
         angular_velocity (B,3) [rad/s, world]. Velocities are the leapfrog half-step values."""
-        packed = np.zeros((max(self.B, 1), 13))
-        self._pack_body_state(packed)
-        packed = packed[:self.B]
+        packed = self.take_snapshot(reset_overlap=False)["bodies"]
         return {"position": packed[:, 0:3], "orientation": packed[:, 3:7],
                 "velocity": packed[:, 7:10], "angular_velocity": packed[:, 10:13]}
 
@@ -762,10 +759,11 @@ class World:
         phase), keeping the state."""
         self.time = 0.0
         self.step_count = 0
-        for f in (self.sphere_friction_work, self.sphere_damping_work, self.body_damping_work,
-                  self.wires.plastic_work, self.body_peak_speed, self.body_peak_speed_time,
-                  self.body_peak_kinetic):
-            f.fill(0.0)
+        if self.__dict__.get("_clock_fields") is None:
+            self._clock_fields = FieldGroup([
+                self.sphere_friction_work, self.sphere_damping_work, self.body_damping_work,
+                self.wires.plastic_work, self.body_peak_speed, self.body_peak_speed_time, self.body_peak_kinetic])
+        self._clock_fields.fill()
 
     def layout_mismatch(self, model: Model) -> str | None:
         """Why this World's compiled kernels cannot run ``model`` (None: they can, see reset):
@@ -782,14 +780,13 @@ class World:
         if a.sphere_count and (a.sphere_radius.min() != b.sphere_radius.min()
                                or a.sphere_radius.max() != b.sphere_radius.max()):
             return "smallest or largest sphere radius differs (Verlet skin and grid cell are compiled in)"
-        for name in ("vertices", "facets", "facet_group", "wire_nodes", "wire_curve", "wire_stiffness_factor",
-                     "curve_strain", "curve_force", "curve_points"):
-            if not np.array_equal(getattr(a, name), getattr(b, name)):
-                return f"{name} differ"
         if law_names(a) != law_names(b):
             return f"the contact laws used differ ({law_names(b)} != {law_names(a)}: each law is compiled in)"
-        if a.wire_count and a.wire_contact != b.wire_contact:
+        what = first_difference(a, b, LAYOUT)
+        if what == "wire_contact" and a.wire_count:
             return "block-wire contact is on in one and off in the other"
+        if what is not None and what != "wire_contact":
+            return f"{what} differ"
         if self.has_wire_contacts:
             wc = self.wire_contacts
             clients = wire_contact_clients(b)
@@ -800,9 +797,7 @@ class World:
                     or b.sphere_radius[clients].max() != wc.client_radius_max
                     or not np.array_equal(b.sphere_radius[nodes], a.sphere_radius[nodes])):
                 return "wire lengths or node or block radii differ (the wire-contact reach is compiled in)"
-        if self.effects and any(not np.array_equal(getattr(a, n), getattr(b, n)) for n in
-                                ("body_sphere_start", "body_sphere_count", "sphere_body", "sphere_offset",
-                                 "sphere_radius", "body_group")):
+        if self.effects and first_difference(a, b, BODY_GEOMETRY) is not None:
             return "a World with effects resets only to Models with the same spheres (effects hold per-body data)"
         return None
 
@@ -822,6 +817,23 @@ class World:
             self.wires.rest_length.from_numpy(m.wire_rest_length)
         self.drapery_nodes = np.unique(m.wire_nodes)
         self.anchor_bodies = self.drapery_nodes[m.body_fixed[self.drapery_nodes] != 0]
+
+    def _state_fields(self) -> tuple[list[str], FieldGroup, FieldGroup]:
+        """Every part's declared state fields (tdem.state) as one FieldGroup, so reset, state()
+        and load_state() are one kernel launch each (fill values: contact keys -1, the rest 0);
+        and the block-wire contact fields of a World without any, cleared as a fresh World has
+        them."""
+        names, fields, fill = [], [], []
+        for part, declared in self._state_parts():
+            for name, f in declared.items():
+                names.append(f"{part}.{name}")
+                fields.append(f)
+                fill.append(-1 if part == "wire_contacts" and name == "key" else 0)
+        extra = []
+        if not self.wire_contacts.active:
+            wc = self.wire_contacts
+            extra = [wc.key, wc.shear, wc.slots, wc.force, wc.lever, wc.history, wc.overflow]
+        return names, FieldGroup(fields, fill), FieldGroup(extra, [-1, 0, 0, 0, 0, 0, 0][:len(extra)])
 
     def reset(self, model: Model | None = None, dt: float | None = None) -> None:
         """Back to the Model's initial state, exactly as a fresh World of the same Model and effects
@@ -843,33 +855,65 @@ class World:
         self.step_count = 0
         self._parity = 0
         self.blew_up = False
-        state = [self.body_pos, self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
-                 self.body_damping_work, self.body_load, self.body_fixed,
-                 self.sphere_pos, self.sphere_force, self.sphere_torque, self.sphere_elastic,
-                 self.sphere_friction_work, self.sphere_damping_work, self.contact_slots, self.contact_key,
-                 self.contact_shear, self.contact_facet_count, self.pair_contact_count, self.contact_facet,
-                 self.contact_history, self.pair_force, self.pair_point, self.max_overlap_ratio,
-                 self.contact_overflow, self.nonfinite, self.body_peak_speed, self.body_peak_speed_time,
-                 self.body_peak_kinetic]
-        g = self.grid
-        state += [g.cell_count, g.cell_start, g.cell_fill, g.sorted_sphere, g.sphere_cell, g.sphere_hash,
-                  g.reference_pos, g.neighbour, g.neighbour_count, g.neighbour_shear, g.neighbour_mirror,
-                  g.previous_neighbour, g.previous_shear, g.previous_count, g.facet_neighbour,
-                  g.facet_neighbour_count, g.max_displacement, g.overflow, g.rebuild_count]
-        im = self.impacts
-        state += [im.in_contact, im.start_time, im.start_position, im.incoming_velocity,
-                  im.incoming_angular_velocity, im.count, im.lost, im.record]
-        w = self.wires
-        state += [w.plastic_strain, w.broken, w.tension, w.strain, w.direction, w.elastic_energy,
-                  w.plastic_work, w.peak_tension, w.rupture_count, w.rupture_record]
-        if self.has_effects:
-            state += [self.body_effect_work, self.sphere_effect_work]
-        for f in state:
-            f.fill(0)
-        self.wire_contacts.clear()
+        self._reset_fields[1].fill()
+        self._reset_fields[2].fill()
         self._load_bodies(m)
         self._place_spheres()
         self._rebuild_lists()
+
+    # ---------------------------------------------------------------- state
+    def state_fields(self) -> dict:
+        """The World's own evolving fields (tdem.state): body poses, velocities and loads, whether
+        each body is held, sphere positions and forces, the slope-contact histories (both step
+        parities), the energy books and the overlap and overflow watches."""
+        names = ["body_pos", "body_vel", "body_quat", "body_angmom", "body_angvel", "body_damping_work",
+                 "body_load", "body_fixed", "sphere_pos", "sphere_force", "sphere_torque", "sphere_elastic",
+                 "sphere_friction_work", "sphere_damping_work", "contact_slots", "contact_key", "contact_shear",
+                 "contact_facet_count", "pair_contact_count", "contact_facet", "contact_history", "pair_force",
+                 "pair_point", "max_overlap_ratio", "contact_overflow", "nonfinite", "body_peak_speed",
+                 "body_peak_speed_time", "body_peak_kinetic"]
+        if self.has_effects:
+            names += ["body_effect_work", "sphere_effect_work"]
+        return {n: getattr(self, n) for n in names}
+
+    def _state_parts(self) -> list[tuple[str, dict]]:
+        """Every part's declared state fields, by part name."""
+        parts = [("world", self.state_fields()), ("grid", self.grid.state_fields()),
+                 ("impacts", self.impacts.state_fields()), ("wires", self.wires.state_fields()),
+                 ("wire_contacts", self.wire_contacts.state_fields())]
+        parts += [(f"effects.{e.name}", e.state_fields()) for e in self.effects]
+        return parts
+
+    @property
+    def parity(self) -> int:
+        """Which slot of the double-buffered contact histories holds the current step."""
+        return self._parity
+
+    def state(self):
+        """Everything that evolves, as a tdem.state.State of numpy arrays (a copy)."""
+        from tdem.state import State
+
+        names, group, _ = self._reset_fields
+        arrays = {n: a.astype(np.int32 if f.dtype == ti.i32 else np.float64)
+                  for n, a, f in zip(names, group.read(), group.fields)}
+        return State(arrays, self.time, self.step_count, self._parity, self.dt)
+
+    def load_state(self, state) -> None:
+        """Continue from ``state`` (taken from this World or one of the same layout, Model and
+        effects): the World then steps on bit for bit as the one it was taken from. The time step
+        must be the state's (ValueError otherwise: the stored springs and clock belong to it)."""
+        if state.dt != self.dt:
+            raise ValueError(f"the state was taken at dt = {state.dt!r} s, this World steps at {self.dt!r} s")
+        names, group, _ = self._reset_fields
+        missing = [n for n in names if n not in state.arrays]
+        if missing:
+            raise ValueError(f"the state has no {', '.join(missing[:3])} (taken from a World of another kind)")
+        try:
+            group.load([state.arrays[n] for n in names])
+        except ValueError as exc:
+            raise ValueError(f"the state does not fit this World: {exc}") from None
+        self.time, self.step_count, self._parity = float(state.time), int(state.step_count), int(state.parity)
+        self.blew_up = bool(self.nonfinite[None])
 
     def set_body_kinematic(self, body: int, velocity) -> None:
         """Drive a body at a constant velocity [m/s], whatever the loads (a test clamp, a moving
@@ -908,7 +952,7 @@ class World:
         (stored in contact springs), friction_work and damping_work (dissipated so far), and their
         total, which stays constant up to the integration error. Velocities are leapfrog
         half-step values, so the kinetic term carries an O(dt) error of its own."""
-        return self.energy_from_terms(self._energy_terms())
+        return self.take_snapshot(reset_overlap=False)["energy"]
 
     def energy_from_terms(self, terms) -> dict[str, float]:
         """The energy dict from the 8 sums of energy_sums (see energy)."""
@@ -940,20 +984,10 @@ class World:
             out[body[j]] = True
         return out | self.wire_contacts.touching_bodies()
 
-    @ti.kernel
-    def _count_contacts(self) -> ti.i32:
-        n = 0
-        for i in range(self.S):
-            n += self.contact_facet_count[i] + self.pair_contact_count[i]
-        return n
-
     def contact_count(self) -> int:
         """Number of active contacts (a sphere pair counts once; block-wire contacts included)."""
-        n = int(self._count_contacts())
-        return n + self.wire_contacts.contact_count() if self.has_wire_contacts else n
+        return self.take_snapshot(reset_overlap=False)["contacts"]
 
     def max_overlap_ratio_since_check(self) -> float:
         """Largest overlap / sphere radius seen since the last call (and reset it)."""
-        v = float(self.max_overlap_ratio[None])
-        self.max_overlap_ratio[None] = 0.0
-        return v
+        return self.take_snapshot()["max_overlap_ratio"]

@@ -105,7 +105,7 @@ def test_peak_speed_from_every_step_with_one_sample(ball_world):
     """The ball dropped 0.4 m, run 0.5 s with output.every = 1 s (one sample at the end, after the
     bounce): the peak speed is the impact speed sqrt(2 g h) (0.5 %), reached at sqrt(2 h / g),
     and the impact is in the log, not lost between samples."""
-    from tdem.output import BlockStatistics
+    from tdem.app.output import BlockStatistics
     from tdem.simulation import run
 
     w = ball_world

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from tdem.diagnosis import diagnose, table
-from tdem.measure.cli import misfit_parameters, prepare
-from tdem.measurement import load
+from tdem.app.diagnosis import diagnose, table
+from tdem.app.measure.cli import misfit_parameters, prepare
+from tdem.app.measurement import load
 
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = ROOT / "tests" / "data" / "yade_corpus"
@@ -117,7 +117,7 @@ def test_report_names_range_phase_and_rival(setup, tmp_path):
     """diagnosis.json and the text table carry per candidate the value ± uncertainty, in or beyond
     its physical range, RMSE before/after, the phase it acts in and whether the residual agrees,
     and the parameter-misfit line; a drag far stronger than air is said to be so."""
-    from tdem.output import write_json_atomic
+    from tdem.app.output import write_json_atomic
 
     d = _diagnosis(setup, "air_drag")
     write_json_atomic(tmp_path / "diagnosis.json", d)

@@ -60,7 +60,7 @@ class EffectSpec:
     hint: str = ""
     """what a residual that this effect explains looks like (printed by diagnose)."""
     acts_in: tuple[str, ...] = ("free_flight", "impact", "rolling_sliding")
-    """the phases (tdem.comparison.PHASES) in which the effect acts: diagnose checks that the
+    """the phases (tdem.app.comparison.PHASES) in which the effect acts: diagnose checks that the
     residual it removes is there."""
     extra: dict = field(default_factory=dict)
 

@@ -1,6 +1,6 @@
 """Which missing effect explains the residual between the model and measured tracks.
 
-Every candidate effect is fitted to the data on one reused World (tdem.comparison.Trials), by fits
+Every candidate effect is fitted to the data on one reused World (tdem.app.comparison.Trials), by fits
 that cannot lose: the effect's null (its parameters at 0, the base model itself) is always a trial;
 a coarse scan over the parameter's search range comes before a bounded Brent search in the bracket
 around the best scan point; where the best sits on an end of the range the search goes on beyond it
@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tdem.comparison import PHASES, model_at, noise_floor, phases_at, rmse
-from tdem.measurement import Measurement
+from tdem.app.comparison import PHASES, model_at, noise_floor, phases_at, rmse
+from tdem.app.measurement import Measurement
 
 EXPLAINS_CUT = 0.3
 """an effect explains the residual when it cuts the RMSE by at least this fraction (and lowers the
@@ -370,7 +370,7 @@ def phase_growth(phase_track, track, meas: Measurement, index: dict, offset: flo
                  has_drapery: bool = False) -> dict[str, float]:
     """Net growth [m] of the (smoothed) position error while the model of `phase_track` is in each
     phase, summed over the tracks, for the model `track` at time offset `offset`."""
-    from tdem.comparison import _smooth
+    from tdem.app.comparison import _smooth
 
     out = {p: 0.0 for p in PHASES}
     for body, tr in meas.tracks.items():
@@ -389,8 +389,8 @@ def phase_growth(phase_track, track, meas: Measurement, index: dict, offset: flo
 def rebound_error(track, meas: Measurement, index: dict, offset: float, gravity) -> float | None:
     """Mean |model - measured| rebound speed ratio at each track's first impact (where the model
     and the data still fly the same path; the measured one from parabolas of the data either side,
-    tdem.comparison.compare)."""
-    from tdem.comparison import compare
+    tdem.app.comparison.compare)."""
+    from tdem.app.comparison import compare
 
     rep = compare(track, meas, index, offset, gravity)
     errs = []
@@ -509,7 +509,7 @@ def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, r
                                 f"{-coef[2]:+.3g} m/s² along the motion"
                                 + (" (the model rolls too far)" if coef[2] < -0.05 else "")})
     # rebound ratios (measured over model) against the impact speed, all tracks together
-    from tdem.comparison import compare
+    from tdem.app.comparison import compare
 
     rep = compare(track, meas, index, offset, g)
     speed, ratio = [], []
