@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tdem.app.comparison import PHASES, model_at, noise_floor, phases_at, rmse
+from tdem.app.comparison import PHASES, model_at, noise_floor, phases_at
 from tdem.app.measurement import Measurement
 
 EXPLAINS_CUT = 0.3
