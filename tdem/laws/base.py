@@ -163,7 +163,10 @@ def law_names(model) -> list[str]:
 @ti.data_oriented
 class ContactLaws:
     """The law units of a World: one per law its Model uses, and per pair of groups whether it
-    has a law (``active``) and which unit serves it (``kind``, an index into ``units``)."""
+    has a law (``active``) and which unit serves it (``kind``, an index into ``units``). The
+    fields are filled by :meth:`load` (not here, so that a World allocates its fields together:
+    every field made after a kernel ran costs Taichi another SNode tree, of which a process has
+    a limited number)."""
 
     def __init__(self, model):
         G = max(model.group_count, 1)
@@ -173,7 +176,6 @@ class ContactLaws:
         self.units = [classes[n](model.group_count) for n in self.names]
         self.active = ti.field(ti.i32, shape=(G, G))
         self.kind = ti.field(ti.i32, shape=(G, G))
-        self.load(model)
 
     def load(self, model) -> None:
         """Coefficients of `model` (which must use the same laws) into the fields."""
