@@ -110,12 +110,19 @@ class RockfallMonitor:
 
     def per_block(self, final_position: np.ndarray | None = None) -> dict[str, dict]:
         """Per watched body: state ('at_rest', 'moving', 'left_domain'), rest_position (None if
-        not at rest at the end), rest_time, impacts with the slope, gauge crossings."""
+        not at rest at the end), rest_time, impacts with the slope, gauge crossings. A body that
+        left the domain (off the side of the slope, through it, past its end) has no run-out or
+        drop height: where it ended is outside the model, so ``run_out`` and ``drop_height`` are
+        None (they override tdem.app.output.BlockStatistics.per_block's, and run-out statistics leave
+        it out) and ``left_domain_position`` says where it left [m]."""
         out = {}
         for b in self.bodies:
             at_rest = self.fates.state(b) == "at_rest"
             left = not np.isnan(self.fates.left_at[b])
+            outside = {"run_out": None, "drop_height": None} if left else {}
             out[self.names[b]] = {
+                **outside,
+                "left_domain_position": self.fates.left_position[b].tolist() if left else None,
                 "state": self.fates.state(b),
                 "rest_position": self.fates.rest_position[b].tolist() if at_rest else None,
                 "rest_time": float(self.fates.rest_since[b]) if at_rest else None,
@@ -146,7 +153,7 @@ class RockfallMonitor:
 
     def summarize(self, blocks: dict[str, dict], bodies: list[dict] | None = None) -> dict:
         """Add the rockfall results to the per-block summary entries (keyed by body name; from
-        tdem.output.BlockStatistics.per_block) in place: state, rest_position, impacts,
+        tdem.app.output.BlockStatistics.per_block) in place: state, rest_position, impacts,
         gauge_crossings, and from ``bodies`` (dicts with name, block, test, index) which block,
         test or Monte Carlo draw each body is. Returns ``blocks``."""
         info = {b["name"]: b for b in (bodies or [])}

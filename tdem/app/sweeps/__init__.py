@@ -1,5 +1,5 @@
 """Parameter sweeps and Monte Carlo hazard studies (the application layer: joins dsl and the
-engine, like tdem.cli).
+engine, like tdem.app.cli).
 
     import tdem
     table = tdem.sweep("sweeps/highwall_mc.yaml", "runs/mc", workers=0)   # a pandas DataFrame
@@ -28,7 +28,7 @@ import os
 import sys
 from pathlib import Path
 
-from tdem.output import write_json_atomic
+from tdem.app.output import write_json_atomic
 
 __all__ = ["SweepError", "collect", "compare", "load_records", "plan", "run"]
 
@@ -54,11 +54,12 @@ def plan(sweep, quiet: bool = True) -> dict:
     from tdem.timestep import critical_timestep
     from tdem.wires import node_wire_stiffness
 
+    from dsl.sweep import check_runs
+
     groups: dict[str, dict] = {}
     masses: dict[str, float | None] = {}
     runs = []
-    for r in sweep.runs:
-        sc = sweep.load_run(r)
+    for r, sc in zip(sweep.runs, check_runs(sweep)):
         g = world_signature(sc)
         m = mass_signature(sc)
         step = sc.tree["timestep"]
@@ -141,10 +142,20 @@ def _batches(the_plan: dict, pending: list[dict], batch: int) -> list[dict]:
 
 def _batch_task(scenario: str, items: list[dict], dt, arch: str, points: list, out: str | None,
                 batch_id: str) -> list[dict]:
-    from tdem.sweeps.runner import run_batch
+    from tdem.app.sweeps.runner import run_batch
 
     return run_batch(scenario, items, dt, arch=arch, points=points,
                      on_result=_Writer(out) if out else None, batch_id=batch_id)
+
+
+def _check_effects(sweep) -> None:
+    """The base scenario's effects load (plugins found, importable, registering an effect with
+    these parameters) before any run starts, as for every command (tdem.app.assembly); each run's
+    own values are checked again when it is compiled."""
+    from tdem.app.assembly import effect_classes, load
+
+    if sweep.runs:
+        effect_classes(load(sweep.scenario_path, sweep.runs[0].overrides)[1])
 
 
 def run(sweep_path, out, workers: int | None = None, scheduler: str | None = None,
@@ -158,14 +169,27 @@ def run(sweep_path, out, workers: int | None = None, scheduler: str | None = Non
     ignored). batch: runs per world (default: the sweep file's ``batch``). max_runs: stop after
     starting this many runs (for tests and trials; the rest run on the next call).
     """
+    import dsl
     from dsl.sweep import load_sweep
+    from tdem.app.output import OutputFolderError, prepare_output_folder
 
     out = Path(out)
     sweep = load_sweep(sweep_path)
-    out.mkdir(parents=True, exist_ok=True)
+    _check_effects(sweep)
     plan_path = out / "plan.json"
     digest = sweep.digest()
-    if plan_path.exists():
+    the_plan = None
+    if not plan_path.is_file():  # a new sweep: every run checked before anything is written
+        the_plan = plan(sweep)
+    if arch != "cpu":  # a GPU arch without its device is refused here, not in every worker
+        import tdem
+
+        tdem.init(arch)
+    try:
+        prepare_output_folder(out)
+    except OutputFolderError as exc:
+        raise dsl.ScenarioError(str(exc), file="--out") from None
+    if the_plan is None:
         the_plan = json.loads(plan_path.read_text())
         if the_plan.get("digest") != digest:
             raise SweepError(f"{out} holds the results of another sweep (or of an earlier version of "
@@ -173,8 +197,7 @@ def run(sweep_path, out, workers: int | None = None, scheduler: str | None = Non
                              "--out folder")
         _log(quiet, f"continuing {the_plan['sweep']} in {out}")
     else:
-        _log(quiet, f"planning {len(sweep.runs)} runs of {sweep.scenario_path}")
-        the_plan = plan(sweep)
+        _log(quiet, f"planned {len(sweep.runs)} runs of {sweep.scenario_path}")
         write_json_atomic(plan_path, the_plan)
     store = _Store(out)
     done = load_records(out)
@@ -188,17 +211,24 @@ def run(sweep_path, out, workers: int | None = None, scheduler: str | None = Non
     scenario = the_plan["scenario"]
     points = the_plan["points"]
     if batches:
-        if scheduler is None and workers == 0:
-            for b in batches:
-                _batch_task(scenario, b["items"], b["dt"], arch, points, str(out), b["batch_id"])
-                _log(quiet, f"batch {b['batch_id']} done")
-        else:
-            _run_dask(batches, scenario, arch, points, out, store, workers, scheduler, quiet)
+        from tdem.app.progress import Count
+
+        with Count(f"sweep {the_plan['sweep']}", len(pending), "run",
+                   enabled=False if quiet else None) as bar:
+            if scheduler is None and workers == 0:
+                for b in batches:
+                    _batch_task(scenario, b["items"], b["dt"], arch, points, str(out), b["batch_id"])
+                    bar.step(len(b["items"]))
+                    if bar.bar.disable:
+                        _log(quiet, f"batch {b['batch_id']} done")
+            else:
+                _run_dask(batches, scenario, arch, points, out, store, workers, scheduler, quiet, bar)
     return collect(out, csv=sweep.tree["outputs"]["csv"] if csv is None else csv,
                    plots=sweep.tree["outputs"]["plots"] if plots is None else plots)
 
 
-def _run_dask(batches, scenario, arch, points, out: Path, store: _Store, workers, scheduler, quiet):
+def _run_dask(batches, scenario, arch, points, out: Path, store: _Store, workers, scheduler, quiet,
+              bar=None):
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -217,13 +247,17 @@ def _run_dask(batches, scenario, arch, points, out: Path, store: _Store, workers
                                  pure=False) for b in batches]
         for fut in as_completed(futures):
             try:
-                for rec in fut.result():
+                recs = fut.result()
+                for rec in recs:
                     store.write(rec)
             except Exception as exc:  # noqa: BLE001 - a lost worker: those runs are redone on restart
                 _log(quiet, f"a batch failed in the cluster ({type(exc).__name__}: {exc}); its runs "
                             "stay pending for the next start")
                 continue
-            _log(quiet, f"batch {fut.key} done")
+            if bar is not None and not bar.bar.disable:
+                bar.step(len(recs))
+            else:
+                _log(quiet, f"batch {fut.key} done")
     finally:
         client.close()
         if cluster is not None:
@@ -233,7 +267,7 @@ def _run_dask(batches, scenario, arch, points, out: Path, store: _Store, workers
 def collect(out, csv: bool = False, plots: bool = True):
     """Build results.parquet (+ results.csv), hazard.json and plots/ from the run records in
     ``out``; returns the table."""
-    from tdem.sweeps.table import frame, hazard
+    from tdem.app.sweeps.table import frame, hazard
 
     out = Path(out)
     the_plan = json.loads((out / "plan.json").read_text())
@@ -253,7 +287,7 @@ def collect(out, csv: bool = False, plots: bool = True):
     hz["runs_pending"] = len(the_plan["runs"]) - len(records)
     write_json_atomic(out / "hazard.json", hz)
     if plots and len(df):
-        from tdem.sweeps.plots import write_plots
+        from tdem.app.sweeps.plots import write_plots
 
         write_plots(df, hz, out / "plots", title=the_plan["sweep"])
     return df
@@ -264,8 +298,8 @@ def compare(with_dir, without_dir, out=None) -> dict:
     ``efficiency.json`` and comparison plots into ``out`` (default: ``with_dir``)."""
     import pandas as pd
 
-    from tdem.sweeps.plots import write_comparison_plots
-    from tdem.sweeps.table import efficiency
+    from tdem.app.sweeps.plots import write_comparison_plots
+    from tdem.app.sweeps.table import efficiency
 
     with_dir, without_dir = Path(with_dir), Path(without_dir)
     out = Path(out) if out is not None else with_dir
