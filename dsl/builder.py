@@ -267,20 +267,22 @@ class ModelBuilder:
             self._spheres.append(sphere)
         return np.arange(first, first + len(pos), dtype=np.int32)
 
-    def add_curve(self, strain, force) -> int:
+    def add_curve(self, strain, force, unload_slope: float = 0.0) -> int:
         """A force-strain curve of a whole link: strains [-] increasing from above 0, forces [N]
-        (the point (0, 0) is implied; the link breaks past the last strain). Returns its index."""
+        (the point (0, 0) is implied; the link breaks past the last strain), unloading along
+        unload_slope [N per unit strain] (0: the curve's steepest slope). Returns its index."""
         e = np.asarray(strain, dtype=np.float64).reshape(-1)
         f = np.asarray(force, dtype=np.float64).reshape(-1)
         if e.size == 0 or e.size != f.size or np.any(np.diff(np.concatenate([[0.0], e])) <= 0) \
                 or np.any(f <= 0):
             raise ValueError("a force-strain curve needs increasing positive strains and positive forces")
         curves = self.__dict__.setdefault("_curves", [])
-        curves.append((e, f))
+        curves.append((e, f, float(unload_slope)))
         return len(curves) - 1
 
-    def add_wires(self, nodes, curve: int, rest_length=None, stiffness_factor=1.0) -> np.ndarray:
-        """Tension-only links between body pairs nodes (W,2) following curve `curve`.
+    def add_wires(self, nodes, curve, rest_length=None, stiffness_factor=1.0) -> np.ndarray:
+        """Tension-only links between body pairs nodes (W,2) following curve `curve` (an index, or
+        (W,) indices, one per link).
 
         rest_length (W,) [m] defaults to the current distance; stiffness_factor (W,) in (0, 1].
         Returns the wire indices."""
@@ -292,7 +294,8 @@ class ModelBuilder:
         rest = np.broadcast_to(np.asarray(rest_length, dtype=np.float64), (len(pairs),)).copy()
         factor = np.broadcast_to(np.asarray(stiffness_factor, dtype=np.float64), (len(pairs),)).copy()
         first = sum(len(w[0]) for w in wires)
-        wires.append((pairs, rest, np.full(len(pairs), int(curve), np.int32), factor))
+        curves = np.broadcast_to(np.asarray(curve, dtype=np.int32), (len(pairs),)).copy()
+        wires.append((pairs, rest, curves, factor))
         return np.arange(first, first + len(pairs), dtype=np.int32)
 
     def _wire_arrays(self) -> dict:
@@ -300,10 +303,10 @@ class ModelBuilder:
         curves = self.__dict__.get("_curves", [])
         if not wires:
             return {}
-        P = max(len(e) for e, _ in curves)
+        P = max(len(c[0]) for c in curves)
         cs = np.zeros((len(curves), P))
         cf = np.zeros((len(curves), P))
-        for c, (e, f) in enumerate(curves):
+        for c, (e, f, _) in enumerate(curves):
             cs[c, :len(e)], cf[c, :len(f)] = e, f
             cs[c, len(e):], cf[c, len(f):] = e[-1], f[-1]
         return dict(
@@ -312,7 +315,8 @@ class ModelBuilder:
             wire_curve=np.concatenate([w[2] for w in wires]),
             wire_stiffness_factor=np.concatenate([w[3] for w in wires]),
             curve_strain=cs, curve_force=cf,
-            curve_points=np.array([len(e) for e, _ in curves], np.int32))
+            curve_points=np.array([len(c[0]) for c in curves], np.int32),
+            curve_unload_slope=np.array([c[2] for c in curves]))
 
     def finalize(self) -> Model:
         """Build the Model (arrays copied; the builder can keep being used)."""

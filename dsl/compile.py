@@ -184,7 +184,7 @@ def drapery_spec(scenario: Scenario):
     """The scenario's drapery section as a dsl.drapery.DraperySpec (wire curves converted to the
     units the model takes: curve_units force_per_width becomes the force of one wire). Raises a
     ScenarioError when the scenario has no drapery or a wire curve is wrong."""
-    from .drapery import DraperySpec, WireSpec
+    from .drapery import DraperySpec, WireModel, WireSpec
 
     t = scenario.tree
     if "drapery" not in t:
@@ -227,6 +227,17 @@ def drapery_spec(scenario: Scenario):
                         float(w["density"]))
 
     mesh_wire = wire("wire")
+    m = d["wire_model"]
+    if m["type"] != "two_sections":
+        for key, off in ((("slack", "lambda"), 0.0), (("initial_stiffness_factor",), 1.0)):
+            value = d[key[0]][key[1]] if len(key) == 2 else d[key[0]]
+            if value != off:
+                raise scenario.error(("drapery",) + key, f"{'.'.join(key)} belongs to wire_model "
+                                     f"type two_sections (this scenario's is {m['type']}); the "
+                                     f"distorted wire model's slack is wire_model.lambda_u")
+    model = WireModel(type=m["type"], lambda_eps=float(m["lambda_eps"]), lambda_k=float(m["lambda_k"]),
+                      poisson=float(m["poisson"]), lambda_u=float(m["lambda_u"]),
+                      lambda_f=float(m["lambda_F"]), seed=int(m["seed"]))
     return DraperySpec(
         pattern=d["pattern"], opening=float(d["opening"]), wire=mesh_wire,
         width=float(d["cover"]["width"]), top_x=float(d["cover"]["top_x"]),
@@ -237,7 +248,7 @@ def drapery_spec(scenario: Scenario):
         anchor_spacing=float(d["anchors"]["spacing"]), bolts=list(d["anchors"]["bolts"]),
         slack=float(d["slack"]["lambda"]), stiffness_factor=float(d["initial_stiffness_factor"]),
         seed=int(d["slack"]["seed"]), group=d["group"],
-        top_rope=wire(("anchors", "top_rope")))
+        top_rope=wire(("anchors", "top_rope")), wire_model=model)
 
 
 def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> dict | None:

@@ -13,6 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tdem.wire_models import (distorted_curve, distortion_shift, double_twist_curve,
+                               double_twist_ratio)
+
 from .builder import ModelBuilder
 from .geometry.mesh_patterns import (PATTERNS, ROPE, SELVEDGE, SINGLE, TWIST, MeshPattern,
                                      with_top_rope)
@@ -47,6 +50,26 @@ class WireSpec:
         return c[:, 0], c[:, 1] * scale * sections
 
 
+WIRE_MODELS = ("double_twist", "distorted", "two_sections")
+
+
+@dataclass
+class WireModel:
+    """How the links follow the wire's tensile test (tdem.wire_models): 'double_twist' (WirePM
+    type 0: one section per twist, forces x k_DT/k, strains after the first x lambda_eps),
+    'distorted' (WirePM type 2: each mesh link longer by lambda_u r l0, on a soft ramp through
+    lambda_F F_1) or 'two_sections' (tdem's own: twists of two sections, slack and stiffness factor
+    of DraperySpec). Defaults: YADE's net tensile example (examples/WireMatPM/wiretensiltest.py)."""
+
+    type: str = "double_twist"
+    lambda_eps: float = 0.4
+    lambda_k: float = 0.66
+    poisson: float = 0.3
+    lambda_u: float = 0.2
+    lambda_f: float = 1.0
+    seed: int = 0
+
+
 @dataclass
 class DraperySpec:
     pattern: str
@@ -69,6 +92,7 @@ class DraperySpec:
     seed: int = 0
     group: str = "drapery"
     top_rope: WireSpec | None = None
+    wire_model: WireModel = field(default_factory=WireModel)
 
 
 @dataclass
@@ -271,11 +295,15 @@ def _clear_blocks(pos: np.ndarray, normal: np.ndarray, links: np.ndarray, sphere
 def add_mesh(builder: ModelBuilder, spec: DraperySpec, pattern: MeshPattern, pos: np.ndarray,
              fixed: np.ndarray) -> Drapery:
     """Add the nodes (at pos (N,3) [m], `fixed` ones anchored) and wires of `pattern`: node masses
-    lumped from the wires, double section on twists, the selvedge of its own wire, slack and
-    softened initial stiffness as in spec, and the top rope if spec has one."""
+    lumped from the wires (a twist is two wires of steel), the links' curves by spec.wire_model
+    (tdem.wire_models), the selvedge of its own wire and the top rope (if spec has one) as
+    straight wires of their own curves."""
     if spec.top_rope is not None:
         pattern = with_top_rope(pattern)
-    # each kind of link: the wire it is made of and how many of them (twists carry two)
+    model = spec.wire_model
+    if model.type not in WIRE_MODELS:
+        raise DraperyError(f"unknown wire model {model.type!r}", ("wire_model", "type"))
+    # each kind of link: the wire it is made of and how many of them (twists hold two)
     selvedge = spec.selvedge or spec.wire
     made_of = {SINGLE: (spec.wire, 1.0), TWIST: (spec.wire, 2.0), SELVEDGE: (selvedge, 1.0),
                ROPE: (spec.top_rope or spec.wire, 1.0)}
@@ -294,21 +322,68 @@ def add_mesh(builder: ModelBuilder, spec: DraperySpec, pattern: MeshPattern, pos
 
     nodes = builder.add_nodes(f"{spec.group}_node", pos, spec.node_radius, node_mass, group=spec.group,
                               fixed=fixed)
-    rng = np.random.default_rng(spec.seed)
-    rest = link_len.copy()
-    if spec.slack > 0:
-        rest = link_len * (1 + spec.slack * rng.triangular(0.0, 0.5, 1.0, size=len(link_len)))
-        rest[pattern.kind == ROPE] = link_len[pattern.kind == ROPE]  # the rope is not a distorted wire
     wires = np.zeros(len(pattern.links), np.int32)
     rupture = np.zeros(len(pattern.links))
     for kind_id, (wire_spec, n_sections) in made_of.items():
         sel = np.flatnonzero(pattern.kind == kind_id)
         if len(sel) == 0:
             continue
-        strain, force = wire_spec.force_curve(n_sections)
-        curve = builder.add_curve(strain, force)
-        factor = 1.0 if kind_id == ROPE else spec.stiffness_factor
-        wires[sel] = builder.add_wires(nodes[pattern.links[sel]], curve, rest_length=rest[sel],
-                                       stiffness_factor=factor)
-        rupture[sel] = force[-1]
+        pairs = nodes[pattern.links[sel]]
+        if model.type == "two_sections":
+            w, f = _two_sections_links(builder, spec, wire_spec, n_sections, kind_id, pairs,
+                                       link_len, sel)
+        elif model.type == "double_twist" or kind_id in (SELVEDGE, ROPE):
+            w, f = _double_twist_links(builder, spec, wire_spec, kind_id, pairs, pattern, sel)
+        else:
+            w, f = _distorted_links(builder, spec, wire_spec, n_sections, pairs, sel, len(link_len))
+        wires[sel], rupture[sel] = w, f
     return Drapery(nodes, nodes[fixed], wires, pattern.kind.copy(), pattern, rupture, pos)
+
+
+def _two_sections_links(builder, spec, wire_spec, n_sections, kind_id, pairs, link_len, sel):
+    """tdem's own model: twists of two sections at the wire's strains; slack as a force-free gap
+    in the rest length l0 (1 + slack r) (r triangular on [0, 1], mode 0.5, one per link of the
+    panel, link_len (all links) [m]) and the stiffness factor, neither on the top rope."""
+    rest = link_len[sel].copy()
+    if spec.slack > 0 and kind_id != ROPE:
+        r = np.random.default_rng(spec.seed).triangular(0.0, 0.5, 1.0, size=len(link_len))
+        rest = rest * (1 + spec.slack * r[sel])
+    strain, force = wire_spec.force_curve(n_sections)
+    factor = 1.0 if kind_id == ROPE else spec.stiffness_factor
+    return builder.add_wires(pairs, builder.add_curve(strain, force), rest_length=rest,
+                             stiffness_factor=factor), force[-1]
+
+
+def _double_twist_links(builder, spec, wire_spec, kind_id, pairs, pattern, sel):
+    """WirePM type 0: a twist keeps one section, its curve scaled (double_twist_curve) with k_h
+    from its length in the flat panel; every other link has the wire's own curve."""
+    strain, force = wire_spec.force_curve(1.0)
+    if kind_id != TWIST:
+        return builder.add_wires(pairs, builder.add_curve(strain, force)), force[-1]
+    m = spec.wire_model
+    flat = np.linalg.norm(np.diff(pattern.nodes[pattern.links[sel]], axis=1)[:, 0], axis=1)
+    wires = np.zeros(len(sel), np.int32)
+    rupture = np.zeros(len(sel))
+    for length in np.unique(np.round(flat, 9)):
+        here = np.flatnonzero(np.round(flat, 9) == length)
+        ratio = double_twist_ratio(wire_spec.diameter, length, m.lambda_k, m.poisson)
+        try:
+            e, f, unload = double_twist_curve(strain, force, ratio, m.lambda_eps)
+        except ValueError as exc:
+            raise DraperyError(str(exc), ("wire_model", "lambda_eps")) from None
+        wires[here] = builder.add_wires(pairs[here], builder.add_curve(e, f, unload))
+        rupture[here] = f[-1]
+    return wires, rupture
+
+
+def _distorted_links(builder, spec, wire_spec, n_sections, pairs, sel, link_count):
+    """WirePM type 2: each mesh link distorted by its own shift lambda_u r (one r per link of the
+    panel's link_count, seeded), on its own curve (distorted_curve); twists of two sections of
+    the wire."""
+    m = spec.wire_model
+    strain, force = wire_spec.force_curve(n_sections)
+    shifts = distortion_shift(link_count, m.lambda_u, m.seed)[sel]
+    curves = np.zeros(len(sel), np.int32)
+    for k, shift in enumerate(shifts):
+        curves[k] = builder.add_curve(*distorted_curve(strain, force, float(shift), m.lambda_f))
+    return builder.add_wires(pairs, curves), force[-1]

@@ -27,22 +27,20 @@ from .scenario import Scenario
 
 DIRECTIONS = ("along", "across")
 
-# Quasi-static test: the wires are made 100x denser, so the nodes are 100x heavier and the stable
-# time step 10x longer (fewer steps to pull the panel apart). The pull (0.2 m/s) stays slow against
-# the wave speed in the taut wires (tens of m/s even so), so inertia adds little to the clamp
-# force once the mesh is taut; gravity is off, as in a test frame.
-DENSITY_SCALE = 100.0
+# The test panel has the mesh's real node masses and no gravity, as in a test frame; it is pulled
+# slowly from rest (tdem.panel_test.pull) with the nodes damped as in YADE's net tensile example
+# (examples/WireMatPM/wiretensiltest.py: NewtonIntegrator damping 0.5).
+TEST_DAMPING = 0.5
 
 
 @dataclass
 class TensilePanel:
     """A test panel ready to pull.
 
-    model: the Model (zero gravity, heavy wires); clamped: node bodies held fixed; pulled: node
+    model: the Model (zero gravity); clamped: node bodies held fixed; pulled: node
     bodies of the moving clamp (fixed in the model; the pull drives them); direction (3,): unit
     vector of the pull; length: clamp-to-clamp distance [m]; width: the width the clamp force is
-    divided by [m] (see tributary_width); wire_count: wires of the panel; spec: the mesh (its
-    wires DENSITY_SCALE denser).
+    divided by [m] (see tributary_width); wire_count: wires of the panel; spec: the mesh.
     """
 
     model: Model
@@ -68,11 +66,11 @@ def tributary_width(across: np.ndarray) -> float:
 
 
 def tensile_panel(scenario: Scenario, width: float = 1.0, length: float | None = None,
-                  direction: str = "along", local_damping: float = 0.2) -> TensilePanel:
+                  direction: str = "along", local_damping: float = TEST_DAMPING) -> TensilePanel:
     """Build the flat test panel of the scenario's drapery mesh: `width` [m] across the pull by
     `length` [m] along it (default 0.5 m, or 2.5 openings for a coarse mesh, so that rows of free
     nodes lie between the clamps), pulled `direction` ('along' the fall line or 'across' it).
-    local_damping of the nodes [-] (the test rig's, 0.2 as the drapery in Thoeni et al. 2014).
+    local_damping of the nodes [-] (default TEST_DAMPING, YADE's example's).
 
     Raises a ScenarioError when the scenario has no drapery or its mesh does not fit the panel."""
     if direction not in DIRECTIONS:
@@ -82,8 +80,7 @@ def tensile_panel(scenario: Scenario, width: float = 1.0, length: float | None =
         length = max(0.5, 2.5 * spec.opening)
     # the mesh alone: a top rope is not part of a panel test (pulled across, it would run along
     # the pull and carry the load itself)
-    spec = dataclasses.replace(spec, wire=_heavy(spec.wire), top_rope=None,
-                               selvedge=None if spec.selvedge is None else _heavy(spec.selvedge))
+    spec = dataclasses.replace(spec, top_rope=None)
     pull_axis = 1 if direction == "along" else 0  # v or u
     size_u, size_v = (width, length) if direction == "along" else (length, width)
     kwargs = {}
@@ -113,6 +110,3 @@ def tensile_panel(scenario: Scenario, width: float = 1.0, length: float | None =
                         width=tributary_width(pattern.nodes[pulled, 1 - pull_axis]),
                         wire_count=len(mesh.wires), spec=spec)
 
-
-def _heavy(wire):
-    return dataclasses.replace(wire, density=wire.density * DENSITY_SCALE)

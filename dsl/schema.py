@@ -516,9 +516,11 @@ _DRAPERY = Section(
                              "opening.", unit="m", exclusive_minimum=0.0),
         "twist_length": Value("number", "Hexagonal twist length; default 0.4 opening.", unit="m",
                               exclusive_minimum=0.0),
-        "wire": _wire_section("The mesh wire (twists carry two of them).", True),
-        "selvedge": _wire_section("The border wire along the panel's sides (default: the mesh "
-                                  "wire; its curve defaults to the mesh wire's).", False),
+        "wire": _wire_section("The mesh wire (a twist is two of them; see wire_model).", True),
+        "selvedge": _wire_section("The border wire: a straight wire down each side of the panel "
+                                  "from corner to corner through the nodes on it, as in YADE's "
+                                  "net tensile example (default: the mesh wire; its curve "
+                                  "defaults to the mesh wire's).", False),
         "cover": Section("Where the panel lies.", {
             "width": Value("number", "Panel width across the slope (along y).", unit="m",
                            required=True, exclusive_minimum=0.0),
@@ -555,14 +557,50 @@ _DRAPERY = Section(
                                       "rope's mass goes to those nodes). Rope tests are usually "
                                       "given as force (curve_units: force).", True),
         }),
-        "slack": Section("Stochastic initial slack of the wires (distorted wire model): rest "
-                         "length l0 (1 + lambda r), r triangular on [0, 1] with mode 0.5.", {
+        "wire_model": Section(
+            "How the mesh links follow the wire's tensile test (tdem.wire_models). "
+            "'double_twist' (YADE's WirePM type 0, Bertrand's approach, Thoeni et al. 2013): a "
+            "twist keeps one wire section; its forces and stiffness are scaled by k_DT/k = "
+            "2 (lambda_k k_h/k + 1 - lambda_k), k_h/k = (l0 d / A) / (48 cos(alpha) (41/9 (1 + nu) + "
+            "17/4 tan^2(alpha))), alpha = atan(l0 / (3 pi d)), with l0 the twist length and d the "
+            "wire diameter, and the strains after the curve's first point by lambda_eps; single "
+            "wires keep the curve. 'distorted' (WirePM type 2, Thoeni et al. 2013): every mesh "
+            "link is longer than the distance l0 between its nodes by dl = lambda_u r l0 (r "
+            "triangular on [0, 1], mode 0.5, seeded); it carries force from zero on a soft ramp "
+            "up to lambda_F times the first point's force (reached at dl + lambda_F eps_1 (l0 + "
+            "dl)), then the curve shifted by dl, and unloads with the undistorted stiffness "
+            "F_1 / (eps_1 (l0 + dl)); twists have two sections. 'two_sections': tdem's earlier "
+            "model: twists of two sections at the wire's strains, `slack` a force-free gap, "
+            "`initial_stiffness_factor`. The selvedge and the top rope are straight wires of "
+            "their own curves in every model. Defaults: YADE's net tensile example "
+            "(examples/WireMatPM/wiretensiltest.py; WireMat's own defaults are lambda_eps 0.47, "
+            "lambda_k 0.73, nu 0.25).", {
+                "type": Value("string", "The wire model.", default="double_twist",
+                              choices=("double_twist", "distorted", "two_sections")),
+                "lambda_eps": Value("number", "double_twist: factor on the strains after the "
+                                    "first point.", unit="-", default=0.4, exclusive_minimum=0.0,
+                                    maximum=1.0),
+                "lambda_k": Value("number", "double_twist: weight of the helix stiffness k_h.",
+                                  unit="-", default=0.66, minimum=0.0, maximum=1.0),
+                "poisson": Value("number", "double_twist: Poisson ratio nu of the wire (in k_h).",
+                                 unit="-", default=0.3, minimum=0.0, exclusive_maximum=0.5),
+                "lambda_u": Value("number", "distorted: largest relative distortion dl / l0.",
+                                  unit="-", default=0.2, minimum=0.0, maximum=1.0),
+                "lambda_F": Value("number", "distorted: force at the end of the soft ramp, as a "
+                                  "fraction of the first point's (1: no separate ramp point).",
+                                  unit="-", default=1.0, exclusive_minimum=0.0, maximum=1.0),
+                "seed": Value("integer", "distorted: random seed of the distortions.", default=0,
+                              minimum=0),
+            }),
+        "slack": Section("wire_model two_sections only: stochastic initial slack of the wires, a "
+                         "force-free gap: rest length l0 (1 + lambda r), r triangular on [0, 1] "
+                         "with mode 0.5.", {
             "lambda": Value("number", "lambda_u, relative slack.", unit="-", default=0.0,
                             minimum=0.0, maximum=1.0),
             "seed": Value("integer", "Random seed of the slack.", default=0, minimum=0),
         }),
-        "initial_stiffness_factor": Value("number", "Factor on the wires' initial stiffness "
-                                          "(distorted wire model); 1 keeps the curve's.", unit="-",
+        "initial_stiffness_factor": Value("number", "wire_model two_sections only: factor on the "
+                                          "wires' initial stiffness; 1 keeps the curve's.", unit="-",
                                           default=1.0, exclusive_minimum=0.0, maximum=1.0),
         "install": Section("Settling before the release.", {
             "kinetic_threshold": Value("number", "The mesh is installed when its kinetic energy "

@@ -9,6 +9,7 @@ import dsl or viz.
     tdem view OUT_DIR [--print-command]
     tdem schema
     tdem mesh-test SCENARIO.yaml [--set ...] [--width 1.0] [--length 0.5] [--direction along|across]
+                   [--speed V] [--damping 0.5]
                    [--out DIR]   (uniaxial tensile test of the scenario's drapery mesh)
     tdem compare | diagnose | calibrate SCENARIO.yaml MEASURED.csv --out DIR   (tdem/measure/cli.py)
     tdem sweep SWEEP.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--batch N] [--csv]
@@ -405,9 +406,14 @@ def _cmd_mesh_test(args) -> int:
     from tdem.output import write_csv_atomic
     from tdem.panel_test import equivalent_curve, pull
 
+    if (args.speed is not None and not args.speed > 0) or not 0.0 <= args.damping < 1.0:
+        _print_error(f"tdem mesh-test: --speed must be > 0 m/s and --damping in [0, 1) (got "
+                     f"{args.speed}, {args.damping})")
+        return EXIT_BAD_INPUT
     try:
         panel = tensile_panel(dsl.load(args.scenario, overrides=args.set or ()), width=args.width,
-                              length=args.length, direction=args.direction)
+                              length=args.length, direction=args.direction,
+                              local_damping=args.damping)
     except dsl.ScenarioError as exc:
         _print_error(str(exc))
         return EXIT_BAD_INPUT
@@ -422,7 +428,8 @@ def _cmd_mesh_test(args) -> int:
           f"{len(panel.pulled) + len(panel.clamped)} of its {panel.model.body_count} nodes in the "
           f"clamps, "
           f"{panel.wire_count} wires")
-    curve = pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction)
+    curve = pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction,
+                 speed=args.speed)
     rows = np.unique(np.append(np.round(np.linspace(0, len(curve.strain) - 1, 14)).astype(int),
                                curve.peak_index))  # ~15 rows, the peak among them
     print(f"{'strain':>8} {'displacement m':>15} {'kN/m':>8} {'broken':>7}")
@@ -511,6 +518,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "clamp to clamp [m] (default 0.5, or 2.5 openings for a coarse mesh)")
     mt.add_argument("--direction", choices=["along", "across"], default="along",
                     help="pull along the panel's fall line (a hexagonal mesh's twists) or across it")
+    mt.add_argument("--speed", type=float, default=None, help="clamp speed once ramped up from "
+                    "rest [m/s] (default: strain rate 0.1 /s, as YADE's net tensile example)")
+    mt.add_argument("--damping", type=float, default=0.5, help="local damping of the nodes [-] "
+                    "(default 0.5, as YADE's net tensile example)")
     mt.add_argument("--out", default=None, help="folder for mesh_test.csv (created if missing)")
     mt.add_argument("--arch", choices=["cpu", "cuda"], default="cpu", help="Taichi backend (default cpu)")
     mt.set_defaults(func=_cmd_mesh_test)

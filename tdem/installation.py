@@ -69,7 +69,7 @@ def installation_key(model, nodes: np.ndarray, threshold: float, max_time: float
     h.update(f"v{CACHE_VERSION} thr={threshold!r} tmax={max_time!r} dt={dt!r} damp={damping!r}".encode())
     for arr in (model.vertices, model.facets, model.facet_group, model.wire_nodes, model.wire_rest_length,
                 model.wire_curve, model.wire_stiffness_factor, model.curve_strain, model.curve_force,
-                model.curve_points, model.gravity, model.group_local_damping, nodes,
+                model.curve_points, model.curve_unload_slope, model.gravity, model.group_local_damping, nodes,
                 model.body_position[nodes], model.body_mass[nodes], model.body_fixed[nodes],
                 model.body_group[nodes], model.sphere_radius[model.body_sphere_start[nodes]]):
         a = np.ascontiguousarray(arr)

@@ -102,6 +102,9 @@ class Model:
     section, so twice the force); a curve with fewer points is padded by repeating its last one."""
     curve_points: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     """(C,) number of points of each curve; the link ruptures beyond the last."""
+    curve_unload_slope: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(C,) stiffness the link unloads and reloads along [N per unit strain], at least the curve's
+    steepest slope (a distorted wire's, tdem.wire_models); 0 = the curve's steepest slope."""
     wire_contact: bool = True
     """Blocks touch the wires along their length, each wire a capsule between its nodes
     (tdem.wire_contacts); False: only at the node spheres, as in Thoeni et al. (2014)."""
@@ -137,6 +140,9 @@ class Model:
         self.curve_strain = np.atleast_2d(np.asarray(self.curve_strain, f8))
         self.curve_force = np.atleast_2d(np.asarray(self.curve_force, f8))
         self.curve_points = np.asarray(self.curve_points, i4).reshape(-1)
+        if np.asarray(self.curve_unload_slope).size == 0:
+            self.curve_unload_slope = np.zeros(self.curve_points.shape[0])
+        self.curve_unload_slope = np.asarray(self.curve_unload_slope, f8).reshape(-1)
         self.contact_laws = {(min(a, b), max(a, b)): law for (a, b), law in self.contact_laws.items()}
         self.check()
 
@@ -213,6 +219,11 @@ class Model:
                 eps, F = self.curve_strain[c, :n], self.curve_force[c, :n]
                 if n < 1 or np.any(np.diff(np.concatenate([[0.0], eps])) <= 0) or np.any(F <= 0):
                     raise ValueError(f"curve {c} must have increasing positive strains and positive forces")
+                unload = float(self.curve_unload_slope[c])
+                slopes = np.diff(np.concatenate([[0.0], F])) / np.diff(np.concatenate([[0.0], eps]))
+                if unload < 0 or (unload > 0 and unload < slopes.max() * (1 - 1e-12)):
+                    raise ValueError(f"curve {c}: the unloading slope must be 0 (the steepest) or at "
+                                     f"least the curve's steepest slope")
         for (a, b), law in self.contact_laws.items():
             if not (0 <= a < G and 0 <= b < G):
                 raise ValueError(f"contact law for unknown group pair {(a, b)}")

@@ -5,11 +5,13 @@ implied first point is (0, 0)); unloading and reloading run along the elastic st
 remembered plastic strain, and the link ruptures (for good) past the curve's last strain. k0 is the
 curve's steepest slope, so that first loading follows the whole curve: the initial slope for a
 wire's curve (which flattens as the wire yields), a later one for a mesh panel's curve (which
-stiffens as the mesh straightens, curve_units: force_per_width). The
-distorted wire model of Thoeni et al. (2013) lowers the initial stiffness by a factor alpha:
-the link then follows min(alpha k0 eps, curve(eps)), and initial slack enters through the rest
-length. Forces are computed per wire and gathered per node through a node -> wire list, so the sum
-order is fixed and runs are reproducible.
+stiffens as the mesh straightens, curve_units: force_per_width), or the curve's own unloading
+slope where the model gives one (Model.curve_unload_slope: a distorted wire unloads along its
+undistorted stiffness). YADE's WirePM models (double twist, distorted wires; Thoeni et al. 2013)
+are curves per link, built by tdem.wire_models; tdem's own model of two twist sections may lower
+the initial stiffness by a factor alpha (the link then follows min(alpha k0 eps, curve(eps))) and
+add slack through the rest length. Forces are computed per wire and gathered per node through a
+node -> wire list, so the sum order is fixed and runs are reproducible.
 """
 
 import numpy as np
@@ -22,13 +24,14 @@ RUPTURE_COLUMNS = ["wire", "t", "x", "y", "z", "strain"]
 
 
 def curve_elastic_slope(model: Model) -> np.ndarray:
-    """(C,) elastic stiffness k0 of each curve [N per unit strain]: its steepest segment, (0, 0)
-    included, so that k0 eps is nowhere below the curve."""
+    """(C,) elastic stiffness k0 of each curve [N per unit strain]: its unloading slope where the
+    model gives one (a distorted wire's undistorted stiffness, tdem.wire_models), else its
+    steepest segment, (0, 0) included; either way k0 eps is nowhere below the curve."""
     out = np.zeros(model.curve_points.shape[0])
     for c, n in enumerate(model.curve_points):
         e = np.concatenate([[0.0], model.curve_strain[c, :n]])
         f = np.concatenate([[0.0], model.curve_force[c, :n]])
-        out[c] = np.max(np.diff(f) / np.diff(e))
+        out[c] = max(np.max(np.diff(f) / np.diff(e)), float(model.curve_unload_slope[c]))
     return out
 
 

@@ -10,9 +10,13 @@ each link, which decides its section:
 - ROPE: a support rope along the top edge (added by `with_top_rope`).
 
 Hexagonal double-twisted mesh (EN 10223-3, e.g. type 8x10): twists are vertical segments of length
-`twist_length`, their centres on rows v = j H/2 at u = i D + (j mod 2) D/2, with D = `opening` (the
-distance between neighbouring twists of a row) and H = `mesh_height`. The bottom end of every twist is
-joined by single wires to the top ends of the two twists below it, which closes the hexagons.
+`twist_length`, their centres on rows v = t/2 + j H/2 at u = i D + ((j + 1) mod 2) D/2, with D =
+`opening` (the distance between neighbouring twists of a row) and H = `mesh_height`: the first row
+is shifted half a mesh, as YADE's hexaNet lays it. The bottom end of every twist is joined by single
+wires to the top ends of the two twists below it, which closes the hexagons.
+
+Every pattern has a selvedge: a straight wire down each side through the nodes on it, from corner to
+corner (a corner node is added where a row has none there).
 """
 
 from __future__ import annotations
@@ -51,14 +55,34 @@ def _edge_chain(nodes: np.ndarray, members: np.ndarray, axis: int) -> np.ndarray
     return np.column_stack([order[:-1], order[1:]]) if len(order) > 1 else np.zeros((0, 2), int)
 
 
-def _with_selvedge(nodes, links, kind, tol) -> tuple[np.ndarray, np.ndarray]:
-    """Add selvedge chains along the left and right borders (the borders run down the slope)."""
-    u = nodes[:, 0]
+def _with_selvedge(nodes, links, kind) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Add the selvedge: a straight wire down each side of the panel (u = min and u = max) from
+    corner to corner through the nodes on that side, as YADE's net tensile example
+    (examples/WireMatPM/wiretensiltest.py) has it. A corner is added as a node where the top or
+    bottom row has none; a link already joining two consecutive side nodes (a border twist)
+    becomes part of the selvedge. Returns (nodes, links, kind)."""
+    nodes = np.asarray(nodes, dtype=np.float64)
+    links = np.asarray(links, dtype=np.int64).reshape(-1, 2)
+    kind = np.asarray(kind, dtype=np.int64).copy()
+    u_lo, u_hi = nodes[:, 0].min(), nodes[:, 0].max()
+    v_lo, v_hi = nodes[:, 1].min(), nodes[:, 1].max()
+    tol = 1e-9 * max(1.0, u_hi - u_lo, v_hi - v_lo)
+    corners = [(u, v) for u in (u_lo, u_hi) for v in (v_lo, v_hi)
+               if not np.any((np.abs(nodes[:, 0] - u) < tol) & (np.abs(nodes[:, 1] - v) < tol))]
+    if corners:
+        nodes = np.concatenate([nodes, np.array(corners)])
+    existing = {tuple(sorted(p)): k for k, p in enumerate(links.tolist())}
     extra = []
-    for members in (np.flatnonzero(u <= u.min() + tol), np.flatnonzero(u >= u.max() - tol)):
-        extra.append(_edge_chain(nodes, members, axis=1))
-    extra = np.concatenate(extra) if extra else np.zeros((0, 2), int)
-    return (np.concatenate([links, extra]).astype(np.int32),
+    for u in (u_lo, u_hi):
+        side = np.flatnonzero(np.abs(nodes[:, 0] - u) < tol)
+        for a, b in _edge_chain(nodes, side, axis=1).tolist():
+            k = existing.get(tuple(sorted((a, b))))
+            if k is None:
+                extra.append((a, b))
+            else:
+                kind[k] = SELVEDGE
+    extra = np.array(extra, dtype=np.int64).reshape(-1, 2)
+    return (nodes, np.concatenate([links, extra]).astype(np.int32),
             np.concatenate([kind, np.full(len(extra), SELVEDGE)]).astype(np.int32))
 
 
@@ -81,7 +105,7 @@ def hexagonal(width: float, length: float, opening: float, mesh_height: float | 
     nodes = []
     links, kind = [], []
     for j in range(rows):
-        shift = (j % 2) * D / 2
+        shift = ((j + 1) % 2) * D / 2
         for i in range(cols):
             u = i * D + shift
             if u > width + 1e-9:
@@ -95,13 +119,12 @@ def hexagonal(width: float, length: float, opening: float, mesh_height: float | 
     for (i, j), top in index.items():
         bottom = top + 1
         # the twists of the next row sit half a mesh to either side
-        below = [(i, j + 1), (i - 1, j + 1)] if j % 2 == 0 else [(i, j + 1), (i + 1, j + 1)]
+        below = [(i, j + 1), (i + 1, j + 1)] if j % 2 == 0 else [(i, j + 1), (i - 1, j + 1)]
         for key in below:
             if key in index:
                 links.append((bottom, index[key]))
                 kind.append(SINGLE)
-    nodes = np.array(nodes, dtype=np.float64)
-    links, kind = _with_selvedge(nodes, np.array(links), np.array(kind), tol=D / 2 + 1e-9)
+    nodes, links, kind = _with_selvedge(np.array(nodes, dtype=np.float64), np.array(links), np.array(kind))
     top = np.flatnonzero(np.isclose(nodes[:, 1], 0.0) | (nodes[:, 1] < 1e-9))
     top = top[np.argsort(nodes[top, 0])]
     return MeshPattern(nodes, links, kind, top)
@@ -145,8 +168,8 @@ def diamond(width: float, length: float, opening: float) -> MeshPattern:
         for key in ((i + 1, j + 1), (i - 1, j + 1)):
             if key in index:
                 links.append((n, index[key]))
-    nodes = np.array(nodes, dtype=np.float64)
-    links, kind = _with_selvedge(nodes, np.array(links), np.zeros(len(links), int), tol=s + 1e-9)
+    nodes, links, kind = _with_selvedge(np.array(nodes, dtype=np.float64), np.array(links),
+                                        np.zeros(len(links), int))
     top = np.flatnonzero(nodes[:, 1] < 1e-9)
     return MeshPattern(nodes, links, kind, top[np.argsort(nodes[top, 0])])
 
