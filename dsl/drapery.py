@@ -232,6 +232,10 @@ def build_drapery(builder: ModelBuilder, spec: DraperySpec, vertices: np.ndarray
     snz = np.interp(v, s, nz)
     pos = np.column_stack([sx + spec.offset * snx, spec.center_y - pattern.width / 2 + u,
                            sz + spec.offset * snz])
+    # a wire between two nodes laid on either side of a convex edge (the crest, a bench lip) would
+    # cut the corner through the rock: lift them until every wire clears the slope by the offset
+    pos = _clear_profile(pos, np.column_stack([snx, np.zeros(len(snx)), snz]), pattern.links, x, z,
+                         max(spec.offset, spec.node_radius))
     if clear_of is not None:
         pos = _clear_blocks(pos, np.column_stack([snx, np.zeros(len(snx)), snz]), pattern.links,
                             np.asarray(clear_of, dtype=np.float64).reshape(-1, 4),
@@ -251,6 +255,47 @@ def build_drapery(builder: ModelBuilder, spec: DraperySpec, vertices: np.ndarray
         fixed[int(np.argmin(d))] = True
 
     return add_mesh(builder, spec, pattern, pos, fixed)
+
+
+def _profile_corners(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """(K,2) the points of a sampled profile where its slope changes (its ends included)."""
+    slope = np.diff(z) / np.diff(x)
+    keep = np.concatenate([[True], np.abs(np.diff(slope)) > 1e-9, [True]])
+    return np.column_stack([x[keep], z[keep]])
+
+
+def _clearance(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Signed distance [m] of points (..., 2) (x, z) to the profile through corners (K,2): positive
+    above it, negative below (in the rock)."""
+    flat = points.reshape(-1, 2)
+    a, ab = corners[:-1], np.diff(corners, axis=0)
+    t = np.clip(((flat[:, None, :] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0.0, 1.0)
+    dist = np.linalg.norm(flat[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=-1).min(axis=1)
+    below = flat[:, 1] < np.interp(flat[:, 0], corners[:, 0], corners[:, 1])
+    return np.where(below, -dist, dist).reshape(points.shape[:-1])
+
+
+def _clear_profile(pos: np.ndarray, normal: np.ndarray, links: np.ndarray, x: np.ndarray, z: np.ndarray,
+                   gap: float, samples: int = 9, rounds: int = 200) -> np.ndarray:
+    """Lift nodes along the slope normal until every wire between two nodes clears the slope's
+    profile (x, z) by `gap` [m] (the lay is the same at every y): the chord of a wire laid across
+    a convex edge otherwise passes under the corner. Each end is lifted by the deficit of the
+    samples on its side, as _clear_blocks does."""
+    corners = _profile_corners(x, z)
+    pos = pos.copy()
+    t = np.linspace(0.0, 1.0, samples)
+    for _ in range(rounds):
+        a, b = pos[links[:, 0]], pos[links[:, 1]]
+        pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
+        deficit = np.maximum(gap - _clearance(pts[..., [0, 2]], corners), 0.0)
+        worst = deficit.max(axis=1)
+        if worst.max() <= 1e-6 * gap:
+            break
+        lift = np.zeros(len(pos))
+        np.maximum.at(lift, links[:, 0], (deficit * (1.0 - t)[None, :]).max(axis=1))
+        np.maximum.at(lift, links[:, 1], (deficit * t[None, :]).max(axis=1))
+        pos += normal * (1.05 * lift + 1e-4 * gap * (lift > 0))[:, None]
+    return pos
 
 
 def _clear_blocks(pos: np.ndarray, normal: np.ndarray, links: np.ndarray, spheres: np.ndarray,

@@ -22,7 +22,7 @@ import numpy as np
 from tdem.rotation import quat_to_matrix
 from tdem.wire_contacts import wire_contact_clients, wire_half_reach
 
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 
 
 @dataclass
@@ -106,7 +106,9 @@ def _save(path: Path, world, nodes: np.ndarray) -> None:
              # the energy stored in contacts and wires now, so the first sample after a reload
              # books the same total as the state that was saved (the energy-gain check uses it)
              sphere_elastic=world.sphere_elastic.to_numpy(), wire_elastic=world.wires.elastic_energy.to_numpy(),
-             **(world.wire_contacts.state_at(p) if world.has_wire_contacts else {}))
+             **(world.wire_contacts.state_at(p) if world.has_wire_contacts else {}),
+             **(dict(world.wire_slope.state(), edge_elastic=world.wire_slope.elastic.to_numpy())
+                if world.has_wire_slope else {}))
     os.replace(part, path)
 
 
@@ -129,6 +131,9 @@ def _load(path: Path, world, nodes: np.ndarray) -> None:
         field.from_numpy(arr)
     if world.has_wire_contacts:
         world.wire_contacts.load_state_at(p, data)
+    if world.has_wire_slope:
+        world.wire_slope.load_state(data)
+        world.wire_slope.elastic.from_numpy(data["edge_elastic"])
     world.sphere_elastic.from_numpy(data["sphere_elastic"])
     world.wires.elastic_energy.from_numpy(data["wire_elastic"])
     world.place_spheres_and_rebuild()

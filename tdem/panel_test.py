@@ -4,7 +4,8 @@ The panel (a Model whose clamp nodes are fixed bodies, e.g. dsl.mesh_test.tensil
 rest, held at one clamp while the other speeds up from rest to `speed` along the pull; the force is
 the mesh's reaction on the moving clamp, divided by the panel's width, against the panel strain
 displacement / length, as EN 10223-3 reports a panel test. The pull goes on past the peak until
-the panel has parted (no chain of unbroken wires joins the clamps), or to max_strain.
+the panel has parted (no chain of unbroken wires joins the clamps) or only strands hold it, or to
+max_strain.
 """
 
 from dataclasses import dataclass
@@ -26,7 +27,8 @@ class TensileCurve:
     broken: np.ndarray
     wire_count: int
     stopped: str
-    """'torn' (no chain of unbroken wires joins the clamps any more) or 'max_strain'."""
+    """'torn' (no chain of unbroken wires joins the clamps any more), 'spent' (a few strands hold,
+    long past the peak: see pull) or 'max_strain'."""
 
     @property
     def peak_index(self) -> int:
@@ -63,7 +65,8 @@ def pull(model, pulled_nodes, length: float, width: float, direction, speed: flo
     rest over this long [s], so that the start sends no jerk through the mesh; sample_strain:
     strain between samples [-]; max_strain: where the pull ends at the latest, unless the panel
     parted before (no chain of unbroken wires joins the clamps: the whole curve to rupture is
-    recorded); safety: time step as a fraction of the critical one."""
+    recorded) or is spent (wires broke, the strain is 3x the peak's and the force below a quarter
+    of the peak: a few strands hold); safety: time step as a fraction of the critical one."""
     pulled = np.asarray(pulled_nodes, dtype=np.int64)
     unit = np.asarray(direction, dtype=np.float64)
     unit = unit / np.linalg.norm(unit)
@@ -101,6 +104,10 @@ def pull(model, pulled_nodes, length: float, width: float, direction, speed: flo
         peak = max(peak, f / width)
         if n_broken > broken[-2] and _parted(model, state, pulled, held):
             stopped = "torn"
+            break
+        k = int(np.argmax(force))
+        if n_broken > 0 and strain[-1] > 3.0 * strain[k] and force[-1] < 0.25 * force[k]:
+            stopped = "spent"  # what still holds is a few strands, long past the peak
             break
     return TensileCurve(np.array(strain), np.array(disp), np.array(force),
                         np.array(broken, dtype=np.int64), wire_count, stopped)

@@ -21,6 +21,7 @@ from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.timestep import CriticalStep, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
 from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_reach
+from tdem.wire_slope_contacts import WireSlopeContacts
 from tdem.wires import Wires, node_wire_stiffness
 
 
@@ -92,6 +93,9 @@ class World:
         self.impacts = ImpactLog(B)
         self.has_wires = model.wire_count > 0
         self.wires = Wires(model)
+        # wires against the slope's convex edges (tdem.wire_slope_contacts)
+        self.wire_slope = WireSlopeContacts(self)
+        self.has_wire_slope = self.wire_slope.active
         self.drapery_nodes = np.unique(model.wire_nodes)  # bodies at the ends of wires
         self.anchor_bodies = self.drapery_nodes[model.body_fixed[self.drapery_nodes] != 0]
         self.body_load = ti.Vector.field(3, ti.f64, shape=max(B, 1))  # contact + wire force [N]
@@ -496,6 +500,10 @@ class World:
             ti.loop_config(serialize=self.serial)
             for w in range(self.W):
                 self.wires.update(w, self.body_pos, time)
+        if ti.static(self.has_wire_slope):
+            ti.loop_config(serialize=self.serial)
+            for w in range(self.W):
+                self.wire_slope.contacts(w)
         ti.loop_config(serialize=self.serial)
         for b in range(self.B):
             force = vec3(0.0, 0.0, 0.0)
@@ -510,6 +518,8 @@ class World:
                 force += self.wires.force_on_node(b)
             if ti.static(self.has_wire_contacts):
                 force += self.wire_contacts.force_on_node(b)
+            if ti.static(self.has_wire_slope):
+                force += self.wire_slope.force_on_node(b)
             self.body_load[b] = force
             self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b], self.body_angvel[b])
             if self.body_fixed[b] == 2:  # kinematic: moves at its set velocity, feels nothing
@@ -564,6 +574,12 @@ class World:
             for w in range(self.W):
                 out[3] += self.wires.elastic_energy[w]
                 out[6] += self.wires.plastic_work[w]
+        if ti.static(self.has_wire_slope):
+            ti.loop_config(serialize=True)
+            for w in range(self.W):
+                out[3] += self.wire_slope.elastic[w]
+                out[4] += self.wire_slope.friction_work[w]
+                out[5] += self.wire_slope.damping_work[w]
         return out
 
     @ti.kernel
@@ -591,6 +607,8 @@ class World:
         self.grid.rebuild()
         if self.has_wire_contacts:
             self.wire_contacts.rebuild()
+        if self.has_wire_slope:
+            self.wire_slope.rebuild()
 
     def check(self) -> None:
         """Raise CapacityError if a per-sphere list overflowed since the last check."""
@@ -602,6 +620,9 @@ class World:
             raise CapacityError(
                 "a block sphere had more drapery wires within reach than its list holds; raise "
                 "the wire contact capacity (blocks much larger than the mesh opening)")
+        if self.has_wire_slope and self.wire_slope.overflow[None]:
+            raise CapacityError("a drapery wire came within reach of more convex slope edges than "
+                                "its list holds (tdem.wire_slope_contacts.CAPACITY)")
 
     def body_state(self) -> dict[str, np.ndarray]:
         """Current body state: position (B,3) [m], orientation (B,4) wxyz, velocity (B,3) [m/s],
@@ -648,7 +669,7 @@ class World:
         self.time = 0.0
         self.step_count = 0
         for f in (self.sphere_friction_work, self.sphere_damping_work, self.body_damping_work,
-                  self.wires.plastic_work):
+                  self.wires.plastic_work, self.wire_slope.friction_work, self.wire_slope.damping_work):
             f.fill(0.0)
 
     def layout_mismatch(self, model: Model) -> str | None:
@@ -747,6 +768,7 @@ class World:
         for f in state:
             f.fill(0)
         self.wire_contacts.clear()
+        self.wire_slope.clear()
         self._load_bodies(m)
         self._place_spheres()
         self._rebuild_lists()

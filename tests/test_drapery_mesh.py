@@ -3,9 +3,11 @@
 - A hanging strip between two anchors at one height sags like the catenary of its length
   (inextensible catenary; the strip is made heavy so that w L / EA = 1e-3; tolerance 1 %).
 - A double-twisted hexagonal panel (0.08 m opening, 8x10 type, 2.7 mm wire, 1 m wide x 0.5 m) pulled
-  in uniaxial tension along the twists reaches a peak force of the order of the nominal tensile
-  strength of this mesh, 50 kN/m (EN 10223-3, mesh type 8x10 with 2.7 mm wire); we require
-  25-100 kN/m. The panel's wires follow the wire curve used by Thoeni et al. (2014).
+  in uniaxial tension along the twists, with tdem's own wire model (twists of two wire sections,
+  wire_model: two_sections), reaches a peak force of the order of the nominal tensile strength of
+  this mesh, 50 kN/m (EN 10223-3, mesh type 8x10 with 2.7 mm wire); we require 25-100 kN/m. The
+  panel's wires follow the wire curve used by Thoeni et al. (2014). (The default model, WirePM's
+  double twist, is checked against YADE itself in tests/test_yade_net_tensile.py.)
 """
 
 import math
@@ -54,7 +56,9 @@ def test_hanging_strip_matches_catenary():
 
 def test_hexagonal_panel_tensile_peak():
     """Pulled by the mesh test (dsl.mesh_test, tdem.panel_test): clamps along the top and bottom
-    rows, the bottom one moving at 0.2 m/s along the twists, wires 100x denser, no gravity."""
+    rows, the bottom one speeding up from rest to 1 m/s along the twists (strain rate 2 /s; YADE's
+    net pulled at 1 /s gives YADE's 0.1 /s curve to 0.3 %, tests/test_yade_net_tensile.py), no
+    gravity."""
     import dsl
     from dsl.mesh_test import tensile_panel
     from tdem.panel_test import pull
@@ -67,10 +71,11 @@ drapery:
   mesh_height: 0.10
   twist_length: 0.03
   wire: {{diameter: 2.7e-3, curve: {WIRE_CURVE}}}
+  wire_model: {{type: two_sections}}
   cover: {{width: 1.0}}
 """)
     panel = tensile_panel(scenario, width=1.0, length=0.5, direction="along")
-    curve = pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction, speed=0.2)
+    curve = pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction, speed=1.0)
     peak = curve.peak
     print(f"hexagonal 8x10 panel: peak {peak / 1e3:.1f} kN/m at {curve.displacement_at_peak:.3f} m "
           f"(strain {curve.strain_at_peak:.3f}), {curve.broken[-1]} wires broken")

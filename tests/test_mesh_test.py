@@ -35,7 +35,8 @@ drapery:
 @pytest.fixture(scope="module")
 def square_pull():
     panel = tensile_panel(dsl.loads(SQUARE, file="square.yaml"))
-    return panel, pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction)
+    return panel, pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction,
+                       speed=0.2)
 
 
 def test_equivalent_square_mesh_gives_its_panel_curve_back(square_pull):
@@ -65,7 +66,7 @@ def test_mesh_test_command_prints_the_curve_and_writes_the_csv(tmp_path, capsys)
     path = tmp_path / "square.yaml"
     path.write_text(SQUARE)
     out = tmp_path / "out"
-    assert main(["mesh-test", str(path), "--out", str(out)]) == 0
+    assert main(["mesh-test", str(path), "--out", str(out), "--speed", "0.2"]) == 0
     text = capsys.readouterr().out
     assert "kN/m" in text and "peak 4" in text and "wires broken" in text
     assert "curve_units: force_per_width" in text and "  curve: [[0.1" in text
@@ -110,3 +111,12 @@ def test_the_panel_test_leaves_out_a_top_rope():
         assert with_rope.spec.top_rope is None
         assert np.array_equal(with_rope.model.wire_nodes, bare.model.wire_nodes)
         assert np.array_equal(with_rope.model.curve_force, bare.model.curve_force)
+
+
+def test_mesh_test_bad_speed_or_damping_exits_2(tmp_path, capsys):
+    path = tmp_path / "square.yaml"
+    path.write_text(SQUARE)
+    for flags in (["--speed", "0"], ["--damping", "1.5"]):
+        assert main(["mesh-test", str(path), *flags]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "Traceback" not in err and "--speed" in err and "--damping" in err

@@ -1,0 +1,239 @@
+"""Contacts between the drapery's wires and the slope's convex edges, each wire a capsule.
+
+The mesh touches the slope at its node spheres (the facet contacts of tdem.world). A straight
+wire between two nodes that both lie above the rock can still cut into it, but only across a
+convex edge of the slope (a crest, a bench lip): the rock near a concave edge or under one facet
+lies on one side of a plane, which a segment with both ends above it never crosses. So each
+wire, a capsule of its nodes' smaller radius, touches the convex edges of the facets its node
+group has a contact law with; the contact point is the closest point of the wire's interior
+(0 < s < 1) to the edge's interior, and the reaction is shared by the wire's two nodes by the
+lever rule ((1 - s) and s), as the block-wire contacts of tdem.wire_contacts. The force is the
+law of the node group against the facet group (normal spring and dashpot, tangential spring
+capped by Coulomb friction), the tangential spring kept per (wire, edge).
+
+An edge is convex where the facets on it fold down: the far vertex of one facet lies below the
+other's plane (normals point up and away from the rock, as the slope generators wind them) by
+more than `fold` (1 degree) of turn. Wire ends (s = 0 or 1) are the node spheres' own contacts.
+
+Lists: each wire keeps up to CAPACITY convex edges within reach (its radius + the Verlet skin) at
+each rebuild of the grid (a brute-force pass over the few convex edges); a spring follows its edge
+from one list to the next.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from tdem.contact_law import linear_contact
+from tdem.math3d import vec3
+from tdem.topology import weld_vertices
+
+CAPACITY = 4  # convex edges per wire
+
+
+def convex_edges(vertices: np.ndarray, facets: np.ndarray, edges: np.ndarray, edge_facet_start: np.ndarray,
+                 edge_facets: np.ndarray, usable: np.ndarray, fold_deg: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Convex edges of a facet mesh: (K,) edge indices and (K,) the facet whose group the contact
+    law is read from (the first of its two). usable (F,) bool: facets the wires may touch."""
+    tri = vertices[facets]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+    cos_fold = math.cos(math.radians(fold_deg))
+    out, owner = [], []
+    for e in range(len(edges)):
+        on = edge_facets[edge_facet_start[e]:edge_facet_start[e + 1]]
+        if len(on) != 2 or not (usable[on[0]] or usable[on[1]]):
+            continue
+        a, b = on
+        if normal[a] @ normal[b] > cos_fold:
+            continue  # (nearly) flat
+        far = [v for v in facets[b] if v not in edges[e]][0]
+        if (vertices[far] - vertices[edges[e][0]]) @ normal[a] < 0.0:  # folds down: convex
+            out.append(e)
+            owner.append(a if usable[a] else b)
+    return np.array(out, dtype=np.int32), np.array(owner, dtype=np.int32)
+
+
+@ti.func
+def _segment_segment(p, u, q, v):
+    """Parameters (s, t) in [0, 1] of the closest points p + s u and q + t v of two segments."""
+    r = p - q
+    a = u.dot(u)
+    e = v.dot(v)
+    f = v.dot(r)
+    c = u.dot(r)
+    b = u.dot(v)
+    denom = a * e - b * b
+    s = 0.0
+    if denom > 1e-14 * a * e:
+        s = ti.min(ti.max((b * f - c * e) / denom, 0.0), 1.0)
+    t = (b * s + f) / e
+    if t < 0.0:
+        t = 0.0
+        s = ti.min(ti.max(-c / a, 0.0), 1.0)
+    elif t > 1.0:
+        t = 1.0
+        s = ti.min(ti.max((b - c) / a, 0.0), 1.0)
+    return s, t
+
+
+@ti.data_oriented
+class WireSlopeContacts:
+    """Wire-capsule ↔ convex slope edge contacts of a World (see the module docstring)."""
+
+    def __init__(self, world):
+        m = world.model
+        self.world = world
+        W = m.wire_count
+        nodes = np.unique(m.wire_nodes) if W else np.zeros(0, np.int64)
+        edges, owner = np.zeros(0, np.int32), np.zeros(0, np.int32)
+        if W and m.facet_count:
+            node_groups = np.unique(m.body_group[nodes])
+            usable = np.array([any(m.law(int(g), int(fg)) is not None for g in node_groups)
+                               for fg in m.facet_group]) if m.facet_count else np.zeros(0, bool)
+            topo = world.topology
+            edges, owner = convex_edges(m.vertices, weld_vertices(m.vertices, m.facets), topo.edges,
+                                        topo.edge_facet_start, topo.edge_facets, usable)
+        self.count = int(len(edges))
+        self.active = W > 0 and self.count > 0
+        n, E, K = max(W, 1), max(self.count, 1), CAPACITY
+        self.edge_a = ti.Vector.field(3, ti.f64, shape=E)
+        self.edge_b = ti.Vector.field(3, ti.f64, shape=E)
+        self.edge_group = ti.field(ti.i32, shape=E)
+        self.wire_radius = ti.field(ti.f64, shape=n)
+        self.candidate = ti.field(ti.i32, shape=(n, K))  # edge index, -1: empty slot
+        self.shear = ti.Vector.field(3, ti.f64, shape=(n, K))  # tangential spring force [N]
+        self.force = ti.Vector.field(3, ti.f64, shape=(n, K))  # on the wire [N]
+        self.lever = ti.field(ti.f64, shape=(n, K))  # s: the share of the wire's second node
+        self.elastic = ti.field(ti.f64, shape=n)  # [J] now
+        self.friction_work = ti.field(ti.f64, shape=n)  # [J] accumulated
+        self.damping_work = ti.field(ti.f64, shape=n)  # [J] accumulated
+        self.overflow = ti.field(ti.i32, shape=())
+        if self.active:
+            ends = world.topology.edges[edges]
+            self.edge_a.from_numpy(m.vertices[ends[:, 0]])
+            self.edge_b.from_numpy(m.vertices[ends[:, 1]])
+            self.edge_group.from_numpy(m.facet_group[owner].astype(np.int32))
+            first = m.body_sphere_start[m.wire_nodes]
+            self.wire_radius.from_numpy(m.sphere_radius[first].min(axis=1))
+        self.candidate.fill(-1)
+
+    @ti.kernel
+    def rebuild(self):
+        """Relist each wire's convex edges within reach; springs follow their edges."""
+        wd = self.world
+        wires = wd.wires
+        ti.loop_config(serialize=wd.serial)
+        for w in range(wd.W):
+            old_edge = ti.Vector([-1] * CAPACITY)
+            old_shear = ti.Matrix.zero(ti.f64, CAPACITY, 3)
+            for k in ti.static(range(CAPACITY)):
+                old_edge[k] = self.candidate[w, k]
+                for q in ti.static(range(3)):
+                    old_shear[k, q] = self.shear[w, k][q]
+                self.candidate[w, k] = -1
+                self.shear[w, k] = vec3(0.0, 0.0, 0.0)
+                self.force[w, k] = vec3(0.0, 0.0, 0.0)
+            if wires.broken[w] == 0:
+                p = wd.body_pos[wires.node[w, 0]]
+                u = wd.body_pos[wires.node[w, 1]] - p
+                reach = self.wire_radius[w] + wd.grid.skin
+                count = 0
+                for e in range(self.count):
+                    q = self.edge_a[e]
+                    s, t = _segment_segment(p, u, q, self.edge_b[e] - q)
+                    gap = (p + s * u) - (q + t * (self.edge_b[e] - q))
+                    if gap.norm_sqr() < reach * reach:
+                        if count < CAPACITY:
+                            self.candidate[w, count] = e
+                            for k in ti.static(range(CAPACITY)):
+                                if old_edge[k] == e:
+                                    self.shear[w, count] = vec3(old_shear[k, 0], old_shear[k, 1], old_shear[k, 2])
+                            count += 1
+                        else:
+                            self.overflow[None] = 1
+
+    @ti.func
+    def contacts(self, w):
+        """Edge contacts of wire w for this step: stores each force (on the wire) and lever."""
+        wd = self.world
+        wires = wd.wires
+        na = wires.node[w, 0]
+        nb = wires.node[w, 1]
+        gn = wd.body_group[na]
+        dt = wd.dt_field[None]
+        elastic = 0.0
+        for k in ti.static(range(CAPACITY)):
+            e = self.candidate[w, k]
+            f_k = vec3(0.0, 0.0, 0.0)
+            ft = vec3(0.0, 0.0, 0.0)
+            s = 0.0
+            if e >= 0 and wires.broken[w] == 0:
+                p = wd.body_pos[na]
+                u = wd.body_pos[nb] - p
+                q = self.edge_a[e]
+                v = self.edge_b[e] - q
+                s, t = _segment_segment(p, u, q, v)
+                d = (q + t * v) - (p + s * u)  # from the wire to the edge
+                dist = d.norm()
+                overlap = self.wire_radius[w] - dist
+                if overlap > 0.0 and dist > 0.0 and s > 0.0 and s < 1.0 and t > 0.0 and t < 1.0:
+                    normal = d / dist
+                    vel = (1.0 - s) * wd.body_vel[na] + s * wd.body_vel[nb]
+                    m_eff = (1.0 - s) * wd.body_mass[na] + s * wd.body_mass[nb]
+                    gf = self.edge_group[e]
+                    f, ft_new, e_el, w_f, w_d = linear_contact(
+                        overlap, normal, vel, vec3(0.0, 0.0, 0.0), self.shear[w, k], wd.law_kn[gn, gf],
+                        wd.law_kt[gn, gf], wd.law_mu[gn, gf], wd.law_zeta[gn, gf], m_eff, dt)
+                    f_k = f
+                    ft = ft_new
+                    elastic += e_el
+                    self.friction_work[w] += w_f
+                    self.damping_work[w] += w_d
+                    ti.atomic_max(wd.max_overlap_ratio[None], overlap / self.wire_radius[w])
+            self.force[w, k] = f_k
+            self.shear[w, k] = ft
+            self.lever[w, k] = s
+        self.elastic[w] = elastic
+
+    @ti.func
+    def force_on_node(self, b) -> vec3:
+        """Share of node body b in the edge contacts of its wires this step [N]."""
+        wires = self.world.wires
+        f = vec3(0.0, 0.0, 0.0)
+        for r in range(wires.node_wire_start[b], wires.node_wire_start[b + 1]):
+            w = wires.node_wire[r]
+            first = wires.node_wire_sign[r] > 0.0
+            for k in ti.static(range(CAPACITY)):
+                s = self.lever[w, k]
+                share = s
+                if first:
+                    share = 1.0 - s
+                f += share * self.force[w, k]
+        return f
+
+    # ------------------------------------------------------------------ host side
+    def state(self) -> dict[str, np.ndarray]:
+        """Lists and springs (saved with an installed drapery)."""
+        return {"edge_candidate": self.candidate.to_numpy(), "edge_shear": self.shear.to_numpy()}
+
+    def load_state(self, data) -> None:
+        """Put back what state gave."""
+        self.candidate.from_numpy(np.asarray(data["edge_candidate"], np.int32))
+        self.shear.from_numpy(np.asarray(data["edge_shear"], np.float64))
+
+    def clear(self) -> None:
+        """No contacts, no springs (a fresh World's state)."""
+        self.candidate.fill(-1)
+        for f in (self.shear, self.force, self.lever, self.elastic, self.friction_work,
+                  self.damping_work, self.overflow):
+            f.fill(0)
+
+    def energy(self) -> tuple[float, float, float]:
+        """(elastic now, friction work, damping work) [J] of the edge contacts."""
+        W = self.world.W
+        return (float(self.elastic.to_numpy()[:W].sum()), float(self.friction_work.to_numpy()[:W].sum()),
+                float(self.damping_work.to_numpy()[:W].sum()))
