@@ -83,6 +83,10 @@ def _json(node: Node) -> dict:
         for name, variant in node.variants.items():
             tag = {node.tag: {"const": name, "description": f"{node.tag} = {name}"}}
             variants.append(_json_section(variant, extra=tag))
+        if node.default is not None:  # the default variant also matches without its tag
+            default = variants[list(node.variants).index(node.default)]
+            default["required"] = [r for r in default["required"] if r != node.tag]
+            return {"type": "object", "description": node.doc, "oneOf": variants}
         return {"type": "object", "description": node.doc, "required": [node.tag],
                 "oneOf": variants}
     if isinstance(node, MapOf):
@@ -171,12 +175,12 @@ def _default_text(node: Node, key: str, section: Section | None) -> str:
     return "{}" if isinstance(node, MapOf) else "[]"
 
 
-def _md_table(section: Section, prefix: str, tag: tuple[str, str] | None = None) -> list[str]:
+def _md_table(section: Section, prefix: str, tag: tuple[str, str, bool] | None = None) -> list[str]:
     rows = ["| key | type | unit | default | constraints | description |",
             "|---|---|---|---|---|---|"]
     if tag is not None:
-        rows.append(f"| `{prefix}.{tag[0]}` | string | | **required** | `{tag[1]}` | "
-                    "selects this variant |")
+        rows.append(f"| `{prefix}.{tag[0]}` | string | | {_fmt(tag[1]) if tag[2] else '**required**'} | "
+                    f"`{tag[1]}` | selects this variant |")
     for key, child in section.keys.items():
         path = f"{prefix}.{key}" if prefix else key
         unit = child.unit if isinstance(child, Value) and child.unit else ""
@@ -203,12 +207,13 @@ def _md(node: Node, prefix: str, out: list[str], level: int) -> None:
             if not isinstance(child, Value):
                 _md(child, f"{prefix}.{key}" if prefix else key, out, level + 1)
     elif isinstance(node, Tagged):
+        default = f" (default `{node.default}`)" if node.default is not None else ""
         out += [f"{h} `{prefix}`", "", node.doc, "",
-                f"`{node.tag}` selects the variant: "
+                f"`{node.tag}` selects the variant{default}: "
                 + ", ".join(f"`{k}`" for k in node.variants) + ".", ""]
         for name, variant in node.variants.items():
             out += [f"{h}# `{prefix}` with `{node.tag}: {name}`", "", variant.doc, ""]
-            out += _md_table(variant, prefix, tag=(node.tag, name)) + [""]
+            out += _md_table(variant, prefix, tag=(node.tag, name, name == node.default)) + [""]
             for key, child in variant.keys.items():
                 if not isinstance(child, Value):
                     _md(child, f"{prefix}.{key}", out, level + 2)
@@ -257,9 +262,28 @@ output: {every: 0.01}
 """
 
 
+def _limits_text() -> str:
+    """The magnitudes every number is held to (dsl/limits.py), as a paragraph."""
+    from .limits import (DEFAULT_LARGEST_MAGNITUDE, DEFAULT_SMALLEST_POSITIVE, LARGEST_MAGNITUDE,
+                         SMALLEST_POSITIVE)
+    from .yamlsource import MAX_ALIAS_VALUES, MAX_DEPTH, MAX_DOCUMENT_BYTES, MAX_VALUES
+
+    largest = ", ".join(f"{v:g} {u}" if u != "-" else f"{v:g} (dimensionless)"
+                        for u, v in LARGEST_MAGNITUDE.items())
+    smallest = ", ".join(f"{v:g} {u}" for u, v in SMALLEST_POSITIVE.items())
+    return ("Beyond the bounds listed per key, no number may exceed the largest magnitude of its "
+            f"unit ({largest}; {DEFAULT_LARGEST_MAGNITUDE:g} for other units), and a number that "
+            f"must be above zero may not be below {smallest} for lengths or "
+            f"{DEFAULT_SMALLEST_POSITIVE:g} in other units: what a run derives from such values "
+            "(masses, time steps) overflows or underflows. A scenario file may be at most "
+            f"{MAX_DOCUMENT_BYTES / 1e6:g} MB and hold at most {MAX_VALUES} values, nested at most "
+            f"{MAX_DEPTH} deep; aliases (`*name`) may repeat at most {MAX_ALIAS_VALUES} values; tags "
+            "(`!!python/...`, `!!set`, `!custom`) are refused.\n")
+
+
 def reference_markdown() -> str:
     """The Markdown reference of every scenario key (the text of docs/scenario-reference.md)."""
-    out = [_INTRO]
+    out = [_INTRO, _limits_text()]
     _md(SCENARIO, "", out, 2)
     text = "\n".join(out).rstrip() + "\n"
     return text

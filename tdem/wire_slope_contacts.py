@@ -8,8 +8,8 @@ wire, a capsule of its nodes' smaller radius, touches the convex edges of the fa
 group has a contact law with; the contact point is the closest point of the wire's interior
 (0 < s < 1) to the edge's interior, and the reaction is shared by the wire's two nodes by the
 lever rule ((1 - s) and s), as the block-wire contacts of tdem.wire_contacts. The force is the
-law of the node group against the facet group (normal spring and dashpot, tangential spring
-capped by Coulomb friction), the tangential spring kept per (wire, edge).
+contact law of the node group against the facet group (tdem.laws: normal spring and dashpot,
+tangential spring capped by Coulomb friction), the tangential force kept per (wire, edge).
 
 An edge is convex where the facets on it fold down: the far vertex of one facet lies below the
 other's plane (normals point up and away from the rock, as the slope generators wind them) by
@@ -27,7 +27,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from tdem.contact_law import linear_contact
+from tdem.laws.base import Contact
 from tdem.math3d import vec3
 from tdem.topology import weld_vertices
 
@@ -185,9 +185,11 @@ class WireSlopeContacts:
                     vel = (1.0 - s) * wd.body_vel[na] + s * wd.body_vel[nb]
                     m_eff = (1.0 - s) * wd.body_mass[na] + s * wd.body_mass[nb]
                     gf = self.edge_group[e]
-                    f, ft_new, e_el, w_f, w_d = linear_contact(
-                        overlap, normal, vel, vec3(0.0, 0.0, 0.0), self.shear[w, k], wd.law_kn[gn, gf],
-                        wd.law_kt[gn, gf], wd.law_mu[gn, gf], wd.law_zeta[gn, gf], m_eff, dt)
+                    # the wire against the edge as a sphere of its radius against a facet
+                    contact = Contact(overlap=overlap, normal=normal, relative_velocity=vel,
+                                      spin=vec3(0.0, 0.0, 0.0), shear=self.shear[w, k], effective_mass=m_eff,
+                                      effective_radius=self.wire_radius[w])
+                    f, ft_new, e_el, w_f, w_d = wd.laws.force(gn, gf, contact, wd.laws.damping_ratio(gn, gf), dt)
                     f_k = f
                     ft = ft_new
                     elastic += e_el

@@ -12,17 +12,23 @@ import taichi as ti
 
 from tdem import backend
 from tdem.broadphase import Broadphase
-from tdem.contact_law import linear_contact
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
+from tdem.laws.base import Contact, ContactLaws, book, law_names, no_books
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
+from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
 from tdem.timestep import CriticalStep, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
 from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_reach
 from tdem.wire_slope_contacts import WireSlopeContacts
 from tdem.wires import Wires, node_wire_stiffness
+
+
+MAX_STEPS_PER_LAUNCH = 4096
+"""Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
+short enough that the host sees progress and interrupts."""
 
 
 class CapacityError(RuntimeError):
@@ -100,12 +106,19 @@ class World:
         self.anchor_bodies = self.drapery_nodes[model.body_fixed[self.drapery_nodes] != 0]
         self.body_load = ti.Vector.field(3, ti.f64, shape=max(B, 1))  # contact + wire force [N]
         self.max_overlap_ratio = ti.field(ti.f64, shape=())
+        self.nonfinite = ti.field(ti.i32, shape=())  # a body's state became NaN or infinite this launch
+        self.blew_up = False  # step() stopped at a non-finite state
+        n = max(B, 1)
+        self.body_peak_speed = ti.field(ti.f64, shape=n)  # over every step [m/s]
+        self.body_peak_speed_time = ti.field(ti.f64, shape=n)  # [s]
+        self.body_peak_kinetic = ti.field(ti.f64, shape=n)  # translation + rotation [J]
         self.contact_overflow = ti.field(ti.i32, shape=())
         self.dt_field = ti.field(ti.f64, shape=())
         self.dt_field[None] = self.dt
         self.gravity = ti.Vector.field(3, ti.f64, shape=())
         self.gravity[None] = model.gravity.tolist()
         self._bind_effects(effects)
+        self._snapshot = None  # packed sample read-back, made on first use
         self._place_spheres()
         self._rebuild_lists()
 
@@ -231,30 +244,16 @@ class World:
             self.vertex_facets.from_numpy(topo.vertex_facets)
 
     def _allocate_laws(self, m: Model) -> None:
+        """The contact law units of the laws the Model uses (tdem.laws.base.ContactLaws); which
+        pairs of groups touch at all (law_active) is read by the broad phase."""
         G = max(m.group_count, 1)
-        self.law_active = ti.field(ti.i32, shape=(G, G))
-        self.law_kn = ti.field(ti.f64, shape=(G, G))
-        self.law_kt = ti.field(ti.f64, shape=(G, G))
-        self.law_mu = ti.field(ti.f64, shape=(G, G))
-        self.law_zeta = ti.field(ti.f64, shape=(G, G))
+        self.laws = ContactLaws(m)
+        self.law_active = self.laws.active
         self.group_local_damping = ti.field(ti.f64, shape=G)
         self._load_laws(m)
 
     def _load_laws(self, m: Model) -> None:
-        G = max(m.group_count, 1)
-        arrays = {k: np.zeros((G, G)) for k in ("active", "kn", "kt", "mu", "zeta")}
-        for (a, b), law in m.contact_laws.items():
-            for i, j in ((a, b), (b, a)):
-                arrays["active"][i, j] = 1
-                arrays["kn"][i, j] = law.normal_stiffness
-                arrays["kt"][i, j] = law.tangential_stiffness
-                arrays["mu"][i, j] = law.friction_coefficient
-                arrays["zeta"][i, j] = law.damping_ratio
-        self.law_active.from_numpy(arrays["active"].astype(np.int32))
-        self.law_kn.from_numpy(arrays["kn"])
-        self.law_kt.from_numpy(arrays["kt"])
-        self.law_mu.from_numpy(arrays["mu"])
-        self.law_zeta.from_numpy(arrays["zeta"])
+        self.laws.load(m)
         if m.group_count:
             self.group_local_damping.from_numpy(m.group_local_damping)
 
@@ -324,13 +323,8 @@ class World:
         wb = self.body_angvel[b]
         mb = self.body_mass[b]
         dt = self.dt_field[None]
-        force = vec3(0.0, 0.0, 0.0)
-        torque = vec3(0.0, 0.0, 0.0)
-        elastic = 0.0
-        friction_work = 0.0
-        damping_work = 0.0
+        books = no_books()
         effect_work = 0.0
-        worst = 0.0
         n_new = 0
         # Sphere pairs: the lower-numbered sphere computes the pair once and stores the force in
         # its neighbour slot; the partner gathers it in _gather_pair_forces (no atomics).
@@ -359,18 +353,13 @@ class World:
                     elif self.body_fixed[b] == 1:
                         m_eff = mj
                     spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
-                    f, ft, e_el, w_f, w_d = linear_contact(
-                        overlap, normal, vi - vj, spin, self.grid.neighbour_shear[i, k],
-                        self.law_kn[gi, gj], self.law_kt[gi, gj], self.law_mu[gi, gj],
-                        self.law_zeta[gi, gj], m_eff, dt)
+                    contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vj, spin=spin,
+                                      shear=self.grid.neighbour_shear[i, k], effective_mass=m_eff,
+                                      effective_radius=ri * rj / (ri + rj))
+                    f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
                     pair_force = f
                     shear = ft
-                    force += f
-                    torque += (cp - cb).cross(f)
-                    elastic += e_el
-                    friction_work += w_f
-                    damping_work += w_d
-                    worst = ti.max(worst, overlap / ti.min(ri, rj))
+                    books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
                     pairs += 1
                 self.grid.neighbour_shear[i, k] = shear
                 self.pair_force[i, k] = pair_force
@@ -422,39 +411,34 @@ class World:
             o = self.contact_history[i, s]
             if o >= 0:
                 ft_old = self.contact_shear[old, i, o]
-            zeta = self.law_zeta[gi, gf]
+            zeta = self.laws.damping_ratio(gi, gf)
             if ti.static(len(self._damping_effects) > 0):
                 for e in ti.static(self._damping_effects):
                     if e.active[None] == 1:
                         zeta = e.contact_damping(i, b, normal, vb, zeta)
-            f, ft, e_el, w_f, w_d = linear_contact(
-                overlap, normal, vi, spin, ft_old, self.law_kn[gi, gf], self.law_kt[gi, gf],
-                self.law_mu[gi, gf], zeta, mb, dt)
+            contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi, spin=spin, shear=ft_old,
+                              effective_mass=mb, effective_radius=ri)  # a facet is flat
+            f, ft, e_el, w_f, w_d = self.laws.force(gi, gf, contact, zeta, dt)
             self.contact_shear[new, i, s] = ft
-            force += f
-            torque += (cp - cb).cross(f)
+            books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ri)
             if ti.static(len(self._torque_effects) > 0):
                 fn = -f.dot(normal)
                 for e in ti.static(self._torque_effects):
                     if e.active[None] == 1:
                         extra = e.contact_torque(i, b, normal, fn, ri, dt)
-                        torque += extra
+                        books.torque += extra
                         effect_work -= extra.dot(wb) * dt
-            elastic += e_el
-            friction_work += w_f
-            damping_work += w_d
-            worst = ti.max(worst, overlap / ri)
         self.contact_slots[new, i] = n_new
         self.contact_facet_count[i] = n_new
         self.pair_contact_count[i] = pairs
-        self.sphere_force[i] = force
-        self.sphere_torque[i] = torque
-        self.sphere_elastic[i] = elastic
-        self.sphere_friction_work[i] += friction_work
-        self.sphere_damping_work[i] += damping_work
+        self.sphere_force[i] = books.force
+        self.sphere_torque[i] = books.torque
+        self.sphere_elastic[i] = books.elastic
+        self.sphere_friction_work[i] += books.friction_work
+        self.sphere_damping_work[i] += books.damping_work
         if ti.static(len(self._torque_effects) > 0):
             self.sphere_effect_work[i] += effect_work
-        ti.atomic_max(self.max_overlap_ratio[None], worst)
+        ti.atomic_max(self.max_overlap_ratio[None], books.worst)
 
     @ti.func
     def _gather_pair_forces(self, i):
@@ -484,8 +468,12 @@ class World:
         for i in range(self.S):
             self._place_sphere(i)
 
-    @ti.kernel
-    def _step(self, old: ti.i32, new: ti.i32, time: ti.f64) -> ti.i32:
+    @ti.func
+    def _advance(self, old, new, step) -> ti.i32:
+        """One time step from step index ``step`` (time step * dt) with contact histories read at
+        parity ``old`` and written at ``new``; returns 1 when the Verlet lists must be rebuilt."""
+        dt = self.dt_field[None]
+        time = ti.cast(step, ti.f64) * dt
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._sphere_contacts(i, old, new)
@@ -544,17 +532,73 @@ class World:
                                    self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
                                    self.body_inv_inertia, self.body_mass, self.body_group,
                                    self.group_local_damping, self.body_damping_work)
+            self._watch_body(b, ti.cast(step + 1, ti.f64) * dt)
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
             self._place_sphere(i)
             self.grid.track_displacement(i)
         return self.grid.take_rebuild_flag()
 
+    @ti.func
+    def _watch_body(self, b, time):
+        """After body b was advanced to ``time`` [s]: its peak speed and kinetic energy over every
+        step, and the non-finite flag (the run blew up)."""
+        v = self.body_vel[b]
+        speed = v.norm()
+        if speed > self.body_peak_speed[b]:
+            self.body_peak_speed[b] = speed
+            self.body_peak_speed_time[b] = time
+        kinetic = 0.5 * self.body_mass[b] * v.dot(v) + 0.5 * self.body_angmom[b].dot(self.body_angvel[b])
+        self.body_peak_kinetic[b] = ti.max(self.body_peak_kinetic[b], kinetic)
+        finite = 1
+        for k in ti.static(range(3)):
+            if not (ti.abs(self.body_pos[b][k]) <= 1.0e300 and ti.abs(v[k]) <= 1.0e300
+                    and ti.abs(self.body_angvel[b][k]) <= 1.0e300):
+                finite = 0
+        if finite == 0:
+            self.nonfinite[None] = 1
+
+    @ti.func
+    def _relist(self):
+        self.grid.relist()
+        if ti.static(self.has_wire_contacts):
+            self.wire_contacts.relist()
+
     @ti.kernel
-    def _energy_terms(self) -> ti.types.vector(7, ti.f64):
+    def _step(self, old: ti.i32, new: ti.i32, step: ti.i64) -> ti.i32:
+        """One step per launch (worlds whose loops run in parallel); the host rebuilds. Returns
+        1 (rebuild the lists) + 2 (a body's state is non-finite)."""
+        self.nonfinite[None] = 0
+        flags = self._advance(old, new, step)
+        return flags + 2 * self.nonfinite[None]
+
+    @ti.kernel
+    def _steps(self, n: ti.i32, parity: ti.i32, step: ti.i64, relist_first: ti.i32) -> ti.i32:
+        """Up to n steps in one launch (serial worlds), from step index ``step`` at history parity
+        ``parity``, the Verlet lists rebuilt here whenever a sphere moved more than half the skin
+        (and first, with relist_first = 1). Stops after a step that left a body's state
+        non-finite. Returns the number of steps done."""
+        # one call site each for the step and the rebuild: each is inlined once (compile time)
+        relist = relist_first
+        done = 0
+        self.nonfinite[None] = 0
+        ti.loop_config(serialize=True)
+        for k in range(n + 1):
+            if relist == 1:
+                self._relist()
+                relist = 0
+            if k < n and self.nonfinite[None] == 0:
+                old = (parity + k) % 2
+                relist = self._advance(old, 1 - old, step + k)
+                done += 1
+        return done
+
+    @ti.func
+    def energy_sums(self):
         """(translational, rotational, potential, elastic, friction work, damping work, wire plastic
-        work) [J], summed serially so the numbers are the same every run."""
-        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        work, work against the effects) [J], summed serially so the numbers are the same every run
+        (and the same in World.energy and in a packed sample)."""
+        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         ti.loop_config(serialize=True)
         for b in range(self.B):
             if self.body_fixed[b] == 0:
@@ -580,7 +624,18 @@ class World:
                 out[3] += self.wire_slope.elastic[w]
                 out[4] += self.wire_slope.friction_work[w]
                 out[5] += self.wire_slope.damping_work[w]
+        if ti.static(self.has_effects):
+            ti.loop_config(serialize=True)
+            for b in range(self.B):
+                out[7] += self.body_effect_work[b]
+            ti.loop_config(serialize=True)
+            for i in range(self.S):
+                out[7] += self.sphere_effect_work[i]
         return out
+
+    @ti.kernel
+    def _energy_terms(self) -> ti.types.vector(8, ti.f64):
+        return self.energy_sums()
 
     @ti.kernel
     def _pack_body_state(self, out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
@@ -593,17 +648,39 @@ class World:
                 out[b, 3 + k] = self.body_quat[b][k]
 
     # ---------------------------------------------------------------- public API
-    def step(self, n: int = 1) -> None:
-        """Advance n time steps."""
-        for k in range(int(n)):
-            old = self._parity
-            if self._step(old, 1 - old, (self.step_count + k) * self.dt):
-                self._rebuild_lists()
-            self._parity = 1 - old
-        self.step_count += int(n)
-        self.time = self.step_count * self.dt
+    def step(self, n: int = 1) -> int:
+        """Advance n time steps; returns the number done, which is n unless a body's state became
+        non-finite (the run blew up: ``nonfinite`` is then set and stepping stops there).
+
+        Serial worlds run up to MAX_STEPS_PER_LAUNCH steps in one kernel launch, the Verlet lists
+        rebuilt on the device; parallel ones launch once per step. Both give the same state bit
+        for bit."""
+        n = int(n)
+        done = 0
+        while done < n:
+            if self.serial:
+                chunk = min(n - done, MAX_STEPS_PER_LAUNCH)
+                did = int(self._steps(chunk, self._parity, self.step_count, 0))
+                blew_up = did < chunk
+            else:
+                old = self._parity
+                flags = int(self._step(old, 1 - old, self.step_count))
+                if flags & 1:
+                    self._rebuild_lists()
+                did, blew_up = 1, bool(flags & 2)
+            done += did
+            self.step_count += did
+            self._parity = (self._parity + did) % 2
+            self.time = self.step_count * self.dt
+            if blew_up:
+                self.blew_up = True
+                break
+        return done
 
     def _rebuild_lists(self) -> None:
+        if self.serial:  # the stepping kernel holds the rebuild (no second kernel to compile)
+            self._steps(0, self._parity, self.step_count, 1)
+            return
         self.grid.rebuild()
         if self.has_wire_contacts:
             self.wire_contacts.rebuild()
@@ -612,17 +689,32 @@ class World:
 
     def check(self) -> None:
         """Raise CapacityError if a per-sphere list overflowed since the last check."""
-        if self.contact_overflow[None] or self.grid.overflow[None]:
+        bits = OVERFLOW_CONTACTS * int(self.contact_overflow[None]) + OVERFLOW_GRID * int(self.grid.overflow[None])
+        if self.has_wire_contacts:
+            bits += OVERFLOW_WIRE_CONTACTS * int(self.wire_contacts.overflow[None])
+        self.raise_overflow(bits)
+
+    @staticmethod
+    def raise_overflow(bits: int) -> None:
+        """Raise CapacityError for the overflow bits (tdem.snapshot.OVERFLOW_*) that are set."""
+        if bits & (OVERFLOW_CONTACTS | OVERFLOW_GRID):
             raise CapacityError(
                 "a per-sphere neighbour, facet or contact list overflowed; raise neighbour_capacity, "
                 "facet_capacity or contact_capacity (or use larger facets / fewer overlapping spheres)")
-        if self.has_wire_contacts and self.wire_contacts.overflow[None]:
+        if bits & OVERFLOW_WIRE_CONTACTS:
             raise CapacityError(
                 "a block sphere had more drapery wires within reach than its list holds; raise "
                 "the wire contact capacity (blocks much larger than the mesh opening)")
         if self.has_wire_slope and self.wire_slope.overflow[None]:
             raise CapacityError("a drapery wire came within reach of more convex slope edges than "
                                 "its list holds (tdem.wire_slope_contacts.CAPACITY)")
+
+    def take_snapshot(self) -> dict:
+        """Everything a run samples, in one kernel launch (see tdem.snapshot.Snapshot.take); resets
+        the largest overlap ratio, like max_overlap_ratio_since_check."""
+        if self._snapshot is None or not np.array_equal(self._snapshot.anchors, self.anchor_bodies):
+            self._snapshot = Snapshot(self)
+        return self._snapshot.take()
 
     def body_state(self) -> dict[str, np.ndarray]:
         """Current body state: position (B,3) [m], orientation (B,4) wxyz, velocity (B,3) [m/s],
@@ -664,12 +756,13 @@ class World:
         self._rebuild_lists()
 
     def restart_clock(self) -> None:
-        """Time and step back to 0 and the dissipated-work books emptied (after an installation
+        """Time and step back to 0 and the dissipated-work books and the peaks emptied (after an installation
         phase), keeping the state."""
         self.time = 0.0
         self.step_count = 0
         for f in (self.sphere_friction_work, self.sphere_damping_work, self.body_damping_work,
-                  self.wires.plastic_work, self.wire_slope.friction_work, self.wire_slope.damping_work):
+                  self.wires.plastic_work, self.wire_slope.friction_work, self.wire_slope.damping_work,
+                  self.body_peak_speed, self.body_peak_speed_time, self.body_peak_kinetic):
             f.fill(0.0)
 
     def layout_mismatch(self, model: Model) -> str | None:
@@ -691,6 +784,8 @@ class World:
                      "curve_strain", "curve_force", "curve_points"):
             if not np.array_equal(getattr(a, name), getattr(b, name)):
                 return f"{name} differ"
+        if law_names(a) != law_names(b):
+            return f"the contact laws used differ ({law_names(b)} != {law_names(a)}: each law is compiled in)"
         if a.wire_count and a.wire_contact != b.wire_contact:
             return "block-wire contact is on in one and off in the other"
         if self.has_wire_contacts:
@@ -745,13 +840,15 @@ class World:
         self.time = 0.0
         self.step_count = 0
         self._parity = 0
+        self.blew_up = False
         state = [self.body_pos, self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
                  self.body_damping_work, self.body_load, self.body_fixed,
                  self.sphere_pos, self.sphere_force, self.sphere_torque, self.sphere_elastic,
                  self.sphere_friction_work, self.sphere_damping_work, self.contact_slots, self.contact_key,
                  self.contact_shear, self.contact_facet_count, self.pair_contact_count, self.contact_facet,
                  self.contact_history, self.pair_force, self.pair_point, self.max_overlap_ratio,
-                 self.contact_overflow]
+                 self.contact_overflow, self.nonfinite, self.body_peak_speed, self.body_peak_speed_time,
+                 self.body_peak_kinetic]
         g = self.grid
         state += [g.cell_count, g.cell_start, g.cell_fill, g.sorted_sphere, g.sphere_cell, g.sphere_hash,
                   g.reference_pos, g.neighbour, g.neighbour_count, g.neighbour_shear, g.neighbour_mirror,
@@ -810,14 +907,16 @@ class World:
         (stored in contact springs), friction_work and damping_work (dissipated so far), and their
         total, which stays constant up to the integration error. Velocities are leapfrog
         half-step values, so the kinetic term carries an O(dt) error of its own."""
-        tr, rot, pot, el, fw, dw, pw = (float(v) for v in self._energy_terms())
+        return self.energy_from_terms(self._energy_terms())
+
+    def energy_from_terms(self, terms) -> dict[str, float]:
+        """The energy dict from the 8 sums of energy_sums (see energy)."""
+        tr, rot, pot, el, fw, dw, pw, ew = (float(v) for v in terms)
         kin = tr + rot
         out = dict(kinetic=kin, translational=tr, rotational=rot, potential=pot, elastic=el,
                    friction_work=fw, damping_work=dw, plastic_work=pw,
                    total=kin + pot + el + fw + dw + pw)
         if self.has_effects:  # work against the effects (drag, rolling resistance, body force)
-            ew = float(self.body_effect_work.to_numpy()[:self.B].sum()
-                       + self.sphere_effect_work.to_numpy()[:self.S].sum())
             out["effect_work"] = ew
             out["total"] += ew
         return out
