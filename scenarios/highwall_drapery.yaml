@@ -3,14 +3,17 @@
 # behind Thoeni et al. (2014). The twin without the drapery is highwall_no_drapery.yaml.
 #
 # The drapery is a coarse *equivalent* mesh: a square mesh of 0.4 m whose wires follow the tensile
-# test of the real 8x10 double-twisted hexagonal mesh (2.7 mm wire) as a whole panel
-# (curve_units: force_per_width, measured with `tdem mesh-test` on the real mesh: almost no force
-# until the hexagons straighten at ~10 % strain, 44 kN/m at 39 %). It has ~1/40 of the real mesh's
-# nodes, so the Quick start runs in minutes on two cores, and the real mesh's compliance as well as
-# its strength. That compliance matters: with the same square mesh made of straight steel wire
-# (the wire's own curve, stiff from the first millimetre) the block is trapped in a pocket of the
-# mesh just below the crest and never comes down. For the real 8x10 mesh use
-#   --set drapery.pattern=hexagonal --set drapery.opening=0.08 --set drapery.wire.diameter=2.7e-3
+# test of the 8x10 double-twisted hexagonal mesh (2.7 mm wire) as Thoeni et al. model it in YADE's
+# WirePM (the net of scenarios/verification/yade_net_tensile.yaml: double twist, lambda_eps 0.4,
+# lambda_k 0.66, a straight 3.4 mm edge wire) as a whole panel (curve_units: force_per_width, from
+#   tdem mesh-test scenarios/verification/yade_net_tensile.yaml --width 0.96 --length 0.52 --direction along
+# which reproduces YADE's own curve of that net: 32.6 kN/m at 7.8 % strain). It has ~1/40 of the
+# real mesh's nodes, so the Quick start runs in minutes on two cores, with the real mesh's strength
+# and compliance. (The earlier curve, 44 kN/m at 39 % strain, came from tdem's own model of the
+# mesh: two wire sections per twist and a zig-zag selvedge, 2.2x too strong and 3.7x too late.)
+# For the real mesh itself use
+#   --set drapery.pattern=hexagonal --set drapery.opening=0.08 --set drapery.mesh_height=0.16
+#   --set drapery.twist_length=0.04 --set drapery.wire.diameter=2.7e-3
 #   --set drapery.wire.curve_units=stress
 #   --set 'drapery.wire.curve=[[0.0019,2.5e8],[0.0192,3.22e8],[0.05,3.83e8],[0.35,5.66e8]]'
 # (about 0.35 million nodes and wires here: see benchmarks/bench_drapery.py for what that costs).
@@ -50,7 +53,7 @@ drapery:
   wire:
     diameter: 6.7e-3             # m: the section sets the nodes' mass (1.4 kg/m^2, as 8x10 mesh)
     curve_units: force_per_width # the 8x10 panel's tensile test [strain, N per m of width]
-    curve: [[0.1073, 4445], [0.1698, 22224], [0.2644, 33336], [0.3240, 40003], [0.3948, 44447]]
+    curve: [[0.001322, 3262], [0.01944, 16311], [0.03526, 24466], [0.0542, 29359], [0.07802, 32621]]
   cover: {width: 7.0, center_y: 0.0, top_x: -1.5}   # down to the toe
   offset: 0.05                   # m above the rock; the panel is laid over the block behind it
   node_radius: 0.05

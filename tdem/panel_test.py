@@ -65,7 +65,7 @@ def pull(model, pulled_nodes, length: float, width: float, direction, speed: flo
     rest over this long [s], so that the start sends no jerk through the mesh; sample_strain:
     strain between samples [-]; max_strain: where the pull ends at the latest, unless the panel
     parted before (no chain of unbroken wires joins the clamps: the whole curve to rupture is
-    recorded) or is spent (wires broke, the strain is 3x the peak's and the force below a quarter
+    recorded) or is spent (wires broke, the strain is 2x the peak's and the force below a quarter
     of the peak: a few strands hold); safety: time step as a fraction of the critical one."""
     pulled = np.asarray(pulled_nodes, dtype=np.int64)
     unit = np.asarray(direction, dtype=np.float64)
@@ -106,7 +106,7 @@ def pull(model, pulled_nodes, length: float, width: float, direction, speed: flo
             stopped = "torn"
             break
         k = int(np.argmax(force))
-        if n_broken > 0 and strain[-1] > 3.0 * strain[k] and force[-1] < 0.25 * force[k]:
+        if n_broken > 0 and strain[-1] > 2.0 * strain[k] and force[-1] < 0.25 * force[k]:
             stopped = "spent"  # what still holds is a few strands, long past the peak
             break
     return TensileCurve(np.array(strain), np.array(disp), np.array(force),

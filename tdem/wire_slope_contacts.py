@@ -124,6 +124,11 @@ class WireSlopeContacts:
     @ti.kernel
     def rebuild(self):
         """Relist each wire's convex edges within reach; springs follow their edges."""
+        self.relist()
+
+    @ti.func
+    def relist(self):
+        """What rebuild does, as a function (called inside a World's many-steps loop too)."""
         wd = self.world
         wires = wd.wires
         ti.loop_config(serialize=wd.serial)

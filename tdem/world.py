@@ -563,6 +563,8 @@ class World:
         self.grid.relist()
         if ti.static(self.has_wire_contacts):
             self.wire_contacts.relist()
+        if ti.static(self.has_wire_slope):
+            self.wire_slope.relist()
 
     @ti.kernel
     def _step(self, old: ti.i32, new: ti.i32, step: ti.i64) -> ti.i32:
@@ -693,6 +695,9 @@ class World:
         if self.has_wire_contacts:
             bits += OVERFLOW_WIRE_CONTACTS * int(self.wire_contacts.overflow[None])
         self.raise_overflow(bits)
+        if self.has_wire_slope and self.wire_slope.overflow[None]:
+            raise CapacityError("a drapery wire came within reach of more convex slope edges than "
+                                "its list holds (tdem.wire_slope_contacts.CAPACITY)")
 
     @staticmethod
     def raise_overflow(bits: int) -> None:
@@ -705,9 +710,6 @@ class World:
             raise CapacityError(
                 "a block sphere had more drapery wires within reach than its list holds; raise "
                 "the wire contact capacity (blocks much larger than the mesh opening)")
-        if self.has_wire_slope and self.wire_slope.overflow[None]:
-            raise CapacityError("a drapery wire came within reach of more convex slope edges than "
-                                "its list holds (tdem.wire_slope_contacts.CAPACITY)")
 
     def take_snapshot(self) -> dict:
         """Everything a run samples, in one kernel launch (see tdem.snapshot.Snapshot.take); resets

@@ -48,7 +48,7 @@ def test_equivalent_square_mesh_gives_its_panel_curve_back(square_pull):
     assert np.all(np.abs(measured - force) < 0.10 * force)
     assert curve.peak == pytest.approx(force[-1], rel=0.05)
     assert curve.strain_at_peak == pytest.approx(strain[-1], rel=0.05)
-    assert curve.broken[-1] > 0 and curve.stopped == "torn"
+    assert curve.broken[-1] > 0 and curve.stopped in ("torn", "spent")
 
 
 def test_equivalent_curve_rises_to_the_peak(square_pull):

@@ -10,7 +10,8 @@ net pulled along the twists to rupture (benchmarks/yade_net_tensile.py, the exam
 - Pulled to rupture (here at 10x the example's strain rate, 1 /s, to keep the suite fast; at the
   example's 0.1 /s the command gives the same to 0.3 %), its peak is within 5 % of YADE's, the
   displacement at the peak within 10 %, and the force before the peak within 10 % RMS (of YADE's
-  RMS force), sampled at YADE's points; the pull runs on past the peak until the panel has parted.
+  RMS force), sampled at YADE's points; the pull runs on past the peak until the panel has parted
+  (or only strands hold it).
 - YADE's own check of the law (scripts/checks-and-tests/checks/checkWirePM.py): after 30000 steps
   of the example (clamp displacement 0.00343207 m, as YADE moved it) the clamp force is 6458.9 N
   within 1 %; tdem's force at that displacement, pulled at the example's rate, is within 1 % too.
@@ -72,7 +73,7 @@ def test_pull_to_rupture_gives_yades_curve(panel, yade):
     after = force[k + 1:]
     print(f"after the peak: {len(after)} samples, up to {after.max():.0f} N (YADE up to "
           f"{yade[y_peak + 1:, 1].max():.0f} N), {curve.broken[-1]} wires broken")
-    assert curve.stopped == "torn" and len(after) > 0 and curve.broken[-1] > 0
+    assert curve.stopped in ("torn", "spent") and len(after) > 0 and curve.broken[-1] > 0
 
 
 def test_checkwirepm_force_at_the_stop_point(panel):
