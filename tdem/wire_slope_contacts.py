@@ -232,6 +232,13 @@ class WireSlopeContacts:
         self.candidate.from_numpy(np.asarray(data["edge_candidate"], np.int32))
         self.shear.from_numpy(np.asarray(data["edge_shear"], np.float64))
 
+    def state_fields(self) -> dict:
+        """Wire-edge contacts (tdem.state): candidate lists, springs, forces and energy books."""
+        if not self.active:
+            return {}
+        return {n: getattr(self, n) for n in ("candidate", "shear", "force", "lever", "elastic",
+                                              "friction_work", "damping_work", "overflow")}
+
     def clear(self) -> None:
         """No contacts, no springs (a fresh World's state)."""
         self.candidate.fill(-1)

@@ -71,7 +71,7 @@ def _time_limit(seconds: int):
 def call_cli(argv: list[str]) -> tuple[int, str, float]:
     """Run ``tdem ARGV`` in this process: (exit code, stderr, peak Python memory [bytes]).
     Raises Hang past TIME_LIMIT_S; any exception from the command propagates (a traceback)."""
-    from tdem.cli import main
+    from tdem.app.cli import main
 
     err, out = io.StringIO(), io.StringIO()
     tracemalloc.start()
@@ -152,7 +152,7 @@ def check_measurement(path: Path, what: str) -> None:
     one paragraph that starts with the file."""
     import numpy as np
 
-    from tdem.measurement import MeasurementError, load
+    from tdem.app.measurement import MeasurementError, load
 
     _, exc, peak = _guarded(lambda: load(path, bodies=["ball"],
                                          release={"ball": np.array([0.3, 0.3, 0.5])}), what)

@@ -113,7 +113,7 @@ class RockfallMonitor:
         not at rest at the end), rest_time, impacts with the slope, gauge crossings. A body that
         left the domain (off the side of the slope, through it, past its end) has no run-out or
         drop height: where it ended is outside the model, so ``run_out`` and ``drop_height`` are
-        None (they override tdem.output.BlockStatistics.per_block's, and run-out statistics leave
+        None (they override tdem.app.output.BlockStatistics.per_block's, and run-out statistics leave
         it out) and ``left_domain_position`` says where it left [m]."""
         out = {}
         for b in self.bodies:
@@ -153,7 +153,7 @@ class RockfallMonitor:
 
     def summarize(self, blocks: dict[str, dict], bodies: list[dict] | None = None) -> dict:
         """Add the rockfall results to the per-block summary entries (keyed by body name; from
-        tdem.output.BlockStatistics.per_block) in place: state, rest_position, impacts,
+        tdem.app.output.BlockStatistics.per_block) in place: state, rest_position, impacts,
         gauge_crossings, and from ``bodies`` (dicts with name, block, test, index) which block,
         test or Monte Carlo draw each body is. Returns ``blocks``."""
         info = {b["name"]: b for b in (bodies or [])}
