@@ -23,6 +23,7 @@ from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTAC
 from tdem.timestep import CriticalStep, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
 from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_reach
+from tdem.wire_slope_contacts import WireSlopeContacts
 from tdem.wires import Wires, node_wire_stiffness
 
 
@@ -103,6 +104,9 @@ class World:
         self.impacts = ImpactLog(B)
         self.has_wires = model.wire_count > 0
         self.wires = Wires(model)
+        # wires against the slope's convex edges (tdem.wire_slope_contacts)
+        self.wire_slope = WireSlopeContacts(self)
+        self.has_wire_slope = self.wire_slope.active
         self.drapery_nodes = np.unique(model.wire_nodes)  # bodies at the ends of wires
         self.anchor_bodies = self.drapery_nodes[model.body_fixed[self.drapery_nodes] != 0]
         self.body_load = ti.Vector.field(3, ti.f64, shape=max(B, 1))  # contact + wire force [N]
@@ -488,6 +492,10 @@ class World:
             ti.loop_config(serialize=self.serial)
             for w in range(self.W):
                 self.wires.update(w, self.body_pos, time)
+        if ti.static(self.has_wire_slope):
+            ti.loop_config(serialize=self.serial)
+            for w in range(self.W):
+                self.wire_slope.contacts(w)
         ti.loop_config(serialize=self.serial)
         for b in range(self.B):
             force = vec3(0.0, 0.0, 0.0)
@@ -502,6 +510,8 @@ class World:
                 force += self.wires.force_on_node(b)
             if ti.static(self.has_wire_contacts):
                 force += self.wire_contacts.force_on_node(b)
+            if ti.static(self.has_wire_slope):
+                force += self.wire_slope.force_on_node(b)
             self.body_load[b] = force
             self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b], self.body_angvel[b])
             if self.body_fixed[b] == 2:  # kinematic: moves at its set velocity, feels nothing
@@ -557,6 +567,8 @@ class World:
         self.grid.relist()
         if ti.static(self.has_wire_contacts):
             self.wire_contacts.relist()
+        if ti.static(self.has_wire_slope):
+            self.wire_slope.relist()
 
     @ti.kernel
     def _step(self, old: ti.i32, new: ti.i32, step: ti.i64) -> ti.i32:
@@ -618,6 +630,12 @@ class World:
             for w in range(self.W):
                 out[3] += self.wires.elastic_energy[w]
                 out[6] += self.wires.plastic_work[w]
+        if ti.static(self.has_wire_slope):
+            ti.loop_config(serialize=True)
+            for w in range(self.W):
+                out[3] += self.wire_slope.elastic[w]
+                out[4] += self.wire_slope.friction_work[w]
+                out[5] += self.wire_slope.damping_work[w]
         if ti.static(self.has_effects):
             ti.loop_config(serialize=True)
             for b in range(self.B):
@@ -683,6 +701,8 @@ class World:
         self.grid.rebuild()
         if self.has_wire_contacts:
             self.wire_contacts.rebuild()
+        if self.has_wire_slope:
+            self.wire_slope.rebuild()
 
     def check(self) -> None:
         """Raise CapacityError if a per-sphere list overflowed since the last check."""
@@ -690,6 +710,9 @@ class World:
         if self.has_wire_contacts:
             bits += OVERFLOW_WIRE_CONTACTS * int(self.wire_contacts.overflow[None])
         self.raise_overflow(bits)
+        if self.has_wire_slope and self.wire_slope.overflow[None]:
+            raise CapacityError("a drapery wire came within reach of more convex slope edges than "
+                                "its list holds (tdem.wire_slope_contacts.CAPACITY)")
 
     @staticmethod
     def raise_overflow(bits: int) -> None:
@@ -762,7 +785,8 @@ class World:
         if self.__dict__.get("_clock_fields") is None:
             self._clock_fields = FieldGroup([
                 self.sphere_friction_work, self.sphere_damping_work, self.body_damping_work,
-                self.wires.plastic_work, self.body_peak_speed, self.body_peak_speed_time, self.body_peak_kinetic])
+                self.wires.plastic_work, self.body_peak_speed, self.body_peak_speed_time, self.body_peak_kinetic,
+                self.wire_slope.friction_work, self.wire_slope.damping_work])
         self._clock_fields.fill()
 
     def layout_mismatch(self, model: Model) -> str | None:
@@ -828,7 +852,7 @@ class World:
             for name, f in declared.items():
                 names.append(f"{part}.{name}")
                 fields.append(f)
-                fill.append(-1 if part == "wire_contacts" and name == "key" else 0)
+                fill.append(-1 if (part, name) in (("wire_contacts", "key"), ("wire_slope", "candidate")) else 0)
         extra = []
         if not self.wire_contacts.active:
             wc = self.wire_contacts
@@ -880,7 +904,8 @@ class World:
         """Every part's declared state fields, by part name."""
         parts = [("world", self.state_fields()), ("grid", self.grid.state_fields()),
                  ("impacts", self.impacts.state_fields()), ("wires", self.wires.state_fields()),
-                 ("wire_contacts", self.wire_contacts.state_fields())]
+                 ("wire_contacts", self.wire_contacts.state_fields()),
+                 ("wire_slope", self.wire_slope.state_fields())]
         parts += [(f"effects.{e.name}", e.state_fields()) for e in self.effects]
         return parts
 
