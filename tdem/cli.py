@@ -330,11 +330,11 @@ def _cmd_validate(args) -> int:
     from dsl.sweep import is_sweep_file, load_sweep
 
     if not args.set and is_sweep_file(args.scenario):  # a sweep file: check it as a sweep
-        from dsl.sweep import check_runs
+        from tdem import sweeps
 
         try:
             sweep = load_sweep(args.scenario)
-            check_runs(sweep)  # every run's scenario, as tdem sweep checks them
+            sweeps.plan(sweep)  # every run's scenario and time step, as tdem sweep checks them
         except dsl.ScenarioError as exc:
             _print_error(str(exc))
             return EXIT_BAD_INPUT
@@ -436,6 +436,7 @@ def _cmd_mesh_test(args) -> int:
     import dsl
     import tdem
     from dsl.mesh_test import tensile_panel
+    from tdem.backend import BackendUnavailable
     from tdem.output import write_csv_atomic
     from tdem.panel_test import equivalent_curve, pull
 
@@ -448,7 +449,12 @@ def _cmd_mesh_test(args) -> int:
     except ValueError as exc:
         _print_error(f"{args.scenario}: {exc}")
         return EXIT_BAD_INPUT
-    tdem.init(args.arch)
+    try:
+        out = output_folder(args.out) if args.out else None  # checked before the long pull
+        tdem.init(args.arch)
+    except (dsl.ScenarioError, BackendUnavailable) as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
     spec = panel.spec
     print(f"tdem mesh-test: {spec.pattern} mesh, opening {spec.opening:g} m, wire "
           f"{spec.wire.diameter * 1e3:g} mm; panel {panel.width:.3g} m wide (the width the clamp "
@@ -473,9 +479,7 @@ def _cmd_mesh_test(args) -> int:
         print("for an equivalent square mesh (drapery.pattern: square, any opening), its wire:")
         print(f"  curve: [{points}]")
         print("  curve_units: force_per_width")
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+    if out is not None:
         write_csv_atomic(out / "mesh_test.csv", {
             "strain": curve.strain, "displacement": curve.displacement,
             "force_per_width": curve.force_per_width, "broken": curve.broken})

@@ -255,3 +255,26 @@ def test_run_out_statistics_leave_out_blocks_that_left_the_model():
     assert hz["run_out"]["exceedance"]["distance"] == [2.0, 4.0]
     assert hz["states"] == {"at_rest": 2, "left_domain": 1}
     assert hz["run_out"]["left_domain"] == 1
+
+
+def test_compare_and_mesh_test_check_their_out_folder(tmp_path, capsys):
+    taken = tmp_path / "taken"
+    taken.write_text("keep me")
+    measured = SCEN / "measurement" / "throw_and_roll_measured.csv"
+    assert main(["compare", str(SCEN / "measurement" / "throw_and_roll.yaml"), str(measured),
+                 "--out", str(taken), "--no-recording"]) == 2
+    assert "--out" in error_line(capsys)
+    assert main(["mesh-test", str(SCEN / "verification" / "drapery_small.yaml"), "--out", str(taken)]) == 2
+    assert "--out" in error_line(capsys)
+    assert taken.read_text() == "keep me"
+
+
+def test_a_sweep_whose_runs_cannot_end_is_refused_by_validate_and_sweep(tmp_path, capsys):
+    path = sweep_file(tmp_path)
+    path.write_text(path.read_text() + "set: ['timestep={dt: 1.0e-9}', 'duration=100']\n")
+    assert main(["validate", str(path)]) == 2
+    msg = error_line(capsys)
+    assert str(path) in msg and "key 'duration'" in msg and "time steps" in msg
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "0"]) == 2
+    assert error_line(capsys) == msg
+    assert not (tmp_path / "o").exists()

@@ -221,8 +221,7 @@ def cmd_compare(args) -> int:
     from tdem.comparison import compare, estimate_offset
 
     setup = prepare(args.scenario, args.measured, args.set or (), crossings_path=args.crossings)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _output_folder(args.out)
     track = setup.trials.run()
     offset = _offset(args, track, setup)
     model = setup.compiled.model
@@ -236,6 +235,12 @@ def cmd_compare(args) -> int:
         _record(setup, out / "recording.rrd", extra={"offset": offset})
     print(text)
     return EXIT_OK
+
+
+def _output_folder(path) -> Path:
+    from tdem.cli import output_folder
+
+    return output_folder(path)  # --out: an existing file or an unwritable folder is bad input
 
 
 def _offset(args, track, setup) -> float:
@@ -256,14 +261,27 @@ def cmd_diagnose(args) -> int:
     setup = prepare(args.scenario, args.measured, args.set or (), plugins=args.plugin or (), candidates=True)
     if not setup.candidates:
         raise BadInput("no candidate effect left to try: the scenario already enables every built-in effect")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _output_folder(args.out)
+    from tdem.progress import Count
+
     sys.stderr.write(f"tdem: diagnosing {len(setup.candidates)} candidate effects "
                      f"({', '.join(setup.candidates)}) on one World\n")
-    diag = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
-                    setup.compiled.model.gravity, has_drapery=setup.has_drapery,
-                    max_evaluations=args.max_evaluations,
-                    log=lambda s: sys.stderr.write(s + "\n"))
+    # at most max_evaluations trials per candidate, after the baseline: a bar over trials
+    with Count("diagnosing", 1 + len(setup.candidates) * args.max_evaluations, "trial") as bar:
+        trial = setup.trials.run
+
+        def counted(*a, **kw):
+            result = trial(*a, **kw)
+            bar.step()
+            return result
+
+        setup.trials.run = counted
+        try:
+            diag = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses,
+                            setup.radii, setup.compiled.model.gravity, has_drapery=setup.has_drapery,
+                            max_evaluations=args.max_evaluations, log=bar.write)
+        finally:
+            setup.trials.run = trial
     diag["scenario"], diag["measurement"] = str(args.scenario), str(args.measured)
     _write_json(out / "diagnosis.json", diag)
     text = table(diag)
@@ -346,8 +364,7 @@ def cmd_calibrate(args) -> int:
     setup = prepare(args.scenario, args.measured, args.set or (), plugins=args.plugin or (), candidates=True,
                     params=(args.params, args.bounds))
     keys = parse_params(args.params, setup, args.bounds)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _output_folder(args.out)
     cal = Calibration(setup, keys, args.set or ())
     x_start = np.array([k.start for k in keys])
     base = setup.trials.run(cal.base)
@@ -359,12 +376,17 @@ def cmd_calibrate(args) -> int:
     sys.stderr.write(f"tdem: calibrating {', '.join(f'{k.text} in [{k.lower:g}, {k.upper:g}]' for k in keys)}"
                      f"; start RMSE {rmse0:.4f} m\n")
 
+    from tdem.progress import Count
+
+    bar = Count("calibrating", args.max_evaluations, "trial")
+
     def cost(x):
         x = np.clip(np.atleast_1d(x), lo, hi)
+        bar.step()
         try:
             track = cal.run(x)
         except dsl.ScenarioError as exc:  # a value the scenario refuses counts as a failed trial
-            sys.stderr.write(f"  refused: {exc}\n")
+            bar.write(f"  refused: {exc}")
             history.append((x.tolist(), 1e3))
             return 1e3
         tau = estimate_offset(track, setup.meas, setup.index) if args.time_offset == "auto" else offset
@@ -372,16 +394,17 @@ def cmd_calibrate(args) -> int:
         e = rmse(r.reshape(-1, 3)) if track.status == "completed" and np.all(np.isfinite(r)) else 1e3
         history.append((x.tolist(), e))
         best = min(h[1] for h in history)
-        sys.stderr.write(f"  iteration {len(history):3d}: " + ", ".join(f"{v:.5g}" for v in x)
-                         + f"  RMSE {e:.4f} m  (best {best:.4f})\n")
+        bar.write(f"  iteration {len(history):3d}: " + ", ".join(f"{v:.5g}" for v in x)
+                  + f"  RMSE {e:.4f} m  (best {best:.4f})")
         return e
 
-    if len(keys) == 1:
-        minimize_scalar(lambda v: cost([v]), bounds=(lo[0], hi[0]), method="bounded",
-                        options={"xatol": 1e-3 * (hi[0] - lo[0]), "maxiter": args.max_evaluations})
-    else:
-        minimize(cost, x_start, method="Powell", bounds=list(zip(lo, hi)),
-                 options={"maxfev": args.max_evaluations, "xtol": 1e-3, "ftol": 1e-5})
+    with bar:
+        if len(keys) == 1:
+            minimize_scalar(lambda v: cost([v]), bounds=(lo[0], hi[0]), method="bounded",
+                            options={"xatol": 1e-3 * (hi[0] - lo[0]), "maxiter": args.max_evaluations})
+        else:
+            minimize(cost, x_start, method="Powell", bounds=list(zip(lo, hi)),
+                     options={"maxfev": args.max_evaluations, "xtol": 1e-3, "ftol": 1e-5})
     best_x, best_e = min(history, key=lambda h: h[1])
     fitted = {k.text: float(v) for k, v in zip(keys, best_x)}
     report = {"scenario": str(args.scenario), "measurement": str(args.measured), "time_offset": offset,

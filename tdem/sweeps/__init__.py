@@ -51,6 +51,7 @@ def plan(sweep, quiet: bool = True) -> dict:
     one run per distinct mass signature is compiled to find the critical time step."""
     import dsl
     from dsl.sweep import batchable, mass_signature, world_signature
+    from tdem.simulation import RunTooLong, check_run_length
     from tdem.timestep import critical_timestep
     from tdem.wires import node_wire_stiffness
 
@@ -65,7 +66,9 @@ def plan(sweep, quiet: bool = True) -> dict:
         step = sc.tree["timestep"]
         grp = groups.setdefault(g, {"fixed_dt": step.get("dt"), "safety": step.get("safety", 0.2),
                                     "batchable": batchable(sc), "mass_signatures": [],
-                                    "critical_dt": None, "dt": None})
+                                    "critical_dt": None, "dt": None, "duration": 0.0,
+                                    "output_every": sc.tree["output"]["every"]})
+        grp["duration"] = max(grp["duration"], float(sc.tree["duration"]))
         if m not in masses:
             try:
                 c = dsl.compile(sc)
@@ -83,6 +86,15 @@ def plan(sweep, quiet: bool = True) -> dict:
             grp["dt"] = grp["fixed_dt"]
         elif grp["critical_dt"] is not None and grp["critical_dt"] < float("inf"):
             grp["dt"] = grp["safety"] * grp["critical_dt"]
+        if grp["dt"] is not None:  # a run that cannot end is refused here, not in a worker
+            try:
+                check_run_length(grp["duration"], grp["dt"], grp["output_every"], grp["critical_dt"],
+                                 dt_fixed=grp["fixed_dt"] is not None)
+            except RunTooLong as exc:
+                first = next(r for r in runs if r["group"] == g)
+                raise sweep.source.error(("vary",) if sweep.tree["vary"] else ("scenario",),
+                                         f"run {first['run_id']} cannot be done: key "
+                                         f"'{exc.key}': {exc}") from None
     return {"version": PLAN_VERSION, "sweep": sweep.name, "file": str(sweep.file),
             "scenario": str(sweep.scenario_path), "digest": sweep.digest(),
             "columns": sweep.columns, "points": sweep.tree["points"], "groups": groups, "runs": runs}
