@@ -29,10 +29,11 @@ def main(argv: list[str]) -> int:
     code = pytest.main(["-q", "-p", "no:cacheprovider", "-W", "ignore", "--no-header",
                         str(ROOT / "tests" / "test_bad_input_fuzz.py")])
     wall = time.perf_counter() - t0
-    total = sum(fz.KINDS.values())
-    print(f"\nfuzz_inputs: scale {scale}: {total} inputs of {len(fz.KINDS)} kinds in {wall:.0f} s "
+    total = sum(n for (family, _), n in fz.OUTCOMES.items() if not family.startswith("run of"))
+    print(f"\nfuzz_inputs: scale {scale}: {total} inputs ({sum(n for (f, _), n in fz.OUTCOMES.items() if f.startswith('run of'))} "
+          f"of them also run) covering {len(fz.KINDS)} kinds of edit in {wall:.0f} s "
           f"({'no finding' if code == 0 else 'FINDINGS above'})")
-    print(f"{'kind':<44} {'inputs':>7}")
+    print(f"{'kind of edit':<44} {'inputs':>7}")
     for kind, n in sorted(fz.KINDS.items()):
         print(f"{kind:<44} {n:>7}")
     print(f"\n{'family':<12} {'exit 0':>8} {'exit 2':>8} {'other':>8}")

@@ -44,6 +44,14 @@ BASES = {
 }
 
 
+def count(kind: str) -> None:
+    """Count one case of ``kind`` in KINDS; a case of several edits (``family:tree:a+b``)
+    counts once for each edit it made (``family:tree:a``, ``family:tree:b``)."""
+    head, _, ops = kind.rpartition(":")
+    for op in ops.split("+"):
+        KINDS[f"{head}:{op}" if head else op] += 1
+
+
 class Hang(Exception):
     """A case ran past TIME_LIMIT_S."""
 

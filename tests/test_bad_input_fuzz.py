@@ -43,7 +43,7 @@ def scenario_case(work, text: str, kind: str, also_run: bool = True) -> int:
     d = _case_dir(work)
     path = d / "case.yaml"
     path.write_text(text, encoding="utf-8", errors="surrogatepass")
-    fz.KINDS[kind] += 1
+    fz.count(kind)
     code = fz.check_cli(["validate", str(path)], (str(path),), f"{kind}: {text!r}")
     if code == 2 and also_run:  # what validate refuses, run refuses before writing anything
         out = d / "out"
@@ -67,7 +67,7 @@ def test_set_values(work, case):
     d = _case_dir(work)
     path = d / f"{base}.yaml"
     path.write_text(fz.BASES[base])
-    fz.KINDS[kind] += 1
+    fz.count(kind)
     argv = ["validate", str(path)] + [a for o in overrides for a in ("--set", o)]
     fz.check_cli(argv, (str(path),), f"{kind}: {overrides!r}", overrides=tuple(overrides))
 
@@ -80,7 +80,7 @@ def test_sweep_files(work, case):
     (d / "base.yaml").write_text(fz.BASES["incline"])
     path = d / "sweep.yaml"
     path.write_text(text, encoding="utf-8", errors="surrogatepass")
-    fz.KINDS[kind] += 1
+    fz.count(kind)
     fz.check_cli(["validate", str(path)], (str(path), str(d / "base.yaml"), "base.yaml"),
                  f"{kind}: {text!r}")
 
@@ -92,7 +92,7 @@ def test_measurement_csvs(work, case):
     d = _case_dir(work)
     path = d / "measured.csv"
     path.write_text(text, encoding="utf-8", errors="surrogatepass")
-    fz.KINDS[kind] += 1
+    fz.count(kind)
     fz.check_measurement(path, f"{kind}: {text!r}")
 
 
@@ -103,5 +103,5 @@ def test_plugin_files(work, case):
     d = _case_dir(work)
     path = d / "plugin.py"
     path.write_text(source)
-    fz.KINDS[kind] += 1
+    fz.count(kind)
     fz.check_plugin(path, params, f"{kind}: {params!r}: {source!r}")
