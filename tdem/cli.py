@@ -281,9 +281,14 @@ def planned_steps(scenario, compiled) -> int:
     be done (tdem.simulation.check_run_length), shared by tdem run and tdem validate."""
     from tdem.simulation import RunTooLong, check_run_length
     from tdem.timestep import critical_timestep
-    from tdem.wires import node_wire_stiffness
 
-    critical = critical_timestep(compiled.model, node_wire_stiffness(compiled.model)).dt
+    model = compiled.model
+    wires = None
+    if model.wire_count:  # (tdem.wires loads Taichi: only for a model with wires)
+        from tdem.wires import node_wire_stiffness
+
+        wires = node_wire_stiffness(model)
+    critical = critical_timestep(model, wires).dt
     fixed = compiled.timestep is not None
     if fixed:
         dt = compiled.timestep

@@ -67,8 +67,11 @@ def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: 
     from tdem.effects.base import body_bounding_radius
     from tdem.measurement import MeasurementError, load, load_crossings
 
+    from tdem.cli import planned_steps
+
     scenario = dsl.load(scenario_path, overrides=list(overrides))
     compiled = dsl.compile(scenario)
+    planned_steps(scenario, compiled)  # a run that cannot end is bad input here too
     tdem.init("cpu")
     effects = []
     for spec in dsl.effect_specs(scenario):
