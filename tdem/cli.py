@@ -183,7 +183,6 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
                              scene=(compiled.name,)) if recording else None)
     if rec is not None:
         observers.append(rec)
-    bar = SimulatedTime(compiled.name, compiled.duration, enabled=None if progress is None else progress)
     if world.dt > world.critical.dt and not quiet:
         sys.stderr.write(f"tdem: warning: dt = {world.dt:.4g} s is above the critical time step "
                          f"{world.critical.dt:.4g} s; the run may become unstable\n")
@@ -193,6 +192,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
             f"{model.facet_count} facets; dt = {world.dt:.4g} s (critical {world.critical.dt:.4g} s), "
             f"{int(round(compiled.duration / world.dt))} steps\n")
     status, message, exit_code = "completed", "", EXIT_OK
+    bar = SimulatedTime(compiled.name, compiled.duration, enabled=None if progress is None else progress)
     wall0 = time.perf_counter()
     result = None
     try:

@@ -36,7 +36,7 @@ class SimulatedTime:
     tdem.installation.install, which call it with (t, duration) [s]; ``close()`` when done."""
 
     def __init__(self, desc: str, duration: float, enabled: bool | None = None):
-        self.bar = bar(float(duration), desc, "s simulated", enabled, scale=1.0)
+        self.bar = bar(float(duration), desc, "sim s", enabled, scale=1.0)
         self._t = 0.0
 
     def __call__(self, t: float, duration: float) -> None:
