@@ -17,7 +17,7 @@ from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
 from tdem.laws.base import Contact, ContactLaws, book, law_names, no_books
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
-from tdem.model import Model
+from tdem.model import Model, fields_with, first_difference
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
 from tdem.timestep import CriticalStep, critical_timestep
@@ -26,6 +26,10 @@ from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_rea
 from tdem.wires import Wires, node_wire_stiffness
 
 
+LAYOUT = fields_with("layout")
+"""Model fields built into a World once (tdem.model roles): it runs only Models equal in them."""
+BODY_GEOMETRY = fields_with("geometry", per=("body", "sphere"))
+"""What effects take from the bodies when they bind (bounding radii): equal for a World with effects."""
 MAX_STEPS_PER_LAUNCH = 4096
 """Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
 short enough that the host sees progress and interrupts."""
@@ -776,14 +780,13 @@ class World:
         if a.sphere_count and (a.sphere_radius.min() != b.sphere_radius.min()
                                or a.sphere_radius.max() != b.sphere_radius.max()):
             return "smallest or largest sphere radius differs (Verlet skin and grid cell are compiled in)"
-        for name in ("vertices", "facets", "facet_group", "wire_nodes", "wire_curve", "wire_stiffness_factor",
-                     "curve_strain", "curve_force", "curve_points"):
-            if not np.array_equal(getattr(a, name), getattr(b, name)):
-                return f"{name} differ"
         if law_names(a) != law_names(b):
             return f"the contact laws used differ ({law_names(b)} != {law_names(a)}: each law is compiled in)"
-        if a.wire_count and a.wire_contact != b.wire_contact:
+        what = first_difference(a, b, LAYOUT)
+        if what == "wire_contact" and a.wire_count:
             return "block-wire contact is on in one and off in the other"
+        if what is not None and what != "wire_contact":
+            return f"{what} differ"
         if self.has_wire_contacts:
             wc = self.wire_contacts
             clients = wire_contact_clients(b)
@@ -794,9 +797,7 @@ class World:
                     or b.sphere_radius[clients].max() != wc.client_radius_max
                     or not np.array_equal(b.sphere_radius[nodes], a.sphere_radius[nodes])):
                 return "wire lengths or node or block radii differ (the wire-contact reach is compiled in)"
-        if self.effects and any(not np.array_equal(getattr(a, n), getattr(b, n)) for n in
-                                ("body_sphere_start", "body_sphere_count", "sphere_body", "sphere_offset",
-                                 "sphere_radius", "body_group")):
+        if self.effects and first_difference(a, b, BODY_GEOMETRY) is not None:
             return "a World with effects resets only to Models with the same spheres (effects hold per-body data)"
         return None
 
@@ -817,34 +818,22 @@ class World:
         self.drapery_nodes = np.unique(m.wire_nodes)
         self.anchor_bodies = self.drapery_nodes[m.body_fixed[self.drapery_nodes] != 0]
 
-    def _state_fields(self) -> FieldGroup:
-        """Every field reset() clears, with its fill value (contact keys -1, the rest 0)."""
-        state = [self.body_pos, self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
-                 self.body_damping_work, self.body_load, self.body_fixed,
-                 self.sphere_pos, self.sphere_force, self.sphere_torque, self.sphere_elastic,
-                 self.sphere_friction_work, self.sphere_damping_work, self.contact_slots, self.contact_key,
-                 self.contact_shear, self.contact_facet_count, self.pair_contact_count, self.contact_facet,
-                 self.contact_history, self.pair_force, self.pair_point, self.max_overlap_ratio,
-                 self.contact_overflow, self.nonfinite, self.body_peak_speed, self.body_peak_speed_time,
-                 self.body_peak_kinetic]
-        g = self.grid
-        state += [g.cell_count, g.cell_start, g.cell_fill, g.sorted_sphere, g.sphere_cell, g.sphere_hash,
-                  g.reference_pos, g.neighbour, g.neighbour_count, g.neighbour_shear, g.neighbour_mirror,
-                  g.previous_neighbour, g.previous_shear, g.previous_count, g.facet_neighbour,
-                  g.facet_neighbour_count, g.max_displacement, g.overflow, g.rebuild_count]
-        im = self.impacts
-        state += [im.in_contact, im.start_time, im.start_position, im.incoming_velocity,
-                  im.incoming_angular_velocity, im.count, im.lost, im.record]
-        w = self.wires
-        state += [w.plastic_strain, w.broken, w.tension, w.strain, w.direction, w.elastic_energy,
-                  w.plastic_work, w.peak_tension, w.rupture_count, w.rupture_record]
-        if self.has_effects:
-            state += [self.body_effect_work, self.sphere_effect_work]
-        fill = [0] * len(state)
-        wc = self.wire_contacts  # what WireContacts.clear() does
-        state += [wc.key, wc.shear, wc.slots, wc.force, wc.lever, wc.history, wc.overflow]
-        fill += [-1, 0, 0, 0, 0, 0, 0]
-        return FieldGroup(state, fill)
+    def _state_fields(self) -> tuple[list[str], FieldGroup, FieldGroup]:
+        """Every part's declared state fields (tdem.state) as one FieldGroup, so reset, state()
+        and load_state() are one kernel launch each (fill values: contact keys -1, the rest 0);
+        and the block-wire contact fields of a World without any, cleared as a fresh World has
+        them."""
+        names, fields, fill = [], [], []
+        for part, declared in self._state_parts():
+            for name, f in declared.items():
+                names.append(f"{part}.{name}")
+                fields.append(f)
+                fill.append(-1 if part == "wire_contacts" and name == "key" else 0)
+        extra = []
+        if not self.wire_contacts.active:
+            wc = self.wire_contacts
+            extra = [wc.key, wc.shear, wc.slots, wc.force, wc.lever, wc.history, wc.overflow]
+        return names, FieldGroup(fields, fill), FieldGroup(extra, [-1, 0, 0, 0, 0, 0, 0][:len(extra)])
 
     def reset(self, model: Model | None = None, dt: float | None = None) -> None:
         """Back to the Model's initial state, exactly as a fresh World of the same Model and effects
@@ -866,10 +855,65 @@ class World:
         self.step_count = 0
         self._parity = 0
         self.blew_up = False
-        self._reset_fields.fill()
+        self._reset_fields[1].fill()
+        self._reset_fields[2].fill()
         self._load_bodies(m)
         self._place_spheres()
         self._rebuild_lists()
+
+    # ---------------------------------------------------------------- state
+    def state_fields(self) -> dict:
+        """The World's own evolving fields (tdem.state): body poses, velocities and loads, whether
+        each body is held, sphere positions and forces, the slope-contact histories (both step
+        parities), the energy books and the overlap and overflow watches."""
+        names = ["body_pos", "body_vel", "body_quat", "body_angmom", "body_angvel", "body_damping_work",
+                 "body_load", "body_fixed", "sphere_pos", "sphere_force", "sphere_torque", "sphere_elastic",
+                 "sphere_friction_work", "sphere_damping_work", "contact_slots", "contact_key", "contact_shear",
+                 "contact_facet_count", "pair_contact_count", "contact_facet", "contact_history", "pair_force",
+                 "pair_point", "max_overlap_ratio", "contact_overflow", "nonfinite", "body_peak_speed",
+                 "body_peak_speed_time", "body_peak_kinetic"]
+        if self.has_effects:
+            names += ["body_effect_work", "sphere_effect_work"]
+        return {n: getattr(self, n) for n in names}
+
+    def _state_parts(self) -> list[tuple[str, dict]]:
+        """Every part's declared state fields, by part name."""
+        parts = [("world", self.state_fields()), ("grid", self.grid.state_fields()),
+                 ("impacts", self.impacts.state_fields()), ("wires", self.wires.state_fields()),
+                 ("wire_contacts", self.wire_contacts.state_fields())]
+        parts += [(f"effects.{e.name}", e.state_fields()) for e in self.effects]
+        return parts
+
+    @property
+    def parity(self) -> int:
+        """Which slot of the double-buffered contact histories holds the current step."""
+        return self._parity
+
+    def state(self):
+        """Everything that evolves, as a tdem.state.State of numpy arrays (a copy)."""
+        from tdem.state import State
+
+        names, group, _ = self._reset_fields
+        arrays = {n: a.astype(np.int32 if f.dtype == ti.i32 else np.float64)
+                  for n, a, f in zip(names, group.read(), group.fields)}
+        return State(arrays, self.time, self.step_count, self._parity, self.dt)
+
+    def load_state(self, state) -> None:
+        """Continue from ``state`` (taken from this World or one of the same layout, Model and
+        effects): the World then steps on bit for bit as the one it was taken from. The time step
+        must be the state's (ValueError otherwise: the stored springs and clock belong to it)."""
+        if state.dt != self.dt:
+            raise ValueError(f"the state was taken at dt = {state.dt!r} s, this World steps at {self.dt!r} s")
+        names, group, _ = self._reset_fields
+        missing = [n for n in names if n not in state.arrays]
+        if missing:
+            raise ValueError(f"the state has no {', '.join(missing[:3])} (taken from a World of another kind)")
+        try:
+            group.load([state.arrays[n] for n in names])
+        except ValueError as exc:
+            raise ValueError(f"the state does not fit this World: {exc}") from None
+        self.time, self.step_count, self._parity = float(state.time), int(state.step_count), int(state.parity)
+        self.blew_up = bool(self.nonfinite[None])
 
     def set_body_kinematic(self, body: int, velocity) -> None:
         """Drive a body at a constant velocity [m/s], whatever the loads (a test clamp, a moving
