@@ -1,6 +1,6 @@
 """Generated bad (and good) input for the fuzz suite (tests/test_bad_input_fuzz.py) and its longer
 run (benchmarks/fuzz_inputs.py): hypothesis strategies for scenario files, ``--set`` values,
-measurement CSVs, sweep files and plugin files, and the one property they are all held to.
+measurement CSVs, sweep files and plugin files, and the one property they are all held to (plugin files go through `tdem validate`, which loads them).
 
 The property (:func:`check_cli`): the command exits 0, or exits 2 with one paragraph on stderr
 (one ``tdem: error:`` line) that names the file (or ``--set``) and a line or a key; it never
@@ -174,35 +174,6 @@ def check_measurement(path: Path, what: str) -> None:
     _one_paragraph(str(exc), path, what)
     if not str(exc).startswith(str(path)):
         raise Finding(f"the error does not start with the file: {exc}; {what}")
-
-
-def check_plugin(path: Path, params: dict, what: str) -> None:
-    """The property for a plugin file: it loads and takes ``params``, or a ValueError of one
-    paragraph names the file (loading) or the effect and parameter (its values)."""
-    from tdem.effects import load_plugin
-
-    def make():
-        cls = load_plugin(path)
-        try:
-            return cls(params)
-        except ValueError as exc:
-            raise _ParamError(str(exc)) from None
-
-    _, exc, _ = _guarded(make, what)
-    OUTCOMES[("plugin", 0 if exc is None else 2)] += 1
-    if exc is None:
-        return
-    if isinstance(exc, _ParamError):
-        if "\n" in str(exc).strip() or not re.search(r"parameter|\b[a-z]\w* = |must be", str(exc)):
-            raise Finding(f"a parameter error that names no parameter: {exc}; {what}")
-        return
-    if not isinstance(exc, ValueError):
-        raise Finding(f"traceback {type(exc).__name__}: {exc}; {what}") from exc
-    _one_paragraph(str(exc), path.resolve(), what)
-
-
-class _ParamError(Exception):
-    pass
 
 
 # --- values ----------------------------------------------------------------------------------

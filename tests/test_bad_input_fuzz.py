@@ -101,7 +101,10 @@ def test_measurement_csvs(work, case):
 def test_plugin_files(work, case):
     kind, source, params = case
     d = _case_dir(work)
-    path = d / "plugin.py"
-    path.write_text(source)
+    (d / "plugin.py").write_text(source)
+    scen = d / "scenario.yaml"
+    scen.write_text(fz.BASES["incline"] + "effects:\n  plugins:\n    - {file: plugin.py, params: "
+                    + fz.yaml.safe_dump(params, default_flow_style=True).strip() + "}\n")
     fz.count(kind)
-    fz.check_plugin(path, params, f"{kind}: {params!r}: {source!r}")
+    # through tdem validate, which loads plugins and checks their parameters as run does
+    fz.check_cli(["validate", str(scen)], (str(scen),), f"{kind}: {params!r}: {source!r}")
