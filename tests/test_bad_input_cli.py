@@ -278,3 +278,32 @@ def test_a_sweep_whose_runs_cannot_end_is_refused_by_validate_and_sweep(tmp_path
     assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "0"]) == 2
     assert error_line(capsys) == msg
     assert not (tmp_path / "o").exists()
+
+
+def test_progress_bars_show_rate_and_time_left_only_on_a_terminal(capsys):
+    from tdem.app.progress import Count, SimulatedTime
+
+    with SimulatedTime("run", 2.0) as quiet:  # stderr is captured here, not a terminal
+        quiet(1.0, 2.0)
+    with Count("sweep", 4, "run") as off:
+        off.step(2)
+    assert capsys.readouterr().err == ""
+    with SimulatedTime("run", 2.0, enabled=True) as bar:
+        bar(0.5, 2.0)
+        bar(2.0, 2.0)
+    with Count("sweep", 4, "run", enabled=True) as runs:
+        runs.step(4)
+    err = capsys.readouterr().err
+    assert "run: 100%" in err and "2.00/2.00 sim s" in err
+    assert ("sim s/s" in err or "s/sim s" in err) and ("run/s" in err or "s/run" in err)  # rates
+    assert "4/4" in err
+    assert "<" in err  # elapsed<remaining
+
+
+def test_a_sweep_folder_with_an_unreadable_plan(tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "plan.json").write_text("{not json")
+    assert main(["sweep", str(sweep_file(tmp_path)), "--out", str(out), "--workers", "0"]) == 2
+    msg = error_line(capsys)
+    assert "--out" in msg and "plan.json" in msg

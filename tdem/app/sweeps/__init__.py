@@ -202,7 +202,11 @@ def run(sweep_path, out, workers: int | None = None, scheduler: str | None = Non
     except OutputFolderError as exc:
         raise dsl.ScenarioError(str(exc), file="--out") from None
     if the_plan is None:
-        the_plan = json.loads(plan_path.read_text())
+        try:
+            the_plan = json.loads(plan_path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise dsl.ScenarioError(f"{plan_path} (the plan of the sweep in this folder) cannot be "
+                                    f"read ({exc}); use a new --out folder", file="--out") from None
         if the_plan.get("digest") != digest:
             raise SweepError(f"{out} holds the results of another sweep (or of an earlier version of "
                              f"this one: plan digest {the_plan.get('digest')} ≠ {digest}); use a new "
