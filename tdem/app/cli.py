@@ -67,7 +67,6 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     out = output_folder(out_dir)
     a.install(quiet=quiet, progress=progress)
     obs = a.monitors(out, recording=recording)
-    bar = SimulatedTime(compiled.name, compiled.duration, enabled=None if progress is None else progress)
     if world.dt > world.critical.dt and not quiet:
         sys.stderr.write(f"tdem: warning: dt = {world.dt:.4g} s is above the critical time step "
                          f"{world.critical.dt:.4g} s; the run may become unstable\n")
@@ -78,6 +77,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
             f"{model.facet_count} facets; dt = {world.dt:.4g} s (critical {world.critical.dt:.4g} s), "
             f"{int(round(compiled.duration / world.dt))} steps{f'; effects: {fx}' if fx else ''}\n")
     status, message, exit_code = "completed", "", EXIT_OK
+    bar = SimulatedTime(compiled.name, compiled.duration, enabled=None if progress is None else progress)
     wall0 = time.perf_counter()
     result = None
     try:
@@ -185,11 +185,11 @@ def _cmd_validate(args) -> int:
     from dsl.sweep import is_sweep_file, load_sweep
 
     if not args.set and is_sweep_file(args.scenario):  # a sweep file: check it as a sweep
-        from dsl.sweep import check_runs
+        from tdem.app import sweeps
 
         try:
             sweep = load_sweep(args.scenario)
-            check_runs(sweep)  # every run's scenario, as tdem sweep checks them
+            sweeps.plan(sweep)  # every run's scenario and time step, as tdem sweep checks them
         except dsl.ScenarioError as exc:
             _print_error(str(exc))
             return EXIT_BAD_INPUT
@@ -294,6 +294,7 @@ def _cmd_mesh_test(args) -> int:
     import tdem
     from dsl.mesh_test import tensile_panel
     from tdem.app.output import write_csv_atomic
+    from tdem.backend import BackendUnavailable
     from tdem.panel_test import equivalent_curve, pull
 
     from tdem.app.assembly import effect_classes
@@ -316,7 +317,12 @@ def _cmd_mesh_test(args) -> int:
     except ValueError as exc:
         _print_error(f"{args.scenario}: {exc}")
         return EXIT_BAD_INPUT
-    tdem.init(args.arch)
+    try:
+        out = output_folder(args.out) if args.out else None  # checked before the long pull
+        tdem.init(args.arch)
+    except (dsl.ScenarioError, BackendUnavailable) as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
     spec = panel.spec
     print(f"tdem mesh-test: {spec.pattern} mesh, opening {spec.opening:g} m, wire "
           f"{spec.wire.diameter * 1e3:g} mm; panel {panel.width:.3g} m wide (the width the clamp "
@@ -342,9 +348,7 @@ def _cmd_mesh_test(args) -> int:
         print("for an equivalent square mesh (drapery.pattern: square, any opening), its wire:")
         print(f"  curve: [{points}]")
         print("  curve_units: force_per_width")
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+    if out is not None:
         write_csv_atomic(out / "mesh_test.csv", {
             "strain": curve.strain, "displacement": curve.displacement,
             "force_per_width": curve.force_per_width, "broken": curve.broken})
