@@ -9,6 +9,7 @@ import dsl or viz.
     tdem view OUT_DIR [--print-command]
     tdem schema
     tdem mesh-test SCENARIO.yaml [--set ...] [--width 1.0] [--length 0.5] [--direction along|across]
+                   [--speed V] [--damping 0.5]
                    [--out DIR]   (uniaxial tensile test of the scenario's drapery mesh)
     tdem compare | diagnose | calibrate SCENARIO.yaml MEASURED.csv --out DIR   (tdem/app/measure/cli.py)
     tdem sweep SWEEP.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--batch N] [--csv]
@@ -66,7 +67,6 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     out = output_folder(out_dir)
     a.install(quiet=quiet, progress=progress)
     obs = a.monitors(out, recording=recording)
-    bar = SimulatedTime(compiled.name, compiled.duration, enabled=None if progress is None else progress)
     if world.dt > world.critical.dt and not quiet:
         sys.stderr.write(f"tdem: warning: dt = {world.dt:.4g} s is above the critical time step "
                          f"{world.critical.dt:.4g} s; the run may become unstable\n")
@@ -77,6 +77,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
             f"{model.facet_count} facets; dt = {world.dt:.4g} s (critical {world.critical.dt:.4g} s), "
             f"{int(round(compiled.duration / world.dt))} steps{f'; effects: {fx}' if fx else ''}\n")
     status, message, exit_code = "completed", "", EXIT_OK
+    bar = SimulatedTime(compiled.name, compiled.duration, enabled=None if progress is None else progress)
     wall0 = time.perf_counter()
     result = None
     try:
@@ -184,11 +185,11 @@ def _cmd_validate(args) -> int:
     from dsl.sweep import is_sweep_file, load_sweep
 
     if not args.set and is_sweep_file(args.scenario):  # a sweep file: check it as a sweep
-        from dsl.sweep import check_runs
+        from tdem.app import sweeps
 
         try:
             sweep = load_sweep(args.scenario)
-            check_runs(sweep)  # every run's scenario, as tdem sweep checks them
+            sweeps.plan(sweep)  # every run's scenario and time step, as tdem sweep checks them
         except dsl.ScenarioError as exc:
             _print_error(str(exc))
             return EXIT_BAD_INPUT
@@ -293,24 +294,35 @@ def _cmd_mesh_test(args) -> int:
     import tdem
     from dsl.mesh_test import tensile_panel
     from tdem.app.output import write_csv_atomic
+    from tdem.backend import BackendUnavailable
     from tdem.panel_test import equivalent_curve, pull
 
     from tdem.app.assembly import effect_classes
 
+    if (args.speed is not None and not args.speed > 0) or not 0.0 <= args.damping < 1.0:
+        _print_error(f"tdem mesh-test: --speed must be > 0 m/s and --damping in [0, 1) (got "
+                     f"{args.speed}, {args.damping})")
+        return EXIT_BAD_INPUT
     try:
         # the scenario is read and checked by the one assembly path, its effects too (a broken
         # plugin fails here as in every command); the flat panel of a lab tensile test is pulled
         # without them (no gravity, no drag: the mesh's own response)
         scenario = dsl.load(args.scenario, overrides=args.set or ())
         effect_classes(scenario)  # (a panel's scenario may have no slope: it is not compiled whole)
-        panel = tensile_panel(scenario, width=args.width, length=args.length, direction=args.direction)
+        panel = tensile_panel(scenario, width=args.width, length=args.length, direction=args.direction,
+                              local_damping=args.damping)
     except dsl.ScenarioError as exc:
         _print_error(str(exc))
         return EXIT_BAD_INPUT
     except ValueError as exc:
         _print_error(f"{args.scenario}: {exc}")
         return EXIT_BAD_INPUT
-    tdem.init(args.arch)
+    try:
+        out = output_folder(args.out) if args.out else None  # checked before the long pull
+        tdem.init(args.arch)
+    except (dsl.ScenarioError, BackendUnavailable) as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
     spec = panel.spec
     print(f"tdem mesh-test: {spec.pattern} mesh, opening {spec.opening:g} m, wire "
           f"{spec.wire.diameter * 1e3:g} mm; panel {panel.width:.3g} m wide (the width the clamp "
@@ -318,7 +330,8 @@ def _cmd_mesh_test(args) -> int:
           f"{len(panel.pulled) + len(panel.clamped)} of its {panel.model.body_count} nodes in the "
           f"clamps, "
           f"{panel.wire_count} wires")
-    curve = pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction)
+    curve = pull(panel.model, panel.pulled, panel.length, panel.width, panel.direction,
+                 speed=args.speed)
     rows = np.unique(np.append(np.round(np.linspace(0, len(curve.strain) - 1, 14)).astype(int),
                                curve.peak_index))  # ~15 rows, the peak among them
     print(f"{'strain':>8} {'displacement m':>15} {'kN/m':>8} {'broken':>7}")
@@ -335,9 +348,7 @@ def _cmd_mesh_test(args) -> int:
         print("for an equivalent square mesh (drapery.pattern: square, any opening), its wire:")
         print(f"  curve: [{points}]")
         print("  curve_units: force_per_width")
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
+    if out is not None:
         write_csv_atomic(out / "mesh_test.csv", {
             "strain": curve.strain, "displacement": curve.displacement,
             "force_per_width": curve.force_per_width, "broken": curve.broken})
@@ -423,6 +434,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "clamp to clamp [m] (default 0.5, or 2.5 openings for a coarse mesh)")
     mt.add_argument("--direction", choices=["along", "across"], default="along",
                     help="pull along the panel's fall line (a hexagonal mesh's twists) or across it")
+    mt.add_argument("--speed", type=float, default=None, help="clamp speed once ramped up from "
+                    "rest [m/s] (default: strain rate 0.1 /s, as YADE's net tensile example)")
+    mt.add_argument("--damping", type=float, default=0.5, help="local damping of the nodes [-] "
+                    "(default 0.5, as YADE's net tensile example)")
     mt.add_argument("--out", default=None, help="folder for mesh_test.csv (created if missing)")
     mt.add_argument("--arch", choices=["cpu", "cuda"], default="cpu", help="Taichi backend (default cpu)")
     mt.set_defaults(func=_cmd_mesh_test)
