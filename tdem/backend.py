@@ -8,6 +8,10 @@ import taichi as ti
 
 _ARCHS = {"cpu": "cpu", "cuda": "cuda", "gpu": "gpu", "vulkan": "vulkan"}
 _current: str | None = None
+_options: dict = {}
+SNODE_TREE_LIMIT = 512
+"""Taichi's most field trees (SNode trees) in one process; each World allocates about ten, and
+they are freed only by a restart of Taichi (see restart)."""
 
 
 class BackendUnavailable(RuntimeError):
@@ -51,6 +55,7 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
     if threads:
         kwargs["cpu_max_num_threads"] = int(threads)
     ti.init(**kwargs)
+    _options.update(arch=arch, threads=threads, debug=debug)
     used = actual_arch()
     if arch != "cpu" and used == "cpu":
         ti.reset()
@@ -69,3 +74,20 @@ def actual_arch() -> str:
 
 def current_arch() -> str | None:
     return _current
+
+
+def snode_trees() -> int:
+    """Field trees allocated in this Taichi process (never more than SNODE_TREE_LIMIT)."""
+    return int(ti.lang.impl.get_runtime().prog.get_snode_tree_size())
+
+
+def restart() -> None:
+    """Restart Taichi with the same options, freeing every field (a long-lived process that builds
+    many Worlds, e.g. the test suite, does this before it nears SNODE_TREE_LIMIT). Every World
+    and field made before is invalid afterwards; kernels compile again (from the offline cache)."""
+    global _current
+    if _current is None:
+        return
+    ti.reset()
+    _current = None
+    init(**_options)

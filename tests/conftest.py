@@ -22,6 +22,25 @@ def taichi_cpu():
     yield
 
 
+@pytest.fixture(scope="module", autouse=True)
+def taichi_field_trees():
+    """Taichi frees fields only when it restarts, and one process holds at most 512 field trees
+    (a World takes about ten): after a module whose Worlds brought the count past half of that,
+    restart Taichi, once that module's Worlds are gone (the process's own world caches emptied
+    too), so the whole suite runs in one process."""
+    yield
+    from tdem import backend
+
+    if backend.current_arch() is not None and backend.snode_trees() > backend.SNODE_TREE_LIMIT // 2:
+        import gc
+
+        from tdem.app.sweeps import runner
+
+        runner._worlds.clear()
+        gc.collect()
+        backend.restart()
+
+
 def flat_square(half: float = 2.0, z: float = 0.0, n: int = 1):
     """A square floor [-half, half]^2 at height z split into 2 n^2 triangles (vertices, triangles)."""
     xs = np.linspace(-half, half, n + 1)
