@@ -460,9 +460,17 @@ class World:
         self.sphere_pos[i] = self.body_pos[b] + R @ self.sphere_offset[i]
 
     @ti.kernel
-    def _place_spheres(self):
+    def _place_spheres_kernel(self):
         for i in range(self.S):
             self._place_sphere(i)
+
+    def _place_spheres(self) -> None:
+        """Sphere world positions from the body poses (a serial World does it in its stepping
+        kernel: one kernel fewer to compile)."""
+        if self.serial:
+            self._steps(0, self.step_count, self._parity + 16, self._no_sample)
+        else:
+            self._place_spheres_kernel()
 
     @ti.func
     def _advance(self, old, new, step) -> ti.i32:
@@ -568,11 +576,15 @@ class World:
         """Up to n steps in one launch (serial worlds) from step index ``step``. mode: the history
         parity (bit 0), rebuild the Verlet lists first (bit 1), pack the sample into ``sample`` at
         the end (bit 2, see Snapshot) and keep the largest overlap ratio instead of resetting it
-        (bit 3). The lists are rebuilt here whenever a sphere moved more
+        (bit 3), place the spheres from the body poses first (bit 4). The lists are rebuilt here whenever a sphere moved more
         than half the skin. Stops after a step that left a body's state non-finite. Returns the
         number of steps done (few scalar arguments: each costs microseconds of launch)."""
         parity = mode & 1
         relist = (mode >> 1) & 1
+        if (mode >> 4) & 1 == 1:
+            ti.loop_config(serialize=True)
+            for i in range(self.S):
+                self._place_sphere(i)
         # one call site each for the step and the rebuild: each is inlined once (compile time)
         done = 0
         self.nonfinite[None] = 0
@@ -682,10 +694,7 @@ class World:
 
     def check(self) -> None:
         """Raise CapacityError if a per-sphere list overflowed since the last check."""
-        bits = OVERFLOW_CONTACTS * int(self.contact_overflow[None]) + OVERFLOW_GRID * int(self.grid.overflow[None])
-        if self.has_wire_contacts:
-            bits += OVERFLOW_WIRE_CONTACTS * int(self.wire_contacts.overflow[None])
-        self.raise_overflow(bits)
+        self.raise_overflow(self.take_snapshot(reset_overlap=False)["overflow"])
 
     @staticmethod
     def raise_overflow(bits: int) -> None:
