@@ -16,6 +16,7 @@ from tdem.stopping import StopRule
 from tdem.surface import closest_distance, surface_above, surface_below
 
 from .builder import ModelBuilder
+from .effects import effect_specs
 from .errors import ScenarioError
 from .geometry import clumps
 from .geometry.fill import mesh_block
@@ -55,6 +56,16 @@ class CompiledScenario:
     drapery: dict | None = None
     """The drapery, when there is one: node bodies, anchor bodies, wire indices, link kinds,
     rupture force per wire [N], total mass [kg], install settings."""
+    effects: list[dict] = field(default_factory=list)
+    """The ``effects:`` section as specs (dsl.effect_specs): {name, params, file, key}."""
+    scenario: Scenario | None = field(default=None, repr=False, compare=False)
+    """The Scenario it was compiled from (for errors located at its keys)."""
+
+    def error(self, path: tuple, message: str) -> ScenarioError:
+        """A ScenarioError at the scenario key ``path`` (file and line), or naming the file."""
+        if self.scenario is not None:
+            return self.scenario.error(path, message)
+        return ScenarioError(message, file=self.source)
 
 
 @contextlib.contextmanager
@@ -187,14 +198,14 @@ def compile(scenario: Scenario) -> CompiledScenario:  # noqa: A001 - the public 
         safety=float(step["safety"]) if "safety" in step else None,
         output_every=float(t["output"]["every"]), effective=effective, source=scenario.file,
         block_names=[bd["name"] for bd in bodies], bodies=bodies, gauges=gauges, stop=stop,
-        drapery=drapery)
+        drapery=drapery, effects=effect_specs(scenario), scenario=scenario)
 
 
 def drapery_spec(scenario: Scenario):
     """The scenario's drapery section as a dsl.drapery.DraperySpec (wire curves converted to the
     units the model takes: curve_units force_per_width becomes the force of one wire). Raises a
     ScenarioError when the scenario has no drapery or a wire curve is wrong."""
-    from .drapery import DraperySpec, WireSpec
+    from .drapery import DraperySpec, WireModel, WireSpec
 
     t = scenario.tree
     if "drapery" not in t:
@@ -237,6 +248,17 @@ def drapery_spec(scenario: Scenario):
                         float(w["density"]))
 
     mesh_wire = wire("wire")
+    m = d["wire_model"]
+    if m["type"] != "two_sections":
+        for key, off in ((("slack", "lambda"), 0.0), (("initial_stiffness_factor",), 1.0)):
+            value = d[key[0]][key[1]] if len(key) == 2 else d[key[0]]
+            if value != off:
+                raise scenario.error(("drapery",) + key, f"{'.'.join(key)} belongs to wire_model "
+                                     f"type two_sections (this scenario's is {m['type']}); the "
+                                     f"distorted wire model's slack is wire_model.lambda_u")
+    model = WireModel(type=m["type"], lambda_eps=float(m["lambda_eps"]), lambda_k=float(m["lambda_k"]),
+                      poisson=float(m["poisson"]), lambda_u=float(m["lambda_u"]),
+                      lambda_f=float(m["lambda_F"]), seed=int(m["seed"]))
     return DraperySpec(
         pattern=d["pattern"], opening=float(d["opening"]), wire=mesh_wire,
         width=float(d["cover"]["width"]), top_x=float(d["cover"]["top_x"]),
@@ -247,7 +269,7 @@ def drapery_spec(scenario: Scenario):
         anchor_spacing=float(d["anchors"]["spacing"]), bolts=list(d["anchors"]["bolts"]),
         slack=float(d["slack"]["lambda"]), stiffness_factor=float(d["initial_stiffness_factor"]),
         seed=int(d["slack"]["seed"]), group=d["group"],
-        top_rope=wire(("anchors", "top_rope")))
+        top_rope=wire(("anchors", "top_rope")), wire_model=model)
 
 
 def _drapery(scenario: Scenario, builder: ModelBuilder, vertices, triangles) -> dict | None:

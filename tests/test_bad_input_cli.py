@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from tdem.cli import main
+from tdem.app.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 SCEN = ROOT / "scenarios"
@@ -66,7 +66,7 @@ def test_out_that_is_not_writable(tmp_path, capsys, command, monkeypatch):
     out = tmp_path / "locked"
     out.mkdir()
     if os.geteuid() == 0:  # root writes anywhere: make the folder's write probe fail instead
-        import tdem.output as output
+        import tdem.app.output as output
 
         def refuse(folder):
             raise PermissionError(13, "Permission denied", str(folder))
@@ -244,7 +244,7 @@ def test_a_block_that_leaves_sideways_has_no_run_out(tmp_path):
 
 
 def test_run_out_statistics_leave_out_blocks_that_left_the_model():
-    from tdem.sweeps.table import hazard
+    from tdem.app.sweeps.table import hazard
 
     import pandas as pd
 
