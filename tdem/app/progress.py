@@ -31,7 +31,22 @@ def bar(total: float | None, desc: str, unit: str, enabled: bool | None = None,
                 "[{elapsed}<{remaining}, {rate_fmt}]")
 
 
-class SimulatedTime:
+class _Bar:
+    """What both bars share: closing, and use as a context manager."""
+
+    bar: tqdm
+
+    def close(self) -> None:
+        self.bar.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class SimulatedTime(_Bar):
     """A bar over simulated time: pass as ``progress`` to tdem.simulation.run or
     tdem.installation.install, which call it with (t, duration) [s]; ``close()`` when done."""
 
@@ -48,17 +63,9 @@ class SimulatedTime:
         self.bar.update(t - self._t)
         self._t = t
 
-    def close(self) -> None:
-        self.bar.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
-class Count:
+class Count(_Bar):
     """A bar over a count of things (runs of a sweep, trials of diagnose or calibrate): call
     ``step(n)`` as they finish; ``close()`` when done."""
 
@@ -77,11 +84,3 @@ class Count:
         else:
             self.bar.write(text, file=sys.stderr)
 
-    def close(self) -> None:
-        self.bar.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
