@@ -17,8 +17,8 @@ from tdem.wire_models import (distorted_curve, distortion_shift, double_twist_cu
                                double_twist_ratio)
 
 from .builder import ModelBuilder
-from .geometry.mesh_patterns import (PATTERNS, ROPE, SELVEDGE, SINGLE, TWIST, MeshPattern,
-                                     with_top_rope)
+from .geometry.mesh_patterns import (HEIGHT_PER_OPENING, PATTERNS, ROPE, SELVEDGE, SINGLE, TWIST,
+                                     MeshPattern, with_top_rope)
 
 
 class DraperyError(ValueError):
@@ -190,7 +190,7 @@ def _check_node_count(spec: DraperySpec, length: float) -> None:
     MAX_DRAPERY_NODES nodes (a hexagonal mesh has two per twist, a twist per half mesh height)."""
     rows = length / spec.opening + 1
     if spec.pattern == "hexagonal":
-        rows = 2 * (length / (0.5 * (spec.mesh_height or 1.25 * spec.opening)) + 1)
+        rows = 2 * (length / (0.5 * (spec.mesh_height or HEIGHT_PER_OPENING * spec.opening)) + 1)
     count = (spec.width / spec.opening + 1) * rows
     if count > MAX_DRAPERY_NODES:
         raise DraperyError(f"an opening of {spec.opening:g} m over a panel {spec.width:.3g} m wide and "

@@ -502,9 +502,11 @@ _DRAPERY = Section(
         "opening": Value("number", "Mesh opening: hexagonal D (distance between neighbouring "
                          "twists, 0.08 for 8x10), square/diamond mesh side.", unit="m",
                          required=True, exclusive_minimum=0.0),
-        "mesh_height": Value("number", "Hexagonal mesh height H (0.10 for 8x10); default 1.25 "
-                             "opening.", unit="m", exclusive_minimum=0.0),
-        "twist_length": Value("number", "Hexagonal twist length; default 0.4 opening.", unit="m",
+        "mesh_height": Value("number", "Hexagonal mesh height H: the period of the twists "
+                             "along a column; default 2 openings (8x10: 0.16, as Thoeni et al. "
+                             "2013 model it).", unit="m", exclusive_minimum=0.0),
+        "twist_length": Value("number", "Hexagonal twist length; default 0.5 opening "
+                              "(8x10: 0.04).", unit="m",
                               exclusive_minimum=0.0),
         "wire": _wire_section("The mesh wire (a twist is two of them; see wire_model).", True),
         "selvedge": _wire_section("The border wire: a straight wire down each side of the panel "

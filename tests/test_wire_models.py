@@ -110,7 +110,7 @@ def test_scenario_wire_models():
     twists = dr["wires"][dr["kind"] == TWIST]
     assert len(np.unique(m.wire_curve[twists])) == 1
     spec = drapery_spec(dsl.loads(PANEL, file="panel.yaml"))
-    ratio = double_twist_ratio(D, 0.4 * 0.08, 0.66, 0.3)
+    ratio = double_twist_ratio(D, 0.5 * 0.08, 0.66, 0.3)  # the default twist: D / 2
     assert spec.wire_model.type == "double_twist"
     assert m.curve_force[m.wire_curve[twists[0]], 3] == pytest.approx(5.66e8 * AREA * ratio, rel=1e-12)
 

@@ -28,6 +28,13 @@ import numpy as np
 
 SINGLE, TWIST, SELVEDGE, ROPE = 0, 1, 2, 3
 
+HEIGHT_PER_OPENING = 2.0
+"""Default hexagonal mesh height H over the opening D: the proportions of the 8x10 mesh as Thoeni
+et al. (2013) model it (YADE's hexaNet in examples/WireMatPM/wiretensiltest.py: D = 0.08 m,
+H = 2 (a + b) = 0.16 m); its hexagon opening between twists of a column is H - t = 0.12 m."""
+TWIST_PER_OPENING = 0.5
+"""Default twist length t over the opening D (the same example: a = 0.04 m for D = 0.08 m)."""
+
 
 @dataclass
 class MeshPattern:
@@ -90,11 +97,12 @@ def hexagonal(width: float, length: float, opening: float, mesh_height: float | 
               twist_length: float | None = None) -> MeshPattern:
     """Double-twisted hexagonal mesh covering width x length [m] (see the module docstring).
 
-    Defaults: mesh_height = 1.25 opening (8x10: D = 0.08, H = 0.10), twist_length = 0.4 opening.
+    Defaults: mesh_height = 2 opening, twist_length = 0.5 opening (8x10: D = 0.08, H = 0.16,
+    t = 0.04 m, as Thoeni et al. (2013) model it; HEIGHT_PER_OPENING, TWIST_PER_OPENING).
     """
     D = float(opening)
-    H = 1.25 * D if mesh_height is None else float(mesh_height)
-    t = 0.4 * D if twist_length is None else float(twist_length)
+    H = HEIGHT_PER_OPENING * D if mesh_height is None else float(mesh_height)
+    t = TWIST_PER_OPENING * D if twist_length is None else float(twist_length)
     if not (D > 0 and H > 0 and 0 < t < H / 2):
         raise ValueError("hexagonal mesh needs opening > 0, mesh_height > 0 and 0 < twist_length < mesh_height / 2")
     if width < D or length < H:
