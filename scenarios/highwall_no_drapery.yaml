@@ -3,7 +3,7 @@
 scenario: highwall-no-drapery
 description: >
   Block of ~1.1 m (clump of 7 spheres, 2650 kg/m^3) toppling off the crest of a 24 m, 72 deg
-  highwall with a 3 m bench at 12 m, with no drapery.
+  highwall with a 3 m bench at 12 m (a 20 m wide slice), with no drapery.
 gravity: [0, 0, -9.81]
 duration: 9.0                    # s
 timestep: {safety: 0.2}
@@ -18,7 +18,7 @@ slope:
     kind: highwall
     height: 24.0                 # m
     face_angle_deg: 72
-    width: 10.0                  # m, y in [-5, 5]
+    width: 20.0                  # m, y in [-10, 10]
     crest_length: 4.0
     toe_length: 12.0
     benches: [{at: 12.0, width: 3.0}]

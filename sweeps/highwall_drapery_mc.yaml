@@ -1,6 +1,6 @@
 # Monte Carlo of the release behind the drapery of highwall_drapery.yaml: where along the crest the
-# block breaks loose (y0, within the 7 m panel: y in [-3.5, 3.5]) and how fast it topples off the
-# face (vx). The release stays at the face just below the crest, behind the mesh, which is laid
+# block breaks loose (y0, in the middle of the 12 m panel: y in [-6, 6]) and how fast it topples
+# off the face (vx). The release stays at the face just below the crest, behind the mesh, which is laid
 # over the block: every y0 has its own installation (the mesh settles over the block there: ~30 s
 # of the ~100 s of a run on one core, see README, "Drapery efficiency"); vx alone would share one
 # installation. The release orientation is fixed (a random one cut into the face by 1 mm for 1 of 6 seeds tried). The twin
