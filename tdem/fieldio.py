@@ -69,56 +69,42 @@ class FieldGroup:
         return flat
 
     @ti.func
-    def _load_one(self, f: ti.template(), I, buf: ti.template(), o, k: ti.template()):
+    def _move(self, f: ti.template(), I: ti.template(), buf: ti.template(), o, k: ti.template(),
+              into_field: ti.template()):
+        """Entry I of field k (I None for a 0-d field) to or from buf[o:o + comps]."""
         if ti.static(hasattr(f, "n")):
             for c in ti.static(range(self.comps[k])):
-                f[I][c] = ti.cast(buf[o + c], f.dtype)
+                if ti.static(into_field):
+                    f[I][c] = ti.cast(buf[o + c], f.dtype)
+                else:
+                    buf[o + c] = ti.cast(f[I][c], ti.f64)
         else:
-            f[I] = ti.cast(buf[o], f.dtype)
+            if ti.static(into_field):
+                f[I] = ti.cast(buf[o], f.dtype)
+            else:
+                buf[o] = ti.cast(f[I], ti.f64)
 
     @ti.func
-    def _read_one(self, f: ti.template(), I, buf: ti.template(), o, k: ti.template()):
-        if ti.static(hasattr(f, "n")):
-            for c in ti.static(range(self.comps[k])):
-                buf[o + c] = ti.cast(f[I][c], ti.f64)
-        else:
-            buf[o] = ti.cast(f[I], ti.f64)
+    def _transfer(self, buf: ti.template(), into_field: ti.template()):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for run in ti.static(self.runs):
+                for k in ti.static(run):
+                    f = ti.static(self.fields[k])
+                    if ti.static(len(self.shapes[k]) == 0):
+                        self._move(f, None, buf, ti.static(self.offsets[k]), k, into_field)
+                    else:
+                        for I in ti.grouped(ti.ndrange(*self.shapes[k])):
+                            o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
+                            self._move(f, I, buf, o, k, into_field)
 
     @ti.kernel
     def _load(self, buf: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            for run in ti.static(self.runs):
-                for k in ti.static(run):
-                    f = ti.static(self.fields[k])
-                    if ti.static(len(self.shapes[k]) == 0):  # a 0-d field: f[None]
-                        if ti.static(hasattr(f, "n")):
-                            for c in ti.static(range(self.comps[k])):
-                                f[None][c] = ti.cast(buf[ti.static(self.offsets[k]) + c], f.dtype)
-                        else:
-                            f[None] = ti.cast(buf[ti.static(self.offsets[k])], f.dtype)
-                    else:
-                        for I in ti.grouped(ti.ndrange(*self.shapes[k])):
-                            o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
-                            self._load_one(f, I, buf, o, k)
+        self._transfer(buf, True)
 
     @ti.kernel
     def _read(self, buf: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            for run in ti.static(self.runs):
-                for k in ti.static(run):
-                    f = ti.static(self.fields[k])
-                    if ti.static(len(self.shapes[k]) == 0):  # a 0-d field: f[None]
-                        if ti.static(hasattr(f, "n")):
-                            for c in ti.static(range(self.comps[k])):
-                                buf[ti.static(self.offsets[k]) + c] = ti.cast(f[None][c], ti.f64)
-                        else:
-                            buf[ti.static(self.offsets[k])] = ti.cast(f[None], ti.f64)
-                    else:
-                        for I in ti.grouped(ti.ndrange(*self.shapes[k])):
-                            o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
-                            self._read_one(f, I, buf, o, k)
+        self._transfer(buf, False)
 
     def fill(self) -> None:
         """Every field to its fill value, in one launch."""
