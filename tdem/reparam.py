@@ -10,11 +10,8 @@ naming what changed.
 
 from __future__ import annotations
 
-import numpy as np
-
 from tdem.model import fields_with, first_difference
-from tdem.timestep import critical_timestep
-from tdem.wires import node_wire_stiffness
+from tdem.timestep import chosen_step
 
 # what a trial may not change: the World's layout and what its bodies are made of (tdem.model roles)
 GEOMETRY = fields_with("layout", "geometry")
@@ -32,15 +29,12 @@ def geometry_difference(a, b) -> str | None:
     return None
 
 
-def load_parameters(world, model, timestep: float | None = None, safety: float = 0.2) -> None:
+def load_parameters(world, model, timestep: float | None = None, safety: float | None = None) -> None:
     """Make `world` run `model` (same geometry as world.model, ValueError otherwise) exactly as a
     fresh ``World(model, dt=timestep, safety=safety)`` would; the world is reset."""
     what = geometry_difference(world.model, model)
     if what is not None:
         raise ValueError(f"the change alters {what}: it needs a new World (only material, contact, "
                          f"damping, gravity and release values can be changed between trials)")
-    critical = critical_timestep(model, node_wire_stiffness(model))
-    dt = timestep if timestep is not None else safety * critical.dt
-    if not dt > 0 or not np.isfinite(dt):
-        raise ValueError(f"time step {dt} is not positive")
+    dt, _ = chosen_step(model, timestep, safety)
     world.reset(model, dt)

@@ -7,7 +7,8 @@ rotation (I / (k l^2), l the body's farthest sphere surface from its centre of m
 says how stiff it gets for a body (``critical_stiffness(mass, radius)``, tdem.laws.params): the
 linear law max(k_n, k_t); Hertz-Mindlin, which stiffens with the overlap, its tangent stiffness
 S_n = 2 E* sqrt(R u) at the overlap of a head-on impact of the body at the law's impact_speed. The step used is
-safety × that value; YADE's wire examples use 0.2 sqrt(m / 2k).
+safety × that value (DEFAULT_SAFETY unless the scenario says); YADE's wire examples use
+0.2 sqrt(m / 2k). ``chosen_step`` is that choice, made once for World, reparam and the assembler.
 """
 
 from __future__ import annotations
@@ -17,6 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from tdem.model import Model
+
+DEFAULT_SAFETY = 0.2
+"""fraction of the critical step used when a scenario gives neither dt nor safety."""
 
 
 @dataclass
@@ -58,3 +62,22 @@ def critical_timestep(model: Model, extra_stiffness: np.ndarray | None = None) -
         if dt < best.dt:
             best = CriticalStep(float(dt), b, float(k), float(m))
     return best
+
+
+def chosen_step(model: Model, dt: float | None = None,
+                safety: float | None = None) -> tuple[float, CriticalStep]:
+    """(dt [s], critical step) a World runs `model` with: the fixed `dt`, or `safety` (default
+    DEFAULT_SAFETY) × the critical step of the model's contacts and its wires (a drapery node's
+    wires stiffen it). ValueError when there is no automatic step (nothing can touch) or the step
+    is not a positive number."""
+    from tdem.wires import node_wire_stiffness  # numpy only; lazy: tdem.wires imports Taichi
+
+    critical = critical_timestep(model, node_wire_stiffness(model))
+    if dt is None:
+        if not np.isfinite(critical.dt):
+            raise ValueError("no contact can happen, so no automatic time step: give a fixed dt "
+                             "(timestep: {dt: ...})")
+        dt = (DEFAULT_SAFETY if safety is None else safety) * critical.dt
+    if not (dt > 0 and np.isfinite(dt)):
+        raise ValueError(f"time step must be positive, got {dt}")
+    return float(dt), critical

@@ -20,7 +20,7 @@ from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle,
 from tdem.model import Model, fields_with, first_difference
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
-from tdem.timestep import CriticalStep, critical_timestep
+from tdem.timestep import CriticalStep, chosen_step, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
 from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_reach
 from tdem.wire_slope_contacts import WireSlopeContacts
@@ -53,20 +53,14 @@ class World:
       and a World without effects compiles exactly the base kernel.
     """
 
-    def __init__(self, model: Model, dt: float | None = None, safety: float = 0.2,
+    def __init__(self, model: Model, dt: float | None = None, safety: float | None = None,
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
                  contact_capacity: int = 24, parallel_threshold: int = 4096, effects=()):
         if backend.current_arch() is None:
             backend.init("cpu")
         self.model = model
-        self.critical: CriticalStep = critical_timestep(model, node_wire_stiffness(model))
-        if dt is None:
-            if not np.isfinite(self.critical.dt):
-                raise ValueError("no contact can happen, so no automatic time step: give a fixed dt")
-            dt = safety * self.critical.dt
-        if not dt > 0:
-            raise ValueError(f"time step must be positive, got {dt}")
-        self.dt = float(dt)
+        self.critical: CriticalStep
+        self.dt, self.critical = chosen_step(model, dt, safety)
         self.time = 0.0
         self.step_count = 0
         self._parity = 0

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 import dsl
+from tdem.timestep import chosen_step
 
 
 def load(scenario, overrides=()) -> tuple:
@@ -37,18 +38,13 @@ def planned_steps(scenario, compiled) -> int:
     ScenarioError at the key to change (duration, timestep, output.every) for a run that cannot
     be done (tdem.simulation.check_run_length), shared by tdem run and tdem validate."""
     from tdem.simulation import RunTooLong, check_run_length
-    from tdem.timestep import critical_timestep
-    from tdem.wires import node_wire_stiffness
 
-    critical = critical_timestep(compiled.model, node_wire_stiffness(compiled.model)).dt
     fixed = compiled.timestep is not None
-    if fixed:
-        dt = compiled.timestep
-    elif critical == float("inf"):
-        raise scenario.error(("timestep",), "no contact can happen, so no automatic time step: "
-                             "give a fixed dt (timestep: {dt: ...})")
-    else:
-        dt = (compiled.safety or 0.2) * critical
+    try:
+        dt, critical = chosen_step(compiled.model, compiled.timestep, compiled.safety)
+    except ValueError as exc:
+        raise scenario.error(("timestep",), str(exc)) from None
+    critical = critical.dt
     try:
         return check_run_length(compiled.duration, dt, compiled.output_every,
                                 None if fixed else critical, dt_fixed=fixed)
@@ -127,7 +123,7 @@ def build_world(compiled, effects=(), dt: float | None = None, model=None):
 
     try:
         return World(model if model is not None else compiled.model,
-                     dt=compiled.timestep if dt is None else dt, safety=compiled.safety or 0.2,
+                     dt=compiled.timestep if dt is None else dt, safety=compiled.safety,
                      effects=effects)
     except ValueError as exc:
         raise compiled.error(("timestep",), str(exc)) from None
@@ -171,7 +167,7 @@ class WorldCache:
         sig = effect_signature(classes)
         for k, (s, w) in enumerate(self.worlds):
             if s == sig and w.layout_mismatch(model) is None:
-                w.reset(model, dt=dt if dt is not None else _automatic_dt(compiled, model))
+                w.reset(model, dt=dt if dt is not None else chosen_step(model, compiled.timestep, compiled.safety)[0])
                 configure_effects(w, classes)
                 self.worlds.insert(0, self.worlds.pop(k))
                 return w, True
@@ -179,15 +175,6 @@ class WorldCache:
         self.worlds.insert(0, (sig, w))
         del self.worlds[self.keep:]
         return w, False
-
-
-def _automatic_dt(compiled, model) -> float:
-    if compiled.timestep is not None:
-        return compiled.timestep
-    from tdem.timestep import critical_timestep
-    from tdem.wires import node_wire_stiffness
-
-    return (compiled.safety or 0.2) * critical_timestep(model, node_wire_stiffness(model)).dt
 
 
 @dataclass

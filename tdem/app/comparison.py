@@ -83,7 +83,7 @@ class Trials:
         identifies the model among kept runs (the values that made it); None: a new one."""
         from tdem.reparam import load_parameters
 
-        load_parameters(self.world, model, timestep, safety or 0.2)
+        load_parameters(self.world, model, timestep, safety)
         self._unnamed = getattr(self, "_unnamed", 0) + 1
         self._model_version = tag if tag is not None else ("model", self._unnamed)
 
