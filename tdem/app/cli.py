@@ -46,6 +46,20 @@ def _print_error(message: str) -> None:
     sys.stderr.write(f"tdem: error: {message}\n")
 
 
+def _bad_input_errors() -> tuple[type[Exception], ...]:
+    """What a command raises for bad input (a scenario or measurement file, an option, an output
+    folder, a missing device): main prints its one paragraph and exits 2. Imported only while an
+    exception is matched (an except clause is evaluated then), so a command starts no faster or
+    slower for it."""
+    import dsl
+    from tdem.app.measure.cli import BadInput
+    from tdem.app.sweeps import SweepError
+    from tdem.backend import BackendUnavailable
+    from viz.viewer import ViewerError
+
+    return dsl.ScenarioError, BackendUnavailable, SweepError, BadInput, ViewerError
+
+
 def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, overrides=(),
                  arch: str = "cpu", recording: bool = True, progress: bool | None = None,
                  quiet: bool = False, cache=None) -> RunOutcome:
@@ -155,16 +169,8 @@ def output_folder(path) -> Path:
 
 
 def _cmd_run(args) -> int:
-    import dsl
-
-    from tdem.backend import BackendUnavailable
-
-    try:
-        outcome = run_scenario(args.scenario, args.out, args.set or (), arch=args.arch,
-                               recording=not args.no_recording)
-    except (dsl.ScenarioError, BackendUnavailable) as exc:
-        _print_error(str(exc))
-        return EXIT_BAD_INPUT
+    outcome = run_scenario(args.scenario, args.out, args.set or (), arch=args.arch,
+                           recording=not args.no_recording)
     if outcome.exit_code != EXIT_OK:
         _print_error(outcome.message)
         return outcome.exit_code
@@ -181,29 +187,20 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    import dsl
     from dsl.sweep import is_sweep_file, load_sweep
 
     if not args.set and is_sweep_file(args.scenario):  # a sweep file: check it as a sweep
         from tdem.app import sweeps
 
-        try:
-            sweep = load_sweep(args.scenario)
-            sweeps.plan(sweep)  # every run's scenario and time step, as tdem sweep checks them
-        except dsl.ScenarioError as exc:
-            _print_error(str(exc))
-            return EXIT_BAD_INPUT
+        sweep = load_sweep(args.scenario)
+        sweeps.plan(sweep)  # every run's scenario and time step, as tdem sweep checks them
         print(f"{args.scenario}: ok — sweep '{sweep.tree['sweep']}', {len(sweep.runs)} runs")
         return EXIT_OK
     from tdem.app.assembly import effect_classes, load, planned_steps
 
-    try:
-        scenario, compiled = load(args.scenario, args.set or ())
-        steps = planned_steps(scenario, compiled)
-        effect_classes(compiled)  # plugins load and their parameters are in bounds
-    except dsl.ScenarioError as exc:
-        _print_error(str(exc))
-        return EXIT_BAD_INPUT
+    scenario, compiled = load(args.scenario, args.set or ())
+    steps = planned_steps(scenario, compiled)
+    effect_classes(compiled)  # plugins load and their parameters are in bounds
     m = compiled.model
     print(f"{args.scenario}: ok — scenario '{compiled.name}', {m.body_count} bodies, "
           f"{m.sphere_count} spheres, {m.facet_count} facets, {compiled.duration:g} s, {steps} steps")
@@ -211,39 +208,24 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_view(args) -> int:
-    from viz.viewer import ViewerError, open_viewer, viewer_command
+    from viz.viewer import open_viewer, viewer_command
 
-    try:
-        if args.print_command:
-            import shlex
+    if args.print_command:
+        import shlex
 
-            print(shlex.join(viewer_command(args.out_dir)))
-            return EXIT_OK
-        return open_viewer(args.out_dir)
-    except ViewerError as exc:
-        _print_error(str(exc))
-        return EXIT_BAD_INPUT
+        print(shlex.join(viewer_command(args.out_dir)))
+        return EXIT_OK
+    return open_viewer(args.out_dir)
 
 
 def _cmd_sweep(args) -> int:
-    import dsl
     from tdem.app import sweeps
-    from tdem.backend import BackendUnavailable
 
     try:
         df = sweeps.run(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
                         batch=args.batch, arch=args.arch, csv=True if args.csv else None,
                         plots=False if args.no_plots else None, quiet=False,
                         max_runs=args.max_runs)
-    except dsl.ScenarioError as exc:
-        _print_error(str(exc))
-        return EXIT_BAD_INPUT
-    except BackendUnavailable as exc:
-        _print_error(str(exc))
-        return EXIT_BAD_INPUT
-    except sweeps.SweepError as exc:
-        _print_error(str(exc))
-        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         _print_error(f"interrupted: finished runs are in {args.out}/runs; run the same command "
                      "again to continue")
@@ -294,7 +276,6 @@ def _cmd_mesh_test(args) -> int:
     import tdem
     from dsl.mesh_test import tensile_panel
     from tdem.app.output import write_csv_atomic
-    from tdem.backend import BackendUnavailable
     from tdem.panel_test import equivalent_curve, pull
 
     from tdem.app.assembly import effect_classes
@@ -311,18 +292,11 @@ def _cmd_mesh_test(args) -> int:
         effect_classes(scenario)  # (a panel's scenario may have no slope: it is not compiled whole)
         panel = tensile_panel(scenario, width=args.width, length=args.length, direction=args.direction,
                               local_damping=args.damping)
-    except dsl.ScenarioError as exc:
-        _print_error(str(exc))
-        return EXIT_BAD_INPUT
-    except ValueError as exc:
+    except ValueError as exc:  # (not a ScenarioError, which main reports as it stands)
         _print_error(f"{args.scenario}: {exc}")
         return EXIT_BAD_INPUT
-    try:
-        out = output_folder(args.out) if args.out else None  # checked before the long pull
-        tdem.init(args.arch)
-    except (dsl.ScenarioError, BackendUnavailable) as exc:
-        _print_error(str(exc))
-        return EXIT_BAD_INPUT
+    out = output_folder(args.out) if args.out else None  # checked before the long pull
+    tdem.init(args.arch)
     spec = panel.spec
     print(f"tdem mesh-test: {spec.pattern} mesh, opening {spec.opening:g} m, wire "
           f"{spec.wire.diameter * 1e3:g} mm; panel {panel.width:.3g} m wide (the width the clamp "
@@ -449,7 +423,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except _bad_input_errors() as exc:
+        _print_error(str(exc))
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

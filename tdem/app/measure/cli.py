@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tdem.app.cli import EXIT_BAD_INPUT, EXIT_OK, _print_error
+from tdem.app.cli import EXIT_OK
 
 
 class BadInput(Exception):
-    pass
+    """A measurement file or an option of compare / diagnose / calibrate that cannot be used (exit 2)."""
 
 
 @dataclass
@@ -533,19 +533,6 @@ def _plugin_name(base, p):
         return None
 
 
-def run_command(func, args) -> int:
-    import dsl
-
-    try:
-        return func(args)
-    except dsl.ScenarioError as exc:
-        _print_error(str(exc))
-        return EXIT_BAD_INPUT
-    except BadInput as exc:
-        _print_error(str(exc))
-        return EXIT_BAD_INPUT
-
-
 def add_parsers(sub) -> None:
     common = []
     for name, func, help_ in (("compare", cmd_compare, "compare the model with a measured track"),
@@ -575,5 +562,5 @@ def add_parsers(sub) -> None:
                            help="measured gauge crossings: gauge,body,t[,speed] (light barriers, radar)")
         if name != "diagnose":
             p.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
-        p.set_defaults(func=lambda a, f=func: run_command(f, a))
+        p.set_defaults(func=func)  # bad input (ScenarioError, BadInput) is reported by tdem.app.cli.main
         common.append(p)
