@@ -114,6 +114,23 @@ def dashpot_work(dashpot_force, approach_speed, normal_force, effective_mass, dt
     return dashpot_force * 0.5 * (approach_speed + approach_next) * dt
 
 
+@ti.func
+def tangential_and_books(normal, normal_force, dashpot_force, spring_energy, ft, relative_velocity,
+                         approach_speed, tangential_stiffness, friction_coefficient, effective_mass, dt):
+    """What every law does once it has its normal force [N]: the carried tangential force `ft` [N]
+    loaded by this step's sliding behind the Coulomb cap mu max(F_n, 0), the stored energy (the
+    normal spring's `spring_energy` [J] plus |F_t|^2 / 2 k_t) and the dashpot's work. Returns
+    (force [N], F_t [N], elastic energy [J], slider work [J], dashpot work [J])."""
+    sliding_velocity = relative_velocity - normal * approach_speed
+    ft, friction_work = coulomb_slider(ft, sliding_velocity, tangential_stiffness,
+                                       friction_coefficient * ti.max(normal_force, 0.0), dt)
+    elastic = spring_energy
+    if tangential_stiffness > 0.0:
+        elastic += 0.5 * ft.dot(ft) / tangential_stiffness
+    work = dashpot_work(dashpot_force, approach_speed, normal_force, effective_mass, dt)
+    return -normal * normal_force + ft, ft, elastic, friction_work, work
+
+
 @ti.data_oriented
 class LawUnit:
     """Base of the law units: coefficient fields per pair of groups, loaded from the Model. Every

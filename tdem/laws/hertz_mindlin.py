@@ -20,7 +20,7 @@ import math
 
 import taichi as ti
 
-from tdem.laws.base import LawUnit, carried_shear, coulomb_slider, dashpot_work
+from tdem.laws.base import LawUnit, carried_shear, tangential_and_books
 from tdem.math3d import vec3
 
 TSUJI = 2.0 * math.sqrt(5.0 / 6.0)
@@ -50,17 +50,10 @@ def hertz_mindlin_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3
     if overlap_old > 0.0 and tangential_stiffness > 0.0:
         stiffness_old = 8.0 * effective_shear_modulus * ti.sqrt(effective_radius * overlap_old)
         friction_work += 0.5 * ft.dot(ft) * (1.0 / stiffness_old - 1.0 / tangential_stiffness)
-    sliding_velocity = relative_velocity - normal * approach_speed
-    ft, slider_work = coulomb_slider(ft, sliding_velocity, tangential_stiffness,
-                                     friction_coefficient * ti.max(normal_force, 0.0), dt)
-    friction_work += slider_work
-
-    elastic = 0.4 * spring_force * overlap
-    if tangential_stiffness > 0.0:
-        elastic += 0.5 * ft.dot(ft) / tangential_stiffness
-    work = dashpot_work(dashpot * approach_speed, approach_speed, normal_force, effective_mass, dt)
-    force = -normal * normal_force + ft
-    return force, ft, elastic, friction_work, work
+    force, ft, elastic, slider_work, work = tangential_and_books(
+        normal, normal_force, dashpot * approach_speed, 0.4 * spring_force * overlap, ft,
+        relative_velocity, approach_speed, tangential_stiffness, friction_coefficient, effective_mass, dt)
+    return force, ft, elastic, friction_work + slider_work, work
 
 
 @ti.data_oriented

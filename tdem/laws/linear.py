@@ -9,7 +9,7 @@ by Coulomb, |F_t| <= mu max(F_n, 0). Energies are returned so the run can show i
 
 import taichi as ti
 
-from tdem.laws.base import LawUnit, carried_shear, coulomb_slider, dashpot_work
+from tdem.laws.base import LawUnit, carried_shear, tangential_and_books
 from tdem.math3d import vec3
 
 
@@ -48,16 +48,10 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
     normal_force = normal_stiffness * overlap + dashpot * damped_speed
 
     ft = carried_shear(shear_force_old, normal, spin_about_normal, dt)
-    sliding_velocity = relative_velocity - normal * approach_speed
-    ft, friction_work = coulomb_slider(ft, sliding_velocity, tangential_stiffness,
-                                       friction_coefficient * ti.max(normal_force, 0.0), dt)
-
-    elastic = 0.5 * normal_stiffness * overlap * overlap
-    if tangential_stiffness > 0.0:
-        elastic += 0.5 * ft.dot(ft) / tangential_stiffness
-    work = dashpot_work(dashpot * damped_speed, approach_speed, normal_force, effective_mass, dt)
-    force = -normal * normal_force + ft
-    return force, ft, elastic, friction_work, work
+    return tangential_and_books(normal, normal_force, dashpot * damped_speed,
+                                0.5 * normal_stiffness * overlap * overlap, ft, relative_velocity,
+                                approach_speed, tangential_stiffness, friction_coefficient,
+                                effective_mass, dt)
 
 
 @ti.data_oriented
