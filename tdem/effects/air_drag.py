@@ -3,25 +3,14 @@ the body's bounding radius (see tdem.effects.params for the parameters)."""
 
 import math
 
-import numpy as np
 import taichi as ti
 
 from .base import Effect, body_bounding_radius
-from .params import BUILTIN
 from tdem.math3d import vec3
-
-SPEC = BUILTIN["air_drag"]
 
 
 @ti.data_oriented
-class AirDrag(Effect):
-    name = "air_drag"
-    doc = SPEC.doc
-    params = SPEC.params
-    fit = SPEC.fit
-    hint = SPEC.hint
-    acts_in = SPEC.acts_in
-
+class AirDrag(Effect, builtin="air_drag"):
     def setup(self, world) -> None:
         self.area = ti.field(ti.f64, shape=max(world.B, 1))
         if world.B:

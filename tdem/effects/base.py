@@ -47,6 +47,19 @@ class Effect:
     """the phases (tdem.app.comparison.PHASES) in which the effect acts (diagnose checks the residual
     there)."""
 
+    def __init_subclass__(cls, builtin: str | None = None, **kwargs):
+        """``class AirDrag(Effect, builtin="air_drag")``: a built-in takes its name, doc,
+        parameters, fitted keys, hint and phases from its spec (tdem.effects.params.BUILTIN), the
+        one place the schema and the reference read them too."""
+        super().__init_subclass__(**kwargs)
+        if builtin is not None:
+            from .params import BUILTIN
+
+            spec = BUILTIN[builtin]
+            cls.name = builtin
+            cls.doc, cls.params, cls.fit, cls.hint, cls.acts_in = (spec.doc, spec.params, spec.fit,
+                                                                 spec.hint, spec.acts_in)
+
     def __init__(self, values: dict | None = None, active: bool = True):
         for p in self.params:
             if p in RESERVED or not p.isidentifier():

@@ -5,21 +5,11 @@ stop the rolling within one step (no reversal, no chatter at rest)."""
 import taichi as ti
 
 from .base import Effect
-from .params import BUILTIN
 from tdem.math3d import vec3
-
-SPEC = BUILTIN["rolling_resistance"]
 
 
 @ti.data_oriented
-class RollingResistance(Effect):
-    name = "rolling_resistance"
-    doc = SPEC.doc
-    params = SPEC.params
-    fit = SPEC.fit
-    hint = SPEC.hint
-    acts_in = SPEC.acts_in
-
+class RollingResistance(Effect, builtin="rolling_resistance"):
     @ti.func
     def contact_torque(self, i, b, normal, normal_force, radius, dt):
         w = self.world.body_angvel[b]

@@ -7,20 +7,10 @@ import math
 import taichi as ti
 
 from .base import Effect
-from .params import BUILTIN
-
-SPEC = BUILTIN["velocity_restitution"]
 
 
 @ti.data_oriented
-class VelocityRestitution(Effect):
-    name = "velocity_restitution"
-    doc = SPEC.doc
-    params = SPEC.params
-    fit = SPEC.fit
-    hint = SPEC.hint
-    acts_in = SPEC.acts_in
-
+class VelocityRestitution(Effect, builtin="velocity_restitution"):
     @ti.func
     def contact_damping(self, i, b, normal, velocity, zeta):
         log = self.world.impacts
