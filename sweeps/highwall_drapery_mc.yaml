@@ -1,11 +1,12 @@
 # Monte Carlo of the release behind the drapery of highwall_drapery.yaml: where along the crest the
 # block breaks loose (y0, in the middle of the 12 m panel: y in [-6, 6]) and how fast it topples
-# off the face (vx). The release stays at the face just below the crest, behind the mesh, which is laid
-# over the block: every y0 has its own installation (the mesh settles over the block there: ~30 s
-# of the ~100 s of a run on one core, see README, "Drapery efficiency"); vx alone would share one
-# installation. The release orientation is fixed (a random one cut into the face by 1 mm for 1 of 6 seeds tried). The twin
-# without the drapery is highwall_no_drapery_mc.yaml (the same draws).
-#   tdem sweep sweeps/highwall_drapery_mc.yaml --out runs/mc_with --workers 0
+# off the face (vx). The release stays at the face just below the crest, behind the mesh, which is
+# laid over the block: every y0 has its own installation (the mesh settles over the block there:
+# 1.6 s simulated, ~5 % of a run's wall time; a run is ~3.5 min of one core, nearly all of it the
+# stepping of its 9 s; see README, "Drapery efficiency"); vx alone would share one installation.
+# The release orientation is fixed (a random one cut into the face by 1 mm for 1 of 6 seeds
+# tried). The twin without the drapery is highwall_no_drapery_mc.yaml (the same draws).
+#   nice -n 15 tdem sweep sweeps/highwall_drapery_mc.yaml --out runs/mc_with --workers 2
 sweep: highwall-drapery-mc
 scenario: ../scenarios/highwall_drapery.yaml
 method: latin_hypercube
