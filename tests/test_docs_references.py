@@ -44,7 +44,7 @@ def _commands():
                 words = shlex.split(part, comments=True)
                 if words[:1] != ["tdem"]:
                     continue
-                if any("[" in w or "|" in w or re.fullmatch(r"[A-Z_]+(\.\w+)?", w) for w in words):
+                if any(w.startswith("[") or "|" in w or re.fullmatch(r"[A-Z_]+(\.\w+)?", w) for w in words):
                     continue
                 yield doc.name, words[1:]
 
