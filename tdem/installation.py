@@ -112,7 +112,9 @@ def _mesh_kinetic_energy(world, nodes: np.ndarray) -> float:
 def _save(path: Path, world, nodes: np.ndarray) -> None:
     spheres = world.model.body_sphere_start[nodes]
     p = world.parity
-    part = path.with_name(path.name + ".part.npz")
+    # a name of this process's own: two processes settling the same mesh at once (sweep
+    # workers, parallel test workers) each write whole files, and the last rename wins
+    part = path.with_name(f"{path.name}.{os.getpid()}.part.npz")
     np.savez(part, position=world.body_pos.to_numpy()[nodes],
              plastic_strain=world.wires.plastic_strain.to_numpy(), broken=world.wires.broken.to_numpy(),
              peak=world.wires.peak_tension.to_numpy(),

@@ -1,8 +1,12 @@
 """Shared helpers for the physics tests: one Taichi init per process, small model builders."""
 
+import fcntl
 import math
 import os
+import pickle
 import sys
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,12 +18,109 @@ if ROOT not in sys.path:
 G = 9.81
 
 
+# The modules that take the most CPU, longest first: with parallel workers (pytest-xdist, `-n` in
+# pyproject.toml, one module per worker at a time) they are handed out first, so that no long module
+# starts last and runs alone at the end. Only the order changes, never what runs.
+LONGEST_FIRST = ["test_yade_corpus.py", "test_sweeps.py", "test_state.py", "test_missing_physics.py",
+                 "test_drapery_effect.py", "test_tutorial.py", "test_measure_drapery.py", "test_one_path.py",
+                 "test_bad_input_cli.py", "test_drapery_mesh.py", "test_drapery_scenario.py",
+                 "test_drapery_contact.py", "test_rockfall_runs.py", "test_drapery_on_rock.py"]
+
+
+def pytest_collection_modifyitems(config, items):
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order kept otherwise
+
+
 @pytest.fixture(scope="session", autouse=True)
 def taichi_cpu():
     import tdem
 
+    # every worker keeps Taichi's default of one thread per core (a race in a parallel loop shows
+    # only with several threads); most test Worlds are small and step serially anyway
     tdem.init("cpu")
     yield
+
+
+@pytest.fixture(scope="session", autouse=True)
+def installation_cache(tmp_path_factory):
+    """Every drapery installed by the tests goes to one folder of this test session ($TDEM_CACHE,
+    shared by the parallel workers and by the commands the tests start), never to the user's
+    ~/.cache/tdem: a run starts from the same installation on every machine, and a mesh installed
+    once (the same key) is loaded by the next test that installs it."""
+    folder = session_folder(tmp_path_factory) / "tdem_cache"
+    folder.mkdir(exist_ok=True)
+    before = os.environ.get("TDEM_CACHE")
+    os.environ["TDEM_CACHE"] = str(folder)
+    yield folder
+    if before is None:
+        os.environ.pop("TDEM_CACHE", None)
+    else:
+        os.environ["TDEM_CACHE"] = before
+
+
+def session_folder(tmp_path_factory) -> Path:
+    """A folder of this test session that every parallel worker sees (its own base folder when
+    the tests run in one process)."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the workers' base folders are siblings in this session's folder
+    return root
+
+
+def computed_once(tmp_path_factory, name: str, compute):
+    """compute() (a picklable result) once per test session, whichever worker asks first; the
+    others wait for it and read it back."""
+    folder = session_folder(tmp_path_factory)
+    path = folder / f"{name}.pickle"
+    with open(folder / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if path.exists():
+            return pickle.loads(path.read_bytes())
+        value = compute()
+        path.write_bytes(pickle.dumps(value))
+        return value
+
+
+@dataclass
+class InstalledDrapery:
+    """scenarios/verification/drapery_small.yaml compiled, its World, and the World's State right
+    after its mesh was installed (settled from the mesh as laid, without the installation cache)."""
+
+    compiled: object
+    world: object
+    result: object
+    """tdem.installation.InstallResult of the installation."""
+    installed: object
+    """tdem.state.State after it; World.load_state(installed) brings the World back there."""
+    laid: np.ndarray
+    """(B, 3) [m] body positions as laid, before the installation."""
+
+
+@pytest.fixture(scope="module")
+def small_drapery(tmp_path_factory, taichi_cpu):
+    """The small verification drapery installed once per session (it settles for ~1.2 s of
+    simulated time, ~150 000 steps): a World of the module's own (Taichi may restart between
+    modules, see taichi_field_trees), its installation computed once, by whichever module or
+    worker needs it first, and loaded into the others."""
+    import dsl
+    from tdem import World
+    from tdem.installation import install
+
+    c = dsl.compile(dsl.load(os.path.join(ROOT, "scenarios", "verification", "drapery_small.yaml")))
+    w = World(c.model, safety=0.2)
+    blocks = np.array([c.model.body_names.index(n) for n in c.block_names])
+    laid = w.body_state()["position"].copy()
+
+    def settle():
+        result = install(w, c.drapery["nodes"], blocks, kinetic_threshold=1e-3, max_time=3.0, use_cache=False)
+        return result, w.state()
+
+    result, installed = computed_once(tmp_path_factory, "drapery_small_installed", settle)
+    w.load_state(installed)
+    return InstalledDrapery(c, w, result, installed, laid)
 
 
 @pytest.fixture(scope="module", autouse=True)

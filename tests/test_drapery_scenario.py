@@ -6,22 +6,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import dsl
-from tdem import World
 from tdem.app.cli import main
-from tdem.installation import install
 
 SCEN = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "drapery_small.yaml"
 
 
-def test_installed_mesh_is_at_rest_on_the_slope():
-    c = dsl.compile(dsl.load(SCEN))
+def test_installed_mesh_is_at_rest_on_the_slope(small_drapery):
+    """The mesh as installed (conftest.small_drapery: World(model, safety=0.2), kinetic threshold
+    1e-3 J, at most 3 s, no cache), the World right after its installation."""
+    c, w, result = small_drapery.compiled, small_drapery.world, small_drapery.result
     d = c.drapery
-    w = World(c.model, safety=0.2)
-    blocks = np.array([c.model.body_names.index(n) for n in c.block_names])
-    z0 = w.body_state()["position"][d["nodes"], 2].copy()
-    result = install(w, d["nodes"], blocks, kinetic_threshold=1e-3, max_time=3.0, use_cache=False)
-    assert result.settled and result.kinetic_energy < 1e-3
+    w.load_state(small_drapery.installed)
+    z0 = small_drapery.laid[d["nodes"], 2]
+    assert result.settled and result.kinetic_energy < 1e-3 and not result.from_cache
     pos = w.body_state()["position"][d["nodes"]]
     free = c.model.body_fixed[d["nodes"]] == 0
     # it moved (settled under its weight) but stayed on the slope: most free nodes touch a facet

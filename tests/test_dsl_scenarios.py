@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 import dsl
 from dsl.builder import ModelBuilder, damping_ratio_from_restitution, restitution_from_damping_ratio
@@ -45,19 +46,20 @@ def test_shipped_scenario_loads_and_compiles(path):
     assert compiled.effective["scenario"] == compiled.name
     # every block starts clear of the slope (no initial overlap beyond 1 mm)
     if m.facet_count:
-        v, f = m.vertices, m.facets
+        samples = cKDTree(_triangle_samples(m.vertices, m.facets))
         for b in range(m.body_count):
             centres, radii = world_spheres(m, b)
-            for c, r in zip(centres, radii):
-                assert _distance_to_triangles(c, v, f) >= r - 1e-3
+            distance, _ = samples.query(centres)
+            assert np.all(distance >= radii - 1e-3), (m.body_names[b], distance - radii)
 
 
-def _distance_to_triangles(p, v, f):
-    """Brute-force point-triangle distance by dense sampling of each triangle (test helper)."""
+def _triangle_samples(v, f):
+    """Dense samples of every triangle (231 barycentric points each), (F * 231, 3): a sphere's
+    distance to the slope is, brute force, its distance to the nearest sample (test helper)."""
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     uv = np.array([(i / 20, j / 20) for i in range(21) for j in range(21 - i)])
     pts = a[:, None] + uv[None, :, :1] * (b - a)[:, None] + uv[None, :, 1:] * (c - a)[:, None]
-    return float(np.sqrt(((pts - p) ** 2).sum(-1)).min())
+    return pts.reshape(-1, 3)
 
 
 def test_highwall_scenario_matches_the_brief():

@@ -73,12 +73,12 @@ def test_state_of_another_time_step_is_refused(two_blocks):
         w.load_state(s)
 
 
-def test_drapery_state_round_trip():
-    """The small verification drapery (wires, anchors, block-wire contacts): after its install,
-    a block lands in the mesh; continuing from a state saved mid-impact is bit for bit."""
-    a = _world("drapery_small.yaml", ["duration=0.6"])
-    a.install()
-    w = a.world
+def test_drapery_state_round_trip(small_drapery):
+    """The small verification drapery (wires, anchors, block-wire contacts): after its install
+    (conftest.small_drapery), a block lands in the mesh; continuing from a state saved mid-impact
+    is bit for bit."""
+    w = small_drapery.world
+    w.load_state(small_drapery.installed)
     assert w.has_wires and w.has_wire_contacts
     w.step(2000)
     saved = w.state()
