@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 import yaml
 
+from tdem.app import WorldCache
 from tdem.app.cli import run_scenario
 
 SCEN = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "drapery_behind.yaml"
@@ -36,11 +37,12 @@ def runs(tmp_path_factory):
     tree["groups"] = {"block": tree["groups"]["block"]}
     bare = tmp / "no_drapery.yaml"
     bare.write_text(yaml.safe_dump(tree))
-    out = {"with": run_scenario(SCEN, tmp / "with", recording=False, quiet=True),
-           "without": run_scenario(bare, tmp / "without", recording=False, quiet=True),
+    cache = WorldCache()  # the steel-wire run steps the World of the first run, reset to its model
+    out = {"with": run_scenario(SCEN, tmp / "with", recording=False, quiet=True, cache=cache),
+           "without": run_scenario(bare, tmp / "without", recording=False, quiet=True, cache=cache),
            # the trap is set within 0.5 s; the stiff wires need a 4x finer step, so this run is
            # kept short (0.8 s, a 0.3 s installation)
-           "steel": run_scenario(SCEN, tmp / "steel", recording=False, quiet=True,
+           "steel": run_scenario(SCEN, tmp / "steel", recording=False, quiet=True, cache=cache,
                                  overrides=STEEL_WIRE + ["duration=0.8",
                                                          "drapery.install.max_time=0.3"])}
     return {k: v.summary for k, v in out.items()}, tmp
