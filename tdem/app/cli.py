@@ -76,9 +76,11 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     from tdem.app.output import remove_stale, write_json_atomic
     from tdem.backend import actual_arch
 
-    a = assemble(scenario_path, overrides, arch=arch, cache=cache)  # bad input stops here
+    folder = []  # a bad --out is refused before the World compiles, bad input before --out is made
+    a = assemble(scenario_path, overrides, arch=arch, cache=cache,
+                 before_world=lambda: folder.append(output_folder(out_dir)))
     compiled, world, model = a.compiled, a.world, a.model
-    out = output_folder(out_dir)
+    out = folder[0]
     a.install(quiet=quiet, progress=progress)
     obs = a.monitors(out, recording=recording)
     if world.dt > world.critical.dt and not quiet:
