@@ -8,9 +8,16 @@ scenario), so both codes see the same facets. YADE runs the contact law of Thoen
 which tdem follows: FrictViscoMat / Law2_ScGeom_FrictViscoPhys_CundallStrackVisco, a linear normal
 spring with a viscous normal dashpot that may pull (as tdem's), an incremental shear spring and
 Coulomb friction, no local damping (NewtonIntegrator damping 0). Its stiffnesses come from
-young and poisson (Kn = E R and Ks = nu Kn for a sphere on a facet), set here to give the
-scenario's kn and kt; its damping ratio betan is the one whose spring-dashpot rebounds at the
-scenario's restitution, zeta = -ln e / sqrt(pi^2 + ln^2 e), with the sphere's mass.
+young and poisson: for a sphere of radius R on a facet YADE's Kn is 4/3 E R and Ks = nu Kn (the
+harmonic mean of E R of the two bodies, the facet counted with 2 R; YADE reports kn 1.333e8 N/m
+for E = 1e8 / R, `python benchmarks/yade_impact.py --young-factor 1`), so E = 3 kn / (4 R) and
+nu = kt / kn give the scenario's kn and kt. Its damping ratio betan is the one whose
+spring-dashpot rebounds at the scenario's restitution, zeta = -ln e / sqrt(pi^2 + ln^2 e), with
+the sphere's mass. YADE runs at dt = 5e-5 s (86 steps per contact), where its rebound is that of
+the closed form within 2 % whatever part of a step an impact begins in; at the scenario's 2.5e-4 s
+(17 steps) YADE applies the full dashpot force from the first step in contact and rebounds at
+0.36-0.41 for 0.4 depending on it (benchmarks/yade_impact.py), an error of YADE's own step that
+measurements do not have.
 
 The hidden effects are applied every step by a PyRunner between the contact loop and the
 integrator (forces and torques added to YADE's force container):
@@ -47,6 +54,7 @@ T_MEASURED = 8.0      # [s] length of each measured track
 NOISE = 0.01          # [m] Gaussian noise per coordinate
 SEED = 2023
 AIR_DENSITY = 1.225   # [kg/m^3]
+YADE_DT = 5.0e-5      # [s] YADE's time step (86 steps per contact; the tdem scenario runs at it too)
 
 CASES = {
     "control": {},
@@ -75,7 +83,7 @@ def read_scenario() -> dict:
     density = float(s["materials"][block["material"]]["density"])
     return {
         "vertices": s["slope"]["facets"]["vertices"], "triangles": s["slope"]["facets"]["triangles"],
-        "dt": float(s["timestep"]["dt"]), "kn": float(law["kn"]), "kt": float(law["kn"]) * float(law["kt_over_kn"]),
+        "dt": YADE_DT, "kn": float(law["kn"]), "kt": float(law["kn"]) * float(law["kt_over_kn"]),
         "friction_deg": float(law["friction_deg"]), "restitution": float(law["damping"]["restitution"]),
         "radius": radius, "density": density, "mass": density * 4.0 / 3.0 * math.pi * radius ** 3,
         "releases": [{"name": f"{block['name']}.{t['name']}", "position": t["position"],
@@ -102,8 +110,8 @@ def yade_main(spec_path: str, out_path: str) -> None:
     spec = json.loads(Path(spec_path).read_text())
     geo, hidden = spec["geometry"], spec["hidden"]
     m, r, dt = geo["mass"], geo["radius"], geo["dt"]
-    # Kn = E R and Ks = nu Kn for a sphere of radius R on a facet (both materials alike)
-    mat = FrictViscoMat(young=geo["kn"] / r, poisson=geo["kt"] / geo["kn"], betan=damping_ratio(geo["restitution"]),
+    # Kn = 4/3 E R and Ks = nu Kn for a sphere of radius R on a facet (both materials alike)
+    mat = FrictViscoMat(young=0.75 * geo["kn"] / r, poisson=geo["kt"] / geo["kn"], betan=damping_ratio(geo["restitution"]),
                         density=geo["density"], frictionAngle=math.radians(geo["friction_deg"]))
     O.materials.append(mat)
     V = geo["vertices"]
