@@ -97,12 +97,15 @@ class ModelBuilder:
 
     def set_contact(self, group_a: str | int, group_b: str | int, kn: float, kt: float | None = None,
                     kt_over_kn: float = 0.3, friction_deg: float = 30.0,
-                    restitution: float | None = None, damping_ratio: float | None = None) -> None:
+                    restitution: float | None = None, damping_ratio: float | None = None,
+                    friction_while_pulling: bool = False) -> None:
         """Set the linear contact law between two groups.
 
         kn: normal stiffness [N/m] > 0; kt: tangential stiffness [N/m] (default kt_over_kn·kn);
         friction_deg: friction angle [deg] in [0, 90); restitution e in (0, 1] or damping_ratio
-        zeta in [0, 1) (at most one; none = no viscous damping).
+        zeta in [0, 1) (at most one; none = no viscous damping); friction_while_pulling: the
+        Coulomb cap follows |F_n| also while the dashpot pulls (YADE's FrictViscoPM), else only
+        the compression.
         """
         a, b = self.group_index(group_a), self.group_index(group_b)
         kn = float(kn)
@@ -116,7 +119,8 @@ class ModelBuilder:
         zeta = _dashpot_ratio(restitution, damping_ratio)
         self._laws[(min(a, b), max(a, b))] = LinearLaw(
             normal_stiffness=kn, tangential_stiffness=kt,
-            friction_coefficient=math.tan(math.radians(float(friction_deg))), damping_ratio=zeta)
+            friction_coefficient=math.tan(math.radians(float(friction_deg))), damping_ratio=zeta,
+            friction_while_pulling=bool(friction_while_pulling))
 
     def set_hertz_mindlin(self, group_a: str | int, group_b: str | int, youngs_modulus: float,
                           poisson_ratio: float = 0.25, friction_deg: float = 30.0,

@@ -104,7 +104,8 @@ def compile(scenario: Scenario) -> CompiledScenario:  # noqa: A001 - the public 
                                     friction_deg=c["friction_deg"], impact_speed=c["impact_speed"], **dashpot)
             else:
                 b.set_contact(ga, gb, kn=c["kn"], kt=c.get("kt"), kt_over_kn=c.get("kt_over_kn", 0.3),
-                              friction_deg=c["friction_deg"], **dashpot)
+                              friction_deg=c["friction_deg"],
+                              friction_while_pulling=bool(c.get("friction_while_pulling", False)), **dashpot)
         law = b._laws[tuple(sorted((b.group_index(ga), b.group_index(gb))))]
         if law.name == "linear":
             derived["contacts"][key] = {

@@ -612,7 +612,7 @@ def _law_section(name: str) -> Section:
     keys: dict[str, Node] = {}
     for key, prm in spec.params.items():
         required = prm.default is LAW_REQUIRED
-        keys[key] = Value("number", prm.doc, unit=prm.unit, required=required,
+        keys[key] = Value(prm.kind, prm.doc, unit=prm.unit, required=required,
                           default=MISSING if required or prm.default is None else prm.default,
                           minimum=prm.minimum, maximum=prm.maximum,
                           exclusive_minimum=prm.exclusive_minimum, exclusive_maximum=prm.exclusive_maximum)

@@ -4,6 +4,9 @@
 - spring-dashpot: e = exp(-zeta pi / sqrt(1 - zeta^2)) for e = 0.1 ... 0.9 (tolerance 1 %);
 - oblique impact in the sliding regime (tan(theta) > 3.5 mu (1 + e)): tangential restitution
   e_t = 1 - mu (1 + e) v_n / v_t and spin w' = 5 mu (1 + e) v_n / (2 R) (tolerance 2 %);
+- with friction_while_pulling (YADE's cap, |F_t| <= mu |F_n|), the same impact at e = 0.3 (k_t =
+  k_n) takes the tangential impulse mu * integral |F_n| dt of the closed-form damped oscillator
+  (2 %), which differs from mu * integral max(F_n, 0) dt (the default cap) by more than 4 %;
 - at a coarse step (13 steps per contact) the rebound does not depend on where in a step the
   impact begins (spread below 2 % over 12 onsets) and keeps e within 5 %.
 """
@@ -23,6 +26,7 @@ RHO = 2650.0
 KN = 1.0e6
 RESTITUTIONS = [1.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
 OBLIQUE = [(0.5, 0.3), (1.0, 0.3)]  # (e, mu)
+PULLING = (0.3, 0.3)  # (e, mu) of the impact with friction_while_pulling
 V_N, V_T = 1.0, 4.0
 
 
@@ -43,10 +47,15 @@ def impacts():
                       restitution=e)
         b.add_sphere(f"o{k}", radius=R, density=RHO, position=[-6.0, 2.0 + 2.0 * k, R + 1e-3],
                      velocity=[V_T, 0, -V_N], group=g)
+    e, mu = PULLING
+    b.set_contact("pulling", "floor", kn=KN, kt_over_kn=1.0, friction_deg=math.degrees(math.atan(mu)),
+                  restitution=e, friction_while_pulling=True)
+    b.add_sphere("p", radius=R, density=RHO, position=[-6.0, 6.0, R + 1e-3], velocity=[V_T, 0, -V_N],
+                 group="pulling")
     m = sphere_mass(R, RHO)
     dt = math.sqrt(m / KN) / 300.0
     w = World(b.finalize(), dt=dt)
-    n = len(RESTITUTIONS) + len(OBLIQUE)
+    n = len(RESTITUTIONS) + len(OBLIQUE) + 1
     t_in = np.full(n, np.nan)
     t_out = np.full(n, np.nan)
     steps = int(round(4e-3 / dt)) + int(round(math.pi * math.sqrt(m / KN) * 1.3 / dt))
@@ -93,6 +102,25 @@ def test_oblique_impact_sliding_regime(impacts, k):
     assert abs(v[0] / V_T - e_t) / e_t < 0.02
     assert abs(w[1] - spin) / spin < 0.02
     assert abs(w[0]) < 1e-9 and abs(w[2]) < 1e-9
+
+
+def test_friction_while_the_dashpot_pulls(impacts):
+    e, mu = PULLING
+    m = impacts["mass"]
+    zeta = damping_ratio_from_restitution(e)
+    omega = math.sqrt(KN / m)
+    omega_d = omega * math.sqrt(1 - zeta * zeta)
+    t = np.linspace(0.0, math.pi / omega_d, 200001)
+    x = V_N / omega_d * np.exp(-zeta * omega * t) * np.sin(omega_d * t)
+    v = V_N * np.exp(-zeta * omega * t) * (np.cos(omega_d * t) - zeta * omega / omega_d * np.sin(omega_d * t))
+    force = KN * x + 2 * zeta * math.sqrt(m * KN) * v
+    j_abs = float(np.sum(np.abs(force[1:]) + np.abs(force[:-1])) * 0.5 * (t[1] - t[0]))
+    j_pos = float(np.sum(np.maximum(force[1:], 0) + np.maximum(force[:-1], 0)) * 0.5 * (t[1] - t[0]))
+    assert j_abs > 1.04 * j_pos  # the two caps differ here
+    vx = impacts["state"]["velocity"][len(RESTITUTIONS) + len(OBLIQUE), 0]
+    tangential_impulse = m * (V_T - vx)
+    # 2 %: the tangential spring (k_t = k_n here) reloads from zero behind the cap as F_n changes sign
+    assert abs(tangential_impulse / (mu * j_abs) - 1) < 0.02
 
 
 def test_restitution_at_coarse_steps_does_not_jump_with_the_impact_time():

@@ -4,7 +4,9 @@ F_n = k_n u_n + c_n v_n while the bodies overlap (u_n > 0; the spring never pull
 c_n = 2 zeta sqrt(m_eff k_n); the dashpot force is not clipped, so the coefficient of restitution of
 a contact is exactly e = exp(-zeta pi / sqrt(1 - zeta^2)). The tangential force is an incremental
 spring, dF_t = -k_t du_t, kept per contact, carried into the current tangent plane every step and capped
-by Coulomb, |F_t| <= mu max(F_n, 0). Energies are returned so the run can show its balance.
+by Coulomb, |F_t| <= mu max(F_n, 0), or mu |F_n| where the pair's law says friction_while_pulling
+(YADE's FrictViscoPM: friction goes on while the dashpot pulls). Energies are returned so the run
+can show its balance.
 """
 
 import taichi as ti
@@ -17,7 +19,7 @@ from tdem.math3d import vec3
 def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_about_normal: vec3,
                    shear_force_old: vec3, normal_stiffness: ti.f64, tangential_stiffness: ti.f64,
                    friction_coefficient: ti.f64, damping_ratio: ti.f64, effective_mass: ti.f64,
-                   dt: ti.f64):
+                   dt: ti.f64, pull_friction: ti.f64):
     """Force on the body whose velocity relative to its partner is `relative_velocity` [m/s].
 
     normal: unit vector from this body to the partner; overlap u_n [m] > 0;
@@ -26,7 +28,8 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
     the restitution at coarse steps but makes the stiff rocking modes of a resting clump chatter
     and over-brake a sliding block, so the dashpot uses it too, as YADE does.)
     spin_about_normal: mean angular velocity of the pair projected on the normal [rad/s], which
-    twists the stored shear force with the contact; shear_force_old: stored F_t [N].
+    twists the stored shear force with the contact; shear_force_old: stored F_t [N];
+    pull_friction: 1 to cap F_t by mu |F_n| also while the normal force pulls, 0 by mu max(F_n, 0).
     Returns (force [N], shear_force_new [N], elastic energy [J], friction work this step [J],
     dashpot work this step [J]).
     """
@@ -49,8 +52,11 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
 
     ft = carried_shear(shear_force_old, normal, spin_about_normal, dt)
     sliding_velocity = relative_velocity - normal * approach_speed
+    pressing = ti.max(normal_force, 0.0)
+    if pull_friction > 0.0:
+        pressing = ti.abs(normal_force)
     ft, friction_work = coulomb_slider(ft, sliding_velocity, tangential_stiffness,
-                                       friction_coefficient * ti.max(normal_force, 0.0), dt)
+                                       friction_coefficient * pressing, dt)
 
     elastic = 0.5 * normal_stiffness * overlap * overlap
     if tangential_stiffness > 0.0:
@@ -62,13 +68,14 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
 
 @ti.data_oriented
 class Linear(LawUnit):
-    """The linear law as a unit: k_n, k_t, mu and zeta per pair of groups (tdem.laws.params.LinearLaw)."""
+    """The linear law as a unit: k_n, k_t, mu, zeta and whether friction goes on while the dashpot
+    pulls, per pair of groups (tdem.laws.params.LinearLaw)."""
 
     name = "linear"
-    coefficients = ("kn", "kt", "mu", "zeta")
+    coefficients = ("kn", "kt", "mu", "zeta", "pull_friction")
 
     @ti.func
     def force(self, ga, gb, contact, zeta, dt):
         return linear_contact(contact.overlap, contact.normal, contact.relative_velocity, contact.spin,
                               contact.shear, self.kn[ga, gb], self.kt[ga, gb], self.mu[ga, gb], zeta,
-                              contact.effective_mass, dt)
+                              contact.effective_mass, dt, self.pull_friction[ga, gb])

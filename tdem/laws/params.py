@@ -24,7 +24,7 @@ REQUIRED = object()
 @dataclass(frozen=True)
 class LawParam:
     """One scenario key of a law: unit, default (REQUIRED: must be given), bounds (None: none;
-    exclusive_* for open bounds), doc."""
+    exclusive_* for open bounds), doc; kind: 'number' or 'boolean'."""
 
     unit: str
     doc: str
@@ -33,6 +33,7 @@ class LawParam:
     maximum: float | None = None
     exclusive_minimum: float | None = None
     exclusive_maximum: float | None = None
+    kind: str = "number"
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,13 @@ SPECS: dict[str, LawSpec] = {
             "kt": LawParam("N/m", "Tangential stiffness k_t (instead of kt_over_kn).", default=None,
                            minimum=0.0),
             "friction_deg": FRICTION,
+            "friction_while_pulling": LawParam(
+                None, "Coulomb cap while the dashpot pulls (at the end of a damped impact the "
+                "total normal force k_n u_n + c_n v_n turns negative): false, no friction without "
+                "compression, |F_t| <= tan(friction) max(F_n, 0); true, |F_t| <= tan(friction) |F_n| "
+                "as YADE's FrictViscoPM (Law2_ScGeom_FrictViscoPhys_CundallStrackVisco) has it. It "
+                "changes the spin and tangential rebound of oblique damped impacts by ~5 %.",
+                default=False, kind="boolean"),
         },
         damping_doc="Viscous normal dashpot, from a coefficient of restitution or a damping ratio "
                     "(exactly one). Omit for no viscous damping.",
@@ -113,20 +121,24 @@ class LinearLaw:
 
     normal_stiffness: k_n [N/m]; tangential_stiffness: k_t [N/m];
     friction_coefficient: tan(phi) [-]; damping_ratio: zeta of the normal dashpot [-],
-    with c_n = 2 zeta sqrt(m_eff k_n) and m_eff the (reduced) body mass.
+    with c_n = 2 zeta sqrt(m_eff k_n) and m_eff the (reduced) body mass; friction_while_pulling:
+    whether the Coulomb cap follows |F_n| also while the dashpot pulls (YADE's FrictViscoPM) or
+    only the compression, max(F_n, 0).
     """
 
     normal_stiffness: float
     tangential_stiffness: float
     friction_coefficient: float
     damping_ratio: float = 0.0
+    friction_while_pulling: bool = False
 
     name = "linear"
 
     def coefficients(self) -> dict[str, float]:
         """The values the World's law unit holds per pair (see tdem.laws.linear.Linear)."""
         return {"kn": self.normal_stiffness, "kt": self.tangential_stiffness,
-                "mu": self.friction_coefficient, "zeta": self.damping_ratio}
+                "mu": self.friction_coefficient, "zeta": self.damping_ratio,
+                "pull_friction": 1.0 if self.friction_while_pulling else 0.0}
 
     def critical_stiffness(self, mass: float, radius: float) -> float:
         """Stiffest spring [N/m] a body of `mass` [kg] with spheres up to `radius` [m] meets."""
