@@ -1,10 +1,11 @@
 """tdem's own trajectories against YADE's on the control of the YADE corpus (no hidden effect, no
 noise, the model clock): position RMSE over the first 3 s and over 8 s, where each track first
-parts from YADE's by 5 cm and in which phase, and the rebound at the first impacts of each code;
-then, when `yade` is installed, the same with the dashpot off in both codes (restitution 1), to
-measure how much of the difference is the dashpot's.
+parts from YADE's by 5 cm and in which phase, and the rebound at the first impacts of each code:
+as the corpus scenario runs (YADE's time step, 5e-5 s, and YADE's Coulomb cap), with tdem's
+default Coulomb cap instead (friction_while_pulling false), at coarser steps (1e-4 s, 2.5e-4 s),
+and, when `yade` is installed, with the dashpot off in both codes (restitution 1).
 
-    python benchmarks/yade_vs_tdem.py [--no-yade]
+    python benchmarks/yade_vs_tdem.py [--no-yade]      # about 2 minutes
 
 The YADE tracks are tests/data/yade_corpus/control_exact.csv (make_corpus.py); the tdem scenario
 is tests/data/yade_corpus/highwall.yaml. Not a timed benchmark: a measurement the README quotes.
@@ -91,16 +92,24 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-yade", action="store_true", help="only the committed control (no YADE run)")
     a = ap.parse_args()
+    import make_corpus as mc
+
     import tdem
 
     tdem.init("cpu")
+    yade = yade_tracks(None)
     track, names = tdem_track()
-    report("control (restitution 0.4)",
-           track, names, yade_tracks(None))
+    report(f"control, as the corpus scenario runs it (dt {mc.YADE_DT:g} s, as YADE; friction_while_pulling "
+           "as YADE)", track, names, yade)
+    track, names = tdem_track(["contacts.block-slope.friction_while_pulling=false"])
+    report("control, tdem's default Coulomb cap (no friction while the dashpot pulls)", track, names, yade)
+    for dt in ("1.0e-4", "2.5e-4"):
+        track, names = tdem_track([f"timestep={{dt: {dt}}}"])
+        report(f"control, tdem at dt {float(dt):g} s (YADE at {mc.YADE_DT:g} s)", track, names, yade)
     if a.no_yade or shutil.which("yade") is None:
         return
     track, names = tdem_track(["contacts.block-slope.damping={ratio: 0.0}"])
-    report("dashpot off in both codes (restitution 1)", track, names, yade_tracks(1.0))
+    report(f"dashpot off in both codes (restitution 1), dt {mc.YADE_DT:g} s", track, names, yade_tracks(1.0))
 
 
 if __name__ == "__main__":

@@ -3,15 +3,18 @@
 # the wall, written out as facets (make_corpus.py gives YADE the same facets, read from this file).
 # A 0.25 m rock sphere released three ways at t = 0: dropped from rest just off the crest (drop),
 # rolled off the crest (roll_off) and thrown out over the bench (throw). Linear law with a viscous
-# normal dashpot and no local damping, as YADE's FrictViscoMat run (kn, kt, friction, restitution
-# and the time step matched there).
+# normal dashpot and no local damping, as YADE's FrictViscoMat run (kn, kt, friction,
+# restitution and the time step matched there: 5e-5 s, 86 steps per contact). YADE's law keeps
+# friction on while the dashpot pulls at the end of an impact (|F_t| <= tan(phi) |F_n|):
+# friction_while_pulling says the same here (benchmarks/yade_impact.py measures what it changes).
 scenario: yade-highwall
 duration: 8.5
-timestep: {dt: 2.5e-4}
+timestep: {dt: 5.0e-5}
 materials:
   rock: {density: 2650}
 contacts:
-  block-slope: {kn: 1.0e8, kt_over_kn: 0.3, friction_deg: 30, damping: {restitution: 0.4}}
+  block-slope: {kn: 1.0e8, kt_over_kn: 0.3, friction_deg: 30, friction_while_pulling: true,
+                damping: {restitution: 0.4}}
 slope:
   facets:
     vertices: [[-4, -12, 16], [-4, 12, 16], [0, -12, 16], [0, 12, 16], [2.9118, -12, 8], [2.9118, 12, 8],
