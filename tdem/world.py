@@ -1005,8 +1005,12 @@ class World:
         """(B,) bool: bodies touching another body (a block or the drapery) at the last step."""
         S = self.S
         out = np.zeros(self.B, dtype=bool)
+        # the pair forces are read only when a sphere holds a pair contact (reading them costs a
+        # millisecond a sample, two thirds of a diagnose trial of three separate blocks)
         if S == 0:
             return out
+        if not self.pair_contact_count.to_numpy()[:S].any():
+            return out | self.wire_contacts.touching_bodies()
         force = np.abs(self.pair_force.to_numpy()[:S]).sum(axis=2) > 0
         count = self.grid.neighbour_count.to_numpy()[:S]
         slot = np.arange(force.shape[1])[None, :] < count[:, None]
