@@ -388,6 +388,17 @@ def compare(track: ModelTrack, meas: Measurement, index: dict[str, int], offset:
                 vo = _fit_velocity(tr.t[after], tr.position[after], g, t1)
                 entry["measured_v_in"], entry["measured_v_out"] = vi.tolist(), vo.tolist()
                 entry["measured_ratio"] = float(np.linalg.norm(vo) / np.linalg.norm(vi))
+                # the model's rebound by the same parabolas through its positions at the measured
+                # times (what the measured ratio is to be compared with: the fit's own bias, e.g.
+                # a bounce or roll inside the window, is then the same on both sides), and how far
+                # the data are from the model there (a ratio means little once the paths part)
+                pb = model_at(track, b, tr.t[before] + offset)
+                pa = model_at(track, b, tr.t[after] + offset)
+                mvi = _fit_velocity(tr.t[before], pb, g, t0)
+                mvo = _fit_velocity(tr.t[after], pa, g, t1)
+                entry["model_ratio_sampled"] = float(np.linalg.norm(mvo) / max(np.linalg.norm(mvi), 1e-12))
+                entry["path_error"] = float(max(np.linalg.norm(tr.position[before] - pb, axis=1).max(),
+                                                np.linalg.norm(tr.position[after] - pa, axis=1).max()))
                 c = np.dot(vo, row[9:12]) / max(np.linalg.norm(vo) * mo, 1e-12)
                 entry["direction_error_deg"] = float(np.degrees(np.arccos(np.clip(c, -1, 1))))
             impacts.append(entry)

@@ -45,6 +45,9 @@ BIC_MIN = 10.0
 """a parameter, a vector component or an effect is kept only when it lowers the BIC by this much."""
 OFFSET_WINDOW = 1.0
 """[s] half-width of the time-offset search when the tracks do not start at their release."""
+REBOUND_PATH_ERROR = 0.1
+"""[m] the rebound-ratio signature uses the impacts where the data are within this of the model's
+path (farther, the data's impact is not the model's)."""
 
 
 # ------------------------------------------------------------------ what a fit can turn
@@ -291,14 +294,21 @@ def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | N
         # only if that run improves on the null)
         uu = np.array(us[i - 1:i + 2])
         c = np.polyfit(uu - uu[1], [f(u) for u in uu], 2)
+        improved = False
         if c[0] > 0:
             vertex = uu[1] - c[1] / (2 * c[0])
-            if a < vertex < b and f(vertex) < f(uu[1]):
-                best_v = min(evals, key=lambda v: evals[v].sse.sum())
-                best = to_u(best_v)
-                us = sorted(to_u(v) for v in evals)
-                i = us.index(min(us, key=lambda u: abs(u - best)))
-                a, b = us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
+            improved = a < vertex < b and f(vertex) < f(uu[1])
+        if not improved:
+            # a minimum narrower than the scan (a restitution 1 % off moves every rebound): look
+            # closer on both sides, a quarter and a sixteenth of the way to each neighbour
+            for nb in (a, b):
+                if any(f(best + (nb - best) / k) < f(best) for k in (4.0, 16.0)):
+                    break
+        best_v = min(evals, key=lambda v: evals[v].sse.sum())
+        best = to_u(best_v)
+        us = sorted(to_u(v) for v in evals)
+        i = us.index(min(us, key=lambda u: abs(u - best)))
+        a, b = us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
     elif best_v == knob.null and len(us) > 1:
         # the null won at an end of the range: look closer to it (a quarter, a sixteenth of the way
         # to its neighbour) before deciding the data do not ask for the knob
@@ -395,9 +405,9 @@ def rebound_error(track, meas: Measurement, index: dict, offset: float, gravity)
     rep = compare(track, meas, index, offset, gravity)
     errs = []
     for b in rep["bodies"].values():
-        first = [i for i in b["impacts"] if i.get("measured_ratio") is not None and i.get("model_ratio") is not None]
+        first = [i for i in b["impacts"] if i.get("measured_ratio") is not None]
         if first:
-            errs.append(abs(first[0]["model_ratio"] - first[0]["measured_ratio"]))
+            errs.append(abs(first[0]["model_ratio_sampled"] - first[0]["measured_ratio"]))
     return float(np.mean(errs)) if errs else None
 
 
@@ -515,9 +525,11 @@ def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, r
     speed, ratio = [], []
     for b in rep["bodies"].values():
         for im in b["impacts"]:
-            if im.get("measured_ratio") and im.get("model_ratio"):
+            # impacts where the data still follow the model's path (within REBOUND_PATH_ERROR), the
+            # model's rebound taken by the same parabolas as the data's
+            if im.get("measured_ratio") and im["model_ratio_sampled"] > 0 and im["path_error"] <= REBOUND_PATH_ERROR:
                 speed.append(float(np.linalg.norm(im["model_v_in"])))
-                ratio.append(im["measured_ratio"] / im["model_ratio"])
+                ratio.append(im["measured_ratio"] / im["model_ratio_sampled"])
     if len(speed) >= 4 and np.ptp(np.log(speed)) > 0.3:
         x, y = np.log(speed), np.log(ratio)
         slope, icpt = np.polyfit(x, y, 1)
@@ -730,8 +742,9 @@ def _pack(cand: dict) -> dict:
 # ------------------------------------------------------------------ the rival
 def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, start: Evaluation,
                          parameters: list[BaseParameter], gravity: bool, max_evaluations: int) -> dict:
-    """The base model with its own parameters free (one coordinate sweep from the scenario's values,
-    each scanned at five points across its range, then Brent): the structural floor. gravity: also
+    """The base model with its own parameters free (each parameter fitted alone, scanned at five
+    points across its range, then Brent; then a coordinate sweep in the order of their gains alone):
+    the structural floor. gravity: also
     the vertical body force (body_force must be in the World)."""
     knobs = [p.knob() for p in parameters]
     if gravity:
@@ -740,12 +753,21 @@ def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, star
         knobs.append(Knob("gravity", GRAVITY[0], GRAVITY[1], GRAVITY[2], 0.0, (-g, g),
                           (max(spec.minimum, -g), min(spec.maximum, g)), (-g, g, "gravity (known to 0.1 %)"),
                           "m/s^2"))
+    def make(kn, values):
+        return lambda v: _settings(base_settings, trials.baseline, {**values, kn: v})
+
+    # each knob alone from the scenario's values first; then a coordinate sweep in the order of what
+    # each gained alone (greedy from the wrong end, a knob moved first, as a slightly better
+    # restitution, can keep the one that matters, as the friction, from its own best)
+    solo = {kn: fit_scalar(objective, kn, make(kn, {}), null_eval=start, scan=4, max_evaluations=max_evaluations)
+            for kn in knobs}
+    order = sorted(knobs, key=lambda kn: solo[kn].best.sse.sum())
     values: dict[Knob, float] = {}
     current = start
     fits = {}
-    for kn in knobs:
-        f = fit_scalar(objective, kn, lambda v, kn=kn: _settings(base_settings, trials.baseline, {**values, kn: v}),
-                       null_eval=current, scan=4, max_evaluations=max_evaluations)
+    for kn in order:
+        f = solo[kn] if not values else fit_scalar(objective, kn, make(kn, dict(values)), null_eval=current,
+                                                   scan=4, max_evaluations=max_evaluations)
         if f.best.sse.sum() < current.sse.sum():
             values[kn] = f.value
             current = f.best
@@ -765,7 +787,7 @@ def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, star
     objective(*_settings(base_settings, trials.baseline, {}))  # back to the scenario's parameters
     return {"fitted": fitted, "nominal": nominal, "uncertainty": unc, "physical_range": ranges,
             "rmse_after": current.rmse, "score": score, "best": current,
-            "evaluations": sum(len(f.evaluations) for f in fits.values())}
+            "evaluations": sum(len(f.evaluations) for f in {id(f): f for f in [*solo.values(), *fits.values()]}.values())}
 
 
 # ------------------------------------------------------------------ diagnose
@@ -808,8 +830,11 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
     want_gravity = rival and GRAVITY[0] in [e.name for e in trials.world.effects]
     rival = None
     if parameters or want_gravity:
+        # twice the local search of an effect: a base parameter moves every impact, and its minimum
+        # is narrow (on the YADE control the best restitution, 0.393 for 0.4, lies in a dip 0.005
+        # wide that four Brent steps did not reach)
         r = fit_parameter_misfit(objective, trials, base_settings, start, list(parameters), want_gravity,
-                                 max_evaluations=max(3, max_evaluations - 2))
+                                 max_evaluations=2 * max_evaluations)
         cut = 1 - r["rmse_after"] / rmse0 if rmse0 > 0 else 0.0
         rival = {"effect": "parameter misfit", "fitted": r["fitted"], "nominal": r["nominal"],
                  "uncertainty": r["uncertainty"], "physical_range": r["physical_range"],
@@ -847,6 +872,9 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
             row = _row(objective, cand, current, current.rmse, rival_rmse if not selected else None, meas, index,
                        gravity, acts, has_drapery)
             row["signature_agrees"] = any(s.get("points_to") == name for s in sig_now)
+            # what it explains beyond what wrong parameters explain (the structural floor)
+            ref = min(row["rmse_before"], rival_rmse) if (rival_rmse is not None and not selected) else row["rmse_before"]
+            row["cut_beyond_floor"] = 1 - row["rmse_after"] / ref if ref > 0 else 0.0
             if selected and row["rmse_cut"] < EXPLAINS_CUT and row["rmse_cut"] >= EXPLAINS_CUT_NEXT:
                 row["explains"] = bool(row["score"] < -BIC_MIN and row["significant"] and row["tracks_agree"]
                                        and row["residual_agrees"] and row["signature_agrees"])
@@ -975,8 +1003,9 @@ def _fmt_pm(v, s):
 
 def table(diag: dict) -> str:
     """The text report: per candidate the fitted value ± uncertainty, in or beyond its physical
-    range, RMSE before/after, where it acts and whether the residual agrees; the parameter-misfit
-    line; the signatures; the verdict."""
+    range, RMSE before/after, the cut (and the cut beyond the structural floor, what wrong
+    parameters reach), where it acts and whether the residual agrees; the parameter-misfit line;
+    the signatures; the verdict."""
     lines = [f"base model: position RMSE {diag['rmse_base']:.4f} m over {diag['samples']} samples of "
              f"{len(diag['tracks'])} tracks (noise floor {diag['noise_floor']:.4f} m, time offset "
              f"{diag['time_offset']:+.3f} s, {diag['time_offset_source']})"]
@@ -984,11 +1013,12 @@ def table(diag: dict) -> str:
         lines += ["", ("candidates" if not rnd["with"] else f"with {' + '.join(rnd['with'])} on")
                   + f" (RMSE before {rnd['rmse_before']:.4f} m):",
                   f"{'rank':>4}  {'effect':21s} {'fitted ± uncertainty':30s} {'RMSE after':>10} {'cut':>5} "
-                  f"{'score':>8}  {'acts in':16s} {'residual':8s} explains"]
+                  f"{'beyond floor':>12} {'score':>8}  {'acts in':16s} {'residual':8s} explains"]
         for r in rnd["ranking"]:
             fitted = ", ".join(f"{p}={_fmt_pm(v, r['uncertainty'].get(p))}" for p, v in _labels(r)) or "-"
             lines.append(f"{r['rank']:>4}  {r['effect']:21s} {fitted:30s} {r['rmse_after']:10.4f} "
-                         f"{r['rmse_cut']:5.0%} {r['score']:8.1f}  {'+'.join(_short(p) for p in r['acts_in']):16s} "
+                         f"{r['rmse_cut']:5.0%} {r['cut_beyond_floor']:12.0%} {r['score']:8.1f}  "
+                         f"{'+'.join(_short(p) for p in r['acts_in']):16s} "
                          f"{'agrees' if r['residual_agrees'] else 'no':8s} {'yes' if r['explains'] else 'no'}")
             extra = [n["text"] for n in r["physical_range"].values() if n.get("text")] + r["notes"]
             if r["components_dropped"] and r["components_kept"]:
@@ -1002,8 +1032,7 @@ def table(diag: dict) -> str:
             lines.append(f"{'rival':>4}  {'parameter misfit':21s} {vals}")
             lines.append(f"{'':6s}RMSE {p['rmse_before']:.4f} -> {p['rmse_after']:.4f} m ({p['rmse_cut']:.0%}), "
                          f"score {p['score']:.1f}: the structural floor (base model, own parameters free)"
-                         + ("; " + "; ".join(n["text"] for n in p["physical_range"].values() if n.get("text"))
-                            if p["physical_range"] else ""))
+                         + "".join(f"; {n['text']}" for n in p["physical_range"].values() if n.get("text")))
     lines.append("")
     lines.append("signatures in the data:")
     for s in diag["signatures"]:
