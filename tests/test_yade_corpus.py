@@ -1,13 +1,15 @@
 """Diagnose on tracks made by another code: YADE 2023.02 (tests/data/yade_corpus/make_corpus.py),
 three releases of a sphere down a benched highwall, 8 s at 50 Hz, 1 cm noise, an unknown clock
-offset, and one hidden effect (or two, or none) that the tdem scenario lacks. tdem's own model
-differs from YADE's by its structure (0.33 m of position RMSE over 8 s on the control, mostly from
-the rebounds of fast impacts; README), so the base model is off even on the control. Required:
-the hidden effect ranks first with its parameter within 15 % of the truth and the RMSE cut by 80 %
-or more; drag and rolling resistance together are both found; on the control no effect explains
-more than 30 %; no fit is worse than the base model. One World for the module; each case is
-diagnosed once and its result shared by the tests that read it; the parameter-misfit rival (25
-runs) is fitted where a test reads it (the control, drag, velocity-dependent restitution)."""
+offset, and one hidden effect (or two, or none) that the tdem scenario lacks. The scenario matches
+YADE's law and time step; tdem still differs from YADE on the control by 0.07 m of position RMSE
+over 8 s, the rebounds of YADE's dashpot at its step (it rebounds at 0.394-0.404 for 0.4, by
+where in a step an impact begins; README), which a restitution of 0.393 takes up. Required: the
+hidden effect ranks first with its parameter within 15 % of the truth and the RMSE cut by 80 % or
+more; drag and rolling resistance together are both found, each within 15 %; on the control no
+effect explains more than 30 % beyond what wrong parameters explain (the structural floor) and none
+is claimed; no fit is worse than the base model. One World for the module; each case is diagnosed
+once and its result shared by the tests that read it; the parameter-misfit rival is fitted where a
+test reads it (the control, drag, velocity-dependent restitution)."""
 
 import json
 from pathlib import Path
@@ -51,18 +53,11 @@ def _value(row, label):
     return row["fitted"][label]
 
 
-VELOCITY_RESTITUTION_MISSED = pytest.mark.xfail(strict=True, reason=(
-    "tdem fits exponent 0.35 where YADE's data were made with 0.25, and the parameter-misfit rival "
-    "(constant restitution 0.17, kn 4e8) fits them closer (0.10 m against 0.17 m): even on the control "
-    "tdem rebounds 13 % higher than YADE at the fastest impact (19 m/s), a speed dependence of its own"))
-
-
 @pytest.mark.parametrize("case,effect,label,truth_key", [
     ("air_drag", "air_drag", "cd", "cd"),
     ("rolling_resistance", "rolling_resistance", "coefficient", "mu_r"),
     ("side_force", "body_force", "acceleration[1]", "a_side"),
-    pytest.param("velocity_restitution", "velocity_restitution", "exponent", "exponent",
-                 marks=VELOCITY_RESTITUTION_MISSED),
+    ("velocity_restitution", "velocity_restitution", "exponent", "exponent"),
 ])
 def test_the_hidden_effect_ranks_first(setup, case, effect, label, truth_key):
     d = _diagnosis(setup, case)
@@ -77,12 +72,12 @@ def test_the_hidden_effect_ranks_first(setup, case, effect, label, truth_key):
     assert abs(d["time_offset"] - META["cases"][case]["time_offset"]) < 0.005
 
 
-def test_velocity_restitution_ranks_first_among_the_effects(setup):
-    """What holds of the velocity-dependent case: it ranks first among the effects, cutting the
-    RMSE by 80 %, with the other effects far behind (its value and the rival: see the xfail)."""
+def test_velocity_restitution_beats_its_rival(setup):
+    """A constant restitution (the parameter-misfit rival) must not fit a speed-dependent one as
+    well; the other effects stay far behind."""
     d = _diagnosis(setup, "velocity_restitution")
     first = d["ranking"][0]
-    assert first["effect"] == "velocity_restitution" and first["rmse_cut"] >= 0.8
+    assert first["rmse_after"] < d["structural_floor"]
     assert all(r["rmse_cut"] < 0.5 for r in d["ranking"][1:])
 
 
@@ -91,13 +86,19 @@ def test_drag_and_rolling_resistance_together(setup):
     print(table(d))
     assert {s["effect"] for s in d["selected"]} == {"air_drag", "rolling_resistance"}
     assert d["rmse_final"] <= 0.2 * d["rmse_base"]
+    hidden = META["cases"]["drag_rolling"]["hidden"]
+    got = {s["effect"]: s["fitted"] for s in d["selected"]}
+    assert abs(got["air_drag"]["cd"] - hidden["cd"]) <= 0.15 * hidden["cd"], got
+    assert abs(got["rolling_resistance"]["coefficient"] - hidden["mu_r"]) <= 0.15 * hidden["mu_r"], got
 
 
 def test_the_control_claims_nothing(setup):
     d = _diagnosis(setup, "control")
     print(table(d))
     assert not d["selected"], d["verdict"]
-    assert all(r["rmse_cut"] < 0.3 and not r["explains"] for r in d["ranking"]), d["ranking"]
+    # beyond the floor: an effect that cuts more than 30 % of the base RMSE does no better than
+    # wrong parameters (here the restitution that YADE's dashpot gives at its step)
+    assert all(r["cut_beyond_floor"] < 0.3 and not r["explains"] for r in d["ranking"]), d["ranking"]
     assert "no candidate effect explains" in d["verdict"]
     assert d["parameter_misfit"]["rmse_after"] == d["structural_floor"] <= d["rmse_base"]
 
@@ -123,12 +124,13 @@ def test_report_names_range_phase_and_rival(setup, tmp_path):
     write_json_atomic(tmp_path / "diagnosis.json", d)
     back = json.loads((tmp_path / "diagnosis.json").read_text())
     for r in back["ranking"]:
-        assert {"fitted", "uncertainty", "physical_range", "rmse_before", "rmse_after", "acts_in",
-                "residual_agrees", "per_track", "tracks_agree"} <= set(r)
+        assert {"fitted", "uncertainty", "physical_range", "rmse_before", "rmse_after", "rmse_cut",
+                "cut_beyond_floor", "acts_in", "residual_agrees", "per_track", "tracks_agree"} <= set(r)
     drag = next(r for r in back["ranking"] if r["effect"] == "air_drag")
     assert drag["physical_range"]["cd"]["inside"] is False and drag["acts_in"] == ["free_flight"]
     assert drag["uncertainty"]["cd"] > 0
     text = table(d)
     assert "beyond the range of air drag on a rock (0.5–1.2): a drag-like resistance stronger than air" in text
     assert "parameter misfit" in text and "structural floor" in text and "±" in text
+    assert "beyond floor" in text
     assert "flight" in text and "agrees" in text
