@@ -1,13 +1,17 @@
 """Wall time of `tdem diagnose` on three 8 s tracks with four candidate effects: the YADE-made
 case with drag and rolling resistance together (tests/data/yade_corpus/drag_rolling.csv), as the
-command runs it (parameter-misfit rival, forward selection), in one process.
+command runs it (parameter-misfit rival, forward selection), in one process; and of
+`tdem calibrate` of one parameter (air_drag.cd on the drag case), the command run whole.
 
-    python benchmarks/bench_diagnose.py [--case drag_rolling|all] [--max-evaluations 6]
+    python benchmarks/bench_diagnose.py [--case drag_rolling|all] [--max-evaluations 6] [--no-calibrate]
 
 Prints the time to prepare (load, compile the World), the diagnosis itself, the model runs it
 made, the time per run and the verdict; `--case all` diagnoses every case of the corpus on the
-same World and prints, per case, the truth beside what was selected. Target (issue 14): under
-2 minutes on 2 cores for one case. The checkout this file belongs to is the one measured.
+same World and prints, per case, the truth beside what was selected. Then runs
+`tdem calibrate ... --params effects.air_drag.cd --no-recording` twice in a fresh process (the
+first may compile the kernels, the second finds them in Taichi's cache) and prints both wall
+times. Targets (issue 14): under 2 minutes on 2 cores for one diagnosis, under 20 s for one
+calibration. The checkout this file belongs to is the one measured.
 """
 
 from __future__ import annotations
@@ -26,7 +30,39 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="drag_rolling", help="a case of the YADE corpus")
     ap.add_argument("--max-evaluations", type=int, default=6)
+    ap.add_argument("--no-calibrate", action="store_true", help="only the diagnosis")
+    ap.add_argument("--no-diagnose", action="store_true", help="only the calibration")
     a = ap.parse_args()
+    if not a.no_diagnose:
+        bench_diagnose(a)
+    if not a.no_calibrate:
+        bench_calibrate()
+
+
+def bench_calibrate() -> None:
+    import json
+    import os
+    import subprocess
+    import tempfile
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    print("\ntdem calibrate of one parameter (effects.air_drag.cd) on three 8 s tracks (air_drag.csv):")
+    for attempt in ("first run", "second run"):
+        with tempfile.TemporaryDirectory() as out:
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "tdem", "calibrate", str(CORPUS / "highwall.yaml"),
+                                   str(CORPUS / "air_drag.csv"), "--params", "effects.air_drag.cd",
+                                   "--out", out, "--no-recording"], capture_output=True, text=True, env=env)
+            wall = time.perf_counter() - t0
+            if proc.returncode != 0:
+                sys.exit(f"tdem calibrate failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+            rep = json.loads((Path(out) / "calibration.json").read_text())
+        print(f"  {attempt}: {wall:.1f} s wall (whole command: start, compile or cache, "
+              f"{len(rep['iterations'])} runs), cd = {rep['fitted']['effects.air_drag.cd']:.3f}, RMSE "
+              f"{rep['rmse_before']:.3f} -> {rep['rmse_after']:.3f} m")
+
+
+def bench_diagnose(a) -> None:
     import json
 
     t0 = time.perf_counter()
