@@ -430,8 +430,16 @@ def cmd_calibrate(args) -> int:
 
     with bar:
         if len(keys) == 1:
-            minimize_scalar(lambda v: cost([v]), bounds=(lo[0], hi[0]), method="bounded",
-                            options={"xatol": 1e-3 * (hi[0] - lo[0]), "maxiter": args.max_evaluations})
+            # a scan of five points over the bounds first, then Brent in the bracket of the best:
+            # Brent alone over the whole range stopped at a local minimum (cd 36.7 where the data
+            # of the YADE corpus need 9.9, benchmarks/bench_diagnose.py)
+            grid = np.linspace(lo[0], hi[0], 5)
+            scanned = [cost([v]) for v in grid]
+            k = int(np.argmin(scanned))
+            a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+            minimize_scalar(lambda v: cost([v]), bounds=(a, b), method="bounded",
+                            options={"xatol": 1e-3 * (hi[0] - lo[0]),
+                                     "maxiter": max(args.max_evaluations - grid.size, 3)})
         else:
             minimize(cost, x_start, method="Powell", bounds=list(zip(lo, hi)),
                      options={"maxfev": args.max_evaluations, "xtol": 1e-3, "ftol": 1e-5})
