@@ -52,7 +52,7 @@ def hertz_mindlin_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3
         friction_work += 0.5 * ft.dot(ft) * (1.0 / stiffness_old - 1.0 / tangential_stiffness)
     force, ft, elastic, slider_work, work = tangential_and_books(
         normal, normal_force, dashpot * approach_speed, 0.4 * spring_force * overlap, ft,
-        relative_velocity, approach_speed, tangential_stiffness, friction_coefficient, effective_mass, dt)
+        relative_velocity, approach_speed, tangential_stiffness, friction_coefficient, effective_mass, dt, 0.0)
     return force, ft, elastic, friction_work + slider_work, work
 
 
