@@ -116,14 +116,19 @@ def dashpot_work(dashpot_force, approach_speed, normal_force, effective_mass, dt
 
 @ti.func
 def tangential_and_books(normal, normal_force, dashpot_force, spring_energy, ft, relative_velocity,
-                         approach_speed, tangential_stiffness, friction_coefficient, effective_mass, dt):
+                         approach_speed, tangential_stiffness, friction_coefficient, effective_mass, dt,
+                         pull_friction):
     """What every law does once it has its normal force [N]: the carried tangential force `ft` [N]
-    loaded by this step's sliding behind the Coulomb cap mu max(F_n, 0), the stored energy (the
-    normal spring's `spring_energy` [J] plus |F_t|^2 / 2 k_t) and the dashpot's work. Returns
+    loaded by this step's sliding behind the Coulomb cap mu max(F_n, 0) (pull_friction 1: mu |F_n|,
+    friction also while the dashpot pulls, as YADE's FrictViscoPM), the stored energy (the normal
+    spring's `spring_energy` [J] plus |F_t|^2 / 2 k_t) and the dashpot's work. Returns
     (force [N], F_t [N], elastic energy [J], slider work [J], dashpot work [J])."""
     sliding_velocity = relative_velocity - normal * approach_speed
+    pressing = ti.max(normal_force, 0.0)
+    if pull_friction > 0.0:
+        pressing = ti.abs(normal_force)
     ft, friction_work = coulomb_slider(ft, sliding_velocity, tangential_stiffness,
-                                       friction_coefficient * ti.max(normal_force, 0.0), dt)
+                                       friction_coefficient * pressing, dt)
     elastic = spring_energy
     if tangential_stiffness > 0.0:
         elastic += 0.5 * ft.dot(ft) / tangential_stiffness
