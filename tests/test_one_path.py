@@ -152,7 +152,7 @@ def test_calibrated_scenario_runs_with_its_effect(tmp_path, capsys):
     fast = ["--set", "output.every=0.02"]
     cal_dir, cmp_dir, run_dir = tmp_path / "cal", tmp_path / "cmp", tmp_path / "run"
     assert main(["calibrate", str(scen), str(meas), "--params", "effects.rolling_resistance.coefficient",
-                 "--out", str(cal_dir), "--max-evaluations", "8", "--no-recording", *fast]) == 0
+                 "--out", str(cal_dir), "--max-evaluations", "12", "--no-recording", *fast]) == 0
     cal = json.loads((cal_dir / "calibration.json").read_text())
     assert cal["rmse_cut"] > 0.8
     calibrated = cal_dir / "calibrated.yaml"
