@@ -143,7 +143,10 @@ def test_statistics_match_numpy_on_the_results_table(batched):
 
 def test_killed_sweep_restarts_with_exactly_one_result_per_run(batched, tmp_path):
     out = tmp_path / "killed"
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # a Taichi cache of its own: killed while it holds the cache's lock file (loading or writing
+    # it), the process would leave that file behind, and every later Taichi process using the
+    # cache would skip it
+    env = dict(os.environ, PYTHONUNBUFFERED="1", TI_OFFLINE_CACHE_FILE_PATH=str(tmp_path / "ticache"))
     proc = subprocess.Popen([sys.executable, "-m", "tdem.app.cli", "sweep", str(SWEEP), "--out", str(out),
                              "--workers", "0", "--batch", "1"], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
