@@ -46,21 +46,6 @@ class FieldGroup:
         # the fields in runs of at most 32 (Taichi warns when one static loop unrolls more)
         self.runs = tuple(tuple(range(a, min(a + 32, len(self.fields)))) for a in range(0, len(self.fields), 32))
 
-    # Each kernel is one serial task: dozens of small parallel loops would each be an offloaded
-    # task of its own, which compiles slower and runs no faster for the sizes of a World.
-    @ti.kernel
-    def _fill(self):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            for run in ti.static(self.runs):
-                for k in ti.static(run):
-                    f = ti.static(self.fields[k])
-                    if ti.static(len(self.shapes[k]) == 0):
-                        f[None] = ti.zero(f[None]) + ti.static(self.fill_values[k])
-                    else:
-                        for I in ti.grouped(ti.ndrange(*self.shapes[k])):
-                            f[I] = ti.zero(f[I]) + ti.static(self.fill_values[k])
-
     @ti.func
     def _flat(self, I, k: ti.template()):
         flat = 0
@@ -69,42 +54,51 @@ class FieldGroup:
         return flat
 
     @ti.func
-    def _move(self, f: ti.template(), I: ti.template(), buf: ti.template(), o, k: ti.template(),
-              into_field: ti.template()):
-        """Entry I of field k (I None for a 0-d field) to or from buf[o:o + comps]."""
-        if ti.static(hasattr(f, "n")):
+    def _entry(self, f: ti.template(), I: ti.template(), buf: ti.template(), o, k: ti.template(),
+               op: ti.template()):
+        """Entry I of field k (I None for a 0-d field): op "fill" sets its fill value, "load"
+        takes it from buf[o:o + comps], "read" puts it there."""
+        if ti.static(op == "fill"):
+            f[I] = ti.zero(f[I]) + ti.static(self.fill_values[k])
+        elif ti.static(hasattr(f, "n")):
             for c in ti.static(range(self.comps[k])):
-                if ti.static(into_field):
+                if ti.static(op == "load"):
                     f[I][c] = ti.cast(buf[o + c], f.dtype)
                 else:
                     buf[o + c] = ti.cast(f[I][c], ti.f64)
         else:
-            if ti.static(into_field):
+            if ti.static(op == "load"):
                 f[I] = ti.cast(buf[o], f.dtype)
             else:
                 buf[o] = ti.cast(f[I], ti.f64)
 
+    # Each kernel is one serial task: dozens of small parallel loops would each be an offloaded
+    # task of its own, which compiles slower and runs no faster for the sizes of a World.
     @ti.func
-    def _transfer(self, buf: ti.template(), into_field: ti.template()):
+    def _each_entry(self, buf: ti.template(), op: ti.template()):
         ti.loop_config(serialize=True)
         for _ in range(1):
             for run in ti.static(self.runs):
                 for k in ti.static(run):
                     f = ti.static(self.fields[k])
                     if ti.static(len(self.shapes[k]) == 0):
-                        self._move(f, None, buf, ti.static(self.offsets[k]), k, into_field)
+                        self._entry(f, None, buf, ti.static(self.offsets[k]), k, op)
                     else:
                         for I in ti.grouped(ti.ndrange(*self.shapes[k])):
                             o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
-                            self._move(f, I, buf, o, k, into_field)
+                            self._entry(f, I, buf, o, k, op)
+
+    @ti.kernel
+    def _fill(self):
+        self._each_entry(None, "fill")
 
     @ti.kernel
     def _load(self, buf: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-        self._transfer(buf, True)
+        self._each_entry(buf, "load")
 
     @ti.kernel
     def _read(self, buf: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-        self._transfer(buf, False)
+        self._each_entry(buf, "read")
 
     def fill(self) -> None:
         """Every field to its fill value, in one launch."""
