@@ -261,6 +261,14 @@ def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | N
             evals[v] = objective(*make(v))
         return float(evals[v].sse.sum())
 
+    def bracket():
+        """The best value so far, its u, the sorted u's tried, its index and its neighbours."""
+        us = sorted(to_u(v) for v in evals)
+        best_v = min(evals, key=lambda v: evals[v].sse.sum())
+        best = to_u(best_v)
+        i = us.index(min(us, key=lambda u: abs(u - best)))
+        return best_v, best, us, i, us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
+
     f(to_u(knob.null))
     lo, hi = to_u(knob.search[0]), to_u(knob.search[1])
     if center is not None:
@@ -283,11 +291,7 @@ def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | N
             break
         extended = extended or not (lo <= nxt <= hi)
         f(nxt)
-    us = sorted(to_u(v) for v in evals)
-    best_v = min(evals, key=lambda v: evals[v].sse.sum())
-    best = to_u(best_v)
-    i = us.index(min(us, key=lambda u: abs(u - best)))
-    a, b = us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
+    best_v, best, us, i, a, b = bracket()
     if best_v == knob.null and 0 < i < len(us) - 1:
         # the null won the scan: one run at the vertex of the parabola through it and its
         # neighbours decides whether the data ask for the knob at all (the local search follows
@@ -304,11 +308,7 @@ def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | N
             for nb in (a, b):
                 if any(f(best + (nb - best) / k) < f(best) for k in (4.0, 16.0)):
                     break
-        best_v = min(evals, key=lambda v: evals[v].sse.sum())
-        best = to_u(best_v)
-        us = sorted(to_u(v) for v in evals)
-        i = us.index(min(us, key=lambda u: abs(u - best)))
-        a, b = us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
+        best_v, best, us, i, a, b = bracket()
     elif best_v == knob.null and len(us) > 1:
         # the null won at an end of the range: look closer to it (a quarter, a sixteenth of the way
         # to its neighbour) before deciding the data do not ask for the knob
@@ -316,11 +316,7 @@ def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | N
         for k in (4.0, 16.0):
             if f(best + (nb - best) / k) < f(best):
                 break
-        best_v = min(evals, key=lambda v: evals[v].sse.sum())
-        best = to_u(best_v)
-        us = sorted(to_u(v) for v in evals)
-        i = us.index(min(us, key=lambda u: abs(u - best)))
-        a, b = us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
+        best_v, best, us, i, a, b = bracket()
     if b > a and max_evaluations > 0 and best_v != knob.null:
         minimize_scalar(f, bounds=(a, b), method="bounded",
                         options={"xatol": 1e-2 * (b - a), "maxiter": max_evaluations})
