@@ -1,12 +1,23 @@
 """Broad phase: a hashed uniform grid with counting sort and Verlet lists with a skin.
 
 Spheres are re-binned only when one has moved more than half the skin since the last build; facets are
-binned once (tdem.topology.bin_facets). Every sphere keeps its own list of neighbour spheres (both
-directions, so forces are gathered without atomics) and of nearby facets. The scatter and the prefix
-sum run serially so that lists, and therefore force sums, come out in the same order every run.
-Pairs inside one clump and group pairs without a contact law are never listed.
+binned once (tdem.topology.bin_facets). Sphere pairs are listed once each, in one pool of pair records
+in compressed rows: the pairs owned by sphere i (the lower-numbered sphere of the pair) are
+``pair_start[i] <= p < pair_start[i + 1]``, sorted by partner, each with its partner and tangential
+spring; and every sphere has the list of the pairs in which it is the partner (``partner_pair``, in
+owner order), from which it gathers the forces its owners computed, without atomics. Each sphere
+keeps its own list of nearby facets.
+
+Every pass of the rebuild runs in parallel (one loop per sphere, cell or block; only the block
+offsets of a prefix sum, some sqrt(n) of them, are summed by one thread). Where threads fill a list
+in an order that depends on the scheduling (the spheres of a cell, the partner lists), the list is
+sorted afterwards, so lists, and therefore force sums, come out in the same order every run, serial
+or parallel. A pair's spring is carried over a rebuild by merging the sphere's old and new rows (both
+sorted by partner), without a search. Pairs inside one clump and group pairs without a contact law are
+never listed.
 """
 
+import math
 
 import numpy as np
 import taichi as ti
@@ -19,8 +30,27 @@ from tdem.topology import HASH_PRIMES, bin_facets, next_pow2
 ivec3 = ti.types.vector(3, ti.i32)
 
 
+@ti.func
+def sort_range(values: ti.template(), start, end):
+    """Insertion sort of the i32 entries values[start:end] in increasing order (the lists sorted
+    here hold a few entries, and come out nearly sorted)."""
+    for a in range(start + 1, end):
+        v = values[a]
+        b = a
+        while b > start and values[b - 1] > v:
+            values[b] = values[b - 1]
+            b -= 1
+        values[b] = v
+
+
 @ti.data_oriented
 class Broadphase:
+    """The grid and the lists of one World.
+
+    neighbour_capacity: neighbours per sphere, on average over the spheres, that the pair pool
+    holds (pair_capacity = S * neighbour_capacity / 2 pairs; one sphere may have many more than the
+    mean); facet_capacity: facets listed per sphere."""
+
     def __init__(self, model: Model, sphere_pos, sphere_body, sphere_radius, body_group,
                  facet_vertex, vertex, facet_group, law_active, cell_size: float, skin: float,
                  neighbour_capacity: int, facet_capacity: int, serial: bool = False, no_pairs=None):
@@ -35,28 +65,35 @@ class Broadphase:
         self.skin = float(skin)
         self.neighbour_capacity = int(neighbour_capacity)
         self.facet_capacity = int(facet_capacity)
+        self.pair_capacity = max(1, min(S * (S - 1) // 2, S * self.neighbour_capacity // 2))
         self.sphere_pos, self.sphere_body, self.sphere_radius = sphere_pos, sphere_body, sphere_radius
         self.body_group, self.facet_vertex, self.vertex = body_group, facet_vertex, vertex
         self.facet_group, self.law_active = facet_group, law_active
 
         self.table_size = next_pow2(max(2 * S, 16))
-        T = self.table_size
+        T, P = self.table_size, self.pair_capacity
+        # prefix sums run over blocks of scan_block entries (about sqrt of the longest list)
+        self.scan_block = max(64, int(math.ceil(math.sqrt(T + 1))))
+        self.scan_offset = ti.field(ti.i32, shape=(T + 1) // self.scan_block + 2)
         self.cell_count = ti.field(ti.i32, shape=T)
-        self.cell_start = ti.field(ti.i32, shape=T)
+        self.cell_start = ti.field(ti.i32, shape=T + 1)  # spheres of cell h: sorted_sphere[start[h]:start[h+1]]
         self.cell_fill = ti.field(ti.i32, shape=T)
         self.sorted_sphere = ti.field(ti.i32, shape=S)
         self.sphere_cell = ti.Vector.field(3, ti.i32, shape=S)
         self.sphere_hash = ti.field(ti.i32, shape=S)
         self.reference_pos = ti.Vector.field(3, ti.f64, shape=S)  # positions at the last build [m]
-        self.neighbour = ti.field(ti.i32, shape=(S, self.neighbour_capacity))
-        self.neighbour_count = ti.field(ti.i32, shape=S)
-        # tangential spring of the pair (i, neighbour[i, k]), kept by the lower-numbered sphere and
-        # carried over when the lists are rebuilt; and where i sits in its neighbour's list
-        self.neighbour_shear = ti.Vector.field(3, ti.f64, shape=(S, self.neighbour_capacity))
-        self.neighbour_mirror = ti.field(ti.i32, shape=(S, self.neighbour_capacity))
-        self.previous_neighbour = ti.field(ti.i32, shape=(S, self.neighbour_capacity))
-        self.previous_shear = ti.Vector.field(3, ti.f64, shape=(S, self.neighbour_capacity))
-        self.previous_count = ti.field(ti.i32, shape=S)
+        # pair p = (i, pair_partner[p]) with i < partner, owned by i: p in [pair_start[i], pair_start[i+1])
+        self.pair_start = ti.field(ti.i32, shape=S + 1)
+        self.pair_partner = ti.field(ti.i32, shape=P)
+        self.pair_shear = ti.Vector.field(3, ti.f64, shape=P)  # tangential spring, force on the owner [N]
+        # the pairs in which sphere j is the partner: partner_pair[partner_start[j]:partner_start[j+1]]
+        self.partner_start = ti.field(ti.i32, shape=S + 1)
+        self.partner_pair = ti.field(ti.i32, shape=P)
+        self.pair_tally = ti.field(ti.i32, shape=S)  # scratch: per-sphere counts and fill levels
+        # the lists of the last build, while the next one takes their springs over (scratch)
+        self.previous_start = ti.field(ti.i32, shape=S + 1)
+        self.previous_partner = ti.field(ti.i32, shape=P)
+        self.previous_shear = ti.Vector.field(3, ti.f64, shape=P)
         self.facet_neighbour = ti.field(ti.i32, shape=(S, self.facet_capacity))
         self.facet_neighbour_count = ti.field(ti.i32, shape=S)
         self.max_displacement = ti.field(ti.f64, shape=())
@@ -88,35 +125,78 @@ class Broadphase:
         return h & (table_size - 1)
 
     @ti.func
-    def _build_lists(self, i):
+    def exclusive_scan(self, count: ti.template(), start: ti.template(), n):
+        """start[k] = count[0] + ... + count[k-1] for k in [0, n] (start[n] is the total), in three
+        passes over blocks of scan_block entries: the blocks' sums (in parallel), their offsets (one
+        thread, n / scan_block of them), each block's entries (in parallel). Integer sums: the
+        same in any order."""
+        B = ti.static(self.scan_block)
+        blocks = (n + B - 1) // B
+        ti.loop_config(serialize=self.serial)
+        for b in range(blocks):
+            total = 0
+            for k in range(b * B, ti.min(b * B + B, n)):
+                total += count[k]
+            self.scan_offset[b] = total
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            running = 0
+            for b in range(blocks):
+                block_sum = self.scan_offset[b]
+                self.scan_offset[b] = running
+                running += block_sum
+            start[n] = running
+        ti.loop_config(serialize=self.serial)
+        for b in range(blocks):
+            running = self.scan_offset[b]
+            for k in range(b * B, ti.min(b * B + B, n)):
+                start[k] = running
+                running += count[k]
+
+    @ti.func
+    def _list_partners(self, i, base, end, write: ti.template()) -> ti.i32:
+        """Sphere i's partners: the higher-numbered spheres within reach (radii + skin) in the 27
+        cells around it, with a law for their groups. Counts them (write 0) or writes them to
+        pair_partner[base:end] (write 1; end caps the count, the pool may be full)."""
         xi = self.sphere_pos[i]
         ri = self.sphere_radius[i]
         bi = self.sphere_body[i]
         gi = self.body_group[bi]
         ci = self.sphere_cell[i]
         count = 0
-        for off in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
-            c = ci + off
-            h = self._hash(c, self.table_size)
-            start = self.cell_start[h]
-            for k in range(start, start + self.cell_count[h]):
-                j = self.sorted_sphere[k]
-                cj = self.sphere_cell[j]
-                if j != i and cj[0] == c[0] and cj[1] == c[1] and cj[2] == c[2]:
-                    bj = self.sphere_body[j]
-                    paired = 1
-                    if ti.static(self.has_no_pairs):
-                        if self.no_pairs[i] >= 0 or self.no_pairs[j] >= 0:
-                            paired = 0
-                    if paired == 1 and bj != bi and self.law_active[gi, self.body_group[bj]] == 1:
-                        reach = ri + self.sphere_radius[j] + self.skin
-                        if (self.sphere_pos[j] - xi).norm_sqr() < reach * reach:
-                            if count < self.neighbour_capacity:
-                                self.neighbour[i, count] = j
+        paired_i = 1
+        if ti.static(self.has_no_pairs):
+            if self.no_pairs[i] >= 0:
+                paired_i = 0
+        if paired_i == 1:
+            for off in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
+                c = ci + off
+                h = self._hash(c, self.table_size)
+                for k in range(self.cell_start[h], self.cell_start[h] + self.cell_count[h]):
+                    j = self.sorted_sphere[k]
+                    cj = self.sphere_cell[j]
+                    if j > i and cj[0] == c[0] and cj[1] == c[1] and cj[2] == c[2]:
+                        bj = self.sphere_body[j]
+                        paired = 1
+                        if ti.static(self.has_no_pairs):
+                            if self.no_pairs[j] >= 0:
+                                paired = 0
+                        if paired == 1 and bj != bi and self.law_active[gi, self.body_group[bj]] == 1:
+                            reach = ri + self.sphere_radius[j] + self.skin
+                            if (self.sphere_pos[j] - xi).norm_sqr() < reach * reach:
+                                if ti.static(write):
+                                    if base + count < end:
+                                        self.pair_partner[base + count] = j
                                 count += 1
-                            else:
-                                self.overflow[None] = 1
-        self.neighbour_count[i] = count
+        return count
+
+    @ti.func
+    def _list_facets(self, i):
+        """Sphere i's facets within reach (radius + skin) in its cell, with a law for its group."""
+        xi = self.sphere_pos[i]
+        ri = self.sphere_radius[i]
+        gi = self.body_group[self.sphere_body[i]]
+        ci = self.sphere_cell[i]
         n_facets = 0
         h = self._hash(ci, self.facet_table_size)
         start = self.facet_bucket_start[h]
@@ -137,11 +217,10 @@ class Broadphase:
                         else:
                             self.overflow[None] = 1
         self.facet_neighbour_count[i] = n_facets
-        self.reference_pos[i] = xi
 
     @ti.kernel
     def rebuild(self):
-        """Re-bin all spheres (counting sort) and rebuild every sphere's Verlet lists, keeping the
+        """Re-bin all spheres (counting sort) and rebuild the pair and facet lists, keeping the
         tangential springs of the pairs that stay listed (one launch; see relist)."""
         self.relist()
 
@@ -149,62 +228,84 @@ class Broadphase:
     def relist(self):
         """What rebuild does, as a function: at a kernel's top level its loops run in parallel
         (unless serial), inside a World's many-steps loop they run in that loop's thread."""
+        S = self.n_spheres
+        P = ti.static(self.pair_capacity)
+        # 1) keep the old rows: their springs are merged into the new ones (5)
         ti.loop_config(serialize=self.serial)
-        for i in range(self.n_spheres):
-            self.previous_count[i] = self.neighbour_count[i]
-            for k in range(self.neighbour_count[i]):
-                self.previous_neighbour[i, k] = self.neighbour[i, k]
-                self.previous_shear[i, k] = self.neighbour_shear[i, k]
+        for i in range(S + 1):
+            self.previous_start[i] = self.pair_start[i]
+        ti.loop_config(serialize=self.serial)
+        for i in range(S):
+            for p in range(self.pair_start[i], self.pair_start[i + 1]):
+                self.previous_partner[p] = self.pair_partner[p]
+                self.previous_shear[p] = self.pair_shear[p]
+        # 2) bin the spheres: count per cell, prefix sum, scatter, each cell's spheres sorted
+        ti.loop_config(serialize=self.serial)
         for h in range(self.table_size):
             self.cell_count[h] = 0
+            self.cell_fill[h] = 0
         ti.loop_config(serialize=self.serial)
-        for i in range(self.n_spheres):
+        for i in range(S):
             c = self._cell_of(self.sphere_pos[i])
             self.sphere_cell[i] = c
             h = self._hash(c, self.table_size)
             self.sphere_hash[i] = h
             ti.atomic_add(self.cell_count[h], 1)
-        # exclusive prefix sum and the scatter run serially: Taichi has no CPU scan, and a fixed
-        # order keeps the lists (and so the force sums) identical run to run
-        ti.loop_config(serialize=True)
-        for h in range(self.table_size):
-            if h == 0:
-                running = 0
-                for k in range(self.table_size):
-                    self.cell_start[k] = running
-                    running += self.cell_count[k]
-                    self.cell_fill[k] = 0
-        ti.loop_config(serialize=True)
-        for i in range(self.n_spheres):
+        self.exclusive_scan(self.cell_count, self.cell_start, self.table_size)
+        ti.loop_config(serialize=self.serial)
+        for i in range(S):
             h = self.sphere_hash[i]
-            self.sorted_sphere[self.cell_start[h] + self.cell_fill[h]] = i
-            self.cell_fill[h] += 1
+            self.sorted_sphere[self.cell_start[h] + ti.atomic_add(self.cell_fill[h], 1)] = i
         ti.loop_config(serialize=self.serial)
-        for i in range(self.n_spheres):
-            self._build_lists(i)
+        for h in range(self.table_size):
+            sort_range(self.sorted_sphere, self.cell_start[h], self.cell_start[h + 1])
+        # 3) count each sphere's partners (and list its facets), prefix sum into rows
         ti.loop_config(serialize=self.serial)
-        for i in range(self.n_spheres):
-            self._link_pairs(i)
+        for i in range(S):
+            self.pair_tally[i] = self._list_partners(i, 0, 0, False)
+            self._list_facets(i)
+            self.reference_pos[i] = self.sphere_pos[i]
+        self.exclusive_scan(self.pair_tally, self.pair_start, S)
+        ti.loop_config(serialize=self.serial)
+        for i in range(S + 1):
+            if self.pair_start[i] > P:  # the pool is full: the rows past it are cut (CapacityError)
+                self.overflow[None] = 1
+                self.pair_start[i] = P
+        # 4) fill the rows, sorted by partner; 5) the springs of the pairs that were listed before
+        ti.loop_config(serialize=self.serial)
+        for i in range(S):
+            a, b = self.pair_start[i], self.pair_start[i + 1]
+            self._list_partners(i, a, b, True)
+            sort_range(self.pair_partner, a, b)
+            q = self.previous_start[i]
+            q_end = self.previous_start[i + 1]
+            for p in range(a, b):
+                j = self.pair_partner[p]
+                while q < q_end and self.previous_partner[q] < j:
+                    q += 1
+                shear = ti.Vector([0.0, 0.0, 0.0])
+                if q < q_end and self.previous_partner[q] == j:
+                    shear = self.previous_shear[q]
+                self.pair_shear[p] = shear
+            self.pair_tally[i] = 0
+        # 6) each sphere's partner list: count, prefix sum, fill, sorted (owner order)
+        ti.loop_config(serialize=self.serial)
+        for i in range(S):
+            for p in range(self.pair_start[i], self.pair_start[i + 1]):
+                ti.atomic_add(self.pair_tally[self.pair_partner[p]], 1)
+        self.exclusive_scan(self.pair_tally, self.partner_start, S)
+        ti.loop_config(serialize=self.serial)
+        for i in range(S):
+            self.pair_tally[i] = 0
+        ti.loop_config(serialize=self.serial)
+        for i in range(S):
+            for p in range(self.pair_start[i], self.pair_start[i + 1]):
+                j = self.pair_partner[p]
+                self.partner_pair[self.partner_start[j] + ti.atomic_add(self.pair_tally[j], 1)] = p
+        ti.loop_config(serialize=self.serial)
+        for j in range(S):
+            sort_range(self.partner_pair, self.partner_start[j], self.partner_start[j + 1])
         self.rebuild_count[None] += 1
-
-    @ti.func
-    def _link_pairs(self, i):
-        """Mirror slots of sphere i's list, and its owned pairs' springs from the previous list."""
-        for k in range(self.neighbour_count[i]):
-            j = self.neighbour[i, k]
-            mirror = -1
-            for m in range(self.neighbour_count[j]):
-                if self.neighbour[j, m] == i:
-                    mirror = m
-            if mirror < 0:
-                self.overflow[None] = 1  # only a full list can break the symmetry
-            self.neighbour_mirror[i, k] = mirror
-            shear = ti.Vector([0.0, 0.0, 0.0])
-            if j > i:
-                for m in range(self.previous_count[i]):
-                    if self.previous_neighbour[i, m] == j:
-                        shear = self.previous_shear[i, m]
-            self.neighbour_shear[i, k] = shear
 
     @ti.func
     def track_displacement(self, i):
@@ -221,17 +322,26 @@ class Broadphase:
         return flag
 
     def state_fields(self) -> dict:
-        """The lists and the sphere-pair springs kept in them (tdem.state): what a step changes."""
+        """The lists and the sphere-pair springs kept in them (tdem.state): what a step changes
+        (the previous rows and the tallies are scratch of the rebuild)."""
         return {n: getattr(self, n) for n in (
             "cell_count", "cell_start", "cell_fill", "sorted_sphere", "sphere_cell", "sphere_hash",
-            "reference_pos", "neighbour", "neighbour_count", "neighbour_shear", "neighbour_mirror",
-            "previous_neighbour", "previous_shear", "previous_count", "facet_neighbour",
-            "facet_neighbour_count", "max_displacement", "overflow", "rebuild_count")}
+            "reference_pos", "pair_start", "pair_partner", "pair_shear", "partner_start", "partner_pair",
+            "facet_neighbour", "facet_neighbour_count", "max_displacement", "overflow", "rebuild_count")}
+
+    def pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(owner, partner) sphere of every listed pair (numpy, in pair order)."""
+        S = self.n_spheres
+        start = self.pair_start.to_numpy()[:S + 1]
+        owner = np.repeat(np.arange(S, dtype=np.int32), np.diff(start))
+        return owner, self.pair_partner.to_numpy()[:start[-1] if S else 0]
 
     def stats(self) -> dict[str, float]:
         S = self.n_spheres
+        pairs = int(self.pair_start[S]) if S else 0
         return {
             "rebuilds": int(self.rebuild_count[None]),
-            "mean_neighbours": float(np.mean(self.neighbour_count.to_numpy()[:S])) if S else 0.0,
+            "pairs": pairs,
+            "mean_neighbours": 2.0 * pairs / S if S else 0.0,
             "mean_facets": float(np.mean(self.facet_neighbour_count.to_numpy()[:S])) if S else 0.0,
         }

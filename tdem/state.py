@@ -27,7 +27,7 @@ class State:
     """A World's evolving state.
 
     arrays: ``"<part>.<field>"`` -> array (e.g. ``world.body_pos`` (B,3) [m], ``wires.plastic_strain``
-    (W,) [-], ``grid.neighbour_shear`` (S,K,3) [N]); time [s], step_count and parity (the slot of
+    (W,) [-], ``grid.pair_shear`` (P,3) [N]); time [s], step_count and parity (the slot of
     the double-buffered contact histories that holds the current step) are the clock; dt [s] the
     time step it was taken at (a State loads into a World of the same layout and dt)."""
 

@@ -46,7 +46,9 @@ class World:
 
     dt: fixed time step [s], or None for safety × the critical step (see tdem.timestep).
     skin: Verlet skin [m] (default 0.2 × the smallest sphere radius).
-    neighbour_capacity / facet_capacity / contact_capacity: per-sphere list sizes.
+    neighbour_capacity: neighbours per sphere, on average, that the pair pool holds (one record
+      per pair, S * neighbour_capacity / 2 of them; tdem.broadphase); facet_capacity /
+      contact_capacity: per-sphere list sizes (facets within reach, facet contacts).
     parallel_threshold: worlds with fewer spheres run their loops serially (less overhead).
     effects: tdem.effects Effect instances compiled into the step kernel (each can be switched on
       and off and have its parameters changed between steps without recompiling); none by default,
@@ -92,9 +94,10 @@ class World:
                                neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity,
                                serial=self.serial,
                                no_pairs=self.wire_contacts.sphere_node if self.has_wire_contacts else None)
-        # force on sphere i from its k-th neighbour (owner i < neighbour) and the contact point
-        self.pair_force = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
-        self.pair_point = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
+        # force of pair p (tdem.broadphase) on its owner, the lower-numbered sphere [N], and the
+        # contact point [m]: the partner gathers them (_gather_pair_forces)
+        self.pair_force = ti.Vector.field(3, ti.f64, shape=self.grid.pair_capacity)
+        self.pair_point = ti.Vector.field(3, ti.f64, shape=self.grid.pair_capacity)
         self.impacts = ImpactLog(B)
         self.has_wires = model.wire_count > 0
         self.wires = Wires(model)
@@ -324,49 +327,49 @@ class World:
         books = no_books()
         effect_work = 0.0
         n_new = 0
-        # Sphere pairs: the lower-numbered sphere computes the pair once and stores the force in
-        # its neighbour slot; the partner gathers it in _gather_pair_forces (no atomics).
+        # Sphere pairs: the lower-numbered sphere computes each of its pairs once and stores the
+        # force in the pair's record; the partner gathers it in _gather_pair_forces (no atomics).
         pairs = 0
-        for k in range(self.grid.neighbour_count[i]):
-            j = self.grid.neighbour[i, k]
-            if j > i:
-                d = self.sphere_pos[j] - xi
-                dist = d.norm()
-                rj = self.sphere_radius[j]
-                overlap = ri + rj - dist
-                pair_force = vec3(0.0, 0.0, 0.0)
-                shear = vec3(0.0, 0.0, 0.0)
-                cp = xi
-                if overlap > 0.0 and dist > 0.0:
-                    bj = self.sphere_body[j]
-                    gj = self.body_group[bj]
-                    normal = d / dist
-                    cp = xi + normal * (ri - 0.5 * overlap)
-                    vi = vb + wb.cross(cp - cb)
-                    vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
-                    mj = self.body_mass[bj]
-                    m_eff = mb * mj / (mb + mj)
-                    if self.body_fixed[bj] == 1:
-                        m_eff = mb
-                    elif self.body_fixed[b] == 1:
-                        m_eff = mj
-                    spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
-                    contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vj, spin=spin,
-                                      shear=self.grid.neighbour_shear[i, k], effective_mass=m_eff,
-                                      effective_radius=ri * rj / (ri + rj))
-                    f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
-                    pair_force = f
-                    shear = ft
-                    books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
-                    pairs += 1
-                self.grid.neighbour_shear[i, k] = shear
-                self.pair_force[i, k] = pair_force
-                self.pair_point[i, k] = cp
+        grid = self.grid
+        for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
+            j = grid.pair_partner[p]
+            d = self.sphere_pos[j] - xi
+            dist = d.norm()
+            rj = self.sphere_radius[j]
+            overlap = ri + rj - dist
+            pair_force = vec3(0.0, 0.0, 0.0)
+            shear = vec3(0.0, 0.0, 0.0)
+            cp = xi
+            if overlap > 0.0 and dist > 0.0:
+                bj = self.sphere_body[j]
+                gj = self.body_group[bj]
+                normal = d / dist
+                cp = xi + normal * (ri - 0.5 * overlap)
+                vi = vb + wb.cross(cp - cb)
+                vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
+                mj = self.body_mass[bj]
+                m_eff = mb * mj / (mb + mj)
+                if self.body_fixed[bj] == 1:
+                    m_eff = mb
+                elif self.body_fixed[b] == 1:
+                    m_eff = mj
+                spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
+                contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vj, spin=spin,
+                                  shear=grid.pair_shear[p], effective_mass=m_eff,
+                                  effective_radius=ri * rj / (ri + rj))
+                f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
+                pair_force = f
+                shear = ft
+                books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
+                pairs += 1
+            grid.pair_shear[p] = shear
+            self.pair_force[p] = pair_force
+            self.pair_point[p] = cp
         # Facet contacts, in three passes: find the kept features, pair them with their shear
         # history, then apply the law. A contact whose feature changed (a sphere rolling from a face
         # over an edge onto the next face) inherits the history of the facet contact that vanished,
         # so the tangential spring and its energy are not lost at facet boundaries. The slots hold
-        # facet contacts only (sphere pairs keep their springs in the neighbour lists).
+        # facet contacts only (sphere pairs keep their springs in their pair records).
         for k in range(self.grid.facet_neighbour_count[i]):
             f_id = self.grid.facet_neighbour[i, k]
             q, region = self._facet_region(xi, f_id)
@@ -440,17 +443,17 @@ class World:
 
     @ti.func
     def _gather_pair_forces(self, i):
-        """Add to sphere i the forces of the pairs its lower-numbered neighbours computed."""
+        """Add to sphere i the forces of the pairs in which it is the partner (computed by their
+        owners, the lower-numbered spheres), in owner order."""
         cb = self.body_pos[self.sphere_body[i]]
         force = vec3(0.0, 0.0, 0.0)
         torque = vec3(0.0, 0.0, 0.0)
-        for k in range(self.grid.neighbour_count[i]):
-            j = self.grid.neighbour[i, k]
-            if j < i:
-                slot = self.grid.neighbour_mirror[i, k]
-                f = -self.pair_force[j, slot]
-                force += f
-                torque += (self.pair_point[j, slot] - cb).cross(f)
+        grid = self.grid
+        for r in range(grid.partner_start[i], grid.partner_start[i + 1]):
+            p = grid.partner_pair[r]
+            f = -self.pair_force[p]
+            force += f
+            torque += (self.pair_point[p] - cb).cross(f)
         self.sphere_force[i] += force
         self.sphere_torque[i] += torque
 
@@ -1005,15 +1008,12 @@ class World:
             return out
         if not self.pair_contact_count.to_numpy()[:S].any():
             return out | self.wire_contacts.touching_bodies()
-        force = np.abs(self.pair_force.to_numpy()[:S]).sum(axis=2) > 0
-        count = self.grid.neighbour_count.to_numpy()[:S]
-        slot = np.arange(force.shape[1])[None, :] < count[:, None]
-        i, k = np.nonzero(force & slot)
-        if i.size:
+        owner, partner = self.grid.pairs()
+        touching = np.abs(self.pair_force.to_numpy()[:len(owner)]).sum(axis=1) > 0
+        if touching.any():
             body = self.model.sphere_body
-            j = self.grid.neighbour.to_numpy()[i, k]
-            out[body[i]] = True
-            out[body[j]] = True
+            out[body[owner[touching]]] = True
+            out[body[partner[touching]]] = True
         return out | self.wire_contacts.touching_bodies()
 
     def contact_count(self) -> int:
