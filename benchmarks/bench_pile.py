@@ -69,6 +69,51 @@ def build_model(case: dict):
     )
 
 
+# Bytes of field entries one step reads or writes (an f64 counts 8 B, an i32 4 B, each access once;
+# caches are not modelled), for one-sphere bodies, from the loops of tdem.world.World._advance:
+TRAFFIC_PER_SPHERE = (
+    220    # _pair_contacts: the sphere and its body (body, pos, radius, group, pose, velocities, mass,
+           # row bounds), its books written (force, torque, elastic; works read and written)
+    + 288  # _facet_contacts: the same sphere and body again, slot counts, books read and written
+    + 408  # the body loop: sphere force and torque, load, impacts flag, the integration (pose,
+           # velocity, quaternion, angular momentum and velocity, inverse inertia, mass, group,
+           # damping), peaks
+    + 132  # placing the sphere from the pose, its displacement since the last build
+)
+TRAFFIC_PER_LISTED_PAIR = 108 + 52  # partner, its position and radius, the record's spring, force
+#                                     and point written; the partner's gather (index, force, point)
+TRAFFIC_PER_PAIR_CONTACT = 160  # the partner's body (velocities, pose, mass, group, fixed), the
+#                                 stored spring read, the law's coefficients
+TRAFFIC_PER_LISTED_FACET = 88  # the facet index and its three vertices
+TRAFFIC_PER_FACET_CONTACT = 200  # key, point, history slots, spring read and written, normal
+
+
+def traffic_per_sphere_step(world) -> dict:
+    """Bytes of field traffic per sphere-step of `world` now, by the counts above."""
+    S = world.S
+    listed_pairs = world.grid.stats()["pairs"] / S
+    pair_contacts = float(world.pair_contact_count.to_numpy()[:S].sum()) / S
+    listed_facets = float(world.grid.facet_neighbour_count.to_numpy()[:S].sum()) / S
+    facet_contacts = float(world.contact_facet_count.to_numpy()[:S].sum()) / S
+    total = (TRAFFIC_PER_SPHERE + TRAFFIC_PER_LISTED_PAIR * listed_pairs + TRAFFIC_PER_PAIR_CONTACT * pair_contacts
+             + TRAFFIC_PER_LISTED_FACET * listed_facets + TRAFFIC_PER_FACET_CONTACT * facet_contacts)
+    return dict(bytes=total, listed_pairs=listed_pairs, pair_contacts=pair_contacts,
+                listed_facets=listed_facets, facet_contacts=facet_contacts)
+
+
+def copy_bandwidth(mbytes: int = 256, repeat: int = 5) -> float:
+    """Memory bandwidth of one core [B/s]: a numpy copy of `mbytes` MB, read + written, best of
+    `repeat` (the bound a memory-bound step would meet)."""
+    a = np.ones(mbytes * 2 ** 20 // 8)
+    b = np.empty_like(a)
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        np.copyto(b, a)
+        best = min(best, time.perf_counter() - t0)
+    return 2.0 * a.nbytes / best
+
+
 def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, threads: int | None) -> dict:
     import taichi as ti
 
@@ -86,6 +131,7 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
     world.check()
     c0 = world.contact_count()
     walls = []
+    rebuilds = world.grid.stats()["rebuilds"]
     for _ in range(repeat):
         t0 = time.perf_counter()
         world.step(steps)
@@ -95,6 +141,7 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
     c1 = world.contact_count()
     wall = min(walls)
     n = case["n"]
+    traffic = traffic_per_sphere_step(world)
     return dict(
         engine="tdem",
         arch=arch,
@@ -113,15 +160,22 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
         contacts_end=c1,
         contacts_per_s=0.5 * (c0 + c1) * steps / wall,
         kinetic_energy=float(world.energy()["kinetic"]),
+        serial=world.serial,
+        rebuilds_per_step=(world.grid.stats()["rebuilds"] - rebuilds) / (repeat * steps),
+        traffic=traffic,
+        bytes_per_sphere_step=traffic["bytes"],
     )
 
 
-def run_yade(n: int, steps: int, warmup: int, repeat: int, law: str, timeout: float | None) -> dict:
+def run_yade(n: int, steps: int, warmup: int, repeat: int, law: str, timeout: float | None,
+             threads: int = 1) -> dict:
+    """YADE on `threads` threads (yade -jN; OMP_WAIT_POLICY=PASSIVE, so that idle threads sleep)."""
     yade = shutil.which("yade")
     if yade is None:
         raise FileNotFoundError("yade is not on PATH")
-    cmd = [yade, "-j1", "-n", "-x", str(HERE / "yade_pile.py"), str(n), str(steps), str(warmup), law, str(repeat)]
-    env = dict(os.environ, OMP_NUM_THREADS="1")
+    cmd = [yade, f"-j{threads}", "-n", "-x", str(HERE / "yade_pile.py"), str(n), str(steps), str(warmup), law,
+           str(repeat)]
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), OMP_WAIT_POLICY="PASSIVE")
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, stdin=subprocess.DEVNULL)
     for line in reversed(proc.stdout.splitlines()):
         if line.startswith("YADE_PILE "):
@@ -134,8 +188,8 @@ def _fmt(x, spec):
 
 
 def print_table(rows: list[dict]) -> None:
-    head = ("spheres", "steps", "wall [s]", "sphere-steps/s", "contacts", "contacts/s", "YADE sph-steps/s",
-            "YADE contacts", "tdem/YADE")
+    head = ("spheres", "steps", "wall [s]", "sphere-steps/s", "contacts", "contacts/s", "B/sphere-step",
+            "of bandwidth", "YADE sph-steps/s", "YADE contacts", "tdem/YADE")
     print(" | ".join(head))
     print(" | ".join("-" * len(h) for h in head))
     for r in rows:
@@ -149,6 +203,8 @@ def print_table(rows: list[dict]) -> None:
             _fmt(t and t["sphere_steps_per_s"], ".3e"),
             _fmt(t and t["contacts_end"], "d"),
             _fmt(t and t["contacts_per_s"], ".3e"),
+            _fmt(t and t["bytes_per_sphere_step"], ".0f"),
+            _fmt(t and t.get("bandwidth_fraction"), ".1%"),
             _fmt(y and y["sphere_steps_per_s"], ".3e"),
             _fmt(y and y["contacts_end"], "d"),
             _fmt(ratio, ".2f"),
@@ -166,7 +222,7 @@ def main(argv=None) -> int:
     ap.add_argument("--engine", choices=("both", "tdem", "yade"), default="both")
     ap.add_argument("--arch", default="cpu", help="tdem arch: cpu or cuda")
     ap.add_argument("--threads", type=int, default=1,
-                    help="tdem CPU threads (default 1, like YADE -j1; 0 = all cores)")
+                    help="CPU threads of tdem and YADE (-jN; default 1; 0 = all cores)")
     ap.add_argument("--yade-law", choices=("viscel", "cundall"), default="viscel")
     ap.add_argument("--yade-timeout", type=float, default=None, help="seconds per YADE run")
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
@@ -184,12 +240,22 @@ def main(argv=None) -> int:
             print(f"# tdem {n}: {json.dumps(row['tdem'])}", flush=True)
         if args.engine in ("both", "yade"):
             if have_yade:
-                row["yade"] = run_yade(n, args.steps, warmup, args.repeat, args.yade_law, args.yade_timeout)
+                row["yade"] = run_yade(n, args.steps, warmup, args.repeat, args.yade_law, args.yade_timeout,
+                                       args.threads or os.cpu_count() or 1)
                 print(f"# yade {n}: {json.dumps(row['yade'])}", flush=True)
             elif args.engine == "yade":
                 print("yade is not on PATH", file=sys.stderr)
                 return 2
         rows.append(row)
+    if any("tdem" in r for r in rows):
+        bandwidth = copy_bandwidth()
+        print(f"# copy bandwidth (numpy, one core, 256 MB): {bandwidth / 1e9:.1f} GB/s", flush=True)
+        for r in rows:
+            t = r.get("tdem")
+            if t:
+                t["copy_bandwidth"] = bandwidth
+                t["bandwidth_limit_sphere_steps_per_s"] = bandwidth / t["bytes_per_sphere_step"]
+                t["bandwidth_fraction"] = t["sphere_steps_per_s"] / t["bandwidth_limit_sphere_steps_per_s"]
     print()
     print_table(rows)
     if args.json:

@@ -81,6 +81,23 @@ def snode_trees() -> int:
     return int(ti.lang.impl.get_runtime().prog.get_snode_tree_size())
 
 
+CPU_PARALLEL_THRESHOLD = 4096
+"""Spheres from which a World on several CPU threads runs its loops in parallel: below it the
+thread pool's dispatch (tens of microseconds per parallel loop) costs more than the loops."""
+
+
+def parallel_threshold() -> int:
+    """Spheres from which a World runs its loops in parallel on the current arch, one launch per
+    step (below it, one thread runs many steps per launch): on a GPU always (a serial loop there
+    runs on one GPU thread); on a CPU with one thread never (the same loops, fewer launches: the
+    dense pile of benchmarks/bench_pile.py at 10k spheres ran 4.35e6 sphere-steps/s serial,
+    4.15e6 parallel on one thread); on several CPU threads from CPU_PARALLEL_THRESHOLD."""
+    if actual_arch() != "cpu":
+        return 0
+    threads = _options.get("threads") or os.cpu_count() or 1
+    return CPU_PARALLEL_THRESHOLD if threads > 1 else 2 ** 31 - 1
+
+
 def restart() -> None:
     """Restart Taichi with the same options, freeing every field (a long-lived process that builds
     many Worlds, e.g. the test suite, does this before it nears SNODE_TREE_LIMIT). Every World

@@ -15,7 +15,7 @@ from tdem.broadphase import Broadphase
 from tdem.fieldio import FieldGroup
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
-from tdem.laws.base import Contact, ContactLaws, book, law_names, no_books
+from tdem.laws.base import Books, Contact, ContactLaws, book, law_names, no_books
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model, fields_with, first_difference
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
@@ -49,7 +49,8 @@ class World:
     neighbour_capacity: neighbours per sphere, on average, that the pair pool holds (one record
       per pair, S * neighbour_capacity / 2 of them; tdem.broadphase); facet_capacity /
       contact_capacity: per-sphere list sizes (facets within reach, facet contacts).
-    parallel_threshold: worlds with fewer spheres run their loops serially (less overhead).
+    parallel_threshold: worlds with fewer spheres run their loops serially, many steps per
+      launch (less overhead); None: by arch and CPU threads (tdem.backend.parallel_threshold).
     effects: tdem.effects Effect instances compiled into the step kernel (each can be switched on
       and off and have its parameters changed between steps without recompiling); none by default,
       and a World without effects compiles exactly the base kernel.
@@ -57,7 +58,7 @@ class World:
 
     def __init__(self, model: Model, dt: float | None = None, safety: float | None = None,
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
-                 contact_capacity: int = 24, parallel_threshold: int = 4096, effects=()):
+                 contact_capacity: int = 24, parallel_threshold: int | None = None, effects=()):
         if backend.current_arch() is None:
             backend.init("cpu")
         self.model = model
@@ -75,6 +76,8 @@ class World:
         self.contact_capacity = int(contact_capacity)
         # Thread-pool dispatch costs tens of microseconds per parallel loop on CPU: small worlds
         # (a few blocks, a drapery of a few thousand nodes) run every loop on one thread.
+        if parallel_threshold is None:
+            parallel_threshold = backend.parallel_threshold()
         self.serial = S < int(parallel_threshold)
         if not 1 <= self.contact_capacity <= 63:
             raise ValueError("contact_capacity must be in [1, 63]")
@@ -314,7 +317,12 @@ class World:
         return -1 - code
 
     @ti.func
-    def _sphere_contacts(self, i, old, new):
+    def _pair_contacts(self, i):
+        """The pairs sphere i owns (tdem.broadphase: i is the lower-numbered sphere): each pair's
+        force computed once, its spring kept in the pair record and its force and contact point
+        stored there for the partner (_gather_pair_forces, no atomics); sphere i's books start
+        with their sum. A loop of its own: compiled with the facet contacts in one function the
+        pair law ran at a third of the speed."""
         b = self.sphere_body[i]
         xi = self.sphere_pos[i]
         ri = self.sphere_radius[i]
@@ -325,10 +333,6 @@ class World:
         mb = self.body_mass[b]
         dt = self.dt_field[None]
         books = no_books()
-        effect_work = 0.0
-        n_new = 0
-        # Sphere pairs: the lower-numbered sphere computes each of its pairs once and stores the
-        # force in the pair's record; the partner gathers it in _gather_pair_forces (no atomics).
         pairs = 0
         grid = self.grid
         for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
@@ -343,7 +347,7 @@ class World:
             if overlap > 0.0 and dist > 0.0:
                 bj = self.sphere_body[j]
                 gj = self.body_group[bj]
-                normal = d / dist
+                normal = d * (1.0 / dist)  # one division, not three
                 cp = xi + normal * (ri - 0.5 * overlap)
                 vi = vb + wb.cross(cp - cb)
                 vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
@@ -365,6 +369,31 @@ class World:
             grid.pair_shear[p] = shear
             self.pair_force[p] = pair_force
             self.pair_point[p] = cp
+        self.pair_contact_count[i] = pairs
+        self.sphere_force[i] = books.force
+        self.sphere_torque[i] = books.torque
+        self.sphere_elastic[i] = books.elastic
+        self.sphere_friction_work[i] += books.friction_work
+        self.sphere_damping_work[i] += books.damping_work
+        ti.atomic_max(self.max_overlap_ratio[None], books.worst)
+
+    @ti.func
+    def _facet_contacts(self, i, old, new):
+        """Sphere i's slope-facet contacts, added to the books its pairs started
+        (_pair_contacts), then the forces of the pairs in which it is the partner."""
+        b = self.sphere_body[i]
+        xi = self.sphere_pos[i]
+        ri = self.sphere_radius[i]
+        gi = self.body_group[b]
+        cb = self.body_pos[b]
+        vb = self.body_vel[b]
+        wb = self.body_angvel[b]
+        mb = self.body_mass[b]
+        dt = self.dt_field[None]
+        books = Books(force=self.sphere_force[i], torque=self.sphere_torque[i],
+                      elastic=self.sphere_elastic[i], friction_work=0.0, damping_work=0.0, worst=0.0)
+        effect_work = 0.0
+        n_new = 0
         # Facet contacts, in three passes: find the kept features, pair them with their shear
         # history, then apply the law. A contact whose feature changed (a sphere rolling from a face
         # over an edge onto the next face) inherits the history of the facet contact that vanished,
@@ -431,9 +460,9 @@ class World:
                         effect_work -= extra.dot(wb) * dt
         self.contact_slots[new, i] = n_new
         self.contact_facet_count[i] = n_new
-        self.pair_contact_count[i] = pairs
-        self.sphere_force[i] = books.force
-        self.sphere_torque[i] = books.torque
+        gathered_force, gathered_torque = self._gather_pair_forces(i, cb)
+        self.sphere_force[i] = books.force + gathered_force
+        self.sphere_torque[i] = books.torque + gathered_torque
         self.sphere_elastic[i] = books.elastic
         self.sphere_friction_work[i] += books.friction_work
         self.sphere_damping_work[i] += books.damping_work
@@ -442,10 +471,10 @@ class World:
         ti.atomic_max(self.max_overlap_ratio[None], books.worst)
 
     @ti.func
-    def _gather_pair_forces(self, i):
-        """Add to sphere i the forces of the pairs in which it is the partner (computed by their
-        owners, the lower-numbered spheres), in owner order."""
-        cb = self.body_pos[self.sphere_body[i]]
+    def _gather_pair_forces(self, i, cb):
+        """The force [N] and torque about its body's centre cb [N m] on sphere i of the pairs in
+        which it is the partner (computed by their owners, the lower-numbered spheres), in owner
+        order."""
         force = vec3(0.0, 0.0, 0.0)
         torque = vec3(0.0, 0.0, 0.0)
         grid = self.grid
@@ -454,8 +483,7 @@ class World:
             f = -self.pair_force[p]
             force += f
             torque += (self.pair_point[p] - cb).cross(f)
-        self.sphere_force[i] += force
-        self.sphere_torque[i] += torque
+        return force, torque
 
     # ---------------------------------------------------------------- kernels
     @ti.func
@@ -485,10 +513,10 @@ class World:
         time = ti.cast(step, ti.f64) * dt
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
-            self._sphere_contacts(i, old, new)
+            self._pair_contacts(i)
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
-            self._gather_pair_forces(i)
+            self._facet_contacts(i, old, new)
         if ti.static(self.has_wire_contacts):
             ti.loop_config(serialize=self.serial)
             for c in range(self.wire_contacts.count):

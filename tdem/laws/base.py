@@ -70,11 +70,12 @@ def carried_shear(shear_force_old, normal, spin_about_normal, dt):
     """The stored tangential force [N] carried into the current tangent plane (keeping its
     magnitude), then rotated with the pair's twist about the normal."""
     ft = shear_force_old
-    old_mag = ft.norm()
-    ft = ft - normal * ft.dot(normal)
-    new_mag = ft.norm()
-    if new_mag > 0.0:
-        ft = ft * (old_mag / new_mag)
+    old_mag2 = ft.dot(ft)
+    if old_mag2 > 0.0:  # a new contact has none (square roots and divisions dominate a contact's cost)
+        ft = ft - normal * ft.dot(normal)
+        new_mag2 = ft.dot(ft)
+        if new_mag2 > 0.0:
+            ft = ft * ti.sqrt(old_mag2 / new_mag2)
     return ft + spin_about_normal.cross(ft) * dt
 
 
@@ -83,18 +84,21 @@ def coulomb_slider(ft, sliding_velocity, tangential_stiffness, cap, dt):
     """The incremental tangential spring dF_t = -k_t v_s dt [N] behind a Coulomb slider with cap
     [N]; returns (F_t, work of the slider this step [J])."""
     friction_work = 0.0
+    # (squared magnitudes are compared first: a sticking contact takes no square root)
     # 1) the cap fell below the stored force (the normal force dropped): the spring relaxes through
     #    the slider, which takes the released energy (|F_old|^2 - F_cap^2) / 2 k_t.
-    mag = ft.norm()
-    if mag > cap:
+    mag2 = ft.dot(ft)
+    if mag2 > cap * cap:
+        mag = ti.sqrt(mag2)
         if tangential_stiffness > 0.0:
-            friction_work += 0.5 * (mag * mag - cap * cap) / tangential_stiffness
+            friction_work += 0.5 * (mag2 - cap * cap) / tangential_stiffness
         ft = ft * (cap / mag)
     # 2) load the spring by this step's sliding; beyond the cap the slider slips by
     #    (|F_trial| - F_cap) / k_t at force F_cap.
     ft = ft - tangential_stiffness * sliding_velocity * dt
-    mag = ft.norm()
-    if mag > cap:
+    mag2 = ft.dot(ft)
+    if mag2 > cap * cap:
+        mag = ti.sqrt(mag2)
         if tangential_stiffness > 0.0:
             friction_work += (mag - cap) * cap / tangential_stiffness
         ft = ft * (cap / mag)

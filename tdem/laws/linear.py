@@ -34,7 +34,8 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
     dashpot work this step [J]).
     """
     approach_speed = relative_velocity.dot(normal)  # > 0 while closing
-    dashpot = 2.0 * damping_ratio * ti.sqrt(effective_mass * normal_stiffness)
+    root_mk = ti.sqrt(effective_mass * normal_stiffness)
+    dashpot = 2.0 * damping_ratio * root_mk
     # In the steps a contact begins and ends, the bodies overlap for only part of the step: the
     # dashpot speed is capped by the overlap rate |overlap/dt| there, so the damping impulse grows
     # and fades with the part of the step spent in contact instead of jumping to c v as the overlap
@@ -42,12 +43,17 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
     # fraction of a step at coarse steps, and made fits against measurements sawtooths). Capped
     # so, the dashpot acts over one step less than the contact lasts, T_c - dt: its coefficient is
     # raised by T_c / (T_c - dt) to keep the restitution (T_c: the contact time of this law).
-    damped_speed = ti.min(ti.max(approach_speed, -overlap / dt), overlap / dt)
+    overlap_rate = overlap / dt
+    damped_speed = ti.min(ti.max(approach_speed, -overlap_rate), overlap_rate)
     if damping_ratio > 0.0 and damping_ratio < 1.0:
-        contact_time = 3.141592653589793 * ti.sqrt(effective_mass / normal_stiffness) / ti.sqrt(
-            1.0 - damping_ratio * damping_ratio)
-        if contact_time > 2.0 * dt:
-            dashpot *= contact_time / (contact_time - dt)
+        # T_c = pi sqrt(m/k) / sqrt(1 - zeta^2) = pi sqrt(m k) / (k q), q = sqrt(1 - zeta^2): with
+        # both sides of T_c > 2 dt and of T_c / (T_c - dt) multiplied by k q, one division and
+        # no second square root of m k per contact
+        q = ti.sqrt(1.0 - damping_ratio * damping_ratio)
+        contact_time_kq = 3.141592653589793 * root_mk
+        step_kq = dt * normal_stiffness * q
+        if contact_time_kq > 2.0 * step_kq:
+            dashpot *= contact_time_kq / (contact_time_kq - step_kq)
     normal_force = normal_stiffness * overlap + dashpot * damped_speed
 
     ft = carried_shear(shear_force_old, normal, spin_about_normal, dt)
