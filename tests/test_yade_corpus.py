@@ -92,6 +92,21 @@ def test_drag_and_rolling_resistance_together(setup):
     assert abs(got["rolling_resistance"]["coefficient"] - hidden["mu_r"]) <= 0.15 * hidden["mu_r"], got
 
 
+def test_rolling_resistance_alone_in_the_final_verdict(setup):
+    """The drop track of the rolling-resistance case grazes the bench edge in YADE and misses it by
+    4 cm in tdem at the true coefficient (benchmarks/yade_rolling.py: both codes roll at the
+    closed form on an incline), which leaves 0.6 m of RMSE on that track alone. A further effect
+    that only absorbs it (a body force along the slope, 55 % of what is left, all of it from that
+    track, no signature) is not taken: the verdict names rolling resistance alone, within 15 %."""
+    d = _diagnosis(setup, "rolling_resistance")
+    truth = META["cases"]["rolling_resistance"]["hidden"]["mu_r"]
+    assert [s["effect"] for s in d["selected"]] == ["rolling_resistance"], d["verdict"]
+    assert abs(d["selected"][0]["fitted"]["coefficient"] - truth) <= 0.15 * truth, d["selected"]
+    assert d["verdict"].startswith("rolling_resistance (") and "body_force" not in d["verdict"]
+    later = [r for rnd in d["rounds"][1:] for r in rnd["ranking"]]
+    assert not any(r["explains"] for r in later), [(r["effect"], r["notes"]) for r in later]
+
+
 def test_the_control_claims_nothing(setup):
     d = _diagnosis(setup, "control")
     print(table(d))

@@ -19,10 +19,11 @@ parameters free; an effect explains the residual only when it cuts the RMSE by E
 lowers the BIC by BIC_MIN and beats that rival. The evidence is checked: the residual removed by an
 effect must be in the phase where the effect acts (growth of the error by phase, rebound ratios at
 impacts), the model-free signatures read from the data are set beside it, every track's own
-optimum (from the same runs) must agree with the joint fit, and each fitted value carries an
+optimum (from the same runs) must agree with the joint fit, the gain must hold without the track
+that gains most (one track's near miss of an edge is no evidence), and each fitted value carries an
 uncertainty (the larger of the profile curvature and the spread across tracks). Once an effect is
 accepted, the others are fitted again with it on (forward selection), so two effects at once are
-found too.
+found too; a further effect is taken only when all of its evidence agrees (EXPLAINS_CUT_NEXT).
 """
 
 from __future__ import annotations
@@ -40,7 +41,9 @@ EXPLAINS_CUT = 0.3
 BIC by BIC_MIN, and beats the parameter-misfit rival)."""
 EXPLAINS_CUT_NEXT = 0.1
 """the cut a further effect needs beside those selected (what is left may be mostly the model's
-structure), with the residual in its phase and a signature both bearing it out."""
+structure), with every piece of evidence bearing it out: a value clear of no effect, tracks that
+agree, a gain that holds without its best track, the residual in its phase and, for the effects a
+signature can name (SIGNED), that signature."""
 BIC_MIN = 10.0
 """a parameter, a vector component or an effect is kept only when it lowers the BIC by this much."""
 OFFSET_WINDOW = 1.0
@@ -103,6 +106,10 @@ class BaseParameter:
 
 GRAVITY = ("body_force", "acceleration", 2)
 """the vertical body force, fitted as gravity among the base parameters"""
+
+
+SIGNED = ("air_drag", "body_force", "rolling_resistance", "velocity_restitution")
+"""the effects a signature (signatures()) can point to; body_force only by its sideways part."""
 
 
 # ------------------------------------------------------------------ the objective
@@ -708,16 +715,38 @@ def _row(objective, cand: dict, start: Evaluation, rmse_before: float, rival_rms
     significant = all(abs(v - kn.null) > 2 * (cand["uncertainty"][kn.label] or 0.0) for kn, v in cand["kept"].items())
     if cand["kept"] and not significant:
         notes.append("its value is within two uncertainties of no effect")
+    alone = without_best_track(objective, start, best, k)
+    if not alone["holds"] and score < -BIC_MIN:
+        notes.append(f"its gain comes from {alone['left_out']} alone: without that track the fit "
+                     f"{'is worse' if alone['rmse_cut'] < 0 else 'does not pay for itself'} "
+                     f"(the other tracks' RMSE {-alone['rmse_cut']:+.0%}, score {alone['score']:.1f})")
     explains = bool(cut >= EXPLAINS_CUT and score < -BIC_MIN and (rival_rmse is None or best.rmse < rival_rmse)
-                    and significant and agree)
+                    and significant and agree and alone["holds"])
     return {"effect": cand["effect"], "fitted": _pack(cand), "uncertainty": dict(cand["uncertainty"]),
             "components_kept": [kn.label for kn in cand["kept"]], "components_dropped": cand["dropped"],
             "physical_range": ranges, "free_parameters": cand["free_parameters"],
             "rmse_before": rmse_before, "rmse_after": best.rmse, "rmse_cut": cut, "score": score,
             "time_offset": best.offset, "acts_in": list(acts_in), "residual_agrees": evidence["agrees"],
             "significant": bool(significant),
-            "residual": evidence["phases"], "per_track": per, "tracks_agree": bool(agree), "notes": notes,
+            "residual": evidence["phases"], "per_track": per, "tracks_agree": bool(agree),
+            "without_best_track": alone, "notes": notes,
             "explains": explains, "evaluations": sum(len(f.evaluations) for f in cand["fits"].values())}
+
+
+def without_best_track(objective: Objective, start: Evaluation, best: Evaluation, k: int) -> dict:
+    """Does a fit's gain hold without the track that gains most from it? The SSE of the other
+    tracks, before (`start`) and after (`best`): their RMSE cut and BIC change (k parameters).
+    holds: it still lowers their BIC by BIC_MIN (a gain one track carries alone, as a near miss
+    of an edge that the model and the data take differently, is not evidence for an effect);
+    always true with one track."""
+    if len(objective.bodies) < 2:
+        return {"left_out": None, "rmse_cut": None, "score": None, "holds": True}
+    t = int(np.argmax(start.sse - best.sse))
+    keep = np.arange(len(objective.bodies)) != t
+    s0, s1 = float(start.sse[keep].sum()), float(best.sse[keep].sum())
+    score = bic_delta(int(objective.counts[keep].sum()), s0, s1, k)
+    cut = 1 - math.sqrt(s1 / s0) if s0 > 0 else 0.0
+    return {"left_out": objective.bodies[t], "rmse_cut": cut, "score": score, "holds": bool(score < -BIC_MIN)}
 
 
 def _pack(cand: dict) -> dict:
@@ -871,9 +900,21 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
             # what it explains beyond what wrong parameters explain (the structural floor)
             ref = min(row["rmse_before"], rival_rmse) if (rival_rmse is not None and not selected) else row["rmse_before"]
             row["cut_beyond_floor"] = 1 - row["rmse_after"] / ref if ref > 0 else 0.0
-            if selected and row["rmse_cut"] < EXPLAINS_CUT and row["rmse_cut"] >= EXPLAINS_CUT_NEXT:
-                row["explains"] = bool(row["score"] < -BIC_MIN and row["significant"] and row["tracks_agree"]
-                                       and row["residual_agrees"] and row["signature_agrees"])
+            if selected:
+                # a further effect: what is left beside the selected ones may be the model's own
+                # structure, which any free parameter absorbs in part, so it must pay for itself
+                # on every track but the best one and all its evidence must agree
+                needs = {f"a cut of {EXPLAINS_CUT_NEXT:.0%}": row["rmse_cut"] >= EXPLAINS_CUT_NEXT,
+                         f"a score below -{BIC_MIN:g}": row["score"] < -BIC_MIN,
+                         "a value clear of no effect": row["significant"],
+                         "tracks that agree": row["tracks_agree"],
+                         "a gain without its best track": row["without_best_track"]["holds"],
+                         f"the residual in {'/'.join(acts)}": row["residual_agrees"],
+                         "a signature": row["signature_agrees"] or name not in SIGNED}
+                row["explains"] = all(needs.values())
+                if not row["explains"] and row["rmse_cut"] >= EXPLAINS_CUT_NEXT:
+                    row["notes"].append("not taken as a further effect: it lacks "
+                                        + ", ".join(k for k, ok in needs.items() if not ok))
             elif row["explains"] and not (row["residual_agrees"] or row["signature_agrees"]):
                 row["explains"] = False
                 row["notes"].append(f"neither the residual in {'/'.join(acts)} nor a signature bears it out")

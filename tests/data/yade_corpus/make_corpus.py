@@ -23,8 +23,10 @@ The hidden effects are applied every step by a PyRunner between the contact loop
 integrator (forces and torques added to YADE's force container):
 
 - ``air_drag``: F = -1/2 rho cd pi R^2 |v| v, cd = 10 (a drag-like resistance far stronger than air);
-- ``rolling_resistance``: at each slope contact a torque mu_r |F_n| R opposing the rolling angular
-  velocity (w minus its part along the contact normal), at most what stops it in one step;
+- ``rolling_resistance``: at each slope contact a torque mu_r F_n R opposing the rolling angular
+  velocity (w minus its part along the contact normal), F_n the whole normal force (spring and
+  dashpot; none while it pulls), at most what stops the rolling in one step, whether the sphere
+  rolls or slides (rolling_resistance_torque; tdem's rolling_resistance is the same);
 - ``side_force``: a steady sideways acceleration a_y;
 - ``velocity_restitution``: on each new contact the dashpot is set for e(v) = e0 (v / v_ref)^-p,
   v the sphere's normal approach speed when the contact appears;
@@ -93,6 +95,24 @@ def read_scenario() -> dict:
 
 
 # ------------------------------------------------------------------ inside YADE
+def rolling_resistance_torque(interaction, body, mu_r: float, r: float, m: float, dt: float):
+    """The hidden rolling resistance of one sphere-facet interaction [N m]: mu_r |F_n| r against
+    the rolling angular velocity w_r = w - (w.n) n, at most what stops the rolling in one step
+    (inertia 2/5 m r^2), none while the normal force pulls. F_n is FrictViscoPhys.normalForce,
+    which in YADE 2023.02 is the whole normal force, spring and dashpot (it equals kn u_n minus
+    normalViscous, and is what the sphere feels), as tdem's rolling_resistance takes it
+    (benchmarks/yade_rolling.py checks both against the closed form on an incline)."""
+    n = interaction.geom.normal  # from the facet (id1) to the sphere (id2)
+    fn = interaction.phys.normalForce.dot(n)  # > 0 while it pushes the sphere off
+    w = body.state.angVel
+    w_roll = w - n * w.dot(n)
+    speed = w_roll.norm()
+    if speed > 0.0 and fn > 0.0:
+        t = min(mu_r * fn * r, speed * 0.4 * m * r * r / dt)
+        return -w_roll * (t / speed)
+    return w_roll * 0.0
+
+
 def yade_main(spec_path: str, out_path: str) -> None:
     """Run one case in YADE (called as `yade -n -x make_corpus.py --yade SPEC OUT`): record every
     body's position at the steps where the measuring clock reads a multiple of 1/RATE."""
@@ -148,14 +168,7 @@ def yade_main(spec_path: str, out_path: str) -> None:
                         ** (-hidden["exponent"])
                     i.phys.cn = 2.0 * damping_ratio(e) * math.sqrt(i.phys.kn * m)
                 if "mu_r" in hidden:
-                    fn = i.phys.normalForce.dot(n)  # > 0 while it pushes the sphere off
-                    w = body.state.angVel
-                    w_roll = w - n * w.dot(n)
-                    speed = w_roll.norm()
-                    if speed > 0.0 and fn > 0.0:
-                        inertia = 0.4 * m * r * r
-                        t = min(hidden["mu_r"] * fn * r, speed * inertia / dt)
-                        O.forces.addT(b, -w_roll * (t / speed))
+                    O.forces.addT(b, rolling_resistance_torque(i, body, hidden["mu_r"], r, m, dt))
             for key in list(seen):
                 if not O.interactions.has(*key) or not O.interactions[key[0], key[1]].isReal:
                     seen.discard(key)
