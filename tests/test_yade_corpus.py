@@ -9,7 +9,7 @@ more; drag and rolling resistance together are both found, each within 15 %; on 
 effect explains more than 30 % beyond what wrong parameters explain (the structural floor) and none
 is claimed; no fit is worse than the base model. One World for the module; each case is diagnosed
 once and its result shared by the tests that read it; the parameter-misfit rival is fitted where a
-test reads it (the control, drag, velocity-dependent restitution)."""
+test reads it (the control, velocity-dependent restitution)."""
 
 import json
 from pathlib import Path
@@ -33,7 +33,7 @@ def setup():
     return s
 
 
-RIVAL = {"control", "air_drag", "velocity_restitution"}
+RIVAL = {"control", "velocity_restitution"}
 
 
 def _diagnosis(setup, case):
@@ -146,6 +146,15 @@ def test_report_names_range_phase_and_rival(setup, tmp_path):
     assert drag["uncertainty"]["cd"] > 0
     text = table(d)
     assert "beyond the range of air drag on a rock (0.5–1.2): a drag-like resistance stronger than air" in text
-    assert "parameter misfit" in text and "structural floor" in text and "±" in text
-    assert "beyond floor" in text
+    assert "±" in text and "beyond floor" in text
     assert "flight" in text and "agrees" in text
+    # the rival's line (fitted on the control, where the tests read it): its values ± uncertainty
+    # and the nominal ones, its RMSE before and after, the structural floor
+    control = _diagnosis(setup, "control")
+    write_json_atomic(tmp_path / "control.json", control)
+    rival = json.loads((tmp_path / "control.json").read_text())["parameter_misfit"]
+    assert {"fitted", "nominal", "uncertainty", "rmse_before", "rmse_after", "rmse_cut"} <= set(rival)
+    text = table(control)
+    line = next(ln for ln in text.splitlines() if "parameter misfit" in ln)
+    assert "±" in line and "(was " in line
+    assert "structural floor" in text
