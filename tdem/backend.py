@@ -54,6 +54,7 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
     )
     if threads:
         kwargs["cpu_max_num_threads"] = int(threads)
+    _plain_source_positions()
     ti.init(**kwargs)
     _options.update(arch=arch, threads=threads, debug=debug)
     used = actual_arch()
@@ -64,6 +65,30 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
                                  f"machine with a working {arch} driver")
     _current = arch
     return arch
+
+
+def _plain_source_positions() -> None:
+    """Make Taichi's source positions cheap (Taichi 1.7 only; other versions are left alone).
+
+    While it turns a kernel into IR, Taichi 1.7 formats for every statement and expression a
+    source excerpt with a caret line under the node, run through textwrap, for error messages —
+    also when its offline cache then holds the compiled kernel. That was ~0.4 s of the 1.0-1.4 s
+    a highwall World takes to start with a warm cache, and ~0.4 s of 2.6 s cold. The excerpt
+    kept here (file, line, function and the source line) is what an error needs to say where.
+    """
+    from taichi.lang.ast import ast_transformer_utils as utils
+
+    context = getattr(utils, "ASTTransformerContext", None)
+    if not ti.__version__[:2] == (1, 7) or context is None or getattr(context, "_tdem_plain", False):
+        return
+
+    def get_pos_info(self, node):
+        line = node.lineno + self.lineno_offset
+        return (f'File "{self.file}", line {line}, in {self.func.func.__name__}:\n'
+                f"{self.src[node.lineno - 1]}\n")
+
+    context.get_pos_info = get_pos_info
+    context._tdem_plain = True
 
 
 def actual_arch() -> str:
