@@ -68,19 +68,33 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
 
 
 def _plain_source_positions() -> None:
-    """Make Taichi's source positions cheap (Taichi 1.7 only; other versions are left alone).
+    """Make Taichi's reading of kernel sources cheap (Taichi 1.7 only; others are left alone).
 
-    While it turns a kernel into IR, Taichi 1.7 formats for every statement and expression a
-    source excerpt with a caret line under the node, run through textwrap, for error messages —
-    also when its offline cache then holds the compiled kernel. That was ~0.4 s of the 1.0-1.4 s
-    a highwall World takes to start with a warm cache, and ~0.4 s of 2.6 s cold. The excerpt
-    kept here (file, line, function and the source line) is what an error needs to say where.
+    Taichi turns every kernel of every World into IR, also when its offline cache then holds
+    the compiled kernel, and on the way (1) formats for every statement and expression a source
+    excerpt with a caret line, run through textwrap, for error messages, and (2) reads each
+    @ti.func's source from its file again at every call site. Both were ~0.4 s of the 1.4 s a
+    highwall World takes to start with a warm cache. Kept: file, line, function and the source
+    line (what an error needs to say where); each function's source is read once per process.
     """
+    from taichi.lang import kernel_impl
     from taichi.lang.ast import ast_transformer_utils as utils
 
     context = getattr(utils, "ASTTransformerContext", None)
-    if not ti.__version__[:2] == (1, 7) or context is None or getattr(context, "_tdem_plain", False):
+    read = getattr(kernel_impl, "getsourcelines", None)
+    if (not ti.__version__[:2] == (1, 7) or context is None or read is None
+            or getattr(context, "_tdem_plain", False)):
         return
+    sources: dict = {}
+
+    def getsourcelines(obj):
+        if obj not in sources:
+            lines, first = read(obj)
+            sources[obj] = (tuple(lines), first)
+        lines, first = sources[obj]
+        return list(lines), first
+
+    kernel_impl.getsourcelines = getsourcelines
 
     def get_pos_info(self, node):
         line = node.lineno + self.lineno_offset
