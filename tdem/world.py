@@ -248,12 +248,16 @@ class World:
         self.laws = ContactLaws(m)
         self.law_active = self.laws.active
         self.group_local_damping = ti.field(ti.f64, shape=G)
+        self._law_fields = None
         self._load_laws(m)
 
     def _load_laws(self, m: Model) -> None:
-        self.laws.load(m)
+        pairs = self.laws.field_arrays(m)
         if m.group_count:
-            self.group_local_damping.from_numpy(m.group_local_damping)
+            pairs.append((self.group_local_damping, m.group_local_damping))
+        if self._law_fields is None:  # one kernel for every coefficient field, not one each
+            self._law_fields = FieldGroup([f for f, _ in pairs])
+        self._law_fields.load([a for _, a in pairs])
 
     # ---------------------------------------------------------------- contact physics
     @ti.func

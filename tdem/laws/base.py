@@ -152,15 +152,14 @@ class LawUnit:
         for c in self.coefficients:
             setattr(self, c, ti.field(ti.f64, shape=(G, G)))
 
-    def load(self, model) -> None:
-        """Copy the coefficients of the Model's pairs that use this law (others: 0)."""
+    def coefficient_arrays(self, model) -> list[tuple]:
+        """(field, array) of each coefficient: the Model's pairs that use this law (others 0)."""
         arrays = {c: np.zeros((self.G, self.G)) for c in self.coefficients}
         for (a, b), law in model.contact_laws.items():
             if law.name == self.name:
                 for c, v in law.coefficients().items():
                     arrays[c][a, b] = arrays[c][b, a] = v
-        for c in self.coefficients:
-            getattr(self, c).from_numpy(arrays[c])
+        return [(getattr(self, c), arrays[c]) for c in self.coefficients]
 
     @ti.func
     def damping_ratio(self, ga, gb) -> ti.f64:
@@ -199,8 +198,9 @@ class ContactLaws:
         self.active = ti.field(ti.i32, shape=(G, G))
         self.kind = ti.field(ti.i32, shape=(G, G))
 
-    def load(self, model) -> None:
-        """Coefficients of `model` (which must use the same laws) into the fields."""
+    def field_arrays(self, model) -> list[tuple]:
+        """(field, array) pairs that load the coefficients of `model` (which must use the same
+        laws); the World loads them with its other per-group fields in one kernel."""
         if law_names(model) != self.names:
             raise ValueError(f"this World's contact laws are {self.names}, the Model's "
                              f"{law_names(model)}")
@@ -209,10 +209,10 @@ class ContactLaws:
         for (a, b), law in model.contact_laws.items():
             active[a, b] = active[b, a] = 1
             kind[a, b] = kind[b, a] = self.names.index(law.name)
-        self.active.from_numpy(active)
-        self.kind.from_numpy(kind)
+        pairs = [(self.active, active), (self.kind, kind)]
         for u in self.units:
-            u.load(model)
+            pairs += u.coefficient_arrays(model)
+        return pairs
 
     @ti.func
     def damping_ratio(self, ga, gb) -> ti.f64:
