@@ -22,6 +22,7 @@ gather their share without atomics and the sums come out in the same order every
 import numpy as np
 import taichi as ti
 
+from tdem.fieldio import FieldGroup
 from tdem.laws.base import Contact, book, no_books
 from tdem.math3d import vec3
 
@@ -90,23 +91,24 @@ class WireContacts:
         self.half_reach = wire_half_reach(m)
         self.node_radius_max = 0.0
         self.client_radius_max = 0.0
+        layout = []  # (field, array): loaded in one kernel, not a from_numpy each
         if self.active:
-            self.client_sphere.from_numpy(clients.astype(np.int32))
             node_of_sphere = np.full(m.sphere_count, -1, np.int32)
             nodes = np.unique(m.wire_nodes)
             first = m.body_sphere_start[nodes]
             if np.any(m.body_sphere_count[nodes] != 1) or np.any(np.abs(m.sphere_offset[first]) > 0):
                 raise ValueError("wire nodes must be single-sphere bodies centred on their sphere")
             node_of_sphere[first] = nodes
-            self.sphere_node.from_numpy(node_of_sphere)
             r_node = np.zeros(m.body_count)
             r_node[nodes] = m.sphere_radius[first]
             ends = r_node[m.wire_nodes]
-            self.wire_radius.from_numpy(ends.min(axis=1))
-            self.wire_reach.from_numpy(ends.max(axis=1))
+            layout = [(self.client_sphere, clients.astype(np.int32)), (self.sphere_node, node_of_sphere),
+                      (self.wire_radius, ends.min(axis=1)), (self.wire_reach, ends.max(axis=1))]
             self.node_radius_max = float(ends.max())
             self.client_radius_max = float(m.sphere_radius[clients].max())
-        self.key.fill(-1)
+        layout.append((self.key, np.full(self.key.shape, -1, np.int32)))
+        FieldGroup([f for f, _ in layout]).load([a for _, a in layout])
+        self._cleared = None
 
     def cell_reach(self) -> float:
         """The distance [m] from a block sphere's centre to the farthest node it must find."""
@@ -368,9 +370,10 @@ class WireContacts:
 
     def clear(self) -> None:
         """No contacts, no springs (a fresh World's state)."""
-        self.key.fill(-1)
-        for f in (self.shear, self.slots, self.force, self.lever, self.history, self.overflow):
-            f.fill(0)
+        if self._cleared is None:
+            self._cleared = FieldGroup([self.key, self.shear, self.slots, self.force, self.lever,
+                                        self.history, self.overflow], fill=[-1, 0, 0, 0, 0, 0, 0])
+        self._cleared.fill()
 
     def touching_bodies(self) -> np.ndarray:
         """(B,) bool: block bodies and nodes in a wire contact at the last step."""

@@ -27,6 +27,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from tdem.fieldio import FieldGroup
 from tdem.laws.base import Contact
 from tdem.math3d import vec3
 from tdem.topology import weld_vertices
@@ -112,14 +113,16 @@ class WireSlopeContacts:
         self.friction_work = ti.field(ti.f64, shape=n)  # [J] accumulated
         self.damping_work = ti.field(ti.f64, shape=n)  # [J] accumulated
         self.overflow = ti.field(ti.i32, shape=())
+        layout = []  # (field, array): loaded in one kernel, not a from_numpy each
         if self.active:
             ends = world.topology.edges[edges]
-            self.edge_a.from_numpy(m.vertices[ends[:, 0]])
-            self.edge_b.from_numpy(m.vertices[ends[:, 1]])
-            self.edge_group.from_numpy(m.facet_group[owner].astype(np.int32))
             first = m.body_sphere_start[m.wire_nodes]
-            self.wire_radius.from_numpy(m.sphere_radius[first].min(axis=1))
-        self.candidate.fill(-1)
+            layout = [(self.edge_a, m.vertices[ends[:, 0]]), (self.edge_b, m.vertices[ends[:, 1]]),
+                      (self.edge_group, m.facet_group[owner].astype(np.int32)),
+                      (self.wire_radius, m.sphere_radius[first].min(axis=1))]
+        layout.append((self.candidate, np.full(self.candidate.shape, -1, np.int32)))
+        FieldGroup([f for f, _ in layout]).load([a for _, a in layout])
+        self._cleared = None
 
     @ti.kernel
     def rebuild(self):
@@ -241,10 +244,11 @@ class WireSlopeContacts:
 
     def clear(self) -> None:
         """No contacts, no springs (a fresh World's state)."""
-        self.candidate.fill(-1)
-        for f in (self.shear, self.force, self.lever, self.elastic, self.friction_work,
-                  self.damping_work, self.overflow):
-            f.fill(0)
+        if self._cleared is None:
+            self._cleared = FieldGroup([self.candidate, self.shear, self.force, self.lever, self.elastic,
+                                        self.friction_work, self.damping_work, self.overflow],
+                                       fill=[-1, 0, 0, 0, 0, 0, 0, 0])
+        self._cleared.fill()
 
     def energy(self) -> tuple[float, float, float]:
         """(elastic now, friction work, damping work) [J] of the edge contacts."""

@@ -17,6 +17,7 @@ node -> wire list, so the sum order is fixed and runs are reproducible.
 import numpy as np
 import taichi as ti
 
+from tdem.fieldio import FieldGroup
 from tdem.math3d import vec3
 from tdem.model import Model
 
@@ -85,19 +86,12 @@ class Wires:
         self.node_wire = ti.field(ti.i32, shape=max(2 * W, 1))
         self.node_wire_sign = ti.field(ti.f64, shape=max(2 * W, 1))
         start = np.zeros(B + 1, np.int32)
+        layout = []  # (field, array): loaded in one kernel (a from_numpy each compiles one each)
         if W:
-            self.node.from_numpy(model.wire_nodes)
-            self.rest_length.from_numpy(model.wire_rest_length)
-            self.curve.from_numpy(model.wire_curve)
-            self.stiffness_factor.from_numpy(model.wire_stiffness_factor)
             cs = np.zeros((C, P))
             cf = np.zeros((C, P))
             cs[:, :model.curve_strain.shape[1]] = model.curve_strain
             cf[:, :model.curve_force.shape[1]] = model.curve_force
-            self.curve_strain.from_numpy(cs)
-            self.curve_force.from_numpy(cf)
-            self.curve_points.from_numpy(model.curve_points)
-            self.curve_slope.from_numpy(curve_elastic_slope(model))
             ends = model.wire_nodes.reshape(-1)
             wires = np.repeat(np.arange(W, dtype=np.int32), 2)
             signs = np.tile(np.array([1.0, -1.0]), W)
@@ -105,9 +99,13 @@ class Wires:
             counts = np.bincount(ends, minlength=model.body_count)
             np.cumsum(counts, out=start[1:model.body_count + 1])
             start[model.body_count + 1:] = start[model.body_count]
-            self.node_wire.from_numpy(wires[order])
-            self.node_wire_sign.from_numpy(signs[order])
-        self.node_wire_start.from_numpy(start)
+            layout += [(self.node, model.wire_nodes), (self.rest_length, model.wire_rest_length),
+                       (self.curve, model.wire_curve), (self.stiffness_factor, model.wire_stiffness_factor),
+                       (self.curve_strain, cs), (self.curve_force, cf),
+                       (self.curve_points, model.curve_points), (self.curve_slope, curve_elastic_slope(model)),
+                       (self.node_wire, wires[order]), (self.node_wire_sign, signs[order])]
+        layout.append((self.node_wire_start, start))
+        FieldGroup([f for f, _ in layout]).load([a for _, a in layout])
 
     @ti.func
     def _envelope(self, c, eps, k0):
