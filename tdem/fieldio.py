@@ -130,3 +130,14 @@ class FieldGroup:
             n = math.prod(shape) * comps
             out.append(buf[o:o + n].reshape(shape + ((comps,) if comps > 1 else ())))
         return out
+
+
+def load_pairs(pairs, group: "FieldGroup | None" = None) -> "FieldGroup":
+    """Load (field, numpy array) pairs in one launch; returns the FieldGroup, which loads the
+    same fields again when passed back as ``group`` (the pairs' fields must then be its fields,
+    in its order)."""
+    if group is None:
+        group = FieldGroup([f for f, _ in pairs])
+    group.load([a for _, a in pairs])
+    return group
+

@@ -22,7 +22,7 @@ gather their share without atomics and the sums come out in the same order every
 import numpy as np
 import taichi as ti
 
-from tdem.fieldio import FieldGroup
+from tdem.fieldio import FieldGroup, load_pairs
 from tdem.laws.base import Contact, book, no_books
 from tdem.math3d import vec3
 
@@ -107,7 +107,7 @@ class WireContacts:
             self.node_radius_max = float(ends.max())
             self.client_radius_max = float(m.sphere_radius[clients].max())
         layout.append((self.key, np.full(self.key.shape, -1, np.int32)))
-        FieldGroup([f for f, _ in layout]).load([a for _, a in layout])
+        load_pairs(layout)
         self._cleared = None
 
     def cell_reach(self) -> float:

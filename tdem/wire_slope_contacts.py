@@ -27,7 +27,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from tdem.fieldio import FieldGroup
+from tdem.fieldio import FieldGroup, load_pairs
 from tdem.laws.base import Contact
 from tdem.math3d import vec3
 from tdem.topology import weld_vertices
@@ -121,7 +121,7 @@ class WireSlopeContacts:
                       (self.edge_group, m.facet_group[owner].astype(np.int32)),
                       (self.wire_radius, m.sphere_radius[first].min(axis=1))]
         layout.append((self.candidate, np.full(self.candidate.shape, -1, np.int32)))
-        FieldGroup([f for f, _ in layout]).load([a for _, a in layout])
+        load_pairs(layout)
         self._cleared = None
 
     @ti.kernel

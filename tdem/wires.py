@@ -17,7 +17,7 @@ node -> wire list, so the sum order is fixed and runs are reproducible.
 import numpy as np
 import taichi as ti
 
-from tdem.fieldio import FieldGroup
+from tdem.fieldio import load_pairs
 from tdem.math3d import vec3
 from tdem.model import Model
 
@@ -105,7 +105,7 @@ class Wires:
                        (self.curve_points, model.curve_points), (self.curve_slope, curve_elastic_slope(model)),
                        (self.node_wire, wires[order]), (self.node_wire_sign, signs[order])]
         layout.append((self.node_wire_start, start))
-        FieldGroup([f for f, _ in layout]).load([a for _, a in layout])
+        load_pairs(layout)
 
     @ti.func
     def _envelope(self, c, eps, k0):

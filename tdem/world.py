@@ -12,7 +12,7 @@ import taichi as ti
 
 from tdem import backend
 from tdem.broadphase import Broadphase
-from tdem.fieldio import FieldGroup
+from tdem.fieldio import FieldGroup, load_pairs
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
 from tdem.laws.base import Contact, ContactLaws, book, law_names, no_books
@@ -255,9 +255,7 @@ class World:
         pairs = self.laws.field_arrays(m)
         if m.group_count:
             pairs.append((self.group_local_damping, m.group_local_damping))
-        if self._law_fields is None:  # one kernel for every coefficient field, not one each
-            self._law_fields = FieldGroup([f for f, _ in pairs])
-        self._law_fields.load([a for _, a in pairs])
+        self._law_fields = load_pairs(pairs, self._law_fields)  # one kernel, not one per field
 
     # ---------------------------------------------------------------- contact physics
     @ti.func
