@@ -111,10 +111,10 @@ def _one_batch_size(f: Path, args) -> int:
     b, out = args.one.split(" ", 1)
     t0 = time.perf_counter()
     import tdem
-    from tdem.app.sweeps import runner
+    from tdem.app.assembly import process_worlds
 
     if args.no_reuse:
-        runner.KEEP_WORLDS = 0
+        process_worlds().keep = 0  # every batch compiles its World
     tdem.sweep(f, out, workers=0, batch=int(b), plots=False)
     (Path(out) / "bench_wall.txt").write_text(repr(time.perf_counter() - t0))
     return 0

@@ -138,9 +138,9 @@ def taichi_field_trees():
     if backend.current_arch() is not None and backend.snode_trees() > backend.SNODE_TREE_LIMIT // 2:
         import gc
 
-        from tdem.app.sweeps import runner
+        from tdem.app.assembly import process_worlds
 
-        runner._worlds.clear()
+        process_worlds().clear()
         gc.collect()
         backend.restart()
 

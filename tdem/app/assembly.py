@@ -177,6 +177,17 @@ class WorldCache:
         return w, False
 
 
+_process_worlds = WorldCache(3)
+
+
+def process_worlds() -> WorldCache:
+    """This process's kept Worlds, shared by the commands of tdem.app.cli and the sweep runner: a
+    second command on the same layout in one process (a script calling ``cli.main``, the tests)
+    resets a World instead of compiling one. Each command run alone is unchanged by it: a reset
+    World runs as a fresh one, bit for bit."""
+    return _process_worlds
+
+
 @dataclass
 class Assembly:
     """A compiled scenario and the World that runs it.

@@ -171,8 +171,10 @@ def output_folder(path) -> Path:
 
 
 def _cmd_run(args) -> int:
+    from tdem.app.assembly import process_worlds
+
     outcome = run_scenario(args.scenario, args.out, args.set or (), arch=args.arch,
-                           recording=not args.no_recording)
+                           recording=not args.no_recording, cache=process_worlds())
     if outcome.exit_code != EXIT_OK:
         _print_error(outcome.message)
         return outcome.exit_code

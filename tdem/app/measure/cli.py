@@ -100,9 +100,10 @@ def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: 
                                             [g.name for g in compiled.gauges])
         except MeasurementError as exc:
             raise BadInput(str(exc)) from None
-    # the World (kernel compilation, seconds) only once the inputs are known to be good
+    # the World (kernel compilation, seconds) only once the inputs are known to be good; a
+    # command before it in this process may have left one of this layout (assembly.process_worlds)
     tdem.init("cpu")
-    world = assembly.build_world(compiled, assembly.create_effects(compiled, classes))
+    world, _ = assembly.process_worlds().get(compiled, classes)
     a = assembly.Assembly(scenario, compiled, world, classes, assembly.free_blocks(compiled), cand)
     index = {n: model.body_names.index(n) for n in meas.tracks}
     radius = body_bounding_radius(model)

@@ -25,13 +25,11 @@ import traceback
 
 import numpy as np
 
-from tdem.app.assembly import Assembly, WorldCache
+from tdem.app.assembly import Assembly, process_worlds
 
 RECORD_VERSION = 1
-KEEP_WORLDS = 3
-"""Worlds kept per process for reuse (their Taichi fields are never freed, so only a few)."""
 
-_worlds = WorldCache(KEEP_WORLDS)  # this process's worlds, most recently used first
+_worlds = process_worlds()  # this process's worlds, most recently used first
 _install_dir: list[str] = []
 _lock = threading.Lock()  # a Dask worker with several threads runs one batch at a time here
 
