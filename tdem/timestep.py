@@ -73,11 +73,18 @@ def chosen_step(model: Model, dt: float | None = None,
     from tdem.wires import node_wire_stiffness  # numpy only; lazy: tdem.wires imports Taichi
 
     critical = critical_timestep(model, node_wire_stiffness(model))
+    return step_from(critical.dt, dt, safety), critical
+
+
+def step_from(critical_dt: float, dt: float | None = None, safety: float | None = None) -> float:
+    """The time step [s] for a critical step `critical_dt` [s] (chosen_step's rule, also for a
+    sweep's world group, whose step is that of its stiffest run): the fixed `dt`, or `safety`
+    (default DEFAULT_SAFETY) × critical_dt. ValueError as chosen_step."""
     if dt is None:
-        if not np.isfinite(critical.dt):
+        if not np.isfinite(critical_dt):
             raise ValueError("no contact can happen, so no automatic time step: give a fixed dt "
                              "(timestep: {dt: ...})")
-        dt = (DEFAULT_SAFETY if safety is None else safety) * critical.dt
+        dt = (DEFAULT_SAFETY if safety is None else safety) * critical_dt
     if not (dt > 0 and np.isfinite(dt)):
         raise ValueError(f"time step must be positive, got {dt}")
-    return float(dt), critical
+    return float(dt)

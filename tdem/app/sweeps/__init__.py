@@ -52,7 +52,7 @@ def plan(sweep, quiet: bool = True) -> dict:
     import dsl
     from dsl.sweep import batchable, mass_signature, world_signature
     from tdem.simulation import RunTooLong, check_run_length
-    from tdem.timestep import critical_timestep
+    from tdem.timestep import DEFAULT_SAFETY, critical_timestep, step_from
     from tdem.wires import node_wire_stiffness
 
     from dsl.sweep import check_runs
@@ -64,7 +64,7 @@ def plan(sweep, quiet: bool = True) -> dict:
         g = world_signature(sc)
         m = mass_signature(sc)
         step = sc.tree["timestep"]
-        grp = groups.setdefault(g, {"fixed_dt": step.get("dt"), "safety": step.get("safety", 0.2),
+        grp = groups.setdefault(g, {"fixed_dt": step.get("dt"), "safety": step.get("safety", DEFAULT_SAFETY),
                                     "batchable": batchable(sc), "mass_signatures": [],
                                     "critical_dt": None, "dt": None, "duration": 0.0,
                                     "output_every": sc.tree["output"]["every"]})
@@ -82,10 +82,10 @@ def plan(sweep, quiet: bool = True) -> dict:
     for g, grp in groups.items():
         crit = [masses[m] for m in grp["mass_signatures"] if masses.get(m) is not None]
         grp["critical_dt"] = min(crit) if crit else None
-        if grp["fixed_dt"] is not None:
-            grp["dt"] = grp["fixed_dt"]
-        elif grp["critical_dt"] is not None and grp["critical_dt"] < float("inf"):
-            grp["dt"] = grp["safety"] * grp["critical_dt"]
+        try:  # the group steps as its stiffest run would alone (tdem.timestep's rule)
+            grp["dt"] = step_from(grp["critical_dt"] if crit else float("inf"), grp["fixed_dt"], grp["safety"])
+        except ValueError:
+            pass  # no automatic step: each run fails later with its own error
         if grp["dt"] is not None:  # a run that cannot end is refused here, not in a worker
             try:
                 check_run_length(grp["duration"], grp["dt"], grp["output_every"], grp["critical_dt"],
