@@ -54,6 +54,7 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
     )
     if threads:
         kwargs["cpu_max_num_threads"] = int(threads)
+    _plain_source_positions()
     ti.init(**kwargs)
     _options.update(arch=arch, threads=threads, debug=debug)
     used = actual_arch()
@@ -64,6 +65,44 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
                                  f"machine with a working {arch} driver")
     _current = arch
     return arch
+
+
+def _plain_source_positions() -> None:
+    """Make Taichi's reading of kernel sources cheap (Taichi 1.7 only; others are left alone).
+
+    Taichi turns every kernel of every World into IR, also when its offline cache then holds
+    the compiled kernel, and on the way (1) formats for every statement and expression a source
+    excerpt with a caret line, run through textwrap, for error messages, and (2) reads each
+    @ti.func's source from its file again at every call site. Both were ~0.4 s of the 1.4 s a
+    highwall World takes to start with a warm cache. Kept: file, line, function and the source
+    line (what an error needs to say where); each function's source is read once per process.
+    """
+    from taichi.lang import kernel_impl
+    from taichi.lang.ast import ast_transformer_utils as utils
+
+    context = getattr(utils, "ASTTransformerContext", None)
+    read = getattr(kernel_impl, "getsourcelines", None)
+    if (not ti.__version__[:2] == (1, 7) or context is None or read is None
+            or getattr(context, "_tdem_plain", False)):
+        return
+    sources: dict = {}
+
+    def getsourcelines(obj):
+        if obj not in sources:
+            lines, first = read(obj)
+            sources[obj] = (tuple(lines), first)
+        lines, first = sources[obj]
+        return list(lines), first
+
+    kernel_impl.getsourcelines = getsourcelines
+
+    def get_pos_info(self, node):
+        line = node.lineno + self.lineno_offset
+        return (f'File "{self.file}", line {line}, in {self.func.func.__name__}:\n'
+                f"{self.src[node.lineno - 1]}\n")
+
+    context.get_pos_info = get_pos_info
+    context._tdem_plain = True
 
 
 def actual_arch() -> str:
