@@ -12,7 +12,7 @@ import taichi as ti
 
 from tdem import backend
 from tdem.broadphase import Broadphase
-from tdem.fieldio import FieldGroup
+from tdem.fieldio import FieldGroup, load_pairs
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
 from tdem.laws.base import Books, Contact, ContactLaws, book, law_names, no_books
@@ -254,12 +254,14 @@ class World:
         self.laws = ContactLaws(m)
         self.law_active = self.laws.active
         self.group_local_damping = ti.field(ti.f64, shape=G)
+        self._law_fields = None
         self._load_laws(m)
 
     def _load_laws(self, m: Model) -> None:
-        self.laws.load(m)
+        pairs = self.laws.field_arrays(m)
         if m.group_count:
-            self.group_local_damping.from_numpy(m.group_local_damping)
+            pairs.append((self.group_local_damping, m.group_local_damping))
+        self._law_fields = load_pairs(pairs, self._law_fields)  # one kernel, not one per field
 
     # ---------------------------------------------------------------- contact physics
     @ti.func
