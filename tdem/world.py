@@ -323,8 +323,8 @@ class World:
         """The pairs sphere i owns (tdem.broadphase: i is the lower-numbered sphere): each pair's
         force computed once, its spring kept in the pair record and its force and contact point
         stored there for the partner (_gather_pair_forces, no atomics); sphere i's books start
-        with their sum. A loop of its own: compiled with the facet contacts in one function the
-        pair law ran at a third of the speed."""
+        with their sum. A loop of its own, before the facet contacts and the gather (one
+        function each in a parallel World; the dense pile steps a few percent faster so)."""
         b = self.sphere_body[i]
         xi = self.sphere_pos[i]
         ri = self.sphere_radius[i]
