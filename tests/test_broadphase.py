@@ -1,0 +1,97 @@
+"""The broad phase's pair lists (tdem.broadphase): one record per sphere pair within reach, rows
+sorted by partner, partner lists in owner order, and the same lists and the same run bit for bit
+whether the rebuild runs serially or in parallel (where threads fill lists in an order of their
+own and the lists are sorted afterwards)."""
+
+import numpy as np
+import pytest
+
+from dsl import ModelBuilder
+
+RADIUS = 0.05  # m
+SIDE, LAYERS = 6, 6  # a 6 x 6 x 6 lattice of spheres
+STEPS = 1500  # 0.15 s at dt = 1e-4 s: the lattice falls into a pile
+
+
+def _pile():
+    """216 spheres on a jittered lattice (gap 0.1 r) in an open box of 10 triangles: they fall
+    onto the floor and each other, so the lists are rebuilt many times while pairs come and go."""
+    mb = ModelBuilder()
+    mb.set_contact("grain", "grain", kn=1e5, friction_deg=30, restitution=0.5)
+    mb.set_contact("grain", "wall", kn=1e5, friction_deg=30, restitution=0.5)
+    s = 2.1 * RADIUS
+    lx = SIDE * s
+    h = LAYERS * s + 4 * RADIUS
+    v = np.array([[0, 0, 0], [lx, 0, 0], [lx, lx, 0], [0, lx, 0],
+                  [0, 0, h], [lx, 0, h], [lx, lx, h], [0, lx, h]], float)
+    t = np.array([[0, 1, 2], [0, 2, 3], [0, 4, 5], [0, 5, 1], [1, 5, 6], [1, 6, 2],
+                  [2, 6, 7], [2, 7, 3], [3, 7, 4], [3, 4, 0]])
+    mb.add_facets(v, t, group="wall")
+    rng = np.random.default_rng(7)
+    for k in range(SIDE * SIDE * LAYERS):
+        ix, iy, iz = k % SIDE, (k // SIDE) % SIDE, k // (SIDE * SIDE)
+        centre = np.array([(ix + 0.5) * s, (iy + 0.5) * s, 2 * RADIUS + iz * s])
+        centre += rng.uniform(-0.05 * RADIUS, 0.05 * RADIUS, 3)
+        mb.add_sphere(f"g{k}", RADIUS, density=2650, position=tuple(centre), group="grain")
+    return mb.finalize()
+
+
+def _state(world):
+    s = world.body_state()
+    e = world.energy()
+    return np.concatenate([s["position"].ravel(), s["velocity"].ravel(), s["angular_velocity"].ravel(),
+                           [e[k] for k in sorted(e)]])
+
+
+@pytest.fixture(scope="module")
+def piles():
+    """The pile stepped by a serial World and by a parallel one (one launch per step, the
+    rebuild's loops on all threads)."""
+    import tdem
+
+    model = _pile()
+    serial = tdem.World(model, dt=1e-4, parallel_threshold=10 ** 9)
+    parallel = tdem.World(model, dt=1e-4, parallel_threshold=0)
+    assert serial.serial and not parallel.serial
+    serial.step(STEPS)
+    parallel.step(STEPS)
+    return serial, parallel
+
+
+def test_every_pair_within_reach_is_listed_once_in_sorted_rows(piles):
+    w = piles[0]
+    w.check()  # no list overflowed
+    assert w.grid.stats()["rebuilds"] > 5 and w.contact_count() > 200
+    owner, partner = w.grid.pairs()
+    S = w.S
+    assert np.all(partner > owner)
+    key = owner.astype(np.int64) * S + partner
+    assert np.all(np.diff(key) > 0)  # sorted by owner, then partner: each pair once
+    # exactly the pairs within reach (radii + skin) at the last build, found by brute force
+    x = w.grid.reference_pos.to_numpy()[:S]
+    i, j = np.triu_indices(S, 1)
+    d = x[j] - x[i]
+    reach = 2 * RADIUS + w.skin
+    near = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2] < reach * reach
+    assert np.array_equal(key, i[near].astype(np.int64) * S + j[near])
+    _check_partner_lists(w)
+
+
+def _check_partner_lists(w):
+    """Each sphere's partner list holds the pairs in which it is the partner, in owner order."""
+    owner, partner = w.grid.pairs()
+    start = w.grid.partner_start.to_numpy()[:w.S + 1]
+    entries = w.grid.partner_pair.to_numpy()[:start[-1]]
+    assert start[-1] == len(owner)
+    for sphere in range(w.S):
+        pairs = entries[start[sphere]:start[sphere + 1]]
+        assert np.array_equal(pairs, np.nonzero(partner == sphere)[0])
+
+
+def test_parallel_rebuild_gives_the_serial_lists_and_run(piles):
+    serial, parallel = piles
+    assert np.array_equal(_state(parallel), _state(serial))
+    for a, b in zip(parallel.grid.pairs(), serial.grid.pairs()):
+        assert np.array_equal(a, b)
+    assert parallel.grid.stats()["rebuilds"] == serial.grid.stats()["rebuilds"]
+    _check_partner_lists(parallel)
