@@ -174,20 +174,23 @@ class Broadphase:
                 h = self._hash(c, self.table_size)
                 for k in range(self.cell_start[h], self.cell_start[h] + self.cell_count[h]):
                     j = self.sorted_sphere[k]
-                    cj = self.sphere_cell[j]
-                    if j > i and cj[0] == c[0] and cj[1] == c[1] and cj[2] == c[2]:
-                        bj = self.sphere_body[j]
-                        paired = 1
-                        if ti.static(self.has_no_pairs):
-                            if self.no_pairs[j] >= 0:
-                                paired = 0
-                        if paired == 1 and bj != bi and self.law_active[gi, self.body_group[bj]] == 1:
+                    # cheapest tests first: the index, the cell (a hashed cell may hold others),
+                    # the distance, then the bodies and groups (half the candidates stop at the first)
+                    if j > i:
+                        cj = self.sphere_cell[j]
+                        if cj[0] == c[0] and cj[1] == c[1] and cj[2] == c[2]:
                             reach = ri + self.sphere_radius[j] + self.skin
                             if (self.sphere_pos[j] - xi).norm_sqr() < reach * reach:
-                                if ti.static(write):
-                                    if base + count < end:
-                                        self.pair_partner[base + count] = j
-                                count += 1
+                                bj = self.sphere_body[j]
+                                paired = 1
+                                if ti.static(self.has_no_pairs):
+                                    if self.no_pairs[j] >= 0:
+                                        paired = 0
+                                if paired == 1 and bj != bi and self.law_active[gi, self.body_group[bj]] == 1:
+                                    if ti.static(write):
+                                        if base + count < end:
+                                            self.pair_partner[base + count] = j
+                                    count += 1
         return count
 
     @ti.func

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-STATE_VERSION = 1
+STATE_VERSION = 2
+"""2: the broad phase keeps one record per sphere pair (grid.pair_*), not per-sphere neighbour rows."""
 
 
 @dataclass
