@@ -146,7 +146,9 @@ def test_report_names_range_phase_and_rival(setup, tmp_path):
     assert drag["uncertainty"]["cd"] > 0
     text = table(d)
     assert "beyond the range of air drag on a rock (0.5–1.2): a drag-like resistance stronger than air" in text
-    assert "±" in text and "beyond floor" in text
+    assert "±" in text and "beyond floor" in text and "RMSE before → after" in text
+    row = next(ln for ln in text.splitlines() if ln.lstrip().startswith("1  air_drag"))
+    assert f"{drag['rmse_before']:.4f} → {drag['rmse_after']:8.4f}" in row
     assert "flight" in text and "agrees" in text
     # the rival's line (fitted on the control, where the tests read it): its values ± uncertainty
     # and the nominal ones, its RMSE before and after, the structural floor

@@ -1049,11 +1049,12 @@ def table(diag: dict) -> str:
     for k, rnd in enumerate(diag["rounds"]):
         lines += ["", ("candidates" if not rnd["with"] else f"with {' + '.join(rnd['with'])} on")
                   + f" (RMSE before {rnd['rmse_before']:.4f} m):",
-                  f"{'rank':>4}  {'effect':21s} {'fitted ± uncertainty':30s} {'RMSE after':>10} {'cut':>5} "
+                  f"{'rank':>4}  {'effect':21s} {'fitted ± uncertainty':30s} {'RMSE before → after':>19} {'cut':>5} "
                   f"{'beyond floor':>12} {'score':>8}  {'acts in':16s} {'residual':8s} explains"]
         for r in rnd["ranking"]:
             fitted = ", ".join(f"{p}={_fmt_pm(v, r['uncertainty'].get(p))}" for p, v in _labels(r)) or "-"
-            lines.append(f"{r['rank']:>4}  {r['effect']:21s} {fitted:30s} {r['rmse_after']:10.4f} "
+            lines.append(f"{r['rank']:>4}  {r['effect']:21s} {fitted:30s} "
+                         f"{r['rmse_before']:8.4f} → {r['rmse_after']:8.4f} "
                          f"{r['rmse_cut']:5.0%} {r['cut_beyond_floor']:12.0%} {r['score']:8.1f}  "
                          f"{'+'.join(_short(p) for p in r['acts_in']):16s} "
                          f"{'agrees' if r['residual_agrees'] else 'no':8s} {'yes' if r['explains'] else 'no'}")
