@@ -15,7 +15,7 @@ from tdem.broadphase import Broadphase
 from tdem.fieldio import FieldGroup, load_pairs
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
-from tdem.laws.base import Contact, ContactLaws, book, law_names, no_books
+from tdem.laws.base import Books, Contact, ContactLaws, book, law_names, no_books
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model, fields_with, first_difference
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
@@ -46,8 +46,11 @@ class World:
 
     dt: fixed time step [s], or None for safety × the critical step (see tdem.timestep).
     skin: Verlet skin [m] (default 0.2 × the smallest sphere radius).
-    neighbour_capacity / facet_capacity / contact_capacity: per-sphere list sizes.
-    parallel_threshold: worlds with fewer spheres run their loops serially (less overhead).
+    neighbour_capacity: neighbours per sphere, on average, that the pair pool holds (one record
+      per pair, S * neighbour_capacity / 2 of them; tdem.broadphase); facet_capacity /
+      contact_capacity: per-sphere list sizes (facets within reach, facet contacts).
+    parallel_threshold: worlds with fewer spheres run their loops serially, many steps per
+      launch (less overhead); None: by arch and CPU threads (tdem.backend.parallel_threshold).
     effects: tdem.effects Effect instances compiled into the step kernel (each can be switched on
       and off and have its parameters changed between steps without recompiling); none by default,
       and a World without effects compiles exactly the base kernel.
@@ -55,7 +58,7 @@ class World:
 
     def __init__(self, model: Model, dt: float | None = None, safety: float | None = None,
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
-                 contact_capacity: int = 24, parallel_threshold: int = 4096, effects=()):
+                 contact_capacity: int = 24, parallel_threshold: int | None = None, effects=()):
         if backend.current_arch() is None:
             backend.init("cpu")
         self.model = model
@@ -73,6 +76,8 @@ class World:
         self.contact_capacity = int(contact_capacity)
         # Thread-pool dispatch costs tens of microseconds per parallel loop on CPU: small worlds
         # (a few blocks, a drapery of a few thousand nodes) run every loop on one thread.
+        if parallel_threshold is None:
+            parallel_threshold = backend.parallel_threshold()
         self.serial = S < int(parallel_threshold)
         if not 1 <= self.contact_capacity <= 63:
             raise ValueError("contact_capacity must be in [1, 63]")
@@ -92,9 +97,10 @@ class World:
                                neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity,
                                serial=self.serial,
                                no_pairs=self.wire_contacts.sphere_node if self.has_wire_contacts else None)
-        # force on sphere i from its k-th neighbour (owner i < neighbour) and the contact point
-        self.pair_force = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
-        self.pair_point = ti.Vector.field(3, ti.f64, shape=(max(S, 1), neighbour_capacity))
+        # force of pair p (tdem.broadphase) on its owner, the lower-numbered sphere [N], and the
+        # contact point [m]: the partner gathers them (_gather_pair_forces)
+        self.pair_force = ti.Vector.field(3, ti.f64, shape=self.grid.pair_capacity)
+        self.pair_point = ti.Vector.field(3, ti.f64, shape=self.grid.pair_capacity)
         self.impacts = ImpactLog(B)
         self.has_wires = model.wire_count > 0
         self.wires = Wires(model)
@@ -313,7 +319,12 @@ class World:
         return -1 - code
 
     @ti.func
-    def _sphere_contacts(self, i, old, new):
+    def _pair_contacts(self, i):
+        """The pairs sphere i owns (tdem.broadphase: i is the lower-numbered sphere): each pair's
+        force computed once, its spring kept in the pair record and its force and contact point
+        stored there for the partner (_gather_pair_forces, no atomics); sphere i's books start
+        with their sum. A loop of its own: compiled with the facet contacts in one function the
+        pair law ran at a third of the speed."""
         b = self.sphere_body[i]
         xi = self.sphere_pos[i]
         ri = self.sphere_radius[i]
@@ -324,51 +335,72 @@ class World:
         mb = self.body_mass[b]
         dt = self.dt_field[None]
         books = no_books()
+        pairs = 0
+        grid = self.grid
+        for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
+            j = grid.pair_partner[p]
+            d = self.sphere_pos[j] - xi
+            dist = d.norm()
+            rj = self.sphere_radius[j]
+            overlap = ri + rj - dist
+            pair_force = vec3(0.0, 0.0, 0.0)
+            shear = vec3(0.0, 0.0, 0.0)
+            cp = xi
+            if overlap > 0.0 and dist > 0.0:
+                bj = self.sphere_body[j]
+                gj = self.body_group[bj]
+                normal = d * (1.0 / dist)  # one division, not three
+                cp = xi + normal * (ri - 0.5 * overlap)
+                vi = vb + wb.cross(cp - cb)
+                vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
+                mj = self.body_mass[bj]
+                m_eff = mb * mj / (mb + mj)
+                if self.body_fixed[bj] == 1:
+                    m_eff = mb
+                elif self.body_fixed[b] == 1:
+                    m_eff = mj
+                spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
+                contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vj, spin=spin,
+                                  shear=grid.pair_shear[p], effective_mass=m_eff,
+                                  effective_radius=ri * rj / (ri + rj))
+                f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
+                pair_force = f
+                shear = ft
+                books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
+                pairs += 1
+            grid.pair_shear[p] = shear
+            self.pair_force[p] = pair_force
+            self.pair_point[p] = cp
+        self.pair_contact_count[i] = pairs
+        self.sphere_force[i] = books.force
+        self.sphere_torque[i] = books.torque
+        self.sphere_elastic[i] = books.elastic
+        self.sphere_friction_work[i] += books.friction_work
+        self.sphere_damping_work[i] += books.damping_work
+        ti.atomic_max(self.max_overlap_ratio[None], books.worst)
+
+    @ti.func
+    def _facet_contacts(self, i, old, new):
+        """Sphere i's slope-facet contacts, added to the books its pairs started
+        (_pair_contacts), then the forces of the pairs in which it is the partner."""
+        b = self.sphere_body[i]
+        xi = self.sphere_pos[i]
+        ri = self.sphere_radius[i]
+        gi = self.body_group[b]
+        cb = self.body_pos[b]
+        vb = self.body_vel[b]
+        wb = self.body_angvel[b]
+        mb = self.body_mass[b]
+        dt = self.dt_field[None]
+        books = Books(force=self.sphere_force[i], torque=self.sphere_torque[i],
+                      elastic=self.sphere_elastic[i], friction_work=0.0, damping_work=0.0, worst=0.0)
         effect_work = 0.0
         n_new = 0
-        # Sphere pairs: the lower-numbered sphere computes the pair once and stores the force in
-        # its neighbour slot; the partner gathers it in _gather_pair_forces (no atomics).
-        pairs = 0
-        for k in range(self.grid.neighbour_count[i]):
-            j = self.grid.neighbour[i, k]
-            if j > i:
-                d = self.sphere_pos[j] - xi
-                dist = d.norm()
-                rj = self.sphere_radius[j]
-                overlap = ri + rj - dist
-                pair_force = vec3(0.0, 0.0, 0.0)
-                shear = vec3(0.0, 0.0, 0.0)
-                cp = xi
-                if overlap > 0.0 and dist > 0.0:
-                    bj = self.sphere_body[j]
-                    gj = self.body_group[bj]
-                    normal = d / dist
-                    cp = xi + normal * (ri - 0.5 * overlap)
-                    vi = vb + wb.cross(cp - cb)
-                    vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
-                    mj = self.body_mass[bj]
-                    m_eff = mb * mj / (mb + mj)
-                    if self.body_fixed[bj] == 1:
-                        m_eff = mb
-                    elif self.body_fixed[b] == 1:
-                        m_eff = mj
-                    spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
-                    contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vj, spin=spin,
-                                      shear=self.grid.neighbour_shear[i, k], effective_mass=m_eff,
-                                      effective_radius=ri * rj / (ri + rj))
-                    f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
-                    pair_force = f
-                    shear = ft
-                    books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
-                    pairs += 1
-                self.grid.neighbour_shear[i, k] = shear
-                self.pair_force[i, k] = pair_force
-                self.pair_point[i, k] = cp
         # Facet contacts, in three passes: find the kept features, pair them with their shear
         # history, then apply the law. A contact whose feature changed (a sphere rolling from a face
         # over an edge onto the next face) inherits the history of the facet contact that vanished,
         # so the tangential spring and its energy are not lost at facet boundaries. The slots hold
-        # facet contacts only (sphere pairs keep their springs in the neighbour lists).
+        # facet contacts only (sphere pairs keep their springs in their pair records).
         for k in range(self.grid.facet_neighbour_count[i]):
             f_id = self.grid.facet_neighbour[i, k]
             q, region = self._facet_region(xi, f_id)
@@ -430,9 +462,9 @@ class World:
                         effect_work -= extra.dot(wb) * dt
         self.contact_slots[new, i] = n_new
         self.contact_facet_count[i] = n_new
-        self.pair_contact_count[i] = pairs
-        self.sphere_force[i] = books.force
-        self.sphere_torque[i] = books.torque
+        gathered_force, gathered_torque = self._gather_pair_forces(i, cb)
+        self.sphere_force[i] = books.force + gathered_force
+        self.sphere_torque[i] = books.torque + gathered_torque
         self.sphere_elastic[i] = books.elastic
         self.sphere_friction_work[i] += books.friction_work
         self.sphere_damping_work[i] += books.damping_work
@@ -441,20 +473,19 @@ class World:
         ti.atomic_max(self.max_overlap_ratio[None], books.worst)
 
     @ti.func
-    def _gather_pair_forces(self, i):
-        """Add to sphere i the forces of the pairs its lower-numbered neighbours computed."""
-        cb = self.body_pos[self.sphere_body[i]]
+    def _gather_pair_forces(self, i, cb):
+        """The force [N] and torque about its body's centre cb [N m] on sphere i of the pairs in
+        which it is the partner (computed by their owners, the lower-numbered spheres), in owner
+        order."""
         force = vec3(0.0, 0.0, 0.0)
         torque = vec3(0.0, 0.0, 0.0)
-        for k in range(self.grid.neighbour_count[i]):
-            j = self.grid.neighbour[i, k]
-            if j < i:
-                slot = self.grid.neighbour_mirror[i, k]
-                f = -self.pair_force[j, slot]
-                force += f
-                torque += (self.pair_point[j, slot] - cb).cross(f)
-        self.sphere_force[i] += force
-        self.sphere_torque[i] += torque
+        grid = self.grid
+        for r in range(grid.partner_start[i], grid.partner_start[i + 1]):
+            p = grid.partner_pair[r]
+            f = -self.pair_force[p]
+            force += f
+            torque += (self.pair_point[p] - cb).cross(f)
+        return force, torque
 
     # ---------------------------------------------------------------- kernels
     @ti.func
@@ -484,10 +515,10 @@ class World:
         time = ti.cast(step, ti.f64) * dt
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
-            self._sphere_contacts(i, old, new)
+            self._pair_contacts(i)
         ti.loop_config(serialize=self.serial)
         for i in range(self.S):
-            self._gather_pair_forces(i)
+            self._facet_contacts(i, old, new)
         if ti.static(self.has_wire_contacts):
             ti.loop_config(serialize=self.serial)
             for c in range(self.wire_contacts.count):
@@ -1007,15 +1038,12 @@ class World:
             return out
         if not self.pair_contact_count.to_numpy()[:S].any():
             return out | self.wire_contacts.touching_bodies()
-        force = np.abs(self.pair_force.to_numpy()[:S]).sum(axis=2) > 0
-        count = self.grid.neighbour_count.to_numpy()[:S]
-        slot = np.arange(force.shape[1])[None, :] < count[:, None]
-        i, k = np.nonzero(force & slot)
-        if i.size:
+        owner, partner = self.grid.pairs()
+        touching = np.abs(self.pair_force.to_numpy()[:len(owner)]).sum(axis=1) > 0
+        if touching.any():
             body = self.model.sphere_body
-            j = self.grid.neighbour.to_numpy()[i, k]
-            out[body[i]] = True
-            out[body[j]] = True
+            out[body[owner[touching]]] = True
+            out[body[partner[touching]]] = True
         return out | self.wire_contacts.touching_bodies()
 
     def contact_count(self) -> int:
