@@ -17,7 +17,6 @@ sorted by partner), without a search. Pairs inside one clump and group pairs wit
 never listed.
 """
 
-import math
 
 import numpy as np
 import taichi as ti
@@ -25,22 +24,10 @@ import taichi as ti
 from tdem.fieldio import FieldGroup
 from tdem.math3d import closest_point_on_triangle
 from tdem.model import Model
+from tdem.scan import ExclusiveScan, sort_range
 from tdem.topology import HASH_PRIMES, bin_facets, next_pow2
 
 ivec3 = ti.types.vector(3, ti.i32)
-
-
-@ti.func
-def sort_range(values: ti.template(), start, end):
-    """Insertion sort of the i32 entries values[start:end] in increasing order (the lists sorted
-    here hold a few entries, and come out nearly sorted)."""
-    for a in range(start + 1, end):
-        v = values[a]
-        b = a
-        while b > start and values[b - 1] > v:
-            values[b] = values[b - 1]
-            b -= 1
-        values[b] = v
 
 
 @ti.data_oriented
@@ -72,9 +59,7 @@ class Broadphase:
 
         self.table_size = next_pow2(max(2 * S, 16))
         T, P = self.table_size, self.pair_capacity
-        # prefix sums run over blocks of scan_block entries (about sqrt of the longest list)
-        self.scan_block = max(64, int(math.ceil(math.sqrt(T + 1))))
-        self.scan_offset = ti.field(ti.i32, shape=(T + 1) // self.scan_block + 2)
+        self.scan = ExclusiveScan(T, serial=self.serial)  # of the cells' and the spheres' counts
         self.cell_count = ti.field(ti.i32, shape=T)
         self.cell_start = ti.field(ti.i32, shape=T + 1)  # spheres of cell h: sorted_sphere[start[h]:start[h+1]]
         self.cell_fill = ti.field(ti.i32, shape=T)
@@ -123,35 +108,6 @@ class Broadphase:
     def _hash(self, c, table_size: ti.template()):
         h = (c[0] * HASH_PRIMES[0]) ^ (c[1] * HASH_PRIMES[1]) ^ (c[2] * HASH_PRIMES[2])
         return h & (table_size - 1)
-
-    @ti.func
-    def exclusive_scan(self, count: ti.template(), start: ti.template(), n):
-        """start[k] = count[0] + ... + count[k-1] for k in [0, n] (start[n] is the total), in three
-        passes over blocks of scan_block entries: the blocks' sums (in parallel), their offsets (one
-        thread, n / scan_block of them), each block's entries (in parallel). Integer sums: the
-        same in any order."""
-        B = ti.static(self.scan_block)
-        blocks = (n + B - 1) // B
-        ti.loop_config(serialize=self.serial)
-        for b in range(blocks):
-            total = 0
-            for k in range(b * B, ti.min(b * B + B, n)):
-                total += count[k]
-            self.scan_offset[b] = total
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            running = 0
-            for b in range(blocks):
-                block_sum = self.scan_offset[b]
-                self.scan_offset[b] = running
-                running += block_sum
-            start[n] = running
-        ti.loop_config(serialize=self.serial)
-        for b in range(blocks):
-            running = self.scan_offset[b]
-            for k in range(b * B, ti.min(b * B + B, n)):
-                start[k] = running
-                running += count[k]
 
     @ti.func
     def _list_partners(self, i, base, end, write: ti.template()) -> ti.i32:
@@ -251,7 +207,7 @@ class Broadphase:
             h = self._hash(c, self.table_size)
             self.sphere_hash[i] = h
             ti.atomic_add(self.cell_count[h], 1)
-        self.exclusive_scan(self.cell_count, self.cell_start, self.table_size)
+        self.scan.run(self.cell_count, self.cell_start, self.table_size)
         ti.loop_config(serialize=self.serial)
         for i in range(S):
             h = self.sphere_hash[i]
@@ -265,7 +221,7 @@ class Broadphase:
             self.pair_tally[i] = self._list_partners(i, 0, 0, False)
             self._list_facets(i)
             self.reference_pos[i] = self.sphere_pos[i]
-        self.exclusive_scan(self.pair_tally, self.pair_start, S)
+        self.scan.run(self.pair_tally, self.pair_start, S)
         ti.loop_config(serialize=self.serial)
         for i in range(S + 1):
             if self.pair_start[i] > P:  # the pool is full: the rows past it are cut (CapacityError)
@@ -293,7 +249,7 @@ class Broadphase:
         for i in range(S):
             for p in range(self.pair_start[i], self.pair_start[i + 1]):
                 ti.atomic_add(self.pair_tally[self.pair_partner[p]], 1)
-        self.exclusive_scan(self.pair_tally, self.partner_start, S)
+        self.scan.run(self.pair_tally, self.partner_start, S)
         ti.loop_config(serialize=self.serial)
         for i in range(S):
             self.pair_tally[i] = 0

@@ -25,6 +25,7 @@ import taichi as ti
 from tdem.fieldio import FieldGroup, load_pairs
 from tdem.laws.base import Contact, book, no_books
 from tdem.math3d import vec3
+from tdem.scan import ExclusiveScan, sort_range
 
 
 def wire_contact_clients(model) -> np.ndarray:
@@ -87,6 +88,7 @@ class WireContacts:
         self.reverse_start = ti.field(ti.i32, shape=W + 1)
         self.reverse_fill = ti.field(ti.i32, shape=W)
         self.reverse_entry = ti.field(ti.i32, shape=C * K)  # c * K + k
+        self.reverse_scan = ExclusiveScan(W, serial=world.serial)
         self.overflow = ti.field(ti.i32, shape=())
         self.half_reach = wire_half_reach(m)
         self.node_radius_max = 0.0
@@ -178,22 +180,30 @@ class WireContacts:
         ti.loop_config(serialize=self.world.serial)
         for c in range(self.count):
             self._list_wires(c)
-        ti.loop_config(serialize=True)
-        for q in range(1):
-            W = self.world.W
-            for w in range(W + 1):
-                self.reverse_start[w] = 0
-            for c in range(self.count):
-                for k in range(self.candidate_count[c]):
-                    self.reverse_start[self.candidate[c, k] + 1] += 1
-            for w in range(W):
-                self.reverse_start[w + 1] += self.reverse_start[w]
-                self.reverse_fill[w] = 0
-            for c in range(self.count):
-                for k in range(self.candidate_count[c]):
-                    w = self.candidate[c, k]
-                    self.reverse_entry[self.reverse_start[w] + self.reverse_fill[w]] = c * self.capacity + k
-                    self.reverse_fill[w] += 1
+        # the reverse lists: count per wire, prefix sum, scatter, each wire's entries sorted (so
+        # they come out in (c, k) order whichever thread wrote them); every pass parallel
+        serial = ti.static(self.world.serial)
+        W = self.world.W
+        ti.loop_config(serialize=serial)
+        for w in range(W):
+            self.reverse_fill[w] = 0
+        ti.loop_config(serialize=serial)
+        for c in range(self.count):
+            for k in range(self.candidate_count[c]):
+                ti.atomic_add(self.reverse_fill[self.candidate[c, k]], 1)
+        self.reverse_scan.run(self.reverse_fill, self.reverse_start, W)
+        ti.loop_config(serialize=serial)
+        for w in range(W):
+            self.reverse_fill[w] = 0
+        ti.loop_config(serialize=serial)
+        for c in range(self.count):
+            for k in range(self.candidate_count[c]):
+                w = self.candidate[c, k]
+                slot = ti.atomic_add(self.reverse_fill[w], 1)
+                self.reverse_entry[self.reverse_start[w] + slot] = c * self.capacity + k
+        ti.loop_config(serialize=serial)
+        for w in range(W):
+            sort_range(self.reverse_entry, self.reverse_start[w], self.reverse_start[w + 1])
 
     # ------------------------------------------------------------------ contacts
     @ti.func

@@ -109,7 +109,7 @@ def test_rolling_over_anchored_mesh_conserves_energy():
     assert drift < 0.01 * ke_impact, f"energy drift {drift:.3g} J of {ke_impact:.3g} J"
 
 
-def _drop(wire_contact: bool):
+def _drop(wire_contact: bool, **world_options):
     b, centre = _square_mesh()
     blk = b.add_body("rock", [[0.0, 0.0, 0.0, 0.3]], density=2650, group="block")
     b.set_contact("block", "drapery", kn=KN, friction_deg=30)
@@ -117,7 +117,7 @@ def _drop(wire_contact: bool):
     m.body_position[blk] = [centre, centre, 0.35]
     m.body_velocity[blk] = [0.0, 0.0, -8.0]
     m.wire_contact = wire_contact
-    w = World(m, safety=0.2)
+    w = World(m, safety=0.2, **world_options)
 
     def run():
         while w.time < 0.25:
@@ -130,11 +130,15 @@ def _drop(wire_contact: bool):
 @pytest.fixture(scope="module")
 def catch_runs():
     """Final position of a 0.3 m sphere dropped at 8 m/s on a 0.4 m mesh, and broken wires, by
-    contact model; the wire-contact run twice (World.reset between)."""
+    contact model; the wire-contact run twice (World.reset between), and once more with the
+    World's loops in parallel (one launch per step, as on a GPU)."""
     w, run = _drop(True)
     out = {"wires": run()}
     w.reset()
     out["wires again"] = run()
+    parallel, run_parallel = _drop(True, parallel_threshold=0)
+    assert not parallel.serial
+    out["wires in parallel"] = run_parallel()
     out["nodes"] = _drop(False)[1]()
     return out
 
@@ -143,6 +147,9 @@ def test_sphere_larger_than_opening_is_caught(catch_runs):
     (pos, broken) = catch_runs["wires"]
     assert pos[2] > -0.6, f"the sphere went through the mesh (z = {pos[2]:.2f} m)"
     assert np.array_equal(catch_runs["wires again"][0], pos)  # reproducible: no float atomics
+    # the lists (the reverse lists of the wire contacts too) are built by parallel passes and
+    # sorted, so parallel loops give the serial World's result bit for bit
+    assert np.array_equal(catch_runs["wires in parallel"][0], pos)
 
 
 def test_nodes_only_let_it_through(catch_runs):

@@ -1,0 +1,61 @@
+"""Parallel building blocks of the list rebuilds: an exclusive prefix sum over blocks and a sort of
+short ranges (Taichi has no CPU scan). Integer sums and sorted lists come out the same whichever
+threads did the work, so the lists built with them, and the force sums over those lists, are the
+same run to run, serial or parallel, on CPU or GPU."""
+
+import math
+
+import taichi as ti
+
+
+@ti.func
+def sort_range(values: ti.template(), start, end):
+    """Insertion sort of the i32 entries values[start:end] in increasing order (the lists sorted
+    here hold a few entries, and come out nearly sorted)."""
+    for a in range(start + 1, end):
+        v = values[a]
+        b = a
+        while b > start and values[b - 1] > v:
+            values[b] = values[b - 1]
+            b -= 1
+        values[b] = v
+
+
+@ti.data_oriented
+class ExclusiveScan:
+    """Exclusive prefix sums of up to ``longest`` counts, in blocks of about sqrt(longest) entries
+    (only the block offsets, some sqrt(n) of them, are summed by one thread). serial: every pass
+    on one thread (a World whose loops run serially)."""
+
+    def __init__(self, longest: int, serial: bool = False):
+        self.block = max(64, int(math.ceil(math.sqrt(max(int(longest), 1) + 1))))
+        self.offset = ti.field(ti.i32, shape=(max(int(longest), 1) + 1) // self.block + 2)
+        self.serial = bool(serial)
+
+    @ti.func
+    def run(self, count: ti.template(), start: ti.template(), n):
+        """start[k] = count[0] + ... + count[k-1] for k in [0, n] (start[n] is the total; n at most
+        ``longest``), in three passes: the blocks' sums (in parallel), their offsets (one thread),
+        each block's entries (in parallel)."""
+        B = ti.static(self.block)
+        blocks = (n + B - 1) // B
+        ti.loop_config(serialize=self.serial)
+        for b in range(blocks):
+            total = 0
+            for k in range(b * B, ti.min(b * B + B, n)):
+                total += count[k]
+            self.offset[b] = total
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            running = 0
+            for b in range(blocks):
+                block_sum = self.offset[b]
+                self.offset[b] = running
+                running += block_sum
+            start[n] = running
+        ti.loop_config(serialize=self.serial)
+        for b in range(blocks):
+            running = self.offset[b]
+            for k in range(b * B, ti.min(b * B + B, n)):
+                start[k] = running
+                running += count[k]
