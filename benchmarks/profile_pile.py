@@ -1,0 +1,93 @@
+"""Where a step of the dense pile (bench_pile.py) spends its time: each phase of World._advance
+run as a kernel of its own over the spheres, from one stored state of the settled pile.
+
+    python benchmarks/profile_pile.py                    # 10k spheres, one thread
+    python benchmarks/profile_pile.py --spheres 1000 --repeat 50
+
+Prints CPU nanoseconds per sphere (process time, so other jobs on the machine count less than in
+wall time) of: the whole step, the pair pass (World._pair_contacts), the facet contacts with the
+partner gather (World._facet_contacts), placing the spheres from the body poses with the
+displacement watch, and a rebuild of the lists (Broadphase.rebuild). Before each phase the stored
+state is loaded again, so every phase sees the same pile. The phases are timed apart, so their
+sum need not equal the step (which also integrates the bodies).
+"""
+
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+import bench_pile as bp  # noqa: E402
+import pile_common as pc  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--spheres", type=int, default=10000)
+    ap.add_argument("--repeat", type=int, default=30, help="launches of each phase per timing")
+    ap.add_argument("--warmup", type=int, default=None, help="steps before (default: until dense)")
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args(argv)
+
+    import taichi as ti
+
+    import tdem
+
+    tdem.init("cpu", threads=args.threads)
+    case = pc.pile(args.spheres)
+    world = tdem.World(bp.build_model(case), dt=case["dt"])
+    world.step(args.warmup if args.warmup is not None else pc.warmup_steps(case))
+    world.check()
+    stored = world.state()
+
+    @ti.kernel
+    def step() -> ti.i32:
+        return world._advance(0, 1, 0)
+
+    @ti.kernel
+    def pairs():
+        for i in range(world.S):
+            world._pair_contacts(i)
+
+    @ti.kernel
+    def facets_and_gather():
+        for i in range(world.S):
+            world._facet_contacts(i, 0, 1)
+
+    @ti.kernel
+    def place():
+        for i in range(world.S):
+            world._place_sphere(i)
+            world.grid.track_displacement(i)
+
+    def per_sphere_ns(kernel) -> float:
+        world.load_state(stored)
+        kernel()
+        ti.sync()
+        best = float("inf")
+        for _ in range(3):
+            world.load_state(stored)
+            t0 = time.process_time()
+            for _ in range(args.repeat):
+                kernel()
+            ti.sync()
+            best = min(best, time.process_time() - t0)
+        return best / args.repeat / world.S * 1e9
+
+    phases = {"step": step, "pair pass": pairs, "facets + gather": facets_and_gather,
+              "place spheres": place, "rebuild": world.grid.rebuild}
+    stats = world.grid.stats()
+    print(f"{world.S} spheres, {stats['pairs'] / world.S:.2f} listed pairs and "
+          f"{world.pair_contact_count.to_numpy()[:world.S].sum() / world.S:.2f} pair contacts per sphere")
+    for name, kernel in phases.items():
+        print(f"{name:16s} {per_sphere_ns(kernel):8.1f} ns per sphere", flush=True)
+    world.load_state(stored)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
