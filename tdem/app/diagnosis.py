@@ -19,11 +19,12 @@ parameters free; an effect explains the residual only when it cuts the RMSE by E
 lowers the BIC by BIC_MIN and beats that rival. The evidence is checked: the residual removed by an
 effect must be in the phase where the effect acts (growth of the error by phase, rebound ratios at
 impacts), the model-free signatures read from the data are set beside it, every track's own
-optimum (from the same runs) must agree with the joint fit, the gain must hold without the track
-that gains most (one track's near miss of an edge is no evidence), and each fitted value carries an
-uncertainty (the larger of the profile curvature and the spread across tracks). Once an effect is
-accepted, the others are fitted again with it on (forward selection), so two effects at once are
-found too; a further effect is taken only when all of its evidence agrees (EXPLAINS_CUT_NEXT).
+optimum (from the same runs) must agree with the joint fit, the gain of the track that gains most
+must not come at the other tracks' expense (one track's near miss of an edge is no evidence), and
+each fitted value carries an uncertainty (the larger of the profile curvature and the spread
+across tracks). Once an effect is accepted, the others are fitted again with it on (forward
+selection), so two effects at once are found too; a further effect is taken only when all of its
+evidence agrees (EXPLAINS_CUT_NEXT).
 """
 
 from __future__ import annotations
@@ -42,8 +43,8 @@ BIC by BIC_MIN, and beats the parameter-misfit rival)."""
 EXPLAINS_CUT_NEXT = 0.1
 """the cut a further effect needs beside those selected (what is left may be mostly the model's
 structure), with every piece of evidence bearing it out: a value clear of no effect, tracks that
-agree, a gain that holds without its best track, the residual in its phase and, for the effects a
-signature can name (SIGNED), that signature."""
+agree, the other tracks no worse for the gain of its best one, the residual in its phase and, for
+the effects a signature can name (SIGNED), that signature."""
 BIC_MIN = 10.0
 """a parameter, a vector component or an effect is kept only when it lowers the BIC by this much."""
 OFFSET_WINDOW = 1.0
@@ -717,9 +718,8 @@ def _row(objective, cand: dict, start: Evaluation, rmse_before: float, rival_rms
         notes.append("its value is within two uncertainties of no effect")
     alone = without_best_track(objective, start, best, k)
     if not alone["holds"] and score < -BIC_MIN:
-        notes.append(f"its gain comes from {alone['left_out']} alone: without that track the fit "
-                     f"{'is worse' if alone['rmse_cut'] < 0 else 'does not pay for itself'} "
-                     f"(the other tracks' RMSE {-alone['rmse_cut']:+.0%}, score {alone['score']:.1f})")
+        notes.append(f"its gain comes from {alone['left_out']} alone, at the other tracks' expense "
+                     f"(their RMSE {-alone['rmse_cut']:+.0%}, score {alone['score']:+.1f})")
     explains = bool(cut >= EXPLAINS_CUT and score < -BIC_MIN and (rival_rmse is None or best.rmse < rival_rmse)
                     and significant and agree and alone["holds"])
     return {"effect": cand["effect"], "fitted": _pack(cand), "uncertainty": dict(cand["uncertainty"]),
@@ -736,9 +736,11 @@ def _row(objective, cand: dict, start: Evaluation, rmse_before: float, rival_rms
 def without_best_track(objective: Objective, start: Evaluation, best: Evaluation, k: int) -> dict:
     """Does a fit's gain hold without the track that gains most from it? The SSE of the other
     tracks, before (`start`) and after (`best`): their RMSE cut and BIC change (k parameters).
-    holds: it still lowers their BIC by BIC_MIN (a gain one track carries alone, as a near miss
-    of an edge that the model and the data take differently, is not evidence for an effect);
-    always true with one track."""
+    holds: it does not make them worse, their BIC rising by less than BIC_MIN (they may not feel
+    the effect at all: a rolling resistance when only one track rolls). A gain that one track
+    buys at the others' expense, as a free parameter absorbing a near miss of an edge that the
+    model and the data take differently, is not evidence for an effect. Always true with one
+    track."""
     if len(objective.bodies) < 2:
         return {"left_out": None, "rmse_cut": None, "score": None, "holds": True}
     t = int(np.argmax(start.sse - best.sse))
@@ -746,7 +748,7 @@ def without_best_track(objective: Objective, start: Evaluation, best: Evaluation
     s0, s1 = float(start.sse[keep].sum()), float(best.sse[keep].sum())
     score = bic_delta(int(objective.counts[keep].sum()), s0, s1, k)
     cut = 1 - math.sqrt(s1 / s0) if s0 > 0 else 0.0
-    return {"left_out": objective.bodies[t], "rmse_cut": cut, "score": score, "holds": bool(score < -BIC_MIN)}
+    return {"left_out": objective.bodies[t], "rmse_cut": cut, "score": score, "holds": bool(score < BIC_MIN)}
 
 
 def _pack(cand: dict) -> dict:
@@ -908,7 +910,7 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
                          f"a score below -{BIC_MIN:g}": row["score"] < -BIC_MIN,
                          "a value clear of no effect": row["significant"],
                          "tracks that agree": row["tracks_agree"],
-                         "a gain without its best track": row["without_best_track"]["holds"],
+                         "other tracks no worse": row["without_best_track"]["holds"],
                          f"the residual in {'/'.join(acts)}": row["residual_agrees"],
                          "a signature": row["signature_agrees"] or name not in SIGNED}
                 row["explains"] = all(needs.values())
