@@ -80,15 +80,15 @@ class Snapshot:
         e = w.energy_sums()
         for k in ti.static(range(ENERGY_TERMS)):
             out[self.o_energy + k] = e[k]
-        contacts = 0
-        ti.loop_config(serialize=True)
+        contacts = 0  # integer sums: the same in any order (parallel in a parallel World)
+        ti.loop_config(serialize=w.serial)
         for i in range(w.S):
             contacts += w.contact_facet_count[i] + w.pair_contact_count[i]
         wire_contacts = 0
         overflow = w.contact_overflow[None] * OVERFLOW_CONTACTS + w.grid.overflow[None] * OVERFLOW_GRID
         if ti.static(w.has_wire_contacts):
             wc = w.wire_contacts
-            ti.loop_config(serialize=True)
+            ti.loop_config(serialize=w.serial)
             for c in range(wc.count):
                 for k in range(wc.capacity):
                     f = wc.force[c, k]
@@ -114,7 +114,7 @@ class Snapshot:
                 out[o + 2] = ws.plastic_strain[i]
                 out[o + 3] = ti.cast(ws.broken[i], ti.f64)
                 out[o + 4] = ws.peak_tension[i]
-            ti.loop_config(serialize=True)
+            ti.loop_config(serialize=w.serial)
             for a in range(self.anchor_count[None]):
                 for k in ti.static(range(3)):
                     out[self.o_anchors + 3 * a + k] = w.body_load[self.anchor[a]][k]

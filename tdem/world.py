@@ -32,6 +32,11 @@ LAYOUT = fields_with("layout")
 BODY_GEOMETRY = fields_with("geometry", per=("body", "sphere"))
 """What effects take from the bodies when they bind (bounding radii): equal for a World with effects."""
 MAX_STEPS_PER_LAUNCH = 4096
+ENERGY_BLOCK = 256
+"""Bodies, spheres or wires per block of the energy sums: each block is summed in index order by
+one thread, the blocks' sums in block order by one thread, so the sums are the same whichever
+threads did the work (serial or parallel World, CPU or GPU)."""
+energy_terms = ti.types.vector(8, ti.f64)
 """Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
 short enough that the host sees progress and interrupts."""
 
@@ -112,6 +117,8 @@ class World:
         self.body_load = ti.Vector.field(3, ti.f64, shape=max(B, 1))  # contact + wire force [N]
         self.max_overlap_ratio = ti.field(ti.f64, shape=())
         self.nonfinite = ti.field(ti.i32, shape=())  # a body's state became NaN or infinite this launch
+        # one row per block of ENERGY_BLOCK bodies, spheres or wires (energy_sums)
+        self.energy_partial = energy_terms.field(shape=max(B, S, model.wire_count, 1) // ENERGY_BLOCK + 1)
         self.blew_up = False  # step() stopped at a non-finite state
         n = max(B, 1)
         self.body_peak_speed = ti.field(ti.f64, shape=n)  # over every step [m/s]
@@ -647,42 +654,59 @@ class World:
     @ti.func
     def energy_sums(self):
         """(translational, rotational, potential, elastic, friction work, damping work, wire plastic
-        work, work against the effects) [J], summed serially so the numbers are the same every run
-        (and the same in World.energy and in a packed sample)."""
-        out = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-        ti.loop_config(serialize=True)
-        for b in range(self.B):
-            if self.body_fixed[b] == 0:
-                m = self.body_mass[b]
-                v = self.body_vel[b]
-                out[0] += 0.5 * m * v.dot(v)
-                out[1] += 0.5 * self.body_angmom[b].dot(self.body_angvel[b])
-                out[2] -= m * self.gravity[None].dot(self.body_pos[b])
-            out[5] += self.body_damping_work[b]
-        ti.loop_config(serialize=True)
-        for i in range(self.S):
-            out[3] += self.sphere_elastic[i]
-            out[4] += self.sphere_friction_work[i]
-            out[5] += self.sphere_damping_work[i]
-        if ti.static(self.has_wires):
-            ti.loop_config(serialize=True)
-            for w in range(self.W):
-                out[3] += self.wires.elastic_energy[w]
-                out[6] += self.wires.plastic_work[w]
-        if ti.static(self.has_wire_slope):
-            ti.loop_config(serialize=True)
-            for w in range(self.W):
-                out[3] += self.wire_slope.elastic[w]
-                out[4] += self.wire_slope.friction_work[w]
-                out[5] += self.wire_slope.damping_work[w]
-        if ti.static(self.has_effects):
-            ti.loop_config(serialize=True)
-            for b in range(self.B):
-                out[7] += self.body_effect_work[b]
-            ti.loop_config(serialize=True)
-            for i in range(self.S):
-                out[7] += self.sphere_effect_work[i]
+        work, work against the effects) [J], summed in blocks of ENERGY_BLOCK in a fixed order, so
+        the numbers are the same every run, serial or parallel (and the same in World.energy and
+        in a packed sample)."""
+        out = self._energy_in_blocks(self.B, 0) + self._energy_in_blocks(self.S, 1)
+        if ti.static(self.has_wires or self.has_wire_slope):
+            out += self._energy_in_blocks(self.W, 2)
         return out
+
+    @ti.func
+    def _energy_in_blocks(self, n, kind: ti.template()):
+        """The sum of _energy_terms(j, kind) over j < n: blocks in parallel, then their sums."""
+        blocks = (n + ENERGY_BLOCK - 1) // ENERGY_BLOCK
+        ti.loop_config(serialize=self.serial)
+        for k in range(blocks):
+            part = energy_terms(0.0)
+            for j in range(k * ENERGY_BLOCK, ti.min(k * ENERGY_BLOCK + ENERGY_BLOCK, n)):
+                part += self._energy_terms(j, kind)
+            self.energy_partial[k] = part
+        total = energy_terms(0.0)
+        ti.loop_config(serialize=True)
+        for k in range(blocks):
+            total += self.energy_partial[k]
+        return total
+
+    @ti.func
+    def _energy_terms(self, j, kind: ti.template()):
+        """The energy_sums terms of body j (kind 0), sphere j (1) or wire j (2)."""
+        t = energy_terms(0.0)
+        if ti.static(kind == 0):
+            if self.body_fixed[j] == 0:
+                m = self.body_mass[j]
+                v = self.body_vel[j]
+                t[0] = 0.5 * m * v.dot(v)
+                t[1] = 0.5 * self.body_angmom[j].dot(self.body_angvel[j])
+                t[2] = -m * self.gravity[None].dot(self.body_pos[j])
+            t[5] = self.body_damping_work[j]
+            if ti.static(self.has_effects):
+                t[7] = self.body_effect_work[j]
+        elif ti.static(kind == 1):
+            t[3] = self.sphere_elastic[j]
+            t[4] = self.sphere_friction_work[j]
+            t[5] = self.sphere_damping_work[j]
+            if ti.static(self.has_effects):
+                t[7] = self.sphere_effect_work[j]
+        else:
+            if ti.static(self.has_wires):
+                t[3] += self.wires.elastic_energy[j]
+                t[6] = self.wires.plastic_work[j]
+            if ti.static(self.has_wire_slope):
+                t[3] += self.wire_slope.elastic[j]
+                t[4] = self.wire_slope.friction_work[j]
+                t[5] = self.wire_slope.damping_work[j]
+        return t
 
     # ---------------------------------------------------------------- public API
     def step(self, n: int = 1) -> int:

@@ -85,6 +85,7 @@ def test_parallel_world_steps_like_the_serial_one(serial_world):
     par.step(STEPS)
     assert np.array_equal(_state(par), _state(w))
     assert np.array_equal(par.impacts.drain(), w.impacts.drain())
+    assert par.energy() == w.energy()  # the energy sums run in blocks of a fixed order
     assert par.grid.stats()["rebuilds"] == w.grid.stats()["rebuilds"]
 
 
