@@ -113,7 +113,7 @@ def build_model():
 
 def run_tdem(duration: float, every: float, threads: int | None, arch: str, repeat: int) -> dict:
     import tdem
-    from tdem.output import BlockStatistics, TrajectoryWriter
+    from tdem.app.output import BlockStatistics, TrajectoryWriter
     from tdem.simulation import run
 
     tdem.init(arch, threads=threads)

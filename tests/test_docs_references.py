@@ -1,7 +1,8 @@
-"""Documentation drift, the cheap part (no Taichi): every repository path the README and the docs
+"""Documentation drift, the cheap part (no kernel compiled): every repository path the README and the docs
 name exists, and every concrete `tdem` command in their code blocks parses with the CLI's own
-parser and names a scenario (with its --set overrides) or a sweep that loads. A renamed file, a
-removed option or a scenario key that changed fails here until the docs follow."""
+parser and names a scenario (with its --set overrides) or a sweep that loads, and every name the
+scripts of benchmarks/ and docs/ import from tdem, dsl or viz exists. A renamed file, a removed
+option, a moved module or a scenario key that changed fails here until the docs follow."""
 
 import re
 import shlex
@@ -73,3 +74,26 @@ def test_every_command_in_the_docs_parses_and_its_input_loads(doc, argv):
         load_sweep(ROOT / target)
     else:  # the keys and values the command sets must be ones the scenario takes
         dsl.load(ROOT / target, overrides=list(getattr(args, "set", None) or ()))
+
+
+def _project_imports():
+    """(script, module, name) of every `from tdem|dsl|viz... import name` in the scripts of
+    benchmarks/ and docs/ (not run by the suite, so a moved module breaks them silently)."""
+    import ast
+
+    for script in sorted([*(ROOT / "benchmarks").glob("*.py"), *(ROOT / "docs").glob("*.py")]):
+        for node in ast.walk(ast.parse(script.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 \
+                    and node.module.split(".")[0] in ("tdem", "dsl", "viz"):
+                for alias in node.names:
+                    yield script.relative_to(ROOT).as_posix(), node.module, alias.name
+
+
+@pytest.mark.parametrize("script,module,name", sorted(set(_project_imports())))
+def test_scripts_import_what_exists(script, module, name):
+    import importlib
+    import importlib.util
+
+    mod = importlib.import_module(module)
+    assert hasattr(mod, name) or importlib.util.find_spec(f"{module}.{name}") is not None, \
+        f"{script}: from {module} import {name}"
