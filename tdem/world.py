@@ -326,21 +326,20 @@ class World:
         return -1 - code
 
     @ti.func
-    def _sphere_and_body(self, i):
-        """Sphere i's body b, centre [m], radius [m] and group, and its body's centre of mass [m],
-        velocity [m/s], angular velocity [rad/s] and mass [kg]: what each contact pass reads."""
-        b = self.sphere_body[i]
-        return (b, self.sphere_pos[i], self.sphere_radius[i], self.body_group[b], self.body_pos[b],
-                self.body_vel[b], self.body_angvel[b], self.body_mass[b])
-
-    @ti.func
     def _pair_contacts(self, i):
         """The pairs sphere i owns (tdem.broadphase: i is the lower-numbered sphere): each pair's
         force computed once, its spring kept in the pair record and its force and contact point
         stored there for the partner (_gather_pair_forces, no atomics); sphere i's books start
         with their sum. A loop of its own, before the facet contacts and the gather (one
         function each in a parallel World; the dense pile steps a few percent faster so)."""
-        b, xi, ri, gi, cb, vb, wb, mb = self._sphere_and_body(i)
+        b = self.sphere_body[i]
+        xi = self.sphere_pos[i]
+        ri = self.sphere_radius[i]
+        gi = self.body_group[b]
+        cb = self.body_pos[b]
+        vb = self.body_vel[b]
+        wb = self.body_angvel[b]
+        mb = self.body_mass[b]
         dt = self.dt_field[None]
         books = no_books()
         pairs = 0
@@ -391,7 +390,14 @@ class World:
     def _facet_contacts(self, i, old, new):
         """Sphere i's slope-facet contacts, added to the books its pairs started
         (_pair_contacts), then the forces of the pairs in which it is the partner."""
-        b, xi, ri, gi, cb, vb, wb, mb = self._sphere_and_body(i)
+        b = self.sphere_body[i]
+        xi = self.sphere_pos[i]
+        ri = self.sphere_radius[i]
+        gi = self.body_group[b]
+        cb = self.body_pos[b]
+        vb = self.body_vel[b]
+        wb = self.body_angvel[b]
+        mb = self.body_mass[b]
         dt = self.dt_field[None]
         books = Books(force=self.sphere_force[i], torque=self.sphere_torque[i],
                       elastic=self.sphere_elastic[i], friction_work=0.0, damping_work=0.0, worst=0.0)
