@@ -18,16 +18,14 @@ if ROOT not in sys.path:
 G = 9.81
 
 
-# The modules that take the most CPU, longest first (by the CPU each took in a profiled run of the
-# whole suite, session 6): with parallel workers (pytest-xdist, `-n` in
+# The modules that take the most CPU, longest first: with parallel workers (pytest-xdist, `-n` in
 # pyproject.toml, one module per worker at a time) they are handed out first, so that no long module
 # starts last and runs alone at the end. Only the order changes, never what runs.
-LONGEST_FIRST = ["test_yade_corpus.py", "test_sweeps.py", "test_drapery_scenario.py", "test_drapery_effect.py",
-                 "test_drapery_on_rock.py", "test_missing_physics.py", "test_drapery_contact.py",
-                 "test_drapery_mesh.py", "test_tutorial.py", "test_measure_drapery.py", "test_one_path.py",
-                 "test_rockfall_runs.py", "test_bad_input_fuzz.py", "test_mesh_test.py", "test_stepping.py",
-                 "test_yade_net_tensile.py", "test_bad_input_cli.py", "test_wire_slope_contact.py",
-                 "test_physics_energy.py", "test_drapery_wire.py", "test_physics_hertz.py", "test_cli.py"]
+LONGEST_FIRST = ["test_yade_corpus.py", "test_sweeps.py", "test_drapery_scenario.py", "test_missing_physics.py",
+                 "test_drapery_effect.py", "test_one_path.py", "test_drapery_on_rock.py", "test_tutorial.py",
+                 "test_measure_drapery.py", "test_drapery_mesh.py", "test_drapery_contact.py",
+                 "test_mesh_test.py", "test_rockfall_runs.py", "test_bad_input_cli.py", "test_stepping.py",
+                 "test_bad_input_fuzz.py", "test_cli.py"]
 # (test_state.py shares test_drapery_scenario.py's installation, conftest.small_drapery: it comes
 # late, so that it reads it rather than waiting for it)
 
