@@ -22,7 +22,7 @@ gather their share without atomics and the sums come out in the same order every
 import numpy as np
 import taichi as ti
 
-from tdem.fieldio import FieldGroup, load_pairs
+from tdem.fieldio import load_pairs
 from tdem.laws.base import Contact, book, no_books
 from tdem.math3d import vec3
 from tdem.scan import ExclusiveScan, sort_range
@@ -110,7 +110,6 @@ class WireContacts:
             self.client_radius_max = float(m.sphere_radius[clients].max())
         layout.append((self.key, np.full(self.key.shape, -1, np.int32)))
         load_pairs(layout)
-        self._cleared = None
 
     def cell_reach(self) -> float:
         """The distance [m] from a block sphere's centre to the farthest node it must find."""
@@ -377,13 +376,6 @@ class WireContacts:
         return {n: getattr(self, n) for n in (
             "candidate", "candidate_count", "key", "shear", "slots", "history", "force", "lever",
             "reverse_start", "reverse_fill", "reverse_entry", "overflow")}
-
-    def clear(self) -> None:
-        """No contacts, no springs (a fresh World's state)."""
-        if self._cleared is None:
-            self._cleared = FieldGroup([self.key, self.shear, self.slots, self.force, self.lever,
-                                        self.history, self.overflow], fill=[-1, 0, 0, 0, 0, 0, 0])
-        self._cleared.fill()
 
     def touching_bodies(self) -> np.ndarray:
         """(B,) bool: block bodies and nodes in a wire contact at the last step."""

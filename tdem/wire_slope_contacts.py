@@ -27,7 +27,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from tdem.fieldio import FieldGroup, load_pairs
+from tdem.fieldio import load_pairs
 from tdem.laws.base import Contact
 from tdem.math3d import vec3
 from tdem.topology import weld_vertices
@@ -122,7 +122,6 @@ class WireSlopeContacts:
                       (self.wire_radius, m.sphere_radius[first].min(axis=1))]
         layout.append((self.candidate, np.full(self.candidate.shape, -1, np.int32)))
         load_pairs(layout)
-        self._cleared = None
 
     @ti.kernel
     def rebuild(self):
@@ -241,14 +240,6 @@ class WireSlopeContacts:
             return {}
         return {n: getattr(self, n) for n in ("candidate", "shear", "force", "lever", "elastic",
                                               "friction_work", "damping_work", "overflow")}
-
-    def clear(self) -> None:
-        """No contacts, no springs (a fresh World's state)."""
-        if self._cleared is None:
-            self._cleared = FieldGroup([self.candidate, self.shear, self.force, self.lever, self.elastic,
-                                        self.friction_work, self.damping_work, self.overflow],
-                                       fill=[-1, 0, 0, 0, 0, 0, 0, 0])
-        self._cleared.fill()
 
     def energy(self) -> tuple[float, float, float]:
         """(elastic now, friction work, damping work) [J] of the edge contacts."""
