@@ -81,19 +81,23 @@ def sample_world(world) -> Sample:
     return _take_sample(world)[0]
 
 
+_NO_IMPACTS = np.zeros((0, len(IMPACT_COLUMNS)))
+_NO_RUPTURES = np.zeros((0, len(RUPTURE_COLUMNS)))
+
+
 def _take_sample(world, snap: dict | None = None) -> tuple[Sample, dict]:
     if snap is None:
         snap = world.take_snapshot()
+    d = world.__dict__  # attribute reads on a data-oriented World cost a microsecond each
     bodies = snap["bodies"]
-    impacts = world.impacts.drain(snap["impact_count"]) if snap["impact_count"] else \
-        np.zeros((0, len(IMPACT_COLUMNS)))
+    impacts = d["impacts"].drain(snap["impact_count"]) if snap["impact_count"] else _NO_IMPACTS.copy()
     wires = None
-    if world.has_wires:
+    if d["has_wires"]:
         w = snap["wires"]
-        ruptures = world.wires.drain_ruptures() if snap["rupture_count"] else np.zeros((0, len(RUPTURE_COLUMNS)))
+        ruptures = d["wires"].drain_ruptures() if snap["rupture_count"] else _NO_RUPTURES.copy()
         wires = {"tension": w[:, 0], "strain": w[:, 1], "plastic_strain": w[:, 2], "broken": w[:, 3] != 0,
                  "peak_tension": w[:, 4], "anchor_forces": snap["anchor_forces"], "ruptures": ruptures}
-    sample = Sample(world.time, world.step_count, bodies[:, 0:3], bodies[:, 3:7], bodies[:, 7:10],
+    sample = Sample(d["time"], d["step_count"], bodies[:, 0:3], bodies[:, 3:7], bodies[:, 7:10],
                     bodies[:, 10:13], snap["energy"], snap["contacts"], impacts, wires,
                     peak_speed=bodies[:, 13], peak_speed_time=bodies[:, 14], peak_kinetic=bodies[:, 15])
     return sample, snap
@@ -104,12 +108,15 @@ def _take_sample(world, snap: dict | None = None) -> tuple[Sample, dict]:
 ENERGY_GAIN_LIMIT = 0.25
 
 
-def _check_sample(sample: Sample, ratio: float, first: Sample, lowest_potential: float) -> str | None:
+def _check_sample(sample: Sample, ratio: float, first: Sample, lowest_potential: float,
+                  state: np.ndarray | None = None) -> str | None:
     """Why the run diverged at this sample (None: it did not); ratio: the largest overlap over
-    radius since the previous sample."""
-    for name in ("position", "velocity", "angular_velocity"):
-        if not np.all(np.isfinite(getattr(sample, name))):
-            return f"body {name} is no longer finite"
+    radius since the previous sample; state: an array holding the sample's body state (a packed
+    sample's bodies), checked first in one pass."""
+    if state is None or not np.isfinite(state).all():
+        for name in ("position", "velocity", "angular_velocity"):
+            if not np.all(np.isfinite(getattr(sample, name))):
+                return f"body {name} is no longer finite"
     if not math.isfinite(ratio) or ratio > 1.0:
         return f"a sphere overlapped its partner by {ratio:.3g} times its radius"
     e0, e = first.energy, sample.energy
@@ -189,14 +196,16 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     last = first
     samples = 1
     status = "completed"
-    while world.step_count < steps_total:
+    d = world.__dict__  # attribute reads on a data-oriented World cost a microsecond each
+    step_and_snapshot, raise_overflow = world.step_and_snapshot, world.raise_overflow
+    while d["step_count"] < steps_total:
         # a serial world runs the whole interval in one launch; it stops early only at a
         # non-finite state, which the check below then reports
-        _, snap = world.step_and_snapshot(min(per_sample, steps_total - world.step_count))
+        _, snap = step_and_snapshot(min(per_sample, steps_total - d["step_count"]))
         sample, snap = _take_sample(world, snap)
-        world.raise_overflow(snap["overflow"])
+        raise_overflow(snap["overflow"])
         lowest_potential = min(lowest_potential, sample.energy["potential"])
-        problem = _check_sample(sample, snap["max_overlap_ratio"], first, lowest_potential)
+        problem = _check_sample(sample, snap["max_overlap_ratio"], first, lowest_potential, snap["bodies"])
         if problem is not None:
             raise Diverged(sample.time, sample.step, world.dt, world.critical.dt, problem)
         drift = max(drift, abs(sample.energy["total"] - e0["total"]))
@@ -205,7 +214,7 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
         samples += 1
         last = sample
         if progress is not None:
-            progress(world.time, duration)
+            progress(sample.time, duration)
         if stop is not None and stop(sample):
             break
     return RunResult(world.step_count, world.time, time.perf_counter() - wall0, samples, status,

@@ -13,6 +13,8 @@ The energy terms are World.energy_sums, so they are the numbers World.energy giv
 import numpy as np
 import taichi as ti
 
+from tdem.launch import QuickLaunch
+
 BODY_COLUMNS = 16
 """Per body: position (3) [m], orientation wxyz (4), velocity (3) [m/s], angular velocity (3)
 [rad/s], and over every step so far: peak speed [m/s], its time [s], peak kinetic energy [J]."""
@@ -40,6 +42,7 @@ class Snapshot:
         self.o_wires = self.o_scalars + SCALARS
         self.o_anchors = self.o_wires + (WIRE_COLUMNS * W if world.has_wires else 0)
         self.set_anchors(world.anchor_bodies)
+        self.launch_pack = QuickLaunch(self._pack)  # a parallel World's sample (tdem.launch)
 
     def set_anchors(self, anchors) -> None:
         """The bodies whose load (World.body_load) a sample reads (the drapery's anchors)."""

@@ -23,6 +23,7 @@ from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTAC
 from tdem.timestep import CriticalStep, chosen_step, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
 from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_reach
+from tdem.launch import QuickLaunch
 from tdem.wire_slope_contacts import WireSlopeContacts
 from tdem.wires import Wires, node_wire_stiffness
 
@@ -133,6 +134,8 @@ class World:
         self._snapshot = Snapshot(self)  # packed sample read-back
         self._reset_fields = self._state_fields()
         self._no_sample = np.zeros(1)
+        # the run loop's kernels, launched without Taichi's per-call Python (tdem.launch)
+        self._launch_steps, self._launch_step = QuickLaunch(self._steps), QuickLaunch(self._step)
         self._place_spheres()
         self._rebuild_lists()
 
@@ -510,7 +513,7 @@ class World:
         """Sphere world positions from the body poses (a serial World does it in its stepping
         kernel: one kernel fewer to compile)."""
         if self.serial:
-            self._steps(0, self.step_count, self._parity + 16, self._no_sample)
+            self._launch_steps(0, self.step_count, self._parity + 16, self._no_sample)
         else:
             self._place_spheres_kernel()
 
@@ -734,7 +737,7 @@ class World:
         done = 0
         packed = False
         serial = d["serial"]
-        steps = self._steps if serial else None
+        steps = d["_launch_steps"] if serial else None
         while done < n:
             if serial:
                 chunk = min(n - done, MAX_STEPS_PER_LAUNCH)
@@ -744,7 +747,7 @@ class World:
                 blew_up = did < chunk
             else:
                 old = d["_parity"]
-                flags = int(self._step(old, 1 - old, d["step_count"]))
+                flags = int(d["_launch_step"](old, 1 - old, d["step_count"]))
                 if flags & 1:
                     self._rebuild_lists()
                 did, blew_up = 1, bool(flags & 2)
@@ -759,7 +762,7 @@ class World:
 
     def _rebuild_lists(self) -> None:
         if self.serial:  # the stepping kernel holds the rebuild (no second kernel to compile)
-            self._steps(0, self.step_count, self._parity + 2, self._no_sample)
+            self._launch_steps(0, self.step_count, self._parity + 2, self._no_sample)
             return
         self.grid.rebuild()
         if self.has_wire_contacts:
@@ -795,9 +798,9 @@ class World:
         snapshot.set_anchors(d["anchor_bodies"])
         out = snapshot.buffer()
         if d["serial"]:
-            self._steps(0, d["step_count"], d["_parity"] + 4 + 8 * (not reset_overlap), out)
+            d["_launch_steps"](0, d["step_count"], d["_parity"] + 4 + 8 * (not reset_overlap), out)
         else:
-            snapshot._pack(out, int(reset_overlap))
+            snapshot.launch_pack(out, int(reset_overlap))
         return snapshot.unpack(out)
 
     def body_state(self) -> dict[str, np.ndarray]:

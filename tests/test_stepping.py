@@ -89,6 +89,45 @@ def test_parallel_world_steps_like_the_serial_one(serial_world):
     assert par.grid.stats()["rebuilds"] == w.grid.stats()["rebuilds"]
 
 
+def test_quick_launch_gives_taichis_launch(serial_world):
+    """The run loop's stepping kernel launched by tdem.launch.QuickLaunch (arguments set, then
+    launched, without Taichi's per-call Python) gives what Taichi's own call gives, bit for bit:
+    the samples of a 5000-step run every 100 steps (state, energies, contacts, impacts) and the
+    World after it; and on Taichi 1.7 the short path is the one taken."""
+    from tdem.launch import QuickLaunch
+    from tdem.simulation import run
+
+    w = serial_world
+    kept = w.__dict__["_launch_steps"]
+    runs = []
+    for quick in (True, False):
+        launch = QuickLaunch(w._steps)
+        launch.enabled = quick
+        samples = []
+
+        class Keep:
+            def on_sample(self, s):
+                samples.append((s.time, s.step, s.position.copy(), s.velocity.copy(),
+                                s.angular_velocity.copy(), dict(s.energy), s.contacts, s.impacts.copy()))
+
+        w.__dict__["_launch_steps"] = launch
+        try:
+            w.reset()
+            run(w, STEPS * w.dt, 100 * w.dt, [Keep()])
+            runs.append((samples, _state(w)))
+        finally:
+            w.__dict__["_launch_steps"] = kept
+        assert (launch._ready is not None) == (quick and QuickLaunch.enabled)
+    (fast, fast_end), (plain, plain_end) = runs
+    assert len(fast) == len(plain) == STEPS // 100 + 1
+    assert sum(len(s[7]) for s in plain) >= 3  # impacts were logged and drained
+    for a, b in zip(fast, plain):
+        assert a[0] == b[0] and a[1] == b[1] and a[5] == b[5] and a[6] == b[6]
+        for x, y in zip(a[2:5] + (a[7],), b[2:5] + (b[7],)):
+            assert np.array_equal(x, y)
+    assert np.array_equal(fast_end, plain_end)
+
+
 @pytest.fixture(scope="module")
 def ball_world():
     """A ball (r = 0.1 m) 0.4 m above a floor of 2 triangles."""
