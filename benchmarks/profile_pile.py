@@ -64,13 +64,20 @@ def main(argv=None) -> int:
             world._place_sphere(i)
             world.grid.track_displacement(i)
 
-    def per_sphere_ns(kernel) -> float:
+    def load():
         world.load_state(stored)
+        # a serial World's pair pass adds each pair's force to its partner's sums, which the
+        # partner's pass reads and zeroes: zero between steps, but not after a pair pass alone
+        world.partner_force.fill(0.0)
+        world.partner_torque.fill(0.0)
+
+    def per_sphere_ns(kernel) -> float:
+        load()
         kernel()
         ti.sync()
         best = float("inf")
         for _ in range(3):
-            world.load_state(stored)
+            load()
             t0 = time.process_time()
             for _ in range(args.repeat):
                 kernel()
@@ -85,7 +92,7 @@ def main(argv=None) -> int:
           f"{world.pair_contact_count.to_numpy()[:world.S].sum() / world.S:.2f} pair contacts per sphere")
     for name, kernel in phases.items():
         print(f"{name:16s} {per_sphere_ns(kernel):8.1f} ns per sphere", flush=True)
-    world.load_state(stored)
+    load()
     return 0
 
 

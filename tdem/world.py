@@ -104,9 +104,13 @@ class World:
                                serial=self.serial,
                                no_pairs=self.wire_contacts.sphere_node if self.has_wire_contacts else None)
         # force of pair p (tdem.broadphase) on its owner, the lower-numbered sphere [N], and the
-        # contact point [m]: the partner gathers them (_gather_pair_forces)
+        # contact point [m]: the partner gathers them in a parallel World (_gather_pair_forces)
         self.pair_force = ti.Vector.field(3, ti.f64, shape=self.grid.pair_capacity)
         self.pair_point = ti.Vector.field(3, ti.f64, shape=self.grid.pair_capacity)
+        # a serial World's owners add each pair's force [N] and torque about the partner's body
+        # centre [N m] on the partner here instead, zero again once the partner has read them
+        self.partner_force = ti.Vector.field(3, ti.f64, shape=max(S, 1) if self.serial else 1)
+        self.partner_torque = ti.Vector.field(3, ti.f64, shape=max(S, 1) if self.serial else 1)
         self.impacts = ImpactLog(B)
         self.has_wires = model.wire_count > 0
         self.wires = Wires(model)
@@ -378,9 +382,15 @@ class World:
                 shear = ft
                 books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
                 pairs += 1
+                if ti.static(self.serial):
+                    # the partner's gather in advance: its owners come in owner order, as its
+                    # list has them, and it has not read them yet (it comes later in the loop)
+                    self.partner_force[j] += -f
+                    self.partner_torque[j] += (cp - self.body_pos[bj]).cross(-f)
             grid.pair_shear[p] = shear
             self.pair_force[p] = pair_force
-            self.pair_point[p] = cp
+            if ti.static(not self.serial):
+                self.pair_point[p] = cp
         self.pair_contact_count[i] = pairs
         self.sphere_force[i] = books.force
         self.sphere_torque[i] = books.torque
@@ -486,15 +496,23 @@ class World:
     def _gather_pair_forces(self, i, cb):
         """The force [N] and torque about its body's centre cb [N m] on sphere i of the pairs in
         which it is the partner (computed by their owners, the lower-numbered spheres), in owner
-        order."""
+        order. A serial World's owners summed them already, in the same order, from +0 (pairs
+        not touching add a zero force and a zero torque in a parallel World: a sum that starts at
+        +0 is unchanged by adding a zero of either sign, so skipping them changes no bit)."""
         force = vec3(0.0, 0.0, 0.0)
         torque = vec3(0.0, 0.0, 0.0)
-        grid = self.grid
-        for r in range(grid.partner_start[i], grid.partner_start[i + 1]):
-            p = grid.partner_pair[r]
-            f = -self.pair_force[p]
-            force += f
-            torque += (self.pair_point[p] - cb).cross(f)
+        if ti.static(self.serial):
+            force = self.partner_force[i]
+            torque = self.partner_torque[i]
+            self.partner_force[i] = vec3(0.0, 0.0, 0.0)
+            self.partner_torque[i] = vec3(0.0, 0.0, 0.0)
+        else:
+            grid = self.grid
+            for r in range(grid.partner_start[i], grid.partner_start[i + 1]):
+                p = grid.partner_pair[r]
+                f = -self.pair_force[p]
+                force += f
+                torque += (self.pair_point[p] - cb).cross(f)
         return force, torque
 
     # ---------------------------------------------------------------- kernels
