@@ -2,14 +2,15 @@
 several batch sizes (one process, tdem.sweep with workers=0) against one run per process
 (`tdem run --no-recording`, a fresh Python and Taichi each time).
 
-    python benchmarks/bench_sweep.py [--runs 16] [--batches 1,4,16] [--per-process 3] [--duration 8]
+    python benchmarks/bench_sweep.py [--runs 16] [--batches 1,4,16] [--per-process 3] [--duration 8] [--cold]
 
 Every release is drawn along the crest (y uniform in [-8, 8] m, push-off speed uniform in
 [0.5, 2] m/s, Latin hypercube); the scenario is otherwise unchanged. Wall time includes planning,
 world compilation and writing the results; runs per hour = runs / wall time * 3600. Every batch
 size runs all --runs releases in one fresh process of its own, so a process compiles a world once
 and then reuses it (tdem.app.sweeps.runner.world_for); --no-reuse builds a new world per batch, as
-before worlds were reused. The checkout this file belongs to is the one measured.
+before worlds were reused; --cold gives every process an empty Taichi kernel cache (what a first
+run on a fresh machine pays). The checkout this file belongs to is the one measured.
 """
 
 from __future__ import annotations
@@ -50,6 +51,8 @@ def main() -> int:
     ap.add_argument("--per-process", type=int, default=3, help="runs timed one per process")
     ap.add_argument("--duration", type=float, default=8.0)
     ap.add_argument("--no-reuse", action="store_true", help="a new world for every batch")
+    ap.add_argument("--cold", action="store_true",
+                    help="every process with an empty Taichi kernel cache of its own (a first run)")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: "BATCH OUT" timed in this process
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="tdem-bench-sweep-"))
@@ -66,7 +69,7 @@ def main() -> int:
         cmd = [sys.executable, __file__, "--runs", str(args.runs), "--duration", str(args.duration),
                "--one", f"{b} {out}"] + (["--no-reuse"] if args.no_reuse else [])
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, cwd=ROOT)
+        subprocess.run(cmd, check=True, cwd=ROOT, env=_env(args, tmp, f"batch{b}"))
         wall = float((out / "bench_wall.txt").read_text())
         tables[b] = pd.read_parquet(out / "results.parquet")
         n = len(tables[b])
@@ -85,7 +88,7 @@ def main() -> int:
         cmd = [sys.executable, "-m", "tdem.app.cli", "run", str(SCENARIO), "--out", str(tmp / "proc" / r.run_id),
                "--no-recording"] + sum((["--set", o] for o in r.overrides), [])
         subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                       env=dict(os.environ))
+                       env=_env(args, tmp, r.run_id))
     wall = time.perf_counter() - t0
     rows.append(("one run per process", n, wall))
     print(f"one run per process: {n} runs in {wall:7.1f} s -> {n / wall * 3600:8.0f} runs/hour", flush=True)
@@ -95,15 +98,27 @@ def main() -> int:
     for r in sw.runs[:min(n, len(ref))]:
         s = json.loads((tmp / "proc" / r.run_id / "summary.json").read_text())
         b = s["blocks"]["b1"]
-        print(f"  {r.run_id}: run-out batched {ref.loc[r.run_id, 'run_out']:.3f} m, alone (tdem run, "
-              f"own dt {s['dt']:.4g} s) {b['run_out']:.3f} m, difference "
-              f"{abs(ref.loc[r.run_id, 'run_out'] - b['run_out']):.3g} m")
+        # the final position: a block that left the model has no run-out
+        batched = float(ref.loc[r.run_id, "final_x"])
+        alone = float(b["final_position"][0])
+        print(f"  {r.run_id}: final x batched {batched:.3f} m ({ref.loc[r.run_id, 'state']}), alone "
+              f"(tdem run, own dt {s['dt']:.4g} s) {alone:.3f} m ({b['state']}), difference "
+              f"{abs(batched - alone):.3g} m")
     print("\n| mode | runs | wall [s] | runs/hour |\n|---|---|---|---|")
     for mode, n, wall in rows:
         print(f"| {mode} | {n} | {wall:.1f} | {n / wall * 3600:.0f} |")
     print(f"\n(scenario {SCENARIO.name}, duration {args.duration:g} s, {os.cpu_count()} CPU cores; "
           f"outputs in {tmp})")
     return 0
+
+
+def _env(args, tmp: Path, name: str) -> dict:
+    """The environment of one timed process: with --cold an empty Taichi offline cache of its own,
+    else the user's (warm after the first run of this checkout)."""
+    env = dict(os.environ)
+    if args.cold:
+        env["TI_OFFLINE_CACHE_FILE_PATH"] = str(tmp / "ticache" / name)
+    return env
 
 
 def _one_batch_size(f: Path, args) -> int:
