@@ -50,7 +50,12 @@ class QuickLaunch:
             else:
                 ctx.set_arg_external_array_with_shape((i,), int(v.ctypes.data), v.nbytes, v.shape, 0)
         prog = self._prog
-        prog.launch_kernel(compiled, ctx)
+        try:
+            prog.launch_kernel(compiled, ctx)
+        except Exception as exc:  # Taichi's own error types, as its launch raises them
+            from taichi.lang.exception import handle_exception_from_cpp
+
+            raise handle_exception_from_cpp(exc) from None
         if returns is None:
             return None
         prog.synchronize()  # as Taichi does before reading a return value
@@ -78,7 +83,9 @@ class QuickLaunch:
 
             primal = self.kernel._primal
             owner = self.kernel._kernel_owner
-            if primal.autodiff_mode != kernel_impl.AutodiffMode.NONE or primal.has_print:
+            # debug mode (bounds checks, assertions) keeps Taichi's own path and its reports
+            if (primal.autodiff_mode != kernel_impl.AutodiffMode.NONE or primal.has_print
+                    or impl.current_cfg().debug):
                 return None
             annotations = [a.annotation for a in primal.arguments]
             if not annotations or not isinstance(annotations[0], kernel_impl.template):
