@@ -84,6 +84,11 @@ TRAFFIC_PER_LISTED_PAIR = 108 + 52  # partner, its position and radius, the reco
 #                                     and point written; the partner's gather (index, force, point)
 TRAFFIC_PER_PAIR_CONTACT = 160  # the partner's body (velocities, pose, mass, group, fixed), the
 #                                 stored spring read, the law's coefficients
+# A serial World (one thread) writes no contact point and has no gather: the owner adds each
+# contact's force and torque to the partner's sums, which the partner reads and zeroes.
+SERIAL_TRAFFIC_PER_LISTED_PAIR = 84  # partner, its position and radius, spring and force written
+SERIAL_TRAFFIC_PER_PAIR_CONTACT = 160 + 96  # as above, and the partner's sums read and written
+SERIAL_TRAFFIC_PER_SPHERE = TRAFFIC_PER_SPHERE + 96  # its own sums read and zeroed
 TRAFFIC_PER_LISTED_FACET = 88  # the facet index and its three vertices
 TRAFFIC_PER_FACET_CONTACT = 200  # key, point, history slots, spring read and written, normal
 
@@ -95,7 +100,12 @@ def traffic_per_sphere_step(world) -> dict:
     pair_contacts = float(world.pair_contact_count.to_numpy()[:S].sum()) / S
     listed_facets = float(world.grid.facet_neighbour_count.to_numpy()[:S].sum()) / S
     facet_contacts = float(world.contact_facet_count.to_numpy()[:S].sum()) / S
-    total = (TRAFFIC_PER_SPHERE + TRAFFIC_PER_LISTED_PAIR * listed_pairs + TRAFFIC_PER_PAIR_CONTACT * pair_contacts
+    if world.serial:
+        per_sphere, per_pair, per_contact = (SERIAL_TRAFFIC_PER_SPHERE, SERIAL_TRAFFIC_PER_LISTED_PAIR,
+                                             SERIAL_TRAFFIC_PER_PAIR_CONTACT)
+    else:
+        per_sphere, per_pair, per_contact = TRAFFIC_PER_SPHERE, TRAFFIC_PER_LISTED_PAIR, TRAFFIC_PER_PAIR_CONTACT
+    total = (per_sphere + per_pair * listed_pairs + per_contact * pair_contacts
              + TRAFFIC_PER_LISTED_FACET * listed_facets + TRAFFIC_PER_FACET_CONTACT * facet_contacts)
     return dict(bytes=total, listed_pairs=listed_pairs, pair_contacts=pair_contacts,
                 listed_facets=listed_facets, facet_contacts=facet_contacts)
