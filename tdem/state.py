@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-STATE_VERSION = 2
-"""2: the broad phase keeps one record per sphere pair (grid.pair_*), not per-sphere neighbour rows."""
+STATE_VERSION = 3
+"""2: the broad phase keeps one record per sphere pair (grid.pair_*), not per-sphere neighbour rows.
+3: the wire rupture log has one row per wire (was 65 536 rows whatever the mesh)."""
 
 
 @dataclass

@@ -54,7 +54,7 @@ def node_wire_stiffness(model: Model) -> np.ndarray:
 
 @ti.data_oriented
 class Wires:
-    def __init__(self, model: Model, rupture_capacity: int = 65536):
+    def __init__(self, model: Model, rupture_capacity: int | None = None):
         W = model.wire_count
         self.count = W
         n = max(W, 1)
@@ -77,7 +77,9 @@ class Wires:
         self.elastic_energy = ti.field(ti.f64, shape=n)  # [J] now
         self.plastic_work = ti.field(ti.f64, shape=n)  # [J] accumulated
         self.peak_tension = ti.field(ti.f64, shape=n)  # [N] over the run
-        self.rupture_capacity = int(rupture_capacity)
+        # a wire ruptures once (it stays broken until the World is reset or loads a state, which
+        # restore the log with it), so a log of one row per wire never loses one
+        self.rupture_capacity = n if rupture_capacity is None else int(rupture_capacity)
         self.rupture_count = ti.field(ti.i32, shape=())
         self.rupture_record = ti.field(ti.f64, shape=(self.rupture_capacity, len(RUPTURE_COLUMNS)))
         # node -> wires (CSR): wire index and +1 when the node is the wire's first end, -1 otherwise
