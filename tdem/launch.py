@@ -19,6 +19,7 @@ import numpy as np
 import taichi as ti
 
 _INT, _FLOAT, _ARRAY = 0, 1, 2
+_get_runtime = ti.lang.impl.get_runtime
 
 
 class QuickLaunch:
@@ -32,10 +33,11 @@ class QuickLaunch:
     def __init__(self, kernel):
         self.kernel = kernel
         self._ready = None  # (launch context maker, compiled data, argument kinds, array dims, returns int/float/None)
+        self._runtime = None
 
     def __call__(self, *args):
         ready = self._ready
-        if ready is None or not self._fits(ready[2], ready[3], args):
+        if ready is None or _get_runtime() is not self._runtime or not self._fits(ready[2], ready[3], args):
             out = self.kernel(*args)
             if ready is None and self.enabled:
                 self._ready = self._resolve(args)
@@ -108,7 +110,9 @@ class QuickLaunch:
             t_kernel = primal.compiled_kernels[(primal.func, instance_id, primal.autodiff_mode)]
             prog = impl.get_runtime().prog
             compiled = prog.compile_kernel(prog.config(), prog.get_device_caps(), t_kernel)
-            self._prog = prog  # valid until Taichi restarts, which ends the kernel's owner too
+            # valid until Taichi restarts (then every call goes Taichi's way, which reports the
+            # stale kernel owner instead of launching into a freed program)
+            self._prog, self._runtime = prog, impl.get_runtime()
             ret = primal.return_type
             if ret is None:
                 returns = None
