@@ -15,6 +15,7 @@ from tdem.broadphase import Broadphase
 from tdem.fieldio import FieldGroup, load_pairs
 from tdem.impacts import ImpactLog
 from tdem.integrator import integrate_body
+from tdem.launch import QuickLaunch
 from tdem.laws.base import Books, Contact, ContactLaws, book, law_names, no_books
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model, fields_with, first_difference
@@ -23,7 +24,6 @@ from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTAC
 from tdem.timestep import CriticalStep, chosen_step, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
 from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_reach
-from tdem.launch import QuickLaunch
 from tdem.wire_slope_contacts import WireSlopeContacts
 from tdem.wires import Wires, node_wire_stiffness
 
@@ -33,13 +33,13 @@ LAYOUT = fields_with("layout")
 BODY_GEOMETRY = fields_with("geometry", per=("body", "sphere"))
 """What effects take from the bodies when they bind (bounding radii): equal for a World with effects."""
 MAX_STEPS_PER_LAUNCH = 4096
+"""Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
+short enough that the host sees progress and interrupts."""
 ENERGY_BLOCK = 256
 """Bodies, spheres or wires per block of the energy sums: each block is summed in index order by
 one thread, the blocks' sums in block order by one thread, so the sums are the same whichever
 threads did the work (serial or parallel World, CPU or GPU)."""
 energy_terms = ti.types.vector(8, ti.f64)
-"""Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
-short enough that the host sees progress and interrupts."""
 
 
 class CapacityError(RuntimeError):
