@@ -103,10 +103,12 @@ class World:
                                neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity,
                                serial=self.serial,
                                no_pairs=self.wire_contacts.sphere_node if self.has_wire_contacts else None)
-        # force of pair p (tdem.broadphase) on its owner, the lower-numbered sphere [N], and the
-        # contact point [m]: the partner gathers them in a parallel World (_gather_pair_forces)
+        # force of pair p (tdem.broadphase) on its owner, the lower-numbered sphere [N] (read back
+        # by body_pair_contacts), and the contact point [m]: the partner gathers both in a parallel
+        # World (_gather_pair_forces); the points are written and read within a step (not state)
+        # and a serial World has no use for them
         self.pair_force = ti.Vector.field(3, ti.f64, shape=self.grid.pair_capacity)
-        self.pair_point = ti.Vector.field(3, ti.f64, shape=self.grid.pair_capacity)
+        self.pair_point = ti.Vector.field(3, ti.f64, shape=1 if self.serial else self.grid.pair_capacity)
         # a serial World's owners add each pair's force [N] and torque about the partner's body
         # centre [N m] on the partner here instead, zero again once the partner has read them
         self.partner_force = ti.Vector.field(3, ti.f64, shape=max(S, 1) if self.serial else 1)
@@ -975,7 +977,7 @@ class World:
                  "body_load", "body_fixed", "sphere_pos", "sphere_force", "sphere_torque", "sphere_elastic",
                  "sphere_friction_work", "sphere_damping_work", "contact_slots", "contact_key", "contact_shear",
                  "contact_facet_count", "pair_contact_count", "contact_facet", "contact_history", "pair_force",
-                 "pair_point", "max_overlap_ratio", "contact_overflow", "nonfinite", "body_peak_speed",
+                 "max_overlap_ratio", "contact_overflow", "nonfinite", "body_peak_speed",
                  "body_peak_speed_time", "body_peak_kinetic"]
         if self.has_effects:
             names += ["body_effect_work", "sphere_effect_work"]
