@@ -109,11 +109,11 @@ ENERGY_GAIN_LIMIT = 0.25
 
 
 def _check_sample(sample: Sample, ratio: float, first: Sample, lowest_potential: float,
-                  state: np.ndarray | None = None) -> str | None:
+                  state: np.ndarray) -> str | None:
     """Why the run diverged at this sample (None: it did not); ratio: the largest overlap over
-    radius since the previous sample; state: an array holding the sample's body state (a packed
-    sample's bodies), checked first in one pass."""
-    if state is None or not np.isfinite(state).all():
+    radius since the previous sample; state: the packed sample's bodies, which hold the sample's
+    arrays, checked in one pass (each array only when it finds something non-finite)."""
+    if not np.isfinite(state).all():
         for name in ("position", "velocity", "angular_velocity"):
             if not np.all(np.isfinite(getattr(sample, name))):
                 return f"body {name} is no longer finite"
