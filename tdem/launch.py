@@ -32,7 +32,7 @@ class QuickLaunch:
 
     def __init__(self, kernel):
         self.kernel = kernel
-        self._ready = None  # (launch context maker, compiled data, argument kinds, array dims, returns int/float/None)
+        self._ready = None  # (Taichi kernel, compiled data, argument kinds, array dims, return kind or None)
         self._runtime = None
 
     def __call__(self, *args):
@@ -41,6 +41,8 @@ class QuickLaunch:
             out = self.kernel(*args)
             if ready is None and self.enabled:
                 self._ready = self._resolve(args)
+                if self._ready is None:
+                    self.enabled = False  # a kernel the short path cannot take: not tried again
             return out
         t_kernel, compiled, kinds, _, returns = ready
         ctx = t_kernel.make_launch_context()
