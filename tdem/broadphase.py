@@ -24,7 +24,7 @@ import taichi as ti
 from tdem.fieldio import FieldGroup
 from tdem.math3d import closest_point_on_triangle
 from tdem.model import Model
-from tdem.scan import ExclusiveScan, sort_range
+from tdem.scan import ExclusiveScan, fold_max, sort_range
 from tdem.topology import HASH_PRIMES, bin_facets, next_pow2
 
 ivec3 = ti.types.vector(3, ti.i32)
@@ -269,7 +269,7 @@ class Broadphase:
     @ti.func
     def track_displacement(self, i):
         """Fold sphere i's displacement since the last build into the running maximum."""
-        ti.atomic_max(self.max_displacement[None], (self.sphere_pos[i] - self.reference_pos[i]).norm())
+        fold_max(self.max_displacement, (self.sphere_pos[i] - self.reference_pos[i]).norm())
 
     @ti.func
     def take_rebuild_flag(self) -> ti.i32:

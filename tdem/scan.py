@@ -1,11 +1,22 @@
 """Parallel building blocks of the list rebuilds: an exclusive prefix sum over blocks and a sort of
-short ranges (Taichi has no CPU scan). Integer sums and sorted lists come out the same whichever
+short ranges (Taichi has no CPU scan), and a running maximum many threads fold values into. Integer sums and sorted lists come out the same whichever
 threads did the work, so the lists built with them, and the force sums over those lists, are the
 same run to run, serial or parallel, on CPU or GPU."""
 
 import math
 
 import taichi as ti
+
+
+@ti.func
+def fold_max(total: ti.template(), value):
+    """total[None] = max(total[None], value), read first: an atomic only when ``value`` raises it.
+    Every sphere of a step folds a value into the same scalar (its overlap ratio, its displacement),
+    and an atomic read-modify-write on one cache line from several threads is a contended round
+    trip each time (a quarter of a two-thread step of the 10k pile); the running maximum rises a
+    few times per step, so nearly every call only reads. The result is the maximum either way."""
+    if value > total[None]:
+        ti.atomic_max(total[None], value)
 
 
 @ti.func

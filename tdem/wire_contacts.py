@@ -25,7 +25,7 @@ import taichi as ti
 from tdem.fieldio import load_pairs
 from tdem.laws.base import Contact, book, no_books
 from tdem.math3d import vec3
-from tdem.scan import ExclusiveScan, sort_range
+from tdem.scan import ExclusiveScan, fold_max, sort_range
 
 
 def wire_contact_clients(model) -> np.ndarray:
@@ -332,7 +332,7 @@ class WireContacts:
         wd.sphere_elastic[i] += books.elastic
         wd.sphere_friction_work[i] += books.friction_work
         wd.sphere_damping_work[i] += books.damping_work
-        ti.atomic_max(wd.max_overlap_ratio[None], books.worst)
+        fold_max(wd.max_overlap_ratio, books.worst)
 
     @ti.func
     def force_on_node(self, n) -> vec3:

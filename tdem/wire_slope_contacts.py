@@ -30,6 +30,7 @@ import taichi as ti
 from tdem.fieldio import load_pairs
 from tdem.laws.base import Contact
 from tdem.math3d import vec3
+from tdem.scan import fold_max
 from tdem.topology import weld_vertices
 
 CAPACITY = 4  # convex edges per wire
@@ -202,7 +203,7 @@ class WireSlopeContacts:
                     elastic += e_el
                     self.friction_work[w] += w_f
                     self.damping_work[w] += w_d
-                    ti.atomic_max(wd.max_overlap_ratio[None], overlap / self.wire_radius[w])
+                    fold_max(wd.max_overlap_ratio, overlap / self.wire_radius[w])
             self.force[w, k] = f_k
             self.shear[w, k] = ft
             self.lever[w, k] = s

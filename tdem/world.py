@@ -19,6 +19,7 @@ from tdem.launch import QuickLaunch
 from tdem.laws.base import Books, Contact, ContactLaws, book, law_names, no_books
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
 from tdem.model import Model, fields_with, first_difference
+from tdem.scan import fold_max
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
 from tdem.timestep import CriticalStep, chosen_step, critical_timestep
@@ -399,7 +400,7 @@ class World:
         self.sphere_elastic[i] = books.elastic
         self.sphere_friction_work[i] += books.friction_work
         self.sphere_damping_work[i] += books.damping_work
-        ti.atomic_max(self.max_overlap_ratio[None], books.worst)
+        fold_max(self.max_overlap_ratio, books.worst)
 
     @ti.func
     def _facet_contacts(self, i, old, new):
@@ -492,7 +493,7 @@ class World:
         self.sphere_damping_work[i] += books.damping_work
         if ti.static(len(self._torque_effects) > 0):
             self.sphere_effect_work[i] += effect_work
-        ti.atomic_max(self.max_overlap_ratio[None], books.worst)
+        fold_max(self.max_overlap_ratio, books.worst)
 
     @ti.func
     def _gather_pair_forces(self, i, cb):
