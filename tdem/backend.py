@@ -137,6 +137,18 @@ def parallel_threshold() -> int:
     return CPU_PARALLEL_THRESHOLD if threads > 1 else 2 ** 31 - 1
 
 
+def cpu_team_size() -> int:
+    """Threads that step a World above the parallel threshold together in one launch on this CPU
+    (World ``team``): Taichi's threads, at most the cores this process may run on; 1 on a GPU."""
+    if actual_arch() != "cpu":
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return max(1, min(int(_options.get("threads") or cores), cores))
+
+
 def restart() -> None:
     """Restart Taichi with the same options, freeing every field (a long-lived process that builds
     many Worlds, e.g. the test suite, does this before it nears SNODE_TREE_LIMIT). Every World

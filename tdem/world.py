@@ -36,6 +36,9 @@ BODY_GEOMETRY = fields_with("geometry", per=("body", "sphere"))
 MAX_STEPS_PER_LAUNCH = 4096
 """Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
 short enough that the host sees progress and interrupts."""
+TEAM_SLOT_STRIDE = 4096
+"""Iterations of the team loop per member (see World._steps): each member's one working
+iteration falls in a block of Taichi's CPU range-for of its own."""
 ENERGY_BLOCK = 256
 """Bodies, spheres or wires per block of the energy sums: each block is summed in index order by
 one thread, the blocks' sums in block order by one thread, so the sums are the same whichever
@@ -58,6 +61,11 @@ class World:
       contact_capacity: per-sphere list sizes (facets within reach, facet contacts).
     parallel_threshold: worlds with fewer spheres run their loops serially, many steps per
       launch (less overhead); None: by arch and CPU threads (tdem.backend.parallel_threshold).
+    cpu_team: on a CPU, a World from the threshold up runs many steps per launch too, its loops
+      shared by a team of threads (tdem.backend.cpu_team_size) that meet at a spin barrier
+      between the loops (a parallel loop's thread-pool dispatch costs ~100 us on a virtual
+      machine, several per step); False: one launch per step with Taichi's parallel loops, as on
+      a GPU. Bit for bit the same either way.
     effects: tdem.effects Effect instances compiled into the step kernel (each can be switched on
       and off and have its parameters changed between steps without recompiling); none by default,
       and a World without effects compiles exactly the base kernel.
@@ -65,7 +73,8 @@ class World:
 
     def __init__(self, model: Model, dt: float | None = None, safety: float | None = None,
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
-                 contact_capacity: int = 24, parallel_threshold: int | None = None, effects=()):
+                 contact_capacity: int = 24, parallel_threshold: int | None = None, effects=(),
+                 cpu_team: bool = True):
         if backend.current_arch() is None:
             backend.init("cpu")
         self.model = model
@@ -86,6 +95,13 @@ class World:
         if parallel_threshold is None:
             parallel_threshold = backend.parallel_threshold()
         self.serial = S < int(parallel_threshold)
+        # threads sharing each many-steps launch; above the threshold a CPU World steps as a team
+        team = backend.cpu_team_size() if cpu_team and not self.serial else 1
+        if team > 1:
+            self.serial = True  # many steps per launch, every loop inside it (on its share)
+        self.team = team
+        # one thread only: each pair's owner adds its force to the partner's sums (no gather)
+        self.partner_sums = self.serial and team == 1
         if not 1 <= self.contact_capacity <= 63:
             raise ValueError("contact_capacity must be in [1, 63]")
 
@@ -109,11 +125,16 @@ class World:
         # World (_gather_pair_forces); the points are written and read within a step (not state)
         # and a serial World has no use for them
         self.pair_force = ti.Vector.field(3, ti.f64, shape=self.grid.pair_capacity)
-        self.pair_point = ti.Vector.field(3, ti.f64, shape=1 if self.serial else self.grid.pair_capacity)
+        self.pair_point = ti.Vector.field(3, ti.f64, shape=1 if self.partner_sums else self.grid.pair_capacity)
         # a serial World's owners add each pair's force [N] and torque about the partner's body
         # centre [N m] on the partner here instead, zero again once the partner has read them
-        self.partner_force = ti.Vector.field(3, ti.f64, shape=max(S, 1) if self.serial else 1)
-        self.partner_torque = ti.Vector.field(3, ti.f64, shape=max(S, 1) if self.serial else 1)
+        self.partner_force = ti.Vector.field(3, ti.f64, shape=max(S, 1) if self.partner_sums else 1)
+        self.partner_torque = ti.Vector.field(3, ti.f64, shape=max(S, 1) if self.partner_sums else 1)
+        # the team's meeting point (_team_barrier): barriers each member passed in this launch,
+        # and what member 0 decided for all (rebuild the lists) or counted (steps done)
+        self.team_passed = ti.field(ti.i32, shape=team)
+        self.team_flag = ti.field(ti.i32, shape=())
+        self.steps_done = ti.field(ti.i32, shape=())
         self.impacts = ImpactLog(B)
         self.has_wires = model.wire_count > 0
         self.wires = Wires(model)
@@ -385,14 +406,14 @@ class World:
                 shear = ft
                 books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
                 pairs += 1
-                if ti.static(self.serial):
+                if ti.static(self.partner_sums):
                     # the partner's gather in advance: its owners come in owner order, as its
                     # list has them, and it has not read them yet (it comes later in the loop)
                     self.partner_force[j] += -f
                     self.partner_torque[j] += (cp - self.body_pos[bj]).cross(-f)
             grid.pair_shear[p] = shear
             self.pair_force[p] = pair_force
-            if ti.static(not self.serial):
+            if ti.static(not self.partner_sums):
                 self.pair_point[p] = cp
         self.pair_contact_count[i] = pairs
         self.sphere_force[i] = books.force
@@ -504,7 +525,7 @@ class World:
         +0 is unchanged by adding a zero of either sign, so skipping them changes no bit)."""
         force = vec3(0.0, 0.0, 0.0)
         torque = vec3(0.0, 0.0, 0.0)
-        if ti.static(self.serial):
+        if ti.static(self.partner_sums):
             force = self.partner_force[i]
             torque = self.partner_torque[i]
             self.partner_force[i] = vec3(0.0, 0.0, 0.0)
@@ -539,31 +560,68 @@ class World:
             self._place_spheres_kernel()
 
     @ti.func
-    def _advance(self, old, new, step) -> ti.i32:
+    def _share(self, n, member):
+        """The range [lo, hi) of n items that team member ``member`` steps (all n for one thread):
+        contiguous shares, fixed for the World, so every run splits the work the same way."""
+        lo, hi = 0, n
+        if ti.static(self.team > 1):
+            lo = n * member // self.team
+            hi = n * (member + 1) // self.team
+        return lo, hi
+
+    @ti.func
+    def _team_barrier(self, member):
+        """Wait until every member of the team has arrived here (nothing with one thread). Each
+        member counts the barriers it passed in a slot of its own and spins until every slot
+        has reached its count: the loops between barriers last microseconds to milliseconds, and
+        the atomics order each member's writes before the others' reads after it. (One shared
+        counter does not do: Taichi turns atomic adds to a scalar field into per-thread sums.)"""
+        if ti.static(self.team > 1):
+            passed = self.team_passed[member] + 1
+            ti.atomic_max(self.team_passed[member], passed)
+            for j in range(self.team):
+                while ti.atomic_max(self.team_passed[j], 0) < passed:  # (counts are >= 0)
+                    pass
+
+    @ti.func
+    def _advance(self, old, new, step, member) -> ti.i32:
         """One time step from step index ``step`` (time step * dt) with contact histories read at
-        parity ``old`` and written at ``new``; returns 1 when the Verlet lists must be rebuilt."""
+        parity ``old`` and written at ``new``; returns 1 when the Verlet lists must be rebuilt.
+        member: this thread's place in the team (0 for one thread; tdem.World ``cpu_team``); each
+        loop is the member's share, and the members meet after every loop, where a parallel
+        World's loops end."""
         dt = self.dt_field[None]
         time = ti.cast(step, ti.f64) * dt
+        lo, hi = self._share(self.S, member)
         ti.loop_config(serialize=self.serial)
-        for i in range(self.S):
+        for i in range(lo, hi):
             self._pair_contacts(i)
+        self._team_barrier(member)
         ti.loop_config(serialize=self.serial)
-        for i in range(self.S):
+        for i in range(lo, hi):
             self._facet_contacts(i, old, new)
+        self._team_barrier(member)
         if ti.static(self.has_wire_contacts):
+            c0, c1 = self._share(self.wire_contacts.count, member)
             ti.loop_config(serialize=self.serial)
-            for c in range(self.wire_contacts.count):
+            for c in range(c0, c1):
                 self.wire_contacts.contacts(c, old, new)
+            self._team_barrier(member)
         if ti.static(self.has_wires):
+            w0, w1 = self._share(self.W, member)
             ti.loop_config(serialize=self.serial)
-            for w in range(self.W):
+            for w in range(w0, w1):
                 self.wires.update(w, self.body_pos, time)
+            self._team_barrier(member)
         if ti.static(self.has_wire_slope):
+            w0, w1 = self._share(self.W, member)
             ti.loop_config(serialize=self.serial)
-            for w in range(self.W):
+            for w in range(w0, w1):
                 self.wire_slope.contacts(w)
+            self._team_barrier(member)
+        b0, b1 = self._share(self.B, member)
         ti.loop_config(serialize=self.serial)
-        for b in range(self.B):
+        for b in range(b0, b1):
             force = vec3(0.0, 0.0, 0.0)
             torque = vec3(0.0, 0.0, 0.0)
             facet_contacts = 0
@@ -603,11 +661,21 @@ class World:
                                    self.body_inv_inertia, self.body_mass, self.body_group,
                                    self.group_local_damping, self.body_damping_work)
             self._watch_body(b, ti.cast(step + 1, ti.f64) * dt)
+        self._team_barrier(member)
         ti.loop_config(serialize=self.serial)
-        for i in range(self.S):
+        for i in range(lo, hi):
             self._place_sphere(i)
             self.grid.track_displacement(i)
-        return self.grid.take_rebuild_flag()
+        self._team_barrier(member)
+        flag = 0
+        if ti.static(self.team > 1):
+            if member == 0:  # one member reads and resets the running maximum, all get its verdict
+                self.team_flag[None] = self.grid.take_rebuild_flag()
+            self._team_barrier(member)
+            flag = self.team_flag[None]
+        else:
+            flag = self.grid.take_rebuild_flag()
+        return flag
 
     @ti.func
     def _watch_body(self, b, time):
@@ -641,39 +709,53 @@ class World:
         """One step per launch (worlds whose loops run in parallel); the host rebuilds. Returns
         1 (rebuild the lists) + 2 (a body's state is non-finite)."""
         self.nonfinite[None] = 0
-        flags = self._advance(old, new, step)
+        flags = self._advance(old, new, step, 0)
         return flags + 2 * self.nonfinite[None]
 
     @ti.kernel
     def _steps(self, n: ti.i32, step: ti.i64, mode: ti.i32,
                sample: ti.types.ndarray(dtype=ti.f64, ndim=1)) -> ti.i32:
-        """Up to n steps in one launch (serial worlds) from step index ``step``. mode: the history
+        """Up to n steps in one launch (serial worlds, and CPU teams) from step index ``step``. mode: the history
         parity (bit 0), rebuild the Verlet lists first (bit 1), pack the sample into ``sample`` at
         the end (bit 2, see Snapshot) and keep the largest overlap ratio instead of resetting it
         (bit 3), place the spheres from the body poses first (bit 4). The lists are rebuilt here whenever a sphere moved more
         than half the skin. Stops after a step that left a body's state non-finite. Returns the
         number of steps done (few scalar arguments: each costs microseconds of launch)."""
-        parity = mode & 1
-        relist = (mode >> 1) & 1
-        if (mode >> 4) & 1 == 1:
-            ti.loop_config(serialize=True)
-            for i in range(self.S):
-                self._place_sphere(i)
-        # one call site each for the step and the rebuild: each is inlined once (compile time)
-        done = 0
         self.nonfinite[None] = 0
-        ti.loop_config(serialize=True)
-        for k in range(n + 1):
-            if relist == 1:
-                self._relist()
-                relist = 0
-            if k < n and self.nonfinite[None] == 0:
-                old = (parity + k) % 2
-                relist = self._advance(old, 1 - old, step + k)
-                done += 1
-        if (mode >> 2) & 1 == 1:
-            self._snapshot.pack(sample, 1 - ((mode >> 3) & 1))
-        return done
+        for member in range(self.team):  # (a loop of its own: done before the team starts)
+            self.team_passed[member] = 0
+        # one member of the team per TEAM_SLOT_STRIDE iterations (Taichi gives a CPU thread blocks of
+        # up to 1024 iterations: fewer, and two members would run one after the other on one
+        # thread, the first waiting forever for the second); one thread: a plain serial loop
+        stride = ti.static(TEAM_SLOT_STRIDE if self.team > 1 else 1)
+        ti.loop_config(serialize=self.team == 1)
+        for slot in range(self.team * stride):
+            if slot % stride == 0:
+                member = slot // stride
+                parity = mode & 1
+                relist = (mode >> 1) & 1
+                if (mode >> 4) & 1 == 1:
+                    lo, hi = self._share(self.S, member)
+                    for i in range(lo, hi):
+                        self._place_sphere(i)
+                    self._team_barrier(member)
+                # one call site each for the step and the rebuild: each is inlined once (compile time)
+                done = 0
+                for k in range(n + 1):
+                    if relist == 1:
+                        if member == 0:  # the rebuild is one thread's (the others wait for it)
+                            self._relist()
+                        self._team_barrier(member)
+                        relist = 0
+                    if k < n and self.nonfinite[None] == 0:
+                        old = (parity + k) % 2
+                        relist = self._advance(old, 1 - old, step + k, member)
+                        done += 1
+                if member == 0:
+                    if (mode >> 2) & 1 == 1:
+                        self._snapshot.pack(sample, 1 - ((mode >> 3) & 1))
+                    self.steps_done[None] = done
+        return self.steps_done[None]
 
     @ti.func
     def energy_sums(self):

@@ -51,7 +51,7 @@ def piles():
 
     model = _pile()
     serial = tdem.World(model, dt=1e-4, parallel_threshold=10 ** 9)
-    parallel = tdem.World(model, dt=1e-4, parallel_threshold=0)
+    parallel = tdem.World(model, dt=1e-4, parallel_threshold=0, cpu_team=False)
     assert serial.serial and not parallel.serial
     serial.step(STEPS)
     parallel.step(STEPS)

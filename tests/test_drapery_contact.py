@@ -19,6 +19,7 @@ from dsl.builder import ModelBuilder
 from dsl.drapery import DraperySpec, WireSpec, add_mesh
 from dsl.geometry.mesh_patterns import square
 from tdem import World
+from tdem.backend import cpu_team_size
 
 WIRE_CURVE = [[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]  # strain, stress [Pa]
 KN = 2.0e6  # N/m
@@ -131,14 +132,17 @@ def _drop(wire_contact: bool, **world_options):
 def catch_runs():
     """Final position of a 0.3 m sphere dropped at 8 m/s on a 0.4 m mesh, and broken wires, by
     contact model; the wire-contact run twice (World.reset between), and once more with the
-    World's loops in parallel (one launch per step, as on a GPU)."""
+    World's loops in parallel (one launch per step, as on a GPU) and shared by a team of CPU threads."""
     w, run = _drop(True)
     out = {"wires": run()}
     w.reset()
     out["wires again"] = run()
-    parallel, run_parallel = _drop(True, parallel_threshold=0)
+    parallel, run_parallel = _drop(True, parallel_threshold=0, cpu_team=False)
     assert not parallel.serial
     out["wires in parallel"] = run_parallel()
+    team, run_team = _drop(True, parallel_threshold=0)  # CPU threads sharing many-steps launches
+    assert team.team == cpu_team_size() and team.serial == (team.team > 1)
+    out["wires by a team"] = run_team()
     out["nodes"] = _drop(False)[1]()
     return out
 
@@ -150,6 +154,7 @@ def test_sphere_larger_than_opening_is_caught(catch_runs):
     # the lists (the reverse lists of the wire contacts too) are built by parallel passes and
     # sorted, so parallel loops give the serial World's result bit for bit
     assert np.array_equal(catch_runs["wires in parallel"][0], pos)
+    assert np.array_equal(catch_runs["wires by a team"][0], pos)
 
 
 def test_nodes_only_let_it_through(catch_runs):

@@ -72,16 +72,25 @@ def test_launch_size_does_not_change_the_run(serial_world):
         assert r[2] == ref[2] and r[3] == ref[3]
 
 
-def test_parallel_world_steps_like_the_serial_one(serial_world):
-    """The same Model run with parallel loops (one launch per step, the lists rebuilt by the host)
-    gives the serial World's many-steps result bit for bit."""
+@pytest.mark.parametrize("cpu_team", [False, True], ids=["parallel loops", "team"])
+def test_parallel_world_steps_like_the_serial_one(serial_world, cpu_team):
+    """The same Model run with parallel loops (one launch per step, the lists rebuilt by the host,
+    as on a GPU), or by a team of CPU threads sharing each many-steps launch (each thread steps
+    its share of every loop, the threads meet at a barrier after each loop), gives the serial
+    World's many-steps result bit for bit."""
     import tdem
+    from tdem.backend import cpu_team_size
 
     w = serial_world
     w.reset()
     w.step(STEPS)
-    par = tdem.World(_bouncing_clumps(), dt=5e-5, parallel_threshold=0)
-    assert not par.serial
+    par = tdem.World(_bouncing_clumps(), dt=5e-5, parallel_threshold=0, cpu_team=cpu_team)
+    if cpu_team:
+        if cpu_team_size() < 2:
+            pytest.skip("one CPU core here: no team to step with")
+        assert par.serial and par.team == cpu_team_size() and not par.partner_sums
+    else:
+        assert not par.serial and par.team == 1
     par.step(STEPS)
     assert np.array_equal(_state(par), _state(w))
     assert np.array_equal(par.impacts.drain(), w.impacts.drain())
