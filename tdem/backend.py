@@ -126,11 +126,12 @@ thread pool's dispatch (tens of microseconds per parallel loop) costs more than 
 
 
 def parallel_threshold() -> int:
-    """Spheres from which a World runs its loops in parallel on the current arch, one launch per
-    step (below it, one thread runs many steps per launch): on a GPU always (a serial loop there
-    runs on one GPU thread); on a CPU with one thread never (the same loops, fewer launches: the
-    dense pile of benchmarks/bench_pile.py at 10k spheres ran 4.35e6 sphere-steps/s serial,
-    4.15e6 parallel on one thread); on several CPU threads from CPU_PARALLEL_THRESHOLD."""
+    """Spheres from which a World shares its loops among threads on the current arch (below it,
+    one thread runs many steps per launch): on a GPU always, one launch per step (a serial loop
+    there runs on one GPU thread); on a CPU with one thread never (the same loops, fewer
+    launches: the dense pile of benchmarks/bench_pile.py at 10k spheres ran 4.35e6
+    sphere-steps/s serial, 4.15e6 parallel on one thread); on several CPU threads from
+    CPU_PARALLEL_THRESHOLD, as a team sharing many-steps launches (tdem.World ``cpu_team``)."""
     if actual_arch() != "cpu":
         return 0
     threads = _options.get("threads") or os.cpu_count() or 1

@@ -1,8 +1,10 @@
 """The World: Taichi fields for one compiled Model and the explicit step.
 
-One `step()` is one kernel launch: contact forces per sphere (gathered, no float atomics, so runs are
-reproducible), rigid-body integration per body, sphere world positions rebuilt from the body pose, and
-the Verlet-list rebuild when a sphere has moved more than half the skin. Data flows one way:
+A step: contact forces per sphere (gathered, no float atomics, so runs are reproducible), rigid-body
+integration per body, sphere world positions rebuilt from the body pose, and the Verlet-list rebuild
+when a sphere has moved more than half the skin. A serial World runs many steps per kernel launch on
+one thread, a CPU team the same on several threads (each its share of every loop, meeting at a
+barrier after each), a parallel World (a GPU) one step per launch with Taichi's parallel loops. Data flows one way:
 Model (numpy) -> fields -> step() x n -> numpy read-back.
 """
 
