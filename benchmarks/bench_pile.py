@@ -100,7 +100,7 @@ def traffic_per_sphere_step(world) -> dict:
     pair_contacts = float(world.pair_contact_count.to_numpy()[:S].sum()) / S
     listed_facets = float(world.grid.facet_neighbour_count.to_numpy()[:S].sum()) / S
     facet_contacts = float(world.contact_facet_count.to_numpy()[:S].sum()) / S
-    if world.serial:
+    if world.partner_sums:  # one thread (a team gathers, as a parallel World)
         per_sphere, per_pair, per_contact = (SERIAL_TRAFFIC_PER_SPHERE, SERIAL_TRAFFIC_PER_LISTED_PAIR,
                                              SERIAL_TRAFFIC_PER_PAIR_CONTACT)
     else:
@@ -171,6 +171,7 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
         contacts_per_s=0.5 * (c0 + c1) * steps / wall,
         kinetic_energy=float(world.energy()["kinetic"]),
         serial=world.serial,
+        team=world.team,  # threads sharing each many-steps launch (1: one thread; tdem.World cpu_team)
         rebuilds_per_step=(world.grid.stats()["rebuilds"] - rebuilds) / (repeat * steps),
         traffic=traffic,
         bytes_per_sphere_step=traffic["bytes"],
