@@ -724,7 +724,8 @@ class World:
         than half the skin. Stops after a step that left a body's state non-finite. Returns the
         number of steps done (few scalar arguments: each costs microseconds of launch)."""
         self.nonfinite[None] = 0
-        for member in range(self.team):  # (a loop of its own: done before the team starts)
+        ti.loop_config(serialize=True)  # (a parallel loop would cost a thread-pool dispatch)
+        for member in range(self.team):  # a loop of its own: done before the team starts
             self.team_passed[member] = 0
         # one member of the team per TEAM_SLOT_STRIDE iterations (Taichi gives a CPU thread blocks of
         # up to 1024 iterations: fewer, and two members would run one after the other on one
