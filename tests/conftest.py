@@ -18,14 +18,18 @@ if ROOT not in sys.path:
 G = 9.81
 
 
-# The modules that take the most CPU, longest first: with parallel workers (pytest-xdist, `-n` in
-# pyproject.toml, one module per worker at a time) they are handed out first, so that no long module
-# starts last and runs alone at the end. Only the order changes, never what runs.
-LONGEST_FIRST = ["test_yade_corpus.py", "test_sweeps.py", "test_drapery_scenario.py", "test_missing_physics.py",
-                 "test_drapery_effect.py", "test_one_path.py", "test_drapery_on_rock.py", "test_tutorial.py",
-                 "test_measure_drapery.py", "test_drapery_mesh.py", "test_drapery_contact.py",
-                 "test_mesh_test.py", "test_rockfall_runs.py", "test_bad_input_cli.py", "test_stepping.py",
-                 "test_bad_input_fuzz.py", "test_cli.py"]
+# The modules that take the most time, longest first (per-module sums of `--durations=0`, a
+# cold-cache run of the suite at 82d1cd3): with parallel workers (pytest-xdist, `-n` in
+# pyproject.toml, one module per worker at a time) they are handed out first, so that no long
+# module starts last and runs alone at the end. xdist itself would hand out the modules with the
+# most tests first (its default reorder, switched off in pyproject.toml for this order). Only the
+# order changes, never what runs.
+LONGEST_FIRST = ["test_yade_corpus.py", "test_sweeps.py", "test_measure_drapery.py", "test_drapery_on_rock.py",
+                 "test_drapery_effect.py", "test_drapery_contact.py", "test_tutorial.py", "test_drapery_mesh.py",
+                 "test_missing_physics.py", "test_drapery_scenario.py", "test_stepping.py",
+                 "test_yade_net_tensile.py", "test_bad_input_fuzz.py", "test_one_path.py", "test_rockfall_runs.py",
+                 "test_bad_input_cli.py", "test_cli.py", "test_mesh_test.py", "test_drapery_wire.py",
+                 "test_physics_hertz.py", "test_broadphase.py"]
 # (test_state.py shares test_drapery_scenario.py's installation, conftest.small_drapery: it comes
 # late, so that it reads it rather than waiting for it)
 
