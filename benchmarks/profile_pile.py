@@ -46,20 +46,23 @@ def main(argv=None) -> int:
 
     @ti.kernel
     def step() -> ti.i32:
-        return world._advance(0, 1, 0)
+        return world._advance(0, 1, 0, 0)  # member 0: the whole of every loop
 
     @ti.kernel
     def pairs():
+        ti.loop_config(serialize=world.serial)  # as World._advance: a parallel loop's sums are atomics
         for i in range(world.S):
             world._pair_contacts(i)
 
     @ti.kernel
     def facets_and_gather():
+        ti.loop_config(serialize=world.serial)
         for i in range(world.S):
             world._facet_contacts(i, 0, 1)
 
     @ti.kernel
     def place():
+        ti.loop_config(serialize=world.serial)
         for i in range(world.S):
             world._place_sphere(i)
             world.grid.track_displacement(i)
