@@ -12,6 +12,8 @@ import math
 import numpy as np
 import taichi as ti
 
+from tdem.backend import actual_arch
+
 
 def _components(f) -> int:
     if hasattr(f, "n"):
@@ -25,7 +27,14 @@ def _components(f) -> int:
 class FieldGroup:
     """A fixed list of scalar or vector fields; fill values per field (default 0)."""
 
-    def __init__(self, fields, fill=None):
+    def __init__(self, fields, fill=None, parallel: bool | None = None):
+        """parallel: each field's entries in a parallel loop of its own (default: on a GPU, where
+        one serial task runs on one GPU thread and a 100k-sphere World's state would take
+        seconds); else all fields in one serial task (on a CPU: fewer tasks to compile, and as
+        fast for a World's sizes)."""
+        if parallel is None:
+            parallel = actual_arch() != "cpu"
+        self.parallel = bool(parallel)
         self.fields = list(fields)
         self.fill_values = [0] * len(self.fields) if fill is None else list(fill)
         if len(self.fill_values) != len(self.fields):
@@ -72,21 +81,31 @@ class FieldGroup:
             else:
                 buf[o] = ti.cast(f[I], ti.f64)
 
-    # Each kernel is one serial task: dozens of small parallel loops would each be an offloaded
-    # task of its own, which compiles slower and runs no faster for the sizes of a World.
+    # On a CPU each kernel is one serial task: dozens of small parallel loops would each be an
+    # offloaded task of its own, which compiles slower and runs no faster for the sizes of a World.
     @ti.func
     def _each_entry(self, buf: ti.template(), op: ti.template()):
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            for run in ti.static(self.runs):
-                for k in ti.static(run):
-                    f = ti.static(self.fields[k])
-                    if ti.static(len(self.shapes[k]) == 0):
-                        self._entry(f, None, buf, ti.static(self.offsets[k]), k, op)
-                    else:
-                        for I in ti.grouped(ti.ndrange(*self.shapes[k])):
-                            o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
-                            self._entry(f, I, buf, o, k, op)
+        if ti.static(self.parallel):
+            for k in ti.static(range(len(self.fields))):
+                self._field_entries(k, buf, op)
+        else:
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                for run in ti.static(self.runs):
+                    for k in ti.static(run):
+                        self._field_entries(k, buf, op)
+
+    @ti.func
+    def _field_entries(self, k: ti.template(), buf: ti.template(), op: ti.template()):
+        """Every entry of field k (a loop: parallel at the top level of a kernel, serial inside
+        another loop)."""
+        f = ti.static(self.fields[k])
+        if ti.static(len(self.shapes[k]) == 0):
+            self._entry(f, None, buf, ti.static(self.offsets[k]), k, op)
+        else:
+            for I in ti.grouped(ti.ndrange(*self.shapes[k])):
+                o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
+                self._entry(f, I, buf, o, k, op)
 
     @ti.kernel
     def _fill(self):
