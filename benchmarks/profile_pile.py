@@ -5,9 +5,10 @@ run as a kernel of its own over the spheres, from one stored state of the settle
     python benchmarks/profile_pile.py --spheres 1000 --repeat 50
 
 Prints CPU nanoseconds per sphere (process time, so other jobs on the machine count less than in
-wall time) of: the whole step, the pair pass (World._pair_contacts), the facet contacts with the
-partner gather (World._facet_contacts), placing the spheres from the body poses with the
-displacement watch, and a rebuild of the lists (Broadphase.rebuild). Before each phase the stored
+wall time) of: the whole step (World.step(1): the World's own kernel, one step per launch), the
+pair pass (World._pair_contacts), the facet contacts with the partner gather
+(World._facet_contacts), placing the spheres from the body poses with the displacement watch, and
+a rebuild of the lists (Broadphase.rebuild). Before each phase the stored
 state is loaded again, so every phase sees the same pile. The phases are timed apart, so their
 sum need not equal the step (which also integrates the bodies).
 """
@@ -44,9 +45,8 @@ def main(argv=None) -> int:
     world.check()
     stored = world.state()
 
-    @ti.kernel
-    def step() -> ti.i32:
-        return world._advance(0, 1, 0, 0)  # member 0: the whole of every loop
+    def step():
+        world.step(1)  # the World's own many-steps kernel, one step per launch (~10 us of launch)
 
     @ti.kernel
     def pairs():

@@ -1,0 +1,33 @@
+"""The pile benchmarks run (a script that imports fine can still fail inside a kernel: the team's
+new argument of World._advance broke profile_pile.py unnoticed). A 64-sphere pile, settled for
+600 steps, through bench_pile.py and profile_pile.py as a user runs them; what they print and
+write is checked for sense, not for speed."""
+
+import json
+import math
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _import(name):
+    if str(BENCH) not in sys.path:
+        sys.path.insert(0, str(BENCH))
+    return __import__(name)
+
+
+def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
+    out = tmp_path / "pile.json"
+    assert _import("bench_pile").main(["--sizes", "64", "--engine", "tdem", "--steps", "50", "--repeat", "1",
+                                       "--warmup", "600", "--json", str(out)]) == 0
+    row = json.loads(out.read_text())[0]["tdem"]
+    assert row["spheres"] == 64 and row["steps"] == 50 and row["contacts_end"] > 0
+    assert math.isfinite(row["sphere_steps_per_s"]) and row["sphere_steps_per_s"] > 0
+    assert 0 < row["bandwidth_fraction"] and row["bytes_per_sphere_step"] > 100
+    capsys.readouterr()
+    assert _import("profile_pile").main(["--spheres", "64", "--warmup", "600", "--repeat", "2"]) == 0
+    printed = capsys.readouterr().out
+    for phase in ("step", "pair pass", "facets + gather", "place spheres", "rebuild"):
+        line = next(l for l in printed.splitlines() if l.startswith(phase + " "))
+        assert float(line.split()[-4]) > 0, line
