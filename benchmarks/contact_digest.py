@@ -13,6 +13,7 @@ import hashlib
 import json
 import os
 import sys
+from pathlib import Path
 
 import numpy as np
 import dsl
@@ -20,6 +21,10 @@ import tdem
 from tdem import World
 from dsl.builder import ModelBuilder
 
+ROOT = Path(__file__).resolve().parents[1]  # scenarios are named from the repository root
+if len(sys.argv) < 2 or sys.argv[1].startswith("-"):
+    print(__doc__.strip(), file=sys.stderr)
+    sys.exit(2)
 tdem.init("cpu")
 
 
@@ -34,7 +39,7 @@ def digest(w):
     return h, {k: e[k] for k in ("total", "kinetic", "elastic", "friction_work", "damping_work")}, w.contact_count()
 
 def scenario(path, steps, overrides=(), with_effects=False):
-    sc = dsl.load(path, overrides=list(overrides))
+    sc = dsl.load(ROOT / path, overrides=list(overrides))
     c = dsl.compile(sc)
     effects = []
     if with_effects:
