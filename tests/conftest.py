@@ -41,13 +41,36 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order kept otherwise
 
 
-@pytest.fixture(scope="session", autouse=True)
-def taichi_cpu():
-    import tdem
+def pytest_addoption(parser):
+    parser.addoption("--arch", default=os.environ.get("TDEM_TEST_ARCH", "cpu"), choices=("cpu", "cuda"),
+                     help="Taichi arch of the Worlds the tests build in their own process (default cpu, "
+                          "or $TDEM_TEST_ARCH); the tdem commands the tests start run on the CPU")
 
-    # every worker keeps Taichi's default of one thread per core (a race in a parallel loop shows
-    # only with several threads); most test Worlds are small and step serially anyway
-    tdem.init("cpu")
+
+def pytest_configure(config):
+    arch = config.getoption("arch")
+    if arch != "cpu" and not os.environ.get("PYTEST_XDIST_WORKER"):
+        # say it once, before the workers start, when the machine has no such device
+        import tdem
+        from tdem.backend import BackendUnavailable
+
+        try:
+            tdem.init(arch)
+        except BackendUnavailable as exc:
+            raise pytest.UsageError(str(exc)) from None
+
+
+@pytest.fixture(scope="session", autouse=True)
+def taichi_arch(request):
+    import tdem
+    from tdem.backend import BackendUnavailable
+
+    # every CPU worker keeps Taichi's default of one thread per core (a race in a parallel loop
+    # shows only with several threads); most test Worlds are small and step serially anyway
+    try:
+        tdem.init(request.config.getoption("arch"))
+    except BackendUnavailable as exc:
+        pytest.exit(str(exc), returncode=2)
     yield
 
 
@@ -107,7 +130,7 @@ class InstalledDrapery:
 
 
 @pytest.fixture(scope="module")
-def small_drapery(tmp_path_factory, taichi_cpu):
+def small_drapery(tmp_path_factory, taichi_arch):
     """The small verification drapery installed once per session (it settles for ~1.2 s of
     simulated time, ~150 000 steps): a World of the module's own (Taichi may restart between
     modules, see taichi_field_trees), its installation computed once, by whichever module or

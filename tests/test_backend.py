@@ -11,7 +11,7 @@ import tdem.backend
 def test_a_kernel_error_names_the_file_the_line_and_the_source():
     # tdem.backend shortens the source excerpt Taichi formats for every node while it builds a
     # kernel (a start-up cost); the position an error needs must stay in the message
-    tdem.backend.init("cpu")
+    tdem.backend.init(tdem.backend.current_arch() or "cpu")  # (the suite's arch, conftest --arch)
     value = ti.field(ti.f64, shape=())
 
     @ti.kernel

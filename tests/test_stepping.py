@@ -10,6 +10,7 @@ import pytest
 from conftest import G, flat_square
 
 from dsl import ModelBuilder
+from tdem.backend import actual_arch
 
 
 def _bouncing_clumps():
@@ -55,7 +56,7 @@ def test_launch_size_does_not_change_the_run(serial_world):
     results = []
     for cuts in ([1] * 600 + [STEPS - 600], [7, 333, 1, 2048, 4096], [STEPS]):
         w.reset()
-        assert w.serial
+        assert w.serial == (actual_arch() == "cpu")  # many steps per launch on a CPU; one on a GPU
         done = 0
         k = 0
         while done < STEPS:

@@ -14,7 +14,7 @@ tdem = pytest.importorskip("tdem")
 def test_world_samples_roundtrip(tmp_path):
     try:
         World = tdem.World
-        tdem.init(arch="cpu")
+        tdem.init(arch=tdem.backend.current_arch() or "cpu")
     except Exception as exc:  # engine not there yet / no Taichi
         pytest.skip(f"tdem.World unavailable: {exc}")
     model = tiny_model()
