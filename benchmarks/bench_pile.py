@@ -237,6 +237,9 @@ def main(argv=None) -> int:
     ap.add_argument("--yade-law", choices=("viscel", "cundall"), default="viscel")
     ap.add_argument("--yade-timeout", type=float, default=None, help="seconds per YADE run")
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
+    ap.add_argument("--order", choices=("lattice", "random"), default="lattice",
+                    help="tdem's sphere order: the lattice's (neighbours near in memory) or a seeded "
+                         "random permutation of it (what an unsorted pile costs; YADE keeps its own)")
     args = ap.parse_args(argv)
 
     sizes = [1000] if args.quick else [int(s) for s in args.sizes.split(",") if s.strip()]
@@ -244,10 +247,13 @@ def main(argv=None) -> int:
     rows = []
     for n in sizes:
         case = pc.pile(n)
+        if args.order == "random":
+            case["centres"] = case["centres"][np.random.default_rng(3).permutation(n)]
         warmup = args.warmup if args.warmup is not None else pc.warmup_steps(case)
         row: dict = {"spheres": n}
         if args.engine in ("both", "tdem"):
             row["tdem"] = run_tdem(case, args.steps, warmup, args.repeat, args.arch, args.threads or None)
+            row["tdem"]["order"] = args.order
             print(f"# tdem {n}: {json.dumps(row['tdem'])}", flush=True)
         if args.engine in ("both", "yade"):
             if have_yade:

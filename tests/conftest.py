@@ -45,6 +45,9 @@ def pytest_addoption(parser):
     parser.addoption("--arch", default=os.environ.get("TDEM_TEST_ARCH", "cpu"), choices=("cpu", "cuda"),
                      help="Taichi arch of the Worlds the tests build in their own process (default cpu, "
                           "or $TDEM_TEST_ARCH); the tdem commands the tests start run on the CPU")
+    parser.addoption("--gpu-path", action="store_true",
+                     help="every World the tests build takes the GPU's code path on the CPU: loops in "
+                          "parallel, one launch per step, no team (a check of that path without a GPU)")
 
 
 def pytest_configure(config):
@@ -71,6 +74,15 @@ def taichi_arch(request):
         tdem.init(request.config.getoption("arch"))
     except BackendUnavailable as exc:
         pytest.exit(str(exc), returncode=2)
+    if request.config.getoption("gpu_path"):
+        from tdem import backend
+
+        mp = pytest.MonkeyPatch()
+        mp.setattr(backend, "parallel_threshold", lambda: 0)  # what a GPU returns
+        mp.setattr(backend, "cpu_team_size", lambda: 1)
+        yield
+        mp.undo()
+        return
     yield
 
 

@@ -10,7 +10,7 @@ import pytest
 from conftest import G, flat_square
 
 from dsl import ModelBuilder
-from tdem.backend import actual_arch
+from tdem import backend
 
 
 def _bouncing_clumps():
@@ -56,7 +56,8 @@ def test_launch_size_does_not_change_the_run(serial_world):
     results = []
     for cuts in ([1] * 600 + [STEPS - 600], [7, 333, 1, 2048, 4096], [STEPS]):
         w.reset()
-        assert w.serial == (actual_arch() == "cpu")  # many steps per launch on a CPU; one on a GPU
+        # many steps per launch on a CPU; one per step on a GPU (and with --gpu-path)
+        assert w.serial == (w.S < backend.parallel_threshold())
         done = 0
         k = 0
         while done < STEPS:
@@ -108,6 +109,8 @@ def test_quick_launch_gives_taichis_launch(serial_world):
     from tdem.simulation import run
 
     w = serial_world
+    if not w.serial:
+        pytest.skip("this World steps one launch per step (a GPU's path, --gpu-path): no many-steps kernel")
     kept = w.__dict__["_launch_steps"]
     runs = []
     for quick in (True, False):
