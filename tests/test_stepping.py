@@ -89,7 +89,7 @@ def test_parallel_world_steps_like_the_serial_one(serial_world, cpu_team):
     par = tdem.World(_bouncing_clumps(), dt=5e-5, parallel_threshold=0, cpu_team=cpu_team)
     if cpu_team:
         if cpu_team_size() < 2:
-            pytest.skip("one CPU core here: no team to step with")
+            pytest.skip("no team to step with (one CPU core here, or the GPU's path)")
         assert par.serial and par.team == cpu_team_size() and not par.partner_sums
     else:
         assert not par.serial and par.team == 1
