@@ -125,6 +125,17 @@ CPU_PARALLEL_THRESHOLD = 4096
 thread pool's dispatch (tens of microseconds per parallel loop) costs more than the loops."""
 
 
+_gpu_path = False
+
+
+def take_gpu_path(on: bool = True) -> None:
+    """Make the Worlds built from now on take a GPU's code path on any arch: loops in parallel,
+    one launch per step, no CPU team (parallel_threshold 0, cpu_team_size 1). A check of that
+    path where no GPU is at hand (the test suite's ``--gpu-path``); slow on a CPU."""
+    global _gpu_path
+    _gpu_path = bool(on)
+
+
 def parallel_threshold() -> int:
     """Spheres from which a World shares its loops among threads on the current arch (below it,
     one thread runs many steps per launch): on a GPU always, one launch per step (a serial loop
@@ -132,7 +143,7 @@ def parallel_threshold() -> int:
     launches: the dense pile of benchmarks/bench_pile.py at 10k spheres ran 4.35e6
     sphere-steps/s serial, 4.15e6 parallel on one thread); on several CPU threads from
     CPU_PARALLEL_THRESHOLD, as a team sharing many-steps launches (tdem.World ``cpu_team``)."""
-    if actual_arch() != "cpu":
+    if _gpu_path or actual_arch() != "cpu":
         return 0
     threads = _options.get("threads") or os.cpu_count() or 1
     return CPU_PARALLEL_THRESHOLD if threads > 1 else 2 ** 31 - 1
@@ -141,7 +152,7 @@ def parallel_threshold() -> int:
 def cpu_team_size() -> int:
     """Threads that step a World above the parallel threshold together in one launch on this CPU
     (World ``team``): Taichi's threads, at most the cores this process may run on; 1 on a GPU."""
-    if actual_arch() != "cpu":
+    if _gpu_path or actual_arch() != "cpu":
         return 1
     try:
         cores = len(os.sched_getaffinity(0))

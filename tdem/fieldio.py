@@ -86,8 +86,9 @@ class FieldGroup:
     @ti.func
     def _each_entry(self, buf: ti.template(), op: ti.template()):
         if ti.static(self.parallel):
-            for k in ti.static(range(len(self.fields))):
-                self._field_entries(k, buf, op)
+            for run in ti.static(self.runs):
+                for k in ti.static(run):
+                    self._field_entries(k, buf, op)
         else:
             ti.loop_config(serialize=True)
             for _ in range(1):

@@ -66,24 +66,15 @@ def pytest_configure(config):
 @pytest.fixture(scope="session", autouse=True)
 def taichi_arch(request):
     import tdem
-    from tdem.backend import BackendUnavailable
+    from tdem import backend
 
     # every CPU worker keeps Taichi's default of one thread per core (a race in a parallel loop
     # shows only with several threads); most test Worlds are small and step serially anyway
-    try:
-        tdem.init(request.config.getoption("arch"))
-    except BackendUnavailable as exc:
-        pytest.exit(str(exc), returncode=2)
-    if request.config.getoption("gpu_path"):
-        from tdem import backend
-
-        mp = pytest.MonkeyPatch()
-        mp.setattr(backend, "parallel_threshold", lambda: 0)  # what a GPU returns
-        mp.setattr(backend, "cpu_team_size", lambda: 1)
-        yield
-        mp.undo()
-        return
+    # (a missing device was reported by pytest_configure before the workers started)
+    tdem.init(request.config.getoption("arch"))
+    backend.take_gpu_path(request.config.getoption("gpu_path"))
     yield
+    backend.take_gpu_path(False)
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -19,7 +19,7 @@ from dsl.builder import ModelBuilder
 from dsl.drapery import DraperySpec, WireSpec, add_mesh
 from dsl.geometry.mesh_patterns import square
 from tdem import World
-from tdem import backend
+from tdem.backend import cpu_team_size
 
 WIRE_CURVE = [[0.0019, 2.5e8], [0.0192, 3.22e8], [0.05, 3.83e8], [0.35, 5.66e8]]  # strain, stress [Pa]
 KN = 2.0e6  # N/m
@@ -141,7 +141,7 @@ def catch_runs():
     assert not parallel.serial
     out["wires in parallel"] = run_parallel()
     team, run_team = _drop(True, parallel_threshold=0)  # CPU threads sharing many-steps launches
-    assert team.team == backend.cpu_team_size() and team.serial == (team.team > 1)
+    assert team.team == cpu_team_size() and team.serial == (team.team > 1)
     out["wires by a team"] = run_team()
     out["nodes"] = _drop(False)[1]()
     return out
