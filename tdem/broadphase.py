@@ -81,7 +81,7 @@ class Broadphase:
         self.previous_shear = ti.Vector.field(3, ti.f64, shape=P)
         self.facet_neighbour = ti.field(ti.i32, shape=(S, self.facet_capacity))
         self.facet_neighbour_count = ti.field(ti.i32, shape=S)
-        self.max_displacement = ti.field(ti.f64, shape=())
+        self.max_displacement_squared = ti.field(ti.f64, shape=())  # [m^2]: a square, no root per sphere
         self.overflow = ti.field(ti.i32, shape=())
         self.rebuild_count = ti.field(ti.i32, shape=())
 
@@ -268,16 +268,18 @@ class Broadphase:
 
     @ti.func
     def track_displacement(self, i):
-        """Fold sphere i's displacement since the last build into the running maximum."""
-        fold_max(self.max_displacement, (self.sphere_pos[i] - self.reference_pos[i]).norm())
+        """Fold the square of sphere i's displacement since the last build into the running maximum."""
+        d = self.sphere_pos[i] - self.reference_pos[i]
+        fold_max(self.max_displacement_squared, d.dot(d))
 
     @ti.func
     def take_rebuild_flag(self) -> ti.i32:
         """1 when some sphere has moved more than half the skin since the last build; resets."""
         flag = 0
-        if self.max_displacement[None] > 0.5 * self.skin:
+        half_skin = 0.5 * self.skin
+        if self.max_displacement_squared[None] > half_skin * half_skin:
             flag = 1
-        self.max_displacement[None] = 0.0
+        self.max_displacement_squared[None] = 0.0
         return flag
 
     def state_fields(self) -> dict:
@@ -286,7 +288,7 @@ class Broadphase:
         return {n: getattr(self, n) for n in (
             "cell_count", "cell_start", "cell_fill", "sorted_sphere", "sphere_cell", "sphere_hash",
             "reference_pos", "pair_start", "pair_partner", "pair_shear", "partner_start", "partner_pair",
-            "facet_neighbour", "facet_neighbour_count", "max_displacement", "overflow", "rebuild_count")}
+            "facet_neighbour", "facet_neighbour_count", "max_displacement_squared", "overflow", "rebuild_count")}
 
     def pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """(owner, partner) sphere of every listed pair (numpy, in pair order)."""

@@ -24,7 +24,7 @@ from tdem.model import fields_with
 from tdem.rotation import quat_to_matrix
 from tdem.wire_contacts import wire_contact_clients, wire_half_reach
 
-CACHE_VERSION = 4
+CACHE_VERSION = 5  # 5: the step's arithmetic changed in the last bits (series for the rotation and the carried spring)
 
 
 @dataclass

@@ -34,13 +34,24 @@ def quat_to_matrix(q: vec4) -> mat3:
 
 @ti.func
 def quat_from_rotation_vector(rv: vec3) -> vec4:
-    """Unit quaternion of a rotation by |rv| [rad] about rv's direction (exact exponential map)."""
-    angle = rv.norm()
-    q = vec4(1.0, 0.0, 0.0, 0.0)
-    if angle > 1e-300:
+    """Unit quaternion of a rotation by |rv| [rad] about rv's direction (exact exponential map).
+
+    A body turns by far less than 0.02 rad in one step; there cos(|rv|/2) and sin(|rv|/2)/|rv|
+    are their Taylor series in |rv|^2 to the h^8 term (within 1 ulp of libm's, the next term
+    below 1e-20), without the square root, sine, cosine and division that cost a one-sphere body
+    ~40 ns per step (a third of the dense pile's body loop)."""
+    angle2 = rv.dot(rv)
+    c = 1.0
+    s = 0.5
+    if angle2 < 4.0e-4:
+        h2 = 0.25 * angle2  # (half the angle)^2
+        c = 1.0 + h2 * (-0.5 + h2 * (1.0 / 24.0 + h2 * (-1.0 / 720.0 + h2 * (1.0 / 40320.0))))
+        s = 0.5 * (1.0 + h2 * (-1.0 / 6.0 + h2 * (1.0 / 120.0 + h2 * (-1.0 / 5040.0 + h2 * (1.0 / 362880.0)))))
+    else:
+        angle = ti.sqrt(angle2)
+        c = ti.cos(0.5 * angle)
         s = ti.sin(0.5 * angle) / angle
-        q = vec4(ti.cos(0.5 * angle), rv[0] * s, rv[1] * s, rv[2] * s)
-    return q
+    return vec4(c, rv[0] * s, rv[1] * s, rv[2] * s)
 
 
 @ti.func

@@ -380,9 +380,14 @@ class World:
         for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
             j = grid.pair_partner[p]
             d = self.sphere_pos[j] - xi
-            dist = d.norm()
+            d2 = d.dot(d)
             rj = self.sphere_radius[j]
-            overlap = ri + rj - dist
+            reach = ri + rj
+            dist = 0.0
+            overlap = 0.0
+            if d2 < reach * reach:  # a listed pair apart (a third of them in a pile) takes no root
+                dist = ti.sqrt(d2)
+                overlap = reach - dist
             pair_force = vec3(0.0, 0.0, 0.0)
             shear = vec3(0.0, 0.0, 0.0)
             cp = xi
@@ -545,8 +550,11 @@ class World:
     @ti.func
     def _place_sphere(self, i):
         b = self.sphere_body[i]
-        R = quat_to_matrix(self.body_quat[b])
-        self.sphere_pos[i] = self.body_pos[b] + R @ self.sphere_offset[i]
+        offset = self.sphere_offset[i]
+        pos = self.body_pos[b]
+        if offset.dot(offset) > 0.0:  # (a one-sphere body sits at its centre: no rotation to apply)
+            pos += quat_to_matrix(self.body_quat[b]) @ offset
+        self.sphere_pos[i] = pos
 
     @ti.kernel
     def _place_spheres_kernel(self):
@@ -684,10 +692,13 @@ class World:
         """After body b was advanced to ``time`` [s]: its peak speed and kinetic energy over every
         step, and the non-finite flag (the run blew up)."""
         v = self.body_vel[b]
-        speed = v.norm()
-        if speed > self.body_peak_speed[b]:
-            self.body_peak_speed[b] = speed
-            self.body_peak_speed_time[b] = time
+        v2 = v.dot(v)
+        peak = self.body_peak_speed[b]
+        if v2 > peak * peak * (1.0 - 1.0e-12):  # (the root only near or above the peak)
+            speed = ti.sqrt(v2)
+            if speed > peak:
+                self.body_peak_speed[b] = speed
+                self.body_peak_speed_time[b] = time
         kinetic = 0.5 * self.body_mass[b] * v.dot(v) + 0.5 * self.body_angmom[b].dot(self.body_angvel[b])
         self.body_peak_kinetic[b] = ti.max(self.body_peak_kinetic[b], kinetic)
         finite = 1

@@ -72,10 +72,19 @@ def carried_shear(shear_force_old, normal, spin_about_normal, dt):
     ft = shear_force_old
     old_mag2 = ft.dot(ft)
     if old_mag2 > 0.0:  # a new contact has none (square roots and divisions dominate a contact's cost)
-        ft = ft - normal * ft.dot(normal)
-        new_mag2 = ft.dot(ft)
-        if new_mag2 > 0.0:
-            ft = ft * ti.sqrt(old_mag2 / new_mag2)
+        inv_old = 1.0 / old_mag2  # from the stored force alone: done while the geometry is computed
+        along = ft.dot(normal)
+        ft = ft - normal * along
+        # |F_t|^2 falls by the part along the new normal, a fraction e = along^2 / |F_old|^2 (the
+        # normal's turn in a step squared, ~1e-8): sqrt(1 / (1 - e)) = 1 + e/2 + 3e^2/8 to round-off
+        # below e = 1e-6 (the next term 5e^3/16), with no division or root after the geometry
+        e = along * along * inv_old
+        if e < 1.0e-6:
+            ft = ft * (1.0 + e * (0.5 + 0.375 * e))
+        else:
+            new_mag2 = ft.dot(ft)
+            if new_mag2 > 0.0:
+                ft = ft * ti.sqrt(old_mag2 / new_mag2)
     return ft + spin_about_normal.cross(ft) * dt
 
 

@@ -43,8 +43,9 @@ def linear_contact(overlap: ti.f64, normal: vec3, relative_velocity: vec3, spin_
     # fraction of a step at coarse steps, and made fits against measurements sawtooths). Capped
     # so, the dashpot acts over one step less than the contact lasts, T_c - dt: its coefficient is
     # raised by T_c / (T_c - dt) to keep the restitution (T_c: the contact time of this law).
-    overlap_rate = overlap / dt
-    damped_speed = ti.min(ti.max(approach_speed, -overlap_rate), overlap_rate)
+    damped_speed = approach_speed
+    if ti.abs(approach_speed) * dt > overlap:  # (compared so: no division on the common path)
+        damped_speed = ti.math.sign(approach_speed) * (overlap / dt)
     if damping_ratio > 0.0 and damping_ratio < 1.0:
         # T_c = pi sqrt(m/k) / sqrt(1 - zeta^2) = pi sqrt(m k) / (k q), q = sqrt(1 - zeta^2): with
         # both sides of T_c > 2 dt and of T_c / (T_c - dt) multiplied by k q, one division and
