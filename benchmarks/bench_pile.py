@@ -4,12 +4,16 @@
     python benchmarks/bench_pile.py --quick          # 1k only
     python benchmarks/bench_pile.py --sizes 1000,10000 --steps 2000 --threads 2
     python benchmarks/bench_pile.py --engine yade    # YADE only (no Taichi needed)
+    python benchmarks/bench_pile.py --sizes 100000 --yade-start tdem   # YADE from tdem's settled pile
 
 The case (benchmarks/pile_common.py) is the same for both codes: equal spheres r = 1 cm, 2650 kg/m^3,
 from a loose jittered cubic lattice into an open box of 10 facets, linear k_n = 1e5 N/m,
 k_t = 0.3 k_n, friction 30 deg, restitution 0.5 (normal dashpot), no local damping, the same fixed
 dt. Each code first runs the warm-up (until the pile is dense; this also absorbs Taichi's JIT
-compile), then runs `--steps` steps `--repeat` times; the fastest repeat is reported.
+compile), then runs `--steps` steps `--repeat` times; the fastest repeat is reported. With
+`--yade-start tdem` YADE starts instead from tdem's pile as it is after tdem's warm-up (positions and
+velocities) and runs `--yade-settle` steps before its timing, so both codes time the same dense pile
+without YADE settling it itself (hours at 100k spheres).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -124,7 +129,10 @@ def copy_bandwidth(mbytes: int = 256, repeat: int = 5) -> float:
     return 2.0 * a.nbytes / best
 
 
-def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, threads: int | None) -> dict:
+def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, threads: int | None,
+             save_state: Path | None = None) -> dict:
+    """tdem's run; with `save_state`, the spheres' state after the warm-up is written there (.npz:
+    position, velocity, angular_velocity), for YADE to start from (--yade-start tdem)."""
     import taichi as ti
 
     import tdem
@@ -139,6 +147,10 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
     ti.sync()
     warm_s = time.perf_counter() - t0
     world.check()
+    if save_state is not None:
+        state = world.body_state()
+        np.savez(save_state, position=state["position"], velocity=state["velocity"],
+                 angular_velocity=state["angular_velocity"])
     c0 = world.contact_count()
     walls = []
     rebuilds = world.grid.stats()["rebuilds"]
@@ -179,14 +191,18 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
 
 
 def run_yade(n: int, steps: int, warmup: int, repeat: int, law: str, timeout: float | None,
-             threads: int = 1) -> dict:
-    """YADE on `threads` threads (yade -jN; OMP_WAIT_POLICY=PASSIVE, so that idle threads sleep)."""
+             threads: int = 1, start: Path | None = None) -> dict:
+    """YADE on `threads` threads (yade -jN; OMP_WAIT_POLICY=PASSIVE, so that idle threads sleep);
+    from the state in `start` (.npz, see run_tdem) instead of the lattice when given."""
     yade = shutil.which("yade")
     if yade is None:
         raise FileNotFoundError("yade is not on PATH")
     cmd = [yade, f"-j{threads}", "-n", "-x", str(HERE / "yade_pile.py"), str(n), str(steps), str(warmup), law,
            str(repeat)]
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), OMP_WAIT_POLICY="PASSIVE")
+    env.pop("YADE_PILE_START", None)
+    if start is not None:
+        env["YADE_PILE_START"] = str(start)
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, stdin=subprocess.DEVNULL)
     for line in reversed(proc.stdout.splitlines()):
         if line.startswith("YADE_PILE "):
@@ -200,7 +216,7 @@ def _fmt(x, spec):
 
 def print_table(rows: list[dict]) -> None:
     head = ("spheres", "steps", "wall [s]", "sphere-steps/s", "contacts", "contacts/s", "B/sphere-step",
-            "of bandwidth", "YADE sph-steps/s", "YADE contacts", "tdem/YADE")
+            "of bandwidth", "YADE sph-steps/s", "YADE contacts", "YADE start", "tdem/YADE")
     print(" | ".join(head))
     print(" | ".join("-" * len(h) for h in head))
     for r in rows:
@@ -218,6 +234,7 @@ def print_table(rows: list[dict]) -> None:
             _fmt(t and t.get("bandwidth_fraction"), ".1%"),
             _fmt(y and y["sphere_steps_per_s"], ".3e"),
             _fmt(y and y["contacts_end"], "d"),
+            _fmt(y and y.get("start", "lattice"), "s"),
             _fmt(ratio, ".2f"),
         ]))
 
@@ -240,7 +257,17 @@ def main(argv=None) -> int:
     ap.add_argument("--order", choices=("lattice", "random"), default="lattice",
                     help="tdem's sphere order: the lattice's (neighbours near in memory) or a seeded "
                          "random permutation of it (what an unsorted pile costs; YADE keeps its own)")
+    ap.add_argument("--yade-start", choices=("lattice", "tdem"), default="lattice",
+                    help="YADE's start: the loose lattice, settled by its own warm-up (default), or "
+                         "tdem's pile after tdem's warm-up (needs --engine both), then --yade-settle "
+                         "steps before the timing: the same dense pile without YADE's own settling, "
+                         "which at 100k spheres takes hours")
+    ap.add_argument("--yade-settle", type=int, default=300,
+                    help="YADE's steps from tdem's state before the timing (--yade-start tdem), in "
+                         "which its contacts and their tangential springs form")
     args = ap.parse_args(argv)
+    if args.yade_start == "tdem" and args.engine != "both":
+        ap.error("--yade-start tdem needs --engine both (YADE starts from tdem's pile)")
 
     sizes = [1000] if args.quick else [int(s) for s in args.sizes.split(",") if s.strip()]
     have_yade = shutil.which("yade") is not None
@@ -251,18 +278,23 @@ def main(argv=None) -> int:
             case["centres"] = case["centres"][np.random.default_rng(3).permutation(n)]
         warmup = args.warmup if args.warmup is not None else pc.warmup_steps(case)
         row: dict = {"spheres": n}
+        scratch = tempfile.TemporaryDirectory(prefix="tdem_pile_")
+        start = Path(scratch.name) / "tdem_state.npz" if args.yade_start == "tdem" and have_yade else None
         if args.engine in ("both", "tdem"):
-            row["tdem"] = run_tdem(case, args.steps, warmup, args.repeat, args.arch, args.threads or None)
+            row["tdem"] = run_tdem(case, args.steps, warmup, args.repeat, args.arch, args.threads or None,
+                                   save_state=start)
             row["tdem"]["order"] = args.order
             print(f"# tdem {n}: {json.dumps(row['tdem'])}", flush=True)
         if args.engine in ("both", "yade"):
             if have_yade:
-                row["yade"] = run_yade(n, args.steps, warmup, args.repeat, args.yade_law, args.yade_timeout,
-                                       args.threads or os.cpu_count() or 1)
+                row["yade"] = run_yade(n, args.steps, args.yade_settle if start else warmup, args.repeat,
+                                       args.yade_law, args.yade_timeout, args.threads or os.cpu_count() or 1,
+                                       start=start)
                 print(f"# yade {n}: {json.dumps(row['yade'])}", flush=True)
             elif args.engine == "yade":
                 print("yade is not on PATH", file=sys.stderr)
                 return 2
+        scratch.cleanup()
         rows.append(row)
     if any("tdem" in r for r in rows):
         bandwidth = copy_bandwidth()

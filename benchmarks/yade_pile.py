@@ -13,6 +13,12 @@ Law2_ScGeom_ViscElPhys_Basic) or ``cundall`` (FrictMat / Ip2_FrictMat_FrictMat_F
 Law2_ScGeom_FrictPhys_CundallStrack: the same springs and friction, no dashpot, so e = 1).
 NewtonIntegrator(damping=0) either way.
 
+With YADE_PILE_START set to an ``.npz`` file (arrays ``position``, ``velocity``,
+``angular_velocity``, one row per sphere, as ``bench_pile.py --yade-start tdem`` writes from tdem's
+pile after its warm-up), the spheres start from that state instead of the loose lattice, and WARMUP
+(then a few hundred steps) only lets YADE's contacts and their tangential springs form: the timed
+steps run on the same dense pile without YADE's own settling, which at 100k spheres takes hours.
+
 The last line printed is ``YADE_PILE {json}`` with the timing.
 """
 
@@ -86,7 +92,19 @@ def main():
     v = case["box_vertices"]
     facets = [utils.facet([tuple(v[k]) for k in tri], material=wall, fixed=True) for tri in case["box_triangles"]]
     O.bodies.append(facets)
-    O.bodies.append([utils.sphere(tuple(c), r, material=grain) for c in case["centres"]])
+    start = os.environ.get("YADE_PILE_START")
+    if start:
+        import numpy as np
+
+        state = np.load(start)
+        if state["position"].shape != case["centres"].shape:
+            raise SystemExit(f"YADE_PILE_START {start}: {state['position'].shape[0]} spheres, not {n}")
+        ids = O.bodies.append([utils.sphere(tuple(c), r, material=grain) for c in state["position"]])
+        for i, v, w in zip(ids, state["velocity"], state["angular_velocity"]):
+            O.bodies[i].state.vel = tuple(float(x) for x in v)
+            O.bodies[i].state.angVel = tuple(float(x) for x in w)
+    else:
+        O.bodies.append([utils.sphere(tuple(c), r, material=grain) for c in case["centres"]])
 
     O.engines = [
         ForceResetter(),
@@ -125,6 +143,7 @@ def main():
         contacts_per_s=contacts * steps / wall_s,
         kinetic_energy=utils.kineticEnergy(),
         threads=O.numThreads,
+        start="tdem" if start else "lattice",
     )
     print("YADE_PILE " + json.dumps(out), flush=True)
 

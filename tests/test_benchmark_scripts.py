@@ -5,6 +5,7 @@ write is checked for sense, not for speed."""
 
 import json
 import math
+import shutil
 import sys
 from pathlib import Path
 
@@ -19,9 +20,17 @@ def _import(name):
 
 def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
     out = tmp_path / "pile.json"
-    assert _import("bench_pile").main(["--sizes", "64", "--engine", "tdem", "--steps", "50", "--repeat", "1",
-                                       "--warmup", "600", "--json", str(out)]) == 0
-    row = json.loads(out.read_text())[0]["tdem"]
+    # where YADE is installed, it runs beside, from tdem's pile once settled (6000 steps; --yade-start tdem)
+    yade = ["--engine", "both", "--yade-start", "tdem", "--yade-settle", "50"] if shutil.which("yade") else [
+        "--engine", "tdem"]
+    assert _import("bench_pile").main(["--sizes", "64", *yade, "--steps", "50", "--repeat", "1",
+                                       "--warmup", "6000", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())[0]
+    row = result["tdem"]
+    if shutil.which("yade"):
+        # the same dense pile in both codes: YADE's contact count within a tenth of tdem's
+        assert result["yade"]["start"] == "tdem" and result["yade"]["warmup_steps"] == 50
+        assert abs(result["yade"]["contacts_end"] - row["contacts_end"]) <= 0.1 * row["contacts_end"]
     assert row["spheres"] == 64 and row["steps"] == 50 and row["contacts_end"] > 0
     assert math.isfinite(row["sphere_steps_per_s"]) and row["sphere_steps_per_s"] > 0
     assert 0 < row["bandwidth_fraction"] and row["bytes_per_sphere_step"] > 100
