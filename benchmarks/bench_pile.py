@@ -278,23 +278,22 @@ def main(argv=None) -> int:
             case["centres"] = case["centres"][np.random.default_rng(3).permutation(n)]
         warmup = args.warmup if args.warmup is not None else pc.warmup_steps(case)
         row: dict = {"spheres": n}
-        scratch = tempfile.TemporaryDirectory(prefix="tdem_pile_")
-        start = Path(scratch.name) / "tdem_state.npz" if args.yade_start == "tdem" and have_yade else None
-        if args.engine in ("both", "tdem"):
-            row["tdem"] = run_tdem(case, args.steps, warmup, args.repeat, args.arch, args.threads or None,
-                                   save_state=start)
-            row["tdem"]["order"] = args.order
-            print(f"# tdem {n}: {json.dumps(row['tdem'])}", flush=True)
-        if args.engine in ("both", "yade"):
-            if have_yade:
-                row["yade"] = run_yade(n, args.steps, args.yade_settle if start else warmup, args.repeat,
-                                       args.yade_law, args.yade_timeout, args.threads or os.cpu_count() or 1,
-                                       start=start)
-                print(f"# yade {n}: {json.dumps(row['yade'])}", flush=True)
-            elif args.engine == "yade":
-                print("yade is not on PATH", file=sys.stderr)
-                return 2
-        scratch.cleanup()
+        with tempfile.TemporaryDirectory(prefix="tdem_pile_") as scratch:  # tdem's state for YADE
+            start = Path(scratch) / "tdem_state.npz" if args.yade_start == "tdem" and have_yade else None
+            if args.engine in ("both", "tdem"):
+                row["tdem"] = run_tdem(case, args.steps, warmup, args.repeat, args.arch, args.threads or None,
+                                       save_state=start)
+                row["tdem"]["order"] = args.order
+                print(f"# tdem {n}: {json.dumps(row['tdem'])}", flush=True)
+            if args.engine in ("both", "yade"):
+                if have_yade:
+                    row["yade"] = run_yade(n, args.steps, args.yade_settle if start else warmup, args.repeat,
+                                           args.yade_law, args.yade_timeout, args.threads or os.cpu_count() or 1,
+                                           start=start)
+                    print(f"# yade {n}: {json.dumps(row['yade'])}", flush=True)
+                elif args.engine == "yade":
+                    print("yade is not on PATH", file=sys.stderr)
+                    return 2
         rows.append(row)
     if any("tdem" in r for r in rows):
         bandwidth = copy_bandwidth()
