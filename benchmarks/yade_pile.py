@@ -93,18 +93,19 @@ def main():
     facets = [utils.facet([tuple(v[k]) for k in tri], material=wall, fixed=True) for tri in case["box_triangles"]]
     O.bodies.append(facets)
     start = os.environ.get("YADE_PILE_START")
+    state = None
     if start:
         import numpy as np
 
         state = np.load(start)
         if state["position"].shape != case["centres"].shape:
             raise SystemExit(f"YADE_PILE_START {start}: {state['position'].shape[0]} spheres, not {n}")
-        ids = O.bodies.append([utils.sphere(tuple(c), r, material=grain) for c in state["position"]])
+    centres = case["centres"] if state is None else state["position"]
+    ids = O.bodies.append([utils.sphere(tuple(c), r, material=grain) for c in centres])
+    if state is not None:
         for i, v, w in zip(ids, state["velocity"], state["angular_velocity"]):
             O.bodies[i].state.vel = tuple(float(x) for x in v)
             O.bodies[i].state.angVel = tuple(float(x) for x in w)
-    else:
-        O.bodies.append([utils.sphere(tuple(c), r, material=grain) for c in case["centres"]])
 
     O.engines = [
         ForceResetter(),
