@@ -168,6 +168,9 @@ def restart() -> None:
     global _current
     if _current is None:
         return
+    from tdem import fieldpool
+
+    fieldpool.clear()  # the pool's fields die with this Taichi
     ti.reset()
     _current = None
     init(**_options)

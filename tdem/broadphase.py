@@ -21,6 +21,7 @@ never listed.
 import numpy as np
 import taichi as ti
 
+from tdem import fieldpool
 from tdem.fieldio import FieldGroup
 from tdem.math3d import closest_point_on_triangle
 from tdem.model import Model
@@ -60,39 +61,39 @@ class Broadphase:
         self.table_size = next_pow2(max(2 * S, 16))
         T, P = self.table_size, self.pair_capacity
         self.scan = ExclusiveScan(T, serial=self.serial)  # of the cells' and the spheres' counts
-        self.cell_count = ti.field(ti.i32, shape=T)
-        self.cell_start = ti.field(ti.i32, shape=T + 1)  # spheres of cell h: sorted_sphere[start[h]:start[h+1]]
-        self.cell_fill = ti.field(ti.i32, shape=T)
-        self.sorted_sphere = ti.field(ti.i32, shape=S)
-        self.sphere_cell = ti.Vector.field(3, ti.i32, shape=S)
-        self.sphere_hash = ti.field(ti.i32, shape=S)
-        self.reference_pos = ti.Vector.field(3, ti.f64, shape=S)  # positions at the last build [m]
+        self.cell_count = fieldpool.field(ti.i32, shape=T)
+        self.cell_start = fieldpool.field(ti.i32, shape=T + 1)  # spheres of cell h: sorted_sphere[start[h]:start[h+1]]
+        self.cell_fill = fieldpool.field(ti.i32, shape=T)
+        self.sorted_sphere = fieldpool.field(ti.i32, shape=S)
+        self.sphere_cell = fieldpool.vector_field(3, ti.i32, shape=S)
+        self.sphere_hash = fieldpool.field(ti.i32, shape=S)
+        self.reference_pos = fieldpool.vector_field(3, ti.f64, shape=S)  # positions at the last build [m]
         # pair p = (i, pair_partner[p]) with i < partner, owned by i: p in [pair_start[i], pair_start[i+1])
-        self.pair_start = ti.field(ti.i32, shape=S + 1)
-        self.pair_partner = ti.field(ti.i32, shape=P)
-        self.pair_shear = ti.Vector.field(3, ti.f64, shape=P)  # tangential spring, force on the owner [N]
+        self.pair_start = fieldpool.field(ti.i32, shape=S + 1)
+        self.pair_partner = fieldpool.field(ti.i32, shape=P)
+        self.pair_shear = fieldpool.vector_field(3, ti.f64, shape=P)  # tangential spring, force on the owner [N]
         # the pairs in which sphere j is the partner: partner_pair[partner_start[j]:partner_start[j+1]]
-        self.partner_start = ti.field(ti.i32, shape=S + 1)
-        self.partner_pair = ti.field(ti.i32, shape=P)
-        self.pair_tally = ti.field(ti.i32, shape=S)  # scratch: per-sphere counts and fill levels
+        self.partner_start = fieldpool.field(ti.i32, shape=S + 1)
+        self.partner_pair = fieldpool.field(ti.i32, shape=P)
+        self.pair_tally = fieldpool.field(ti.i32, shape=S)  # scratch: per-sphere counts and fill levels
         # the lists of the last build, while the next one takes their springs over (scratch)
-        self.previous_start = ti.field(ti.i32, shape=S + 1)
-        self.previous_partner = ti.field(ti.i32, shape=P)
-        self.previous_shear = ti.Vector.field(3, ti.f64, shape=P)
-        self.facet_neighbour = ti.field(ti.i32, shape=(S, self.facet_capacity))
-        self.facet_neighbour_count = ti.field(ti.i32, shape=S)
-        self.max_displacement_squared = ti.field(ti.f64, shape=())  # [m^2]: a square, no root per sphere
-        self.overflow = ti.field(ti.i32, shape=())
-        self.rebuild_count = ti.field(ti.i32, shape=())
+        self.previous_start = fieldpool.field(ti.i32, shape=S + 1)
+        self.previous_partner = fieldpool.field(ti.i32, shape=P)
+        self.previous_shear = fieldpool.vector_field(3, ti.f64, shape=P)
+        self.facet_neighbour = fieldpool.field(ti.i32, shape=(S, self.facet_capacity))
+        self.facet_neighbour_count = fieldpool.field(ti.i32, shape=S)
+        self.max_displacement_squared = fieldpool.field(ti.f64, shape=())  # [m^2]: a square, no root per sphere
+        self.overflow = fieldpool.field(ti.i32, shape=())
+        self.rebuild_count = fieldpool.field(ti.i32, shape=())
 
         r_max = float(model.sphere_radius.max()) if model.sphere_count else 0.0
         bins = bin_facets(model.vertices, model.facets, self.cell_size, r_max + self.skin)
         self.facet_table_size = bins.table_size
         N = max(len(bins.entry_facet), 1)
-        self.facet_bucket_start = ti.field(ti.i32, shape=bins.table_size)
-        self.facet_bucket_count = ti.field(ti.i32, shape=bins.table_size)
-        self.facet_entry_cell = ti.Vector.field(3, ti.i32, shape=N)
-        self.facet_entry = ti.field(ti.i32, shape=N)
+        self.facet_bucket_start = fieldpool.field(ti.i32, shape=bins.table_size)
+        self.facet_bucket_count = fieldpool.field(ti.i32, shape=bins.table_size)
+        self.facet_entry_cell = fieldpool.vector_field(3, ti.i32, shape=N)
+        self.facet_entry = fieldpool.field(ti.i32, shape=N)
         fields = [self.facet_bucket_start, self.facet_bucket_count]
         arrays = [bins.bucket_start, bins.bucket_count]
         if len(bins.entry_facet):

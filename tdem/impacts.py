@@ -6,6 +6,7 @@ last one leaves. Each finished impact is logged with its incoming and outgoing v
 import numpy as np
 import taichi as ti
 
+from tdem import fieldpool
 from tdem.math3d import vec3
 
 IMPACT_COLUMNS = ["body", "t_start", "t_end", "x", "y", "z", "vx_in", "vy_in", "vz_in",
@@ -19,14 +20,14 @@ class ImpactLog:
     def __init__(self, body_count: int, capacity: int = 4096):
         n = max(body_count, 1)
         self.capacity = int(capacity)
-        self.in_contact = ti.field(ti.i32, shape=n)
-        self.start_time = ti.field(ti.f64, shape=n)
-        self.start_position = ti.Vector.field(3, ti.f64, shape=n)  # centre of mass at first touch [m]
-        self.incoming_velocity = ti.Vector.field(3, ti.f64, shape=n)  # [m/s]
-        self.incoming_angular_velocity = ti.Vector.field(3, ti.f64, shape=n)  # [rad/s]
-        self.count = ti.field(ti.i32, shape=())
-        self.lost = ti.field(ti.i32, shape=())
-        self.record = ti.field(ti.f64, shape=(self.capacity, len(IMPACT_COLUMNS)))
+        self.in_contact = fieldpool.field(ti.i32, shape=n)
+        self.start_time = fieldpool.field(ti.f64, shape=n)
+        self.start_position = fieldpool.vector_field(3, ti.f64, shape=n)  # centre of mass at first touch [m]
+        self.incoming_velocity = fieldpool.vector_field(3, ti.f64, shape=n)  # [m/s]
+        self.incoming_angular_velocity = fieldpool.vector_field(3, ti.f64, shape=n)  # [rad/s]
+        self.count = fieldpool.field(ti.i32, shape=())
+        self.lost = fieldpool.field(ti.i32, shape=())
+        self.record = fieldpool.field(ti.f64, shape=(self.capacity, len(IMPACT_COLUMNS)))
 
     @ti.func
     def track(self, b, facet_contacts, time, position: vec3, velocity: vec3, angular_velocity: vec3):

@@ -7,6 +7,8 @@ import math
 
 import taichi as ti
 
+from tdem import fieldpool
+
 
 @ti.func
 def fold_max(total: ti.template(), value):
@@ -40,7 +42,7 @@ class ExclusiveScan:
 
     def __init__(self, longest: int, serial: bool = False):
         self.block = max(64, int(math.ceil(math.sqrt(max(int(longest), 1) + 1))))
-        self.offset = ti.field(ti.i32, shape=(max(int(longest), 1) + 1) // self.block + 2)
+        self.offset = fieldpool.field(ti.i32, shape=(max(int(longest), 1) + 1) // self.block + 2)
         self.serial = bool(serial)
 
     @ti.func

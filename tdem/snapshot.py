@@ -13,6 +13,7 @@ The energy terms are World.energy_sums, so they are the numbers World.energy giv
 import numpy as np
 import taichi as ti
 
+from tdem import fieldpool
 from tdem.launch import QuickLaunch
 
 BODY_COLUMNS = 16
@@ -34,8 +35,8 @@ class Snapshot:
         B, W = world.B, world.W
         self.anchors = np.zeros(0, dtype=np.int32)
         self._anchor_source = None
-        self.anchor = ti.field(ti.i32, shape=max(B, 1))  # bodies whose load is read [N]
-        self.anchor_count = ti.field(ti.i32, shape=())
+        self.anchor = fieldpool.field(ti.i32, shape=max(B, 1))  # bodies whose load is read [N]
+        self.anchor_count = fieldpool.field(ti.i32, shape=())
         self.B, self.W, self.has_wires = B, W, world.has_wires
         self.o_energy = B * BODY_COLUMNS
         self.o_scalars = self.o_energy + ENERGY_TERMS

@@ -22,6 +22,7 @@ gather their share without atomics and the sums come out in the same order every
 import numpy as np
 import taichi as ti
 
+from tdem import fieldpool
 from tdem.fieldio import load_pairs
 from tdem.laws.base import Contact, book, no_books
 from tdem.math3d import vec3
@@ -71,25 +72,25 @@ class WireContacts:
         if self.capacity > 63:
             raise ValueError("wire contact capacity must be at most 63")
         C, K, W = max(self.count, 1), self.capacity, max(m.wire_count, 1)
-        self.client_sphere = ti.field(ti.i32, shape=C)
-        self.sphere_node = ti.field(ti.i32, shape=max(m.sphere_count, 1))  # node body, or -1
-        self.wire_radius = ti.field(ti.f64, shape=W)  # capsule radius [m]
-        self.wire_reach = ti.field(ti.f64, shape=W)  # largest node radius of the wire [m]
-        self.candidate = ti.field(ti.i32, shape=(C, K))
-        self.candidate_count = ti.field(ti.i32, shape=C)
+        self.client_sphere = fieldpool.field(ti.i32, shape=C)
+        self.sphere_node = fieldpool.field(ti.i32, shape=max(m.sphere_count, 1))  # node body, or -1
+        self.wire_radius = fieldpool.field(ti.f64, shape=W)  # capsule radius [m]
+        self.wire_reach = fieldpool.field(ti.f64, shape=W)  # largest node radius of the wire [m]
+        self.candidate = fieldpool.field(ti.i32, shape=(C, K))
+        self.candidate_count = fieldpool.field(ti.i32, shape=C)
         # double-buffered by step parity like the facet contacts: feature key (-1: no contact)
         # and the stored tangential force of each slot, and how many slots were written
-        self.key = ti.field(ti.i32, shape=(2, C, K))
-        self.shear = ti.Vector.field(3, ti.f64, shape=(2, C, K))
-        self.slots = ti.field(ti.i32, shape=(2, C))
-        self.history = ti.field(ti.i32, shape=(C, K))  # old slot a new contact inherits (scratch)
-        self.force = ti.Vector.field(3, ti.f64, shape=(C, K))  # on the block sphere [N]
-        self.lever = ti.field(ti.f64, shape=(C, K))  # t: the share of the wire's second node
-        self.reverse_start = ti.field(ti.i32, shape=W + 1)
-        self.reverse_fill = ti.field(ti.i32, shape=W)
-        self.reverse_entry = ti.field(ti.i32, shape=C * K)  # c * K + k
+        self.key = fieldpool.field(ti.i32, shape=(2, C, K))
+        self.shear = fieldpool.vector_field(3, ti.f64, shape=(2, C, K))
+        self.slots = fieldpool.field(ti.i32, shape=(2, C))
+        self.history = fieldpool.field(ti.i32, shape=(C, K))  # old slot a new contact inherits (scratch)
+        self.force = fieldpool.vector_field(3, ti.f64, shape=(C, K))  # on the block sphere [N]
+        self.lever = fieldpool.field(ti.f64, shape=(C, K))  # t: the share of the wire's second node
+        self.reverse_start = fieldpool.field(ti.i32, shape=W + 1)
+        self.reverse_fill = fieldpool.field(ti.i32, shape=W)
+        self.reverse_entry = fieldpool.field(ti.i32, shape=C * K)  # c * K + k
         self.reverse_scan = ExclusiveScan(W, serial=world.serial)
-        self.overflow = ti.field(ti.i32, shape=())
+        self.overflow = fieldpool.field(ti.i32, shape=())
         self.half_reach = wire_half_reach(m)
         self.node_radius_max = 0.0
         self.client_radius_max = 0.0

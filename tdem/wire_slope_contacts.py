@@ -27,6 +27,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from tdem import fieldpool
 from tdem.fieldio import load_pairs
 from tdem.laws.base import Contact
 from tdem.math3d import vec3
@@ -102,18 +103,18 @@ class WireSlopeContacts:
         self.count = int(len(edges))
         self.active = W > 0 and self.count > 0
         n, E, K = max(W, 1), max(self.count, 1), CAPACITY
-        self.edge_a = ti.Vector.field(3, ti.f64, shape=E)
-        self.edge_b = ti.Vector.field(3, ti.f64, shape=E)
-        self.edge_group = ti.field(ti.i32, shape=E)
-        self.wire_radius = ti.field(ti.f64, shape=n)
-        self.candidate = ti.field(ti.i32, shape=(n, K))  # edge index, -1: empty slot
-        self.shear = ti.Vector.field(3, ti.f64, shape=(n, K))  # tangential spring force [N]
-        self.force = ti.Vector.field(3, ti.f64, shape=(n, K))  # on the wire [N]
-        self.lever = ti.field(ti.f64, shape=(n, K))  # s: the share of the wire's second node
-        self.elastic = ti.field(ti.f64, shape=n)  # [J] now
-        self.friction_work = ti.field(ti.f64, shape=n)  # [J] accumulated
-        self.damping_work = ti.field(ti.f64, shape=n)  # [J] accumulated
-        self.overflow = ti.field(ti.i32, shape=())
+        self.edge_a = fieldpool.vector_field(3, ti.f64, shape=E)
+        self.edge_b = fieldpool.vector_field(3, ti.f64, shape=E)
+        self.edge_group = fieldpool.field(ti.i32, shape=E)
+        self.wire_radius = fieldpool.field(ti.f64, shape=n)
+        self.candidate = fieldpool.field(ti.i32, shape=(n, K))  # edge index, -1: empty slot
+        self.shear = fieldpool.vector_field(3, ti.f64, shape=(n, K))  # tangential spring force [N]
+        self.force = fieldpool.vector_field(3, ti.f64, shape=(n, K))  # on the wire [N]
+        self.lever = fieldpool.field(ti.f64, shape=(n, K))  # s: the share of the wire's second node
+        self.elastic = fieldpool.field(ti.f64, shape=n)  # [J] now
+        self.friction_work = fieldpool.field(ti.f64, shape=n)  # [J] accumulated
+        self.damping_work = fieldpool.field(ti.f64, shape=n)  # [J] accumulated
+        self.overflow = fieldpool.field(ti.i32, shape=())
         layout = []  # (field, array): loaded in one kernel, not a from_numpy each
         if self.active:
             ends = world.topology.edges[edges]

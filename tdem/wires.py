@@ -17,6 +17,7 @@ node -> wire list, so the sum order is fixed and runs are reproducible.
 import numpy as np
 import taichi as ti
 
+from tdem import fieldpool
 from tdem.fieldio import load_pairs
 from tdem.math3d import vec3
 from tdem.model import Model
@@ -61,32 +62,32 @@ class Wires:
         C = max(model.curve_points.shape[0], 1)
         P = max(model.curve_strain.shape[1], 1)
         self.points = P
-        self.node = ti.field(ti.i32, shape=(n, 2))
-        self.rest_length = ti.field(ti.f64, shape=n)
-        self.curve = ti.field(ti.i32, shape=n)
-        self.stiffness_factor = ti.field(ti.f64, shape=n)
-        self.curve_strain = ti.field(ti.f64, shape=(C, P))
-        self.curve_force = ti.field(ti.f64, shape=(C, P))
-        self.curve_points = ti.field(ti.i32, shape=C)
-        self.curve_slope = ti.field(ti.f64, shape=C)  # k0 [N per unit strain]
-        self.plastic_strain = ti.field(ti.f64, shape=n)
-        self.broken = ti.field(ti.i32, shape=n)
-        self.tension = ti.field(ti.f64, shape=n)  # [N], >= 0
-        self.strain = ti.field(ti.f64, shape=n)
-        self.direction = ti.Vector.field(3, ti.f64, shape=n)  # unit, node 0 -> node 1
-        self.elastic_energy = ti.field(ti.f64, shape=n)  # [J] now
-        self.plastic_work = ti.field(ti.f64, shape=n)  # [J] accumulated
-        self.peak_tension = ti.field(ti.f64, shape=n)  # [N] over the run
+        self.node = fieldpool.field(ti.i32, shape=(n, 2))
+        self.rest_length = fieldpool.field(ti.f64, shape=n)
+        self.curve = fieldpool.field(ti.i32, shape=n)
+        self.stiffness_factor = fieldpool.field(ti.f64, shape=n)
+        self.curve_strain = fieldpool.field(ti.f64, shape=(C, P))
+        self.curve_force = fieldpool.field(ti.f64, shape=(C, P))
+        self.curve_points = fieldpool.field(ti.i32, shape=C)
+        self.curve_slope = fieldpool.field(ti.f64, shape=C)  # k0 [N per unit strain]
+        self.plastic_strain = fieldpool.field(ti.f64, shape=n)
+        self.broken = fieldpool.field(ti.i32, shape=n)
+        self.tension = fieldpool.field(ti.f64, shape=n)  # [N], >= 0
+        self.strain = fieldpool.field(ti.f64, shape=n)
+        self.direction = fieldpool.vector_field(3, ti.f64, shape=n)  # unit, node 0 -> node 1
+        self.elastic_energy = fieldpool.field(ti.f64, shape=n)  # [J] now
+        self.plastic_work = fieldpool.field(ti.f64, shape=n)  # [J] accumulated
+        self.peak_tension = fieldpool.field(ti.f64, shape=n)  # [N] over the run
         # a wire ruptures once (it stays broken until the World is reset or loads a state, which
         # restore the log with it), so a log of one row per wire never loses one
         self.rupture_capacity = n if rupture_capacity is None else int(rupture_capacity)
-        self.rupture_count = ti.field(ti.i32, shape=())
-        self.rupture_record = ti.field(ti.f64, shape=(self.rupture_capacity, len(RUPTURE_COLUMNS)))
+        self.rupture_count = fieldpool.field(ti.i32, shape=())
+        self.rupture_record = fieldpool.field(ti.f64, shape=(self.rupture_capacity, len(RUPTURE_COLUMNS)))
         # node -> wires (CSR): wire index and +1 when the node is the wire's first end, -1 otherwise
         B = max(model.body_count, 1)
-        self.node_wire_start = ti.field(ti.i32, shape=B + 1)
-        self.node_wire = ti.field(ti.i32, shape=max(2 * W, 1))
-        self.node_wire_sign = ti.field(ti.f64, shape=max(2 * W, 1))
+        self.node_wire_start = fieldpool.field(ti.i32, shape=B + 1)
+        self.node_wire = fieldpool.field(ti.i32, shape=max(2 * W, 1))
+        self.node_wire_sign = fieldpool.field(ti.f64, shape=max(2 * W, 1))
         start = np.zeros(B + 1, np.int32)
         layout = []  # (field, array): loaded in one kernel (a from_numpy each compiles one each)
         if W:

@@ -12,7 +12,7 @@ Model (numpy) -> fields -> step() x n -> numpy read-back.
 import numpy as np
 import taichi as ti
 
-from tdem import backend
+from tdem import backend, fieldpool
 from tdem.broadphase import Broadphase
 from tdem.fieldio import FieldGroup, load_pairs
 from tdem.impacts import ImpactLog
@@ -77,97 +77,104 @@ class World:
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
                  contact_capacity: int = 24, parallel_threshold: int | None = None, effects=(),
                  cpu_team: bool = True):
-        if backend.current_arch() is None:
-            backend.init("cpu")
-        self.model = model
-        self.critical: CriticalStep
-        self.dt, self.critical = chosen_step(model, dt, safety)
-        self.time = 0.0
-        self.step_count = 0
-        self._parity = 0
+        # fields of a World of the same layout that is gone are taken again, with their compiled
+        # kernels (tdem.fieldpool)
+        with fieldpool.owned_by(self) as pooled:
+            self._pool_set = pooled.claimed  # every field of this World, in allocation order
+            if backend.current_arch() is None:
+                backend.init("cpu")
+            self.model = model
+            self.critical: CriticalStep
+            self.dt, self.critical = chosen_step(model, dt, safety)
+            self.time = 0.0
+            self.step_count = 0
+            self._parity = 0
 
-        B, S, F, G = model.body_count, model.sphere_count, model.facet_count, model.group_count
-        self.B, self.S, self.F, self.G = B, S, F, G
-        r_min = float(model.sphere_radius.min()) if S else 1.0
-        r_max = float(model.sphere_radius.max()) if S else 1.0
-        self.skin = float(skin) if skin is not None else 0.2 * r_min
-        self.contact_capacity = int(contact_capacity)
-        # Thread-pool dispatch costs tens of microseconds per parallel loop on CPU: small worlds
-        # (a few blocks, a drapery of a few thousand nodes) run every loop on one thread.
-        if parallel_threshold is None:
-            parallel_threshold = backend.parallel_threshold()
-        self.serial = S < int(parallel_threshold)
-        # threads sharing each many-steps launch; above the threshold a CPU World steps as a team
-        team = backend.cpu_team_size() if cpu_team and not self.serial else 1
-        if team > 1:
-            self.serial = True  # many steps per launch, every loop inside it (on its share)
-        self.team = team
-        # one thread only: each pair's owner adds its force to the partner's sums (no gather)
-        self.partner_sums = self.serial and team == 1
-        if not 1 <= self.contact_capacity <= 63:
-            raise ValueError("contact_capacity must be in [1, 63]")
+            B, S, F, G = model.body_count, model.sphere_count, model.facet_count, model.group_count
+            self.B, self.S, self.F, self.G = B, S, F, G
+            r_min = float(model.sphere_radius.min()) if S else 1.0
+            r_max = float(model.sphere_radius.max()) if S else 1.0
+            self.skin = float(skin) if skin is not None else 0.2 * r_min
+            self.contact_capacity = int(contact_capacity)
+            # Thread-pool dispatch costs tens of microseconds per parallel loop on CPU: small worlds
+            # (a few blocks, a drapery of a few thousand nodes) run every loop on one thread.
+            if parallel_threshold is None:
+                parallel_threshold = backend.parallel_threshold()
+            self.serial = S < int(parallel_threshold)
+            # threads sharing each many-steps launch; above the threshold a CPU World steps as a team
+            team = backend.cpu_team_size() if cpu_team and not self.serial else 1
+            if team > 1:
+                self.serial = True  # many steps per launch, every loop inside it (on its share)
+            self.team = team
+            # one thread only: each pair's owner adds its force to the partner's sums (no gather)
+            self.partner_sums = self.serial and team == 1
+            if not 1 <= self.contact_capacity <= 63:
+                raise ValueError("contact_capacity must be in [1, 63]")
 
-        self._allocate_bodies(model)
-        self._allocate_spheres(model)
-        self._allocate_facets(model)
-        self._allocate_laws(model)
-        self.W = model.wire_count
-        self.wire_contacts = WireContacts(self)
-        self.has_wire_contacts = self.wire_contacts.active
-        # a block sphere must find, in the 27 cells around it, every node of a wire it may touch
-        cell_size = max(2.0 * r_max, self.wire_contacts.cell_reach()) + self.skin
-        self.grid = Broadphase(model, self.sphere_pos, self.sphere_body, self.sphere_radius,
-                               self.body_group, self.facet_vertex, self.vertex, self.facet_group,
-                               self.law_active, cell_size=cell_size, skin=self.skin,
-                               neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity,
-                               serial=self.serial,
-                               no_pairs=self.wire_contacts.sphere_node if self.has_wire_contacts else None)
-        # force of pair p (tdem.broadphase) on its owner, the lower-numbered sphere [N] (read back
-        # by body_pair_contacts), and the contact point [m]: the partner gathers both in a parallel
-        # World (_gather_pair_forces); the points are written and read within a step (not state)
-        # and a serial World has no use for them
-        self.pair_force = ti.Vector.field(3, ti.f64, shape=self.grid.pair_capacity)
-        self.pair_point = ti.Vector.field(3, ti.f64, shape=1 if self.partner_sums else self.grid.pair_capacity)
-        # a serial World's owners add each pair's force [N] and torque about the partner's body
-        # centre [N m] on the partner here instead, zero again once the partner has read them
-        self.partner_force = ti.Vector.field(3, ti.f64, shape=max(S, 1) if self.partner_sums else 1)
-        self.partner_torque = ti.Vector.field(3, ti.f64, shape=max(S, 1) if self.partner_sums else 1)
-        # the team's meeting point (_team_barrier): barriers each member passed in this launch,
-        # and what member 0 decided for all (rebuild the lists) or counted (steps done)
-        self.team_passed = ti.field(ti.i32, shape=team)
-        self.team_flag = ti.field(ti.i32, shape=())
-        self.steps_done = ti.field(ti.i32, shape=())
-        self.impacts = ImpactLog(B)
-        self.has_wires = model.wire_count > 0
-        self.wires = Wires(model)
-        # wires against the slope's convex edges (tdem.wire_slope_contacts)
-        self.wire_slope = WireSlopeContacts(self)
-        self.has_wire_slope = self.wire_slope.active
-        self.drapery_nodes = np.unique(model.wire_nodes)  # bodies at the ends of wires
-        self.anchor_bodies = self.drapery_nodes[model.body_fixed[self.drapery_nodes] != 0]
-        self.body_load = ti.Vector.field(3, ti.f64, shape=max(B, 1))  # contact + wire force [N]
-        self.max_overlap_ratio = ti.field(ti.f64, shape=())
-        self.nonfinite = ti.field(ti.i32, shape=())  # a body's state became NaN or infinite this launch
-        # one row per block of ENERGY_BLOCK bodies, spheres or wires (energy_sums)
-        self.energy_partial = energy_terms.field(shape=max(B, S, model.wire_count, 1) // ENERGY_BLOCK + 1)
-        self.blew_up = False  # step() stopped at a non-finite state
-        n = max(B, 1)
-        self.body_peak_speed = ti.field(ti.f64, shape=n)  # over every step [m/s]
-        self.body_peak_speed_time = ti.field(ti.f64, shape=n)  # [s]
-        self.body_peak_kinetic = ti.field(ti.f64, shape=n)  # translation + rotation [J]
-        self.contact_overflow = ti.field(ti.i32, shape=())
-        self.dt_field = ti.field(ti.f64, shape=())
-        self.dt_field[None] = self.dt
-        self.gravity = ti.Vector.field(3, ti.f64, shape=())
-        self.gravity[None] = model.gravity.tolist()
-        self._bind_effects(effects)
-        self._snapshot = Snapshot(self)  # packed sample read-back
-        self._reset_fields = self._state_fields()
-        self._no_sample = np.zeros(1)
-        # the run loop's kernels, launched without Taichi's per-call Python (tdem.launch)
-        self._launch_steps, self._launch_step = QuickLaunch(self._steps), QuickLaunch(self._step)
-        self._place_spheres()
-        self._rebuild_lists()
+            self._allocate_bodies(model)
+            self._allocate_spheres(model)
+            self._allocate_facets(model)
+            self._allocate_laws(model)
+            self.W = model.wire_count
+            self.wire_contacts = WireContacts(self)
+            self.has_wire_contacts = self.wire_contacts.active
+            # a block sphere must find, in the 27 cells around it, every node of a wire it may touch
+            cell_size = max(2.0 * r_max, self.wire_contacts.cell_reach()) + self.skin
+            self.grid = Broadphase(model, self.sphere_pos, self.sphere_body, self.sphere_radius,
+                                   self.body_group, self.facet_vertex, self.vertex, self.facet_group,
+                                   self.law_active, cell_size=cell_size, skin=self.skin,
+                                   neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity,
+                                   serial=self.serial,
+                                   no_pairs=self.wire_contacts.sphere_node if self.has_wire_contacts else None)
+            # force of pair p (tdem.broadphase) on its owner, the lower-numbered sphere [N] (read back
+            # by body_pair_contacts), and the contact point [m]: the partner gathers both in a parallel
+            # World (_gather_pair_forces); the points are written and read within a step (not state)
+            # and a serial World has no use for them
+            self.pair_force = fieldpool.vector_field(3, ti.f64, shape=self.grid.pair_capacity)
+            self.pair_point = fieldpool.vector_field(3, ti.f64, shape=1 if self.partner_sums else self.grid.pair_capacity)
+            # a serial World's owners add each pair's force [N] and torque about the partner's body
+            # centre [N m] on the partner here instead, zero again once the partner has read them
+            self.partner_force = fieldpool.vector_field(3, ti.f64, shape=max(S, 1) if self.partner_sums else 1)
+            self.partner_torque = fieldpool.vector_field(3, ti.f64, shape=max(S, 1) if self.partner_sums else 1)
+            # the team's meeting point (_team_barrier): barriers each member passed in this launch,
+            # and what member 0 decided for all (rebuild the lists) or counted (steps done)
+            self.team_passed = fieldpool.field(ti.i32, shape=team)
+            self.team_flag = fieldpool.field(ti.i32, shape=())
+            self.steps_done = fieldpool.field(ti.i32, shape=())
+            self.impacts = ImpactLog(B)
+            self.has_wires = model.wire_count > 0
+            self.wires = Wires(model)
+            # wires against the slope's convex edges (tdem.wire_slope_contacts)
+            self.wire_slope = WireSlopeContacts(self)
+            self.has_wire_slope = self.wire_slope.active
+            self.drapery_nodes = np.unique(model.wire_nodes)  # bodies at the ends of wires
+            self.anchor_bodies = self.drapery_nodes[model.body_fixed[self.drapery_nodes] != 0]
+            self.body_load = fieldpool.vector_field(3, ti.f64, shape=max(B, 1))  # contact + wire force [N]
+            self.max_overlap_ratio = fieldpool.field(ti.f64, shape=())
+            self.nonfinite = fieldpool.field(ti.i32, shape=())  # a body's state became NaN or infinite this launch
+            # one row per block of ENERGY_BLOCK bodies, spheres or wires (energy_sums)
+            self.energy_partial = fieldpool.vector_field(8, ti.f64, shape=max(B, S, model.wire_count, 1) // ENERGY_BLOCK + 1)
+            self.blew_up = False  # step() stopped at a non-finite state
+            n = max(B, 1)
+            self.body_peak_speed = fieldpool.field(ti.f64, shape=n)  # over every step [m/s]
+            self.body_peak_speed_time = fieldpool.field(ti.f64, shape=n)  # [s]
+            self.body_peak_kinetic = fieldpool.field(ti.f64, shape=n)  # translation + rotation [J]
+            self.contact_overflow = fieldpool.field(ti.i32, shape=())
+            self.dt_field = fieldpool.field(ti.f64, shape=())
+            self.dt_field[None] = self.dt
+            self.gravity = fieldpool.vector_field(3, ti.f64, shape=())
+            self.gravity[None] = model.gravity.tolist()
+            self._bind_effects(effects)
+            self._snapshot = Snapshot(self)  # packed sample read-back
+            self._reset_fields = self._state_fields()
+            self._no_sample = np.zeros(1)
+            # the run loop's kernels, launched without Taichi's per-call Python (tdem.launch)
+            self._launch_steps, self._launch_step = QuickLaunch(self._steps), QuickLaunch(self._step)
+            if pooled.reused:  # the fields hold what a World of this layout that is gone left
+                self.reset()  # (as a fresh World starts: state cleared, bodies loaded, lists built)
+            else:
+                self._place_spheres()
+                self._rebuild_lists()
 
     # ---------------------------------------------------------------- effects
     def _bind_effects(self, effects) -> None:
@@ -180,8 +187,8 @@ class World:
         self._damping_effects = [e for e in self.effects if e.has_contact_damping]
         self._torque_effects = [e for e in self.effects if e.has_contact_torque]
         if self.has_effects:  # work done against the effects' forces and torques [J]
-            self.body_effect_work = ti.field(ti.f64, shape=max(self.B, 1))
-            self.sphere_effect_work = ti.field(ti.f64, shape=max(self.S, 1))
+            self.body_effect_work = fieldpool.field(ti.f64, shape=max(self.B, 1))
+            self.sphere_effect_work = fieldpool.field(ti.f64, shape=max(self.S, 1))
         for e in self.effects:
             e.bind(self)
 
@@ -195,18 +202,18 @@ class World:
     # ---------------------------------------------------------------- allocation
     def _allocate_bodies(self, m: Model) -> None:
         n = max(m.body_count, 1)
-        self.body_pos = ti.Vector.field(3, ti.f64, shape=n)
-        self.body_vel = ti.Vector.field(3, ti.f64, shape=n)
-        self.body_quat = ti.Vector.field(4, ti.f64, shape=n)
-        self.body_angmom = ti.Vector.field(3, ti.f64, shape=n)  # world frame [kg m^2/s]
-        self.body_angvel = ti.Vector.field(3, ti.f64, shape=n)  # world frame [rad/s]
-        self.body_inv_inertia = ti.Vector.field(3, ti.f64, shape=n)  # principal [1/(kg m^2)]
-        self.body_mass = ti.field(ti.f64, shape=n)
-        self.body_group = ti.field(ti.i32, shape=n)
-        self.body_fixed = ti.field(ti.i32, shape=n)
-        self.body_sphere_start = ti.field(ti.i32, shape=n)
-        self.body_sphere_count = ti.field(ti.i32, shape=n)
-        self.body_damping_work = ti.field(ti.f64, shape=n)  # local damping, accumulated [J]
+        self.body_pos = fieldpool.vector_field(3, ti.f64, shape=n)
+        self.body_vel = fieldpool.vector_field(3, ti.f64, shape=n)
+        self.body_quat = fieldpool.vector_field(4, ti.f64, shape=n)
+        self.body_angmom = fieldpool.vector_field(3, ti.f64, shape=n)  # world frame [kg m^2/s]
+        self.body_angvel = fieldpool.vector_field(3, ti.f64, shape=n)  # world frame [rad/s]
+        self.body_inv_inertia = fieldpool.vector_field(3, ti.f64, shape=n)  # principal [1/(kg m^2)]
+        self.body_mass = fieldpool.field(ti.f64, shape=n)
+        self.body_group = fieldpool.field(ti.i32, shape=n)
+        self.body_fixed = fieldpool.field(ti.i32, shape=n)
+        self.body_sphere_start = fieldpool.field(ti.i32, shape=n)
+        self.body_sphere_count = fieldpool.field(ti.i32, shape=n)
+        self.body_damping_work = fieldpool.field(ti.f64, shape=n)  # local damping, accumulated [J]
         self._load_bodies(m)
 
     def _load_bodies(self, m: Model) -> None:
@@ -233,25 +240,25 @@ class World:
 
     def _allocate_spheres(self, m: Model) -> None:
         n = max(m.sphere_count, 1)
-        self.sphere_body = ti.field(ti.i32, shape=n)
-        self.sphere_offset = ti.Vector.field(3, ti.f64, shape=n)
-        self.sphere_radius = ti.field(ti.f64, shape=n)
-        self.sphere_pos = ti.Vector.field(3, ti.f64, shape=n)
-        self.sphere_force = ti.Vector.field(3, ti.f64, shape=n)
-        self.sphere_torque = ti.Vector.field(3, ti.f64, shape=n)  # about the owner's centre of mass
-        self.sphere_elastic = ti.field(ti.f64, shape=n)  # energy stored in its contacts now [J]
-        self.sphere_friction_work = ti.field(ti.f64, shape=n)  # accumulated [J]
-        self.sphere_damping_work = ti.field(ti.f64, shape=n)  # dashpots, accumulated [J]
+        self.sphere_body = fieldpool.field(ti.i32, shape=n)
+        self.sphere_offset = fieldpool.vector_field(3, ti.f64, shape=n)
+        self.sphere_radius = fieldpool.field(ti.f64, shape=n)
+        self.sphere_pos = fieldpool.vector_field(3, ti.f64, shape=n)
+        self.sphere_force = fieldpool.vector_field(3, ti.f64, shape=n)
+        self.sphere_torque = fieldpool.vector_field(3, ti.f64, shape=n)  # about the owner's centre of mass
+        self.sphere_elastic = fieldpool.field(ti.f64, shape=n)  # energy stored in its contacts now [J]
+        self.sphere_friction_work = fieldpool.field(ti.f64, shape=n)  # accumulated [J]
+        self.sphere_damping_work = fieldpool.field(ti.f64, shape=n)  # dashpots, accumulated [J]
         C = self.contact_capacity
         # Contact history, double-buffered by step parity: partner key and stored shear force.
-        self.contact_slots = ti.field(ti.i32, shape=(2, n))
-        self.contact_key = ti.field(ti.i32, shape=(2, n, C))
-        self.contact_shear = ti.Vector.field(3, ti.f64, shape=(2, n, C))
-        self.contact_facet_count = ti.field(ti.i32, shape=n)
-        self.pair_contact_count = ti.field(ti.i32, shape=n)  # sphere pairs this sphere owns in contact
-        self.contact_facet = ti.field(ti.i32, shape=(n, C))  # facet of each facet contact (scratch)
-        self.contact_history = ti.field(ti.i32, shape=(n, C))  # old slot it inherits from (scratch)
-        self.contact_point = ti.Vector.field(3, ti.f64, shape=(n, C))  # nearest facet point (scratch)
+        self.contact_slots = fieldpool.field(ti.i32, shape=(2, n))
+        self.contact_key = fieldpool.field(ti.i32, shape=(2, n, C))
+        self.contact_shear = fieldpool.vector_field(3, ti.f64, shape=(2, n, C))
+        self.contact_facet_count = fieldpool.field(ti.i32, shape=n)
+        self.pair_contact_count = fieldpool.field(ti.i32, shape=n)  # sphere pairs this sphere owns in contact
+        self.contact_facet = fieldpool.field(ti.i32, shape=(n, C))  # facet of each facet contact (scratch)
+        self.contact_history = fieldpool.field(ti.i32, shape=(n, C))  # old slot it inherits from (scratch)
+        self.contact_point = fieldpool.vector_field(3, ti.f64, shape=(n, C))  # nearest facet point (scratch)
         self._load_spheres(m)
 
     def _load_spheres(self, m: Model) -> None:
@@ -267,15 +274,15 @@ class World:
         self.E = int(len(topo.edges))
         F = max(m.facet_count, 1)
         V = max(m.vertices.shape[0], 1)
-        self.vertex = ti.Vector.field(3, ti.f64, shape=V)
-        self.facet_vertex = ti.field(ti.i32, shape=(F, 3))
-        self.facet_edge = ti.field(ti.i32, shape=(F, 3))
-        self.facet_group = ti.field(ti.i32, shape=F)
-        self.facet_normal = ti.Vector.field(3, ti.f64, shape=F)
-        self.edge_facet_start = ti.field(ti.i32, shape=max(len(topo.edge_facet_start), 1))
-        self.edge_facets = ti.field(ti.i32, shape=max(len(topo.edge_facets), 1))
-        self.vertex_facet_start = ti.field(ti.i32, shape=max(len(topo.vertex_facet_start), 1))
-        self.vertex_facets = ti.field(ti.i32, shape=max(len(topo.vertex_facets), 1))
+        self.vertex = fieldpool.vector_field(3, ti.f64, shape=V)
+        self.facet_vertex = fieldpool.field(ti.i32, shape=(F, 3))
+        self.facet_edge = fieldpool.field(ti.i32, shape=(F, 3))
+        self.facet_group = fieldpool.field(ti.i32, shape=F)
+        self.facet_normal = fieldpool.vector_field(3, ti.f64, shape=F)
+        self.edge_facet_start = fieldpool.field(ti.i32, shape=max(len(topo.edge_facet_start), 1))
+        self.edge_facets = fieldpool.field(ti.i32, shape=max(len(topo.edge_facets), 1))
+        self.vertex_facet_start = fieldpool.field(ti.i32, shape=max(len(topo.vertex_facet_start), 1))
+        self.vertex_facets = fieldpool.field(ti.i32, shape=max(len(topo.vertex_facets), 1))
         if m.facet_count:
             tri = m.vertices[m.facets]
             nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -293,7 +300,7 @@ class World:
         G = max(m.group_count, 1)
         self.laws = ContactLaws(m)
         self.law_active = self.laws.active
-        self.group_local_damping = ti.field(ti.f64, shape=G)
+        self.group_local_damping = fieldpool.field(ti.f64, shape=G)
         self._law_fields = None
         self._load_laws(m)
 

@@ -26,7 +26,7 @@ G = 9.81
 # order changes, never what runs.
 LONGEST_FIRST = ["test_yade_corpus.py", "test_sweeps.py", "test_measure_drapery.py", "test_drapery_on_rock.py",
                  "test_drapery_effect.py", "test_drapery_contact.py", "test_tutorial.py", "test_drapery_mesh.py",
-                 "test_missing_physics.py", "test_drapery_scenario.py", "test_stepping.py", "test_benchmark_scripts.py",
+                 "test_missing_physics.py", "test_drapery_scenario.py", "test_stepping.py", "test_fieldpool.py", "test_benchmark_scripts.py",
                  "test_yade_net_tensile.py", "test_bad_input_fuzz.py", "test_one_path.py", "test_rockfall_runs.py",
                  "test_bad_input_cli.py", "test_cli.py", "test_mesh_test.py", "test_drapery_wire.py",
                  "test_physics_hertz.py", "test_broadphase.py"]

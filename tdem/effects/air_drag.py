@@ -5,6 +5,7 @@ import math
 
 import taichi as ti
 
+from tdem import fieldpool
 from .base import Effect, body_bounding_radius
 from tdem.math3d import vec3
 
@@ -12,7 +13,7 @@ from tdem.math3d import vec3
 @ti.data_oriented
 class AirDrag(Effect, builtin="air_drag"):
     def setup(self, world) -> None:
-        self.area = ti.field(ti.f64, shape=max(world.B, 1))
+        self.area = fieldpool.field(ti.f64, shape=max(world.B, 1))
         if world.B:
             self.area.from_numpy(math.pi * body_bounding_radius(world.model) ** 2)
 

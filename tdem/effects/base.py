@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import taichi as ti
 
+from tdem import fieldpool
 from .params import Param
 
 RESERVED = {"active", "world", "name", "params", "fit", "doc", "hint", "values", "acts_in"}
@@ -64,10 +65,12 @@ class Effect:
         for p in self.params:
             if p in RESERVED or not p.isidentifier():
                 raise ValueError(f"effect {self.name!r}: parameter name {p!r} is not allowed")
-        self.active = ti.field(ti.i32, shape=())
-        for p, spec in self.params.items():
-            field = ti.field(ti.f64, shape=()) if spec.size is None else ti.Vector.field(spec.size, ti.f64, shape=())
-            setattr(self, p, field)
+        with fieldpool.owned_by(self):  # an effect of this class that is gone hands its fields on
+            self.active = fieldpool.field(ti.i32, shape=())
+            for p, spec in self.params.items():
+                field = (fieldpool.field(ti.f64, shape=()) if spec.size is None
+                         else fieldpool.vector_field(spec.size, ti.f64, shape=()))
+                setattr(self, p, field)
         self.values: dict = {}
         self.set(**{p: spec.default for p, spec in self.params.items()})
         self.set(**(values or {}))

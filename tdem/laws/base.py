@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
+from tdem import fieldpool
 from tdem.math3d import vec3
 
 Contact = ti.types.struct(
@@ -163,7 +164,7 @@ class LawUnit:
         G = max(group_count, 1)
         self.G = G
         for c in self.coefficients:
-            setattr(self, c, ti.field(ti.f64, shape=(G, G)))
+            setattr(self, c, fieldpool.field(ti.f64, shape=(G, G)))
 
     def coefficient_arrays(self, model) -> list[tuple]:
         """(field, array) of each coefficient: the Model's pairs that use this law (others 0)."""
@@ -208,8 +209,8 @@ class ContactLaws:
         classes = _unit_classes()
         self.names = law_names(model)
         self.units = [classes[n](model.group_count) for n in self.names]
-        self.active = ti.field(ti.i32, shape=(G, G))
-        self.kind = ti.field(ti.i32, shape=(G, G))
+        self.active = fieldpool.field(ti.i32, shape=(G, G))
+        self.kind = fieldpool.field(ti.i32, shape=(G, G))
 
     def field_arrays(self, model) -> list[tuple]:
         """(field, array) pairs that load the coefficients of `model` (which must use the same

@@ -1,0 +1,91 @@
+"""Building World after World in one process: what a sweep script, a notebook or the test suite
+pays each time, with tdem.fieldpool handing a gone World's fields (and Taichi's compiled
+kernels) to the next World of the same layout.
+
+    python benchmarks/bench_world_build.py                      # both scenarios below
+    python benchmarks/bench_world_build.py --scenarios scenarios/highwall_rockfall.yaml
+    python benchmarks/bench_world_build.py --json out.json
+
+For each scenario, in one process with an empty Taichi compile cache of its own (a temporary
+folder, so the first World compiles everything, as on a fresh machine): World 1 is built; World 2
+is built while World 1 is still alive (new fields: every kernel compiles again, as before the
+pool); both are dropped; Worlds 3 and 4 are then built one after the other, each after the last
+was dropped (the pool's fields). Each row: the wall and CPU seconds of ``World(model)`` (the
+kernels compile on construction) and whether its fields came from the pool. World 3 also
+compiles the kernels of the World's reset (tdem.World.reset, which a World on a gone World's
+fields runs to start fresh) once; World 4 finds them compiled too. tdem only: YADE has no
+compile step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT = ["scenarios/highwall_rockfall.yaml", "scenarios/verification/drapery_small.yaml"]
+
+
+def measure(scenarios: list[str]) -> list[dict]:
+    import dsl
+    from tdem import backend, fieldpool
+    from tdem.app.assembly import build_world
+
+    backend.init("cpu")
+    rows = []
+    for name in scenarios:
+        compiled = dsl.compile(dsl.load(ROOT / name if not Path(name).is_absolute() else name))
+
+        def build(label, keep):
+            gc.collect()
+            reused = fieldpool.stats["reused"]
+            wall, cpu = time.perf_counter(), time.process_time()
+            w = build_world(compiled)
+            rows.append({"scenario": name, "world": label, "wall_s": time.perf_counter() - wall,
+                         "cpu_s": time.process_time() - cpu, "pooled": fieldpool.stats["reused"] > reused})
+            keep.append(w)
+
+        alive: list = []
+        build("1 (first)", alive)
+        build("2 (1 alive)", alive)
+        alive.clear()
+        for label in ("3 (after 2)", "4 (after 3)"):
+            one: list = []
+            build(label, one)
+            one.clear()
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    lines = [f"{'scenario':<44} {'World':<12} {'wall s':>7} {'CPU s':>7}  pool",
+             "-" * 78]
+    for r in rows:
+        lines.append(f"{r['scenario']:<44} {r['world']:<12} {r['wall_s']:7.2f} {r['cpu_s']:7.2f}  "
+                     f"{'yes' if r['pooled'] else 'no'}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenarios", nargs="+", default=DEFAULT)
+    ap.add_argument("--json", help="write the rows here")
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as cache:
+        if "TI_OFFLINE_CACHE_FILE_PATH" not in os.environ:  # cold, unless the caller chose a cache
+            os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = cache
+        rows = measure(args.scenarios)
+    print(table(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    sys.exit(main())

@@ -1,0 +1,95 @@
+"""tdem.fieldpool: a World built after one of the same layout is gone takes that World's fields
+(and so Taichi's compiled kernels), and starts exactly as a World on new fields does.
+
+The pool's matching is checked on bare fields (no kernel compiles); the World on the small
+verification drapery with air drag on (bodies, spheres, facets, wires, block-wire and wire-slope
+contacts, an effect's fields): a World of a different Model of the same layout, stepped so every
+field holds its own values, hands its fields to a World of the first Model, which must then hold,
+field for field, what a World on new fields held after construction and after stepping.
+"""
+
+import gc
+from pathlib import Path
+
+import numpy as np
+import taichi as ti
+
+from tdem import fieldpool
+
+SCEN = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "drapery_small.yaml"
+
+
+class Owner:
+    """A stand-in owner: allocates fields of the given (kind, shape) requests in its scope."""
+
+    def __init__(self, requests):
+        with fieldpool.owned_by(self) as scope:
+            self.fields = [fieldpool.field(ti.f64, shape=s) if kind == "scalar"
+                           else fieldpool.vector_field(3, ti.f64, shape=s) for kind, s in requests]
+        self.reused = scope.reused
+
+
+class OtherOwner(Owner):
+    pass
+
+
+def test_a_gone_owners_fields_go_to_the_next_owner_of_its_class_and_layout():
+    layout = [("scalar", 4), ("vector", 4), ("scalar", ())]
+    a = Owner(layout)
+    alive = Owner(layout)  # a live owner's fields are never handed on
+    assert not alive.reused and not set(map(id, alive.fields)) & set(map(id, a.fields))
+    ids = [id(f) for f in a.fields]
+    del a
+    gc.collect()
+    assert [id(f) for f in OtherOwner(layout).fields] != ids  # another class: its own fields
+    b = Owner(layout)
+    assert b.reused and [id(f) for f in b.fields] == ids
+    del b
+    gc.collect()
+    c = Owner([("scalar", 4), ("vector", 5), ("scalar", ())])  # the same start, then not
+    assert c.reused and id(c.fields[0]) == ids[0] and id(c.fields[1]) not in ids and id(c.fields[2]) not in ids
+    del c
+    gc.collect()
+    d = Owner([("scalar", 5)] + layout[1:])  # a first request that differs takes nothing
+    assert not d.reused and not set(map(id, d.fields)) & set(ids)
+    fieldpool.clear()  # (Taichi restarted): nothing from before comes back
+    del d
+    gc.collect()
+    assert not Owner([("scalar", 5)] + layout[1:]).reused
+
+
+def test_a_world_on_a_gone_worlds_fields_is_a_fresh_world():
+    import dsl
+    from tdem.app.assembly import build_world, create_effects, effect_classes
+
+    def world(overrides):
+        c = dsl.compile(dsl.load(SCEN, overrides=["effects={air_drag: {cd: 0.8}}"] + overrides))
+        return build_world(c, create_effects(c, effect_classes(c)[0]))
+
+    def fields(w):
+        return [f.to_numpy() for f in w._pool_set.fields]
+
+    gc.collect()
+    before = dict(fieldpool.stats)
+    fresh = world([])
+    assert fresh.has_wires and fresh.has_wire_contacts and fresh.effects
+    at_start = fields(fresh)
+    fresh.step(1500)
+    after = fields(fresh)
+    del fresh
+    gc.collect()
+    other = world(["gravity=[0.5,0.3,-11.0]", "groups.drapery.local_damping=0.05",
+                   "blocks[0].release.position=[0.3,2.4,8.5]", "contacts.drapery-slope.friction_deg=20"])
+    other.step(1500)  # its own values in every field it steps
+    assert sum(not np.array_equal(a, b) for a, b in zip(fields(other), after)) > 10
+    del other
+    gc.collect()
+    again = world([])
+    assert fieldpool.stats["reused"] >= before["reused"] + 2 + 2  # the Worlds' and the effects' fields
+    start = fields(again)
+    assert len(start) == len(at_start)
+    differ = [k for k, (a, b) in enumerate(zip(at_start, start)) if not np.array_equal(a, b)]
+    assert differ == [], f"fields {differ} of {len(start)} differ from a new World's after construction"
+    again.step(1500)
+    differ = [k for k, (a, b) in enumerate(zip(after, fields(again))) if not np.array_equal(a, b)]
+    assert differ == [], f"fields {differ} of {len(start)} differ from a new World's after 1500 steps"
