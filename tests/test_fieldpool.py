@@ -61,13 +61,14 @@ def test_a_gone_owners_fields_go_to_the_next_owner_of_its_class_and_layout():
 def test_a_world_on_a_gone_worlds_fields_is_a_fresh_world():
     import dsl
     from tdem.app.assembly import build_world, create_effects, effect_classes
+    from tdem.fieldio import FieldGroup
 
     def world(overrides):
         c = dsl.compile(dsl.load(SCEN, overrides=["effects={air_drag: {cd: 0.8}}"] + overrides))
         return build_world(c, create_effects(c, effect_classes(c)[0]))
 
-    def fields(w):
-        return [f.to_numpy() for f in w._pool_set.fields]
+    def fields(w):  # every field, in one kernel launch (one compile for these fields)
+        return FieldGroup(w._pool_set.fields).read()
 
     gc.collect()
     before = dict(fieldpool.stats)
