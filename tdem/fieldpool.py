@@ -8,8 +8,8 @@ suite, a sweep script or a notebook that builds World after World spent most of 
 
 Every field of tdem is allocated here, in the scope of the object that owns it (a World, an
 Effect: ``owned_by``). When the owner is garbage collected its fields come back to a pool, as one
-set in their allocation order; the next owner of the same class whose requests (kind, dtype,
-shape, in order) match the set's takes the set's fields, and Taichi's cache then finds every
+set in their allocation order; the next owner of the same class and layout (a World's sizes and
+options) whose requests (kind, dtype, shape, in order) match the set's takes the set's fields, and Taichi's cache then finds every
 kernel already compiled (only its Python front end runs again). The fields come as the last
 owner left them: the new owner brings them to its initial state (a World resets itself, which
 gives a fresh World's state exactly, tdem.World.reset; zeroing them here would take a kernel
@@ -31,11 +31,12 @@ import taichi as ti
 
 
 class _Set:
-    """Fields of one owner in allocation order, with their request keys."""
+    """Fields of one owner in allocation order, with their request keys; owner: its class name
+    and layout (owned_by)."""
 
     __slots__ = ("owner", "keys", "fields", "generation")
 
-    def __init__(self, owner: str, generation: int):
+    def __init__(self, owner: tuple, generation: int):
         self.owner = owner
         self.keys: list[tuple] = []
         self.fields: list = []
@@ -45,7 +46,7 @@ class _Set:
 class _Scope:
     """The allocations of one owner under way: the set it draws from, and how far."""
 
-    def __init__(self, owner: str, generation: int):
+    def __init__(self, owner: tuple, generation: int):
         self.claimed = _Set(owner, generation)
         self.source: _Set | None = None
         self.looked = False  # the first request picked a source set (or found none)
@@ -74,6 +75,7 @@ class _Scope:
         """The owner's set; a source it did not use to its end keeps its tail in the set, so a
         longer layout can take it whole later."""
         src = self.source
+        stats["new" if src is None else "partly" if self.diverged else "reused"] += 1
         if src is not None and not self.diverged:
             n = len(self.claimed.keys)
             self.claimed.keys.extend(src.keys[n:])
@@ -83,25 +85,24 @@ class _Scope:
 
 _free: list[_Set] = []  # sets whose owners are gone, oldest first
 _scopes: list[_Scope] = []  # nested owners (an Effect made while a World is built)
-_in_use: dict[str, int] = {}  # live owners per class holding a set
+_in_use: dict[tuple, int] = {}  # live owners per class and layout holding a set
 _generation = 0  # bumped by clear(): a set of an earlier Taichi never comes back
-stats = {"reused": 0, "new": 0}
-"""Sets taken from the pool and owners that found none (for tests and benchmarks)."""
+stats = {"reused": 0, "partly": 0, "new": 0}
+"""Owners whose fields all came from a set of the pool, owners that took a set and then needed
+fields it did not have, owners on new fields (for tests and benchmarks)."""
 
 
-def _take(owner: str, key: tuple) -> _Set | None:
-    """The oldest free set of an owner of this class whose first request is ``key``, zeroed."""
+def _take(owner: tuple, key: tuple) -> _Set | None:
+    """The oldest free set of an owner of this class and layout whose first request is ``key``."""
     for attempt in range(2):
         for k, s in enumerate(_free):
             if s.owner == owner and s.keys and s.keys[0] == key:
                 del _free[k]
-                stats["reused"] += 1
                 return s
         if attempt == 0 and _in_use.get(owner, 0) > 0:
             gc.collect()  # an owner of this class may be unreachable yet (reference cycles)
         else:
             break
-    stats["new"] += 1
     return None
 
 
@@ -112,11 +113,13 @@ def _release(s: _Set) -> None:
 
 
 @contextmanager
-def owned_by(owner):
+def owned_by(owner, layout=()):
     """Fields allocated inside belong to ``owner`` and go back to the pool when it is collected.
+    layout: what decides the owner's requests (a World's sizes and options), so that it takes
+    only sets of owners of its class with the same, never the start of another layout's.
     Yields the scope: ``scope.reused`` says whether the owner took fields of one gone before,
     which hold what that one left in them (the owner brings them to its initial state)."""
-    scope = _Scope(type(owner).__qualname__, _generation)
+    scope = _Scope((type(owner).__qualname__, tuple(layout)), _generation)
     _scopes.append(scope)
     try:
         yield scope

@@ -79,7 +79,10 @@ class World:
                  cpu_team: bool = True):
         # fields of a World of the same layout that is gone are taken again, with their compiled
         # kernels (tdem.fieldpool)
-        with fieldpool.owned_by(self) as pooled:
+        layout = (model.body_count, model.sphere_count, model.facet_count, model.group_count, model.wire_count,
+                  skin, neighbour_capacity, facet_capacity, contact_capacity, parallel_threshold, cpu_team,
+                  tuple(type(e).__qualname__ for e in effects))
+        with fieldpool.owned_by(self, layout) as pooled:
             self._pool_set = pooled.claimed  # every field of this World, in allocation order
             if backend.current_arch() is None:
                 backend.init("cpu")

@@ -48,9 +48,19 @@ def pytest_addoption(parser):
     parser.addoption("--gpu-path", action="store_true",
                      help="every World the tests build takes the GPU's code path on the CPU: loops in "
                           "parallel, one launch per step, no team (a check of that path without a GPU)")
+    parser.addoption("--world-log", default=None, metavar="FILE",
+                     help="append a line per World the tests build (test, sizes, pooled fields, seconds) "
+                          "to FILE and print the totals at the end (tests/world_log.py)")
 
 
 def pytest_configure(config):
+    log = config.getoption("world_log")
+    if log:
+        import world_log
+
+        if not os.environ.get("PYTEST_XDIST_WORKER") and os.path.exists(log):
+            os.remove(log)  # this session's Worlds only (the workers start after this)
+        world_log.install(os.path.abspath(log))
     arch = config.getoption("arch")
     if arch != "cpu" and not os.environ.get("PYTEST_XDIST_WORKER"):
         # say it once, before the workers start, when the machine has no such device
@@ -61,6 +71,14 @@ def pytest_configure(config):
             tdem.init(arch)
         except BackendUnavailable as exc:
             raise pytest.UsageError(str(exc)) from None
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    log = config.getoption("world_log")
+    if log:
+        import world_log
+
+        terminalreporter.write_line(world_log.summary(os.path.abspath(log)))
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -22,8 +22,8 @@ SCEN = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "dra
 class Owner:
     """A stand-in owner: allocates fields of the given (kind, shape) requests in its scope."""
 
-    def __init__(self, requests):
-        with fieldpool.owned_by(self) as scope:
+    def __init__(self, requests, layout=()):
+        with fieldpool.owned_by(self, layout) as scope:
             self.fields = [fieldpool.field(ti.f64, shape=s) if kind == "scalar"
                            else fieldpool.vector_field(3, ti.f64, shape=s) for kind, s in requests]
         self.reused = scope.reused
@@ -42,12 +42,14 @@ def test_a_gone_owners_fields_go_to_the_next_owner_of_its_class_and_layout():
     del a
     gc.collect()
     assert [id(f) for f in OtherOwner(layout).fields] != ids  # another class: its own fields
+    assert not Owner(layout, layout=("another",)).reused  # another layout: the same
     b = Owner(layout)
     assert b.reused and [id(f) for f in b.fields] == ids
     del b
     gc.collect()
+    partly = fieldpool.stats["partly"]
     c = Owner([("scalar", 4), ("vector", 5), ("scalar", ())])  # the same start, then not
-    assert c.reused and id(c.fields[0]) == ids[0] and id(c.fields[1]) not in ids and id(c.fields[2]) not in ids
+    assert c.reused and fieldpool.stats["partly"] == partly + 1 and id(c.fields[0]) == ids[0] and id(c.fields[1]) not in ids and id(c.fields[2]) not in ids
     del c
     gc.collect()
     d = Owner([("scalar", 5)] + layout[1:])  # a first request that differs takes nothing

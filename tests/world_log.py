@@ -1,0 +1,50 @@
+"""`pytest --world-log FILE`: one line per World the tests build in their own processes, and the
+totals at the end, to see how much of the suite is spent building Worlds (their kernels compile on
+construction) and how many take a gone World's fields (tdem.fieldpool).
+
+Each line, tab-separated: process id, test, spheres, bodies, facets, wires, where its fields came
+from (reused: all from a gone World's, partly, new), seconds of wall and of CPU in ``World.__init__``. The tdem commands the tests run
+as subprocesses build their Worlds elsewhere and are not counted.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+COLUMNS = ["pid", "test", "spheres", "bodies", "facets", "wires", "pooled", "wall_s", "cpu_s"]
+
+
+def install(path: str) -> None:
+    """Wrap World.__init__ in this process so each construction appends its line to ``path``."""
+    from tdem import fieldpool
+    from tdem.world import World
+
+    built = World.__init__
+    if getattr(built, "_world_log", None):
+        return
+
+    def timed(self, *args, **kwargs):
+        before = dict(fieldpool.stats)
+        wall, cpu = time.perf_counter(), time.process_time()
+        built(self, *args, **kwargs)
+        row = [os.getpid(), os.environ.get("PYTEST_CURRENT_TEST", "-").rsplit(" ", 1)[0], self.S, self.B,
+               self.F, self.W, next(k for k in ("reused", "partly", "new") if fieldpool.stats[k] > before[k]), f"{time.perf_counter() - wall:.3f}",
+               f"{time.process_time() - cpu:.3f}"]
+        with open(path, "a") as f:  # one short append per World: lines of parallel workers stay whole
+            f.write("\t".join(map(str, row)) + "\n")
+
+    timed._world_log = True
+    World.__init__ = timed
+
+
+def summary(path: str) -> str:
+    """The totals of a log: Worlds, their CPU seconds, and the same for those on pooled fields."""
+    p = Path(path)
+    rows = [line.split("\t") for line in p.read_text().splitlines()] if p.exists() else []
+    cpu = [float(r[8]) for r in rows]
+    pooled = [float(r[8]) for r in rows if r[6] == "reused"]
+    return (f"world log {path}: {len(rows)} Worlds built in {len({r[0] for r in rows})} test processes, "
+            f"{sum(cpu):.0f} s of CPU in World(); {len(pooled)} of them wholly on a gone World's fields "
+            f"(tdem.fieldpool), {sum(pooled):.0f} s")
