@@ -9,8 +9,9 @@ suite, a sweep script or a notebook that builds World after World spent most of 
 Every field of tdem is allocated here, in the scope of the object that owns it (a World, an
 Effect: ``owned_by``). When the owner is garbage collected its fields come back to a pool, as one
 set in their allocation order; the next owner of the same class and layout (a World's sizes and
-options) whose requests (kind, dtype, shape, in order) match the set's takes the set's fields, and Taichi's cache then finds every
-kernel already compiled (only its Python front end runs again). The fields come as the last
+options) whose requests (kind, dtype, shape, in order) match the set's takes the set's fields,
+and Taichi's cache then finds every kernel already compiled (only its Python front end runs
+again). The fields come as the last
 owner left them: the new owner brings them to its initial state (a World resets itself, which
 gives a fresh World's state exactly, tdem.World.reset; zeroing them here would take a kernel
 over every field, itself seconds to compile). Nothing changes in what runs: the same shapes,
@@ -92,24 +93,26 @@ stats = {"reused": 0, "partly": 0, "new": 0}
 fields it did not have, owners on new fields (for tests and benchmarks)."""
 
 
+def _oldest_free(owner: tuple, key: tuple) -> _Set | None:
+    return next((s for s in _free if s.owner == owner and s.keys and s.keys[0] == key), None)
+
+
 def _take(owner: tuple, key: tuple) -> _Set | None:
     """The oldest free set of an owner of this class and layout whose first request is ``key``."""
-    for attempt in range(2):
-        for k, s in enumerate(_free):
-            if s.owner == owner and s.keys and s.keys[0] == key:
-                del _free[k]
-                return s
-        if attempt == 0 and _in_use.get(owner, 0) > 0:
-            gc.collect()  # an owner of this class may be unreachable yet (reference cycles)
-        else:
-            break
-    return None
+    s = _oldest_free(owner, key)
+    if s is None and _in_use.get(owner, 0) > 0:
+        gc.collect()  # an owner of this class may be unreachable yet (reference cycles)
+        s = _oldest_free(owner, key)
+    if s is not None:
+        _free.remove(s)
+    return s
 
 
 def _release(s: _Set) -> None:
-    _in_use[s.owner] = max(0, _in_use.get(s.owner, 0) - 1)
-    if s.generation == _generation:
-        _free.append(s)
+    if s.generation != _generation:  # of a Taichi before the last restart: its fields are gone
+        return
+    _in_use[s.owner] -= 1
+    _free.append(s)
 
 
 @contextmanager

@@ -156,7 +156,8 @@ class World:
             self.max_overlap_ratio = fieldpool.field(ti.f64, shape=())
             self.nonfinite = fieldpool.field(ti.i32, shape=())  # a body's state became NaN or infinite this launch
             # one row per block of ENERGY_BLOCK bodies, spheres or wires (energy_sums)
-            self.energy_partial = fieldpool.vector_field(8, ti.f64, shape=max(B, S, model.wire_count, 1) // ENERGY_BLOCK + 1)
+            self.energy_partial = fieldpool.vector_field(energy_terms.n, energy_terms.dtype,
+                                                         shape=max(B, S, model.wire_count, 1) // ENERGY_BLOCK + 1)
             self.blew_up = False  # step() stopped at a non-finite state
             n = max(B, 1)
             self.body_peak_speed = fieldpool.field(ti.f64, shape=n)  # over every step [m/s]

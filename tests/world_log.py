@@ -3,8 +3,9 @@ totals at the end, to see how much of the suite is spent building Worlds (their 
 construction) and how many take a gone World's fields (tdem.fieldpool).
 
 Each line, tab-separated: process id, test, spheres, bodies, facets, wires, where its fields came
-from (reused: all from a gone World's, partly, new), seconds of wall and of CPU in ``World.__init__``. The tdem commands the tests run
-as subprocesses build their Worlds elsewhere and are not counted.
+from (reused: all from a gone World's, partly, new), seconds of wall and of CPU in
+``World.__init__``. The tdem commands the tests run as subprocesses build their Worlds elsewhere
+and are not counted.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import os
 import time
 from pathlib import Path
 
-COLUMNS = ["pid", "test", "spheres", "bodies", "facets", "wires", "pooled", "wall_s", "cpu_s"]
+COLUMNS = ["pid", "test", "spheres", "bodies", "facets", "wires", "fields_from", "wall_s", "cpu_s"]
 
 
 def install(path: str) -> None:
@@ -29,9 +30,9 @@ def install(path: str) -> None:
         before = dict(fieldpool.stats)
         wall, cpu = time.perf_counter(), time.process_time()
         built(self, *args, **kwargs)
+        fields_from = next(k for k in ("reused", "partly", "new") if fieldpool.stats[k] > before[k])
         row = [os.getpid(), os.environ.get("PYTEST_CURRENT_TEST", "-").rsplit(" ", 1)[0], self.S, self.B,
-               self.F, self.W, next(k for k in ("reused", "partly", "new") if fieldpool.stats[k] > before[k]), f"{time.perf_counter() - wall:.3f}",
-               f"{time.process_time() - cpu:.3f}"]
+               self.F, self.W, fields_from, f"{time.perf_counter() - wall:.3f}", f"{time.process_time() - cpu:.3f}"]
         with open(path, "a") as f:  # one short append per World: lines of parallel workers stay whole
             f.write("\t".join(map(str, row)) + "\n")
 
@@ -43,8 +44,9 @@ def summary(path: str) -> str:
     """The totals of a log: Worlds, their CPU seconds, and the same for those on pooled fields."""
     p = Path(path)
     rows = [line.split("\t") for line in p.read_text().splitlines()] if p.exists() else []
-    cpu = [float(r[8]) for r in rows]
-    pooled = [float(r[8]) for r in rows if r[6] == "reused"]
+    at = {name: k for k, name in enumerate(COLUMNS)}
+    cpu = [float(r[at["cpu_s"]]) for r in rows]
+    pooled = [float(r[at["cpu_s"]]) for r in rows if r[at["fields_from"]] == "reused"]
     return (f"world log {path}: {len(rows)} Worlds built in {len({r[0] for r in rows})} test processes, "
             f"{sum(cpu):.0f} s of CPU in World(); {len(pooled)} of them wholly on a gone World's fields "
             f"(tdem.fieldpool), {sum(pooled):.0f} s")
