@@ -89,16 +89,20 @@ class Broadphase:
         r_max = float(model.sphere_radius.max()) if model.sphere_count else 0.0
         bins = bin_facets(model.vertices, model.facets, self.cell_size, r_max + self.skin)
         self.facet_table_size = bins.table_size
-        N = max(len(bins.entry_facet), 1)
+        # room for the next power of two of entries: Models of one layout whose blocks differ
+        # in size bin their facets into a different number of entries, and would not take a gone
+        # World's fields (tdem.fieldpool) for that alone
+        N = next_pow2(max(len(bins.entry_facet), 1))
         self.facet_bucket_start = fieldpool.field(ti.i32, shape=bins.table_size)
         self.facet_bucket_count = fieldpool.field(ti.i32, shape=bins.table_size)
         self.facet_entry_cell = fieldpool.vector_field(3, ti.i32, shape=N)
         self.facet_entry = fieldpool.field(ti.i32, shape=N)
-        fields = [self.facet_bucket_start, self.facet_bucket_count]
-        arrays = [bins.bucket_start, bins.bucket_count]
+        fields = [self.facet_bucket_start, self.facet_bucket_count] + [f for f, _ in self.scan.layout()]
+        arrays = [bins.bucket_start, bins.bucket_count] + [a for _, a in self.scan.layout()]
         if len(bins.entry_facet):
             fields += [self.facet_entry_cell, self.facet_entry]
-            arrays += [bins.entry_cell, bins.entry_facet]
+            pad = N - len(bins.entry_facet)  # (never read: each bucket lists its own entries)
+            arrays += [np.pad(bins.entry_cell, ((0, pad), (0, 0))), np.pad(bins.entry_facet, (0, pad))]
         FieldGroup(fields).load(arrays)  # one kernel, not one per field
 
     @ti.func
@@ -178,16 +182,12 @@ class Broadphase:
                             self.overflow[None] = 1
         self.facet_neighbour_count[i] = n_facets
 
-    @ti.kernel
-    def rebuild(self):
-        """Re-bin all spheres (counting sort) and rebuild the pair and facet lists, keeping the
-        tangential springs of the pairs that stay listed (one launch; see relist)."""
-        self.relist()
-
     @ti.func
     def relist(self):
-        """What rebuild does, as a function: at a kernel's top level its loops run in parallel
-        (unless serial), inside a World's many-steps loop they run in that loop's thread."""
+        """Re-bin all spheres (counting sort) and rebuild the pair and facet lists, keeping the
+        tangential springs of the pairs that stay listed. At a kernel's top level (World._rebuild)
+        its loops run in parallel (unless serial), inside a World's many-steps loop in that
+        loop's thread."""
         S = self.n_spheres
         P = ti.static(self.pair_capacity)
         # 1) keep the old rows: their springs are merged into the new ones (5)

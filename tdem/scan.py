@@ -5,6 +5,7 @@ same run to run, serial or parallel, on CPU or GPU."""
 
 import math
 
+import numpy as np
 import taichi as ti
 
 from tdem import fieldpool
@@ -43,32 +44,52 @@ class ExclusiveScan:
     def __init__(self, longest: int, serial: bool = False):
         self.block = max(64, int(math.ceil(math.sqrt(max(int(longest), 1) + 1))))
         self.offset = fieldpool.field(ti.i32, shape=(max(int(longest), 1) + 1) // self.block + 2)
+        # The block length is read at run time, not compiled in: as a constant, LLVM unrolled
+        # every pass's inner loop over a block (three scans in a Verlet rebuild), and the small
+        # drapery's rebuild took 7 s of CPU to compile instead of 2.5 s. Loaded by the owner
+        # with its other fields (layout), in the launch it makes anyway.
+        self.block_length = fieldpool.field(ti.i32, shape=())
+        self.one_block = max(int(longest), 1) <= self.block
         self.serial = bool(serial)
+
+    def layout(self) -> list[tuple]:
+        """(field, array) pairs the owner loads (tdem.fieldio.load_pairs): the block length."""
+        return [(self.block_length, np.array(self.block, np.int32))]
 
     @ti.func
     def run(self, count: ti.template(), start: ti.template(), n):
         """start[k] = count[0] + ... + count[k-1] for k in [0, n] (start[n] is the total; n at most
         ``longest``), in three passes: the blocks' sums (in parallel), their offsets (one thread),
-        each block's entries (in parallel)."""
-        B = ti.static(self.block)
-        blocks = (n + B - 1) // B
-        ti.loop_config(serialize=self.serial)
-        for b in range(blocks):
-            total = 0
-            for k in range(b * B, ti.min(b * B + B, n)):
-                total += count[k]
-            self.offset[b] = total
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            running = 0
+        each block's entries (in parallel). Up to one block long (``longest``, which the
+        compiled code knows, at most the block), one pass on one thread: LLVM folds it small."""
+        if ti.static(self.one_block):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                running = 0
+                for k in range(n):
+                    start[k] = running
+                    running += count[k]
+                start[n] = running
+        else:
+            B = self.block_length[None]
+            blocks = (n + B - 1) // B
+            ti.loop_config(serialize=self.serial)
             for b in range(blocks):
-                block_sum = self.offset[b]
-                self.offset[b] = running
-                running += block_sum
-            start[n] = running
-        ti.loop_config(serialize=self.serial)
-        for b in range(blocks):
-            running = self.offset[b]
-            for k in range(b * B, ti.min(b * B + B, n)):
-                start[k] = running
-                running += count[k]
+                total = 0
+                for k in range(b * B, ti.min(b * B + B, n)):
+                    total += count[k]
+                self.offset[b] = total
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                running = 0
+                for b in range(blocks):
+                    block_sum = self.offset[b]
+                    self.offset[b] = running
+                    running += block_sum
+                start[n] = running
+            ti.loop_config(serialize=self.serial)
+            for b in range(blocks):
+                running = self.offset[b]
+                for k in range(b * B, ti.min(b * B + B, n)):
+                    start[k] = running
+                    running += count[k]

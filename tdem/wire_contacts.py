@@ -110,7 +110,7 @@ class WireContacts:
             self.node_radius_max = float(ends.max())
             self.client_radius_max = float(m.sphere_radius[clients].max())
         layout.append((self.key, np.full(self.key.shape, -1, np.int32)))
-        load_pairs(layout)
+        load_pairs(layout + self.reverse_scan.layout())
 
     def cell_reach(self) -> float:
         """The distance [m] from a block sphere's centre to the farthest node it must find."""
@@ -168,15 +168,10 @@ class WireContacts:
                                             self.overflow[None] = 1
         self.candidate_count[c] = count
 
-    @ti.kernel
-    def rebuild(self):
-        """Relist every block sphere's wires (after the grid was rebuilt) and the reverse lists.
-        Keys and springs stay in their slots; new contacts find them by key."""
-        self.relist()
-
     @ti.func
     def relist(self):
-        """What rebuild does, as a function (called inside a World's many-steps loop too)."""
+        """Relist every block sphere's wires (after the grid was rebuilt) and the reverse lists.
+        Keys and springs stay in their slots; new contacts find them by key (World._relist)."""
         ti.loop_config(serialize=self.world.serial)
         for c in range(self.count):
             self._list_wires(c)

@@ -125,14 +125,9 @@ class WireSlopeContacts:
         layout.append((self.candidate, np.full(self.candidate.shape, -1, np.int32)))
         load_pairs(layout)
 
-    @ti.kernel
-    def rebuild(self):
-        """Relist each wire's convex edges within reach; springs follow their edges."""
-        self.relist()
-
     @ti.func
     def relist(self):
-        """What rebuild does, as a function (called inside a World's many-steps loop too)."""
+        """Relist each wire's convex edges within reach; springs follow their edges (World._relist)."""
         wd = self.world
         wires = wd.wires
         ti.loop_config(serialize=wd.serial)

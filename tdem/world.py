@@ -38,6 +38,9 @@ BODY_GEOMETRY = fields_with("geometry", per=("body", "sphere"))
 MAX_STEPS_PER_LAUNCH = 4096
 """Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
 short enough that the host sees progress and interrupts."""
+REBUILD_PENDING = 1 << 30
+"""Added to the steps a many-steps launch reports when it stopped for the host to rebuild the
+lists (World.rebuild_apart)."""
 TEAM_SLOT_STRIDE = 4096
 """Iterations of the team loop per member (see World._steps): each member's one working
 iteration falls in a block of Taichi's CPU range-for of its own."""
@@ -109,6 +112,14 @@ class World:
             if team > 1:
                 self.serial = True  # many steps per launch, every loop inside it (on its share)
             self.team = team
+            # A World with wires rebuilds its Verlet lists in a launch of its own (the many-steps
+            # launch stops at the step that asks for it): LLVM's time on one function grows faster
+            # than its length, and the stepping kernel with the wire forces, the wire contacts and
+            # the rebuild in one loop took 8.3-9.7 s of CPU to compile (small drapery), the two
+            # apart 4.2 + 2.6 s; such a World steps ~100 us and rebuilds every ~200 steps, so the
+            # extra launch costs it nothing to speak of. Others keep the rebuild inside (a small
+            # world steps in a microsecond, and rebuilds every ~100 steps).
+            self.rebuild_apart = self.serial and team == 1 and model.wire_count > 0
             # one thread only: each pair's owner adds its force to the partner's sums (no gather)
             self.partner_sums = self.serial and team == 1
             if not 1 <= self.contact_capacity <= 63:
@@ -174,6 +185,7 @@ class World:
             self._no_sample = np.zeros(1)
             # the run loop's kernels, launched without Taichi's per-call Python (tdem.launch)
             self._launch_steps, self._launch_step = QuickLaunch(self._steps), QuickLaunch(self._step)
+            self._launch_rebuild = QuickLaunch(self._rebuild)
             if pooled.reused:  # the fields hold what a World of this layout that is gone left
                 self.reset()  # (as a fresh World starts: state cleared, bodies loaded, lists built)
             else:
@@ -729,6 +741,12 @@ class World:
             self.wire_slope.relist()
 
     @ti.kernel
+    def _rebuild(self):
+        """The Verlet rebuild alone: at the kernel's top level each of its loops is a task of
+        its own (parallel, or serial in a serial World), compiled as a function of its own."""
+        self._relist()
+
+    @ti.kernel
     def _step(self, old: ti.i32, new: ti.i32, step: ti.i64) -> ti.i32:
         """One step per launch (worlds whose loops run in parallel); the host rebuilds. Returns
         1 (rebuild the lists) + 2 (a body's state is non-finite)."""
@@ -742,9 +760,12 @@ class World:
         """Up to n steps in one launch (serial worlds, and CPU teams) from step index ``step``. mode: the history
         parity (bit 0), rebuild the Verlet lists first (bit 1), pack the sample into ``sample`` at
         the end (bit 2, see Snapshot) and keep the largest overlap ratio instead of resetting it
-        (bit 3), place the spheres from the body poses first (bit 4). The lists are rebuilt here whenever a sphere moved more
-        than half the skin. Stops after a step that left a body's state non-finite. Returns the
-        number of steps done (few scalar arguments: each costs microseconds of launch)."""
+        (bit 3), place the spheres from the body poses first (bit 4). The lists are rebuilt here
+        whenever a sphere moved more than half the skin; a rebuild_apart World stops after that
+        step instead and adds REBUILD_PENDING to the count (the host rebuilds, and the sample is
+        packed in the next launch). Stops after a step that left a body's state non-finite.
+        Returns the number of steps done (few scalar arguments: each costs microseconds of
+        launch)."""
         self.nonfinite[None] = 0
         ti.loop_config(serialize=True)  # (a parallel loop would cost a thread-pool dispatch)
         for member in range(self.team):  # a loop of its own: done before the team starts
@@ -766,20 +787,25 @@ class World:
                     self._team_barrier(member)
                 # one call site each for the step and the rebuild: each is inlined once (compile time)
                 done = 0
+                pending = 0  # rebuild_apart: the step just done asks for a rebuild (the host's)
                 for k in range(n + 1):
-                    if relist == 1:
-                        if member == 0:  # the rebuild is one thread's (the others wait for it)
-                            self._relist()
-                        self._team_barrier(member)
-                        relist = 0
-                    if k < n and self.nonfinite[None] == 0:
+                    if ti.static(not self.rebuild_apart):
+                        if relist == 1:
+                            if member == 0:  # the rebuild is one thread's (the others wait for it)
+                                self._relist()
+                            self._team_barrier(member)
+                            relist = 0
+                    if k < n and self.nonfinite[None] == 0 and pending == 0:
                         old = (parity + k) % 2
                         relist = self._advance(old, 1 - old, step + k, member)
                         done += 1
+                        if ti.static(self.rebuild_apart):
+                            if relist == 1 and self.nonfinite[None] == 0:
+                                pending = 1
                 if member == 0:
-                    if (mode >> 2) & 1 == 1:
+                    if (mode >> 2) & 1 == 1 and pending == 0:
                         self._snapshot.pack(sample, 1 - ((mode >> 3) & 1))
-                    self.steps_done[None] = done
+                    self.steps_done[None] = done + REBUILD_PENDING * pending
         return self.steps_done[None]
 
     @ti.func
@@ -866,13 +892,17 @@ class World:
         packed = False
         serial = d["serial"]
         steps = d["_launch_steps"] if serial else None
-        while done < n:
+        while done < n or (serial and sample is not None and not packed):
             if serial:
                 chunk = min(n - done, MAX_STEPS_PER_LAUNCH)
-                packed = sample is not None and done + chunk >= n
-                did = int(steps(chunk, d["step_count"], d["_parity"] + 4 * packed,
-                                sample if packed else d["_no_sample"]))
-                blew_up = did < chunk
+                pack = sample is not None and done + chunk >= n
+                did = int(steps(chunk, d["step_count"], d["_parity"] + 4 * pack,
+                                sample if pack else d["_no_sample"]))
+                pending = did >= REBUILD_PENDING
+                if pending:  # (rebuild_apart) the lists are rebuilt before the next step
+                    did -= REBUILD_PENDING
+                packed = pack and not pending
+                blew_up = did < chunk and not pending
             else:
                 old = d["_parity"]
                 flags = int(d["_launch_step"](old, 1 - old, d["step_count"]))
@@ -883,20 +913,18 @@ class World:
             d["step_count"] += did
             d["_parity"] = (d["_parity"] + did) % 2
             d["time"] = d["step_count"] * d["dt"]
+            if serial and pending:
+                d["_launch_rebuild"]()
             if blew_up:
                 d["blew_up"] = True
                 break
         return done, packed
 
     def _rebuild_lists(self) -> None:
-        if self.serial:  # the stepping kernel holds the rebuild (no second kernel to compile)
+        if self.serial and not self.rebuild_apart:  # the stepping kernel holds the rebuild
             self._launch_steps(0, self.step_count, self._parity + 2, self._no_sample)
             return
-        self.grid.rebuild()
-        if self.has_wire_contacts:
-            self.wire_contacts.rebuild()
-        if self.has_wire_slope:
-            self.wire_slope.rebuild()
+        self._launch_rebuild()  # a launch of its own (parallel and rebuild_apart Worlds)
 
     def check(self) -> None:
         """Raise CapacityError if a per-sphere list overflowed since the last check."""

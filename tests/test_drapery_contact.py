@@ -137,6 +137,7 @@ def catch_runs():
     out = {"wires": run()}
     w.reset()
     out["wires again"] = run()
+    out["world"] = w
     parallel, run_parallel = _drop(True, parallel_threshold=0, cpu_team=False)
     assert not parallel.serial
     out["wires in parallel"] = run_parallel()
@@ -160,3 +161,54 @@ def test_sphere_larger_than_opening_is_caught(catch_runs):
 def test_nodes_only_let_it_through(catch_runs):
     pos, broken = catch_runs["nodes"]
     assert pos[2] < -0.8 and broken == 0  # through the sheared cells, no wire broken
+
+
+def _launch_sizes_run(w, cuts, steps, sampled):
+    """w from its start for ``steps`` steps in calls of the sizes ``cuts`` (cycled): stepped, or
+    sampled at the end of each call (step_and_snapshot); the samples' positions and velocities,
+    the final state and the rebuild count."""
+    w.reset()
+    samples = []
+    done, k = 0, 0
+    while done < steps:
+        n = min(cuts[k % len(cuts)], steps - done)
+        if sampled:  # packed by the last stepping launch
+            done_n, snap = w.step_and_snapshot(n)
+            assert done_n == n
+        else:
+            assert w.step(n) == n
+            snap = w.take_snapshot()
+        samples.append(np.concatenate([snap["bodies"].ravel(), snap["wires"].ravel(), [snap["contacts"]]]))
+        done += n
+        k += 1
+    state = w.body_state()
+    return samples, np.concatenate([state["position"].ravel(), state["velocity"].ravel()]), w.grid.stats()["rebuilds"]
+
+
+def test_rebuilds_in_their_own_launch_give_the_same_run_in_any_launch_size(catch_runs):
+    """A World with wires rebuilds its lists in a launch of its own (World.rebuild_apart: the
+    many-steps launch stops at the step that asks for it, the host rebuilds and goes on): the
+    drop stepped in launches of one step, of uneven sizes and in one call, and sampled at the end
+    of each call (the sample packed after a rebuild the last step asked for), gives the same
+    samples, state and rebuild count bit for bit."""
+    w = catch_runs["world"]
+    if not w.serial:
+        pytest.skip("one launch per step (a GPU's path, --gpu-path): the host rebuilds anyway")
+    assert w.rebuild_apart
+    steps = 3000
+    ones = [1] * 1000 + [steps]
+    ref = _launch_sizes_run(w, ones, steps, sampled=False)
+    assert ref[2] > 5  # the lists were rebuilt during the run
+    for cuts, sampled in (([7, 333, 1, 1024], False), ([steps], False), (ones, True), ([7, 333, 1, 1024], True)):
+        r = _launch_sizes_run(w, cuts, steps, sampled)
+        assert np.array_equal(r[1], ref[1]) and r[2] == ref[2], (cuts[:4], sampled)
+        if cuts is ones:  # the same calls: the same samples, packed or taken after
+            assert all(np.array_equal(a, b) for a, b in zip(r[0], ref[0]))
+    # a sample packed by the stepping launch equals the snapshot taken after it
+    w.reset()
+    for n in [1] * 200 + [97] * 20:
+        packed = w.step_and_snapshot(n)[1]
+        after = w.take_snapshot(reset_overlap=False)
+        for key in ("bodies", "wires", "anchor_forces"):
+            assert np.array_equal(packed[key], after[key]), key
+        assert packed["contacts"] == after["contacts"] and packed["energy"] == after["energy"]
