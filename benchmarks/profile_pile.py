@@ -8,7 +8,7 @@ Prints CPU nanoseconds per sphere (process time, so other jobs on the machine co
 wall time) of: the whole step (World.step(1): the World's own kernel, one step per launch), the
 pair pass (World._pair_contacts), the facet contacts with the partner gather
 (World._facet_contacts), placing the spheres from the body poses with the displacement watch, and
-a rebuild of the lists (Broadphase.rebuild). Before each phase the stored
+a rebuild of the lists (World._rebuild). Before each phase the stored
 state is loaded again, so every phase sees the same pile. The phases are timed apart, so their
 sum need not equal the step (which also integrates the bodies).
 """
@@ -89,7 +89,7 @@ def main(argv=None) -> int:
         return best / args.repeat / world.S * 1e9
 
     phases = {"step": step, "pair pass": pairs, "facets + gather": facets_and_gather,
-              "place spheres": place, "rebuild": world.grid.rebuild}
+              "place spheres": place, "rebuild": world._rebuild}
     stats = world.grid.stats()
     print(f"{world.S} spheres, {stats['pairs'] / world.S:.2f} listed pairs and "
           f"{world.pair_contact_count.to_numpy()[:world.S].sum() / world.S:.2f} pair contacts per sphere")
