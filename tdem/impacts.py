@@ -7,6 +7,7 @@ import numpy as np
 import taichi as ti
 
 from tdem import fieldpool
+from tdem.launch import QuickLaunch
 from tdem.math3d import vec3
 
 IMPACT_COLUMNS = ["body", "t_start", "t_end", "x", "y", "z", "vx_in", "vy_in", "vz_in",
@@ -28,6 +29,9 @@ class ImpactLog:
         self.count = fieldpool.field(ti.i32, shape=())
         self.lost = fieldpool.field(ti.i32, shape=())
         self.record = fieldpool.field(ti.f64, shape=(self.capacity, len(IMPACT_COLUMNS)))
+        # the logged rows only, read in a launch of their own: record.to_numpy() copied the whole
+        # buffer (4096 rows, 0.9 ms) at every sample with an impact, a tenth of a diagnosis
+        self._launch_take_rows = QuickLaunch(self._take_rows)
 
     @ti.func
     def track(self, b, facet_contacts, time, position: vec3, velocity: vec3, angular_velocity: vec3):
@@ -65,10 +69,22 @@ class ImpactLog:
         n = int(self.count[None]) if count is None else int(count)
         if n == 0:
             return np.zeros((0, len(IMPACT_COLUMNS)))
-        rows = self.record.to_numpy()[:min(n, self.capacity)].copy()
-        self.count[None] = 0
+        n = min(n, self.capacity)
+        rows = np.empty(n * len(IMPACT_COLUMNS))
+        self._launch_take_rows(rows, n)
+        rows = rows.reshape(n, len(IMPACT_COLUMNS))
         order = np.lexsort((rows[:, 0], rows[:, 2]))
         return rows[order]
+
+    @ti.kernel
+    def _take_rows(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1), n: ti.i32):
+        """The first n rows of the log into ``out`` (row after row), and the log emptied."""
+        width = ti.static(len(IMPACT_COLUMNS))
+        ti.loop_config(serialize=True)  # (a few rows: no thread-pool dispatch)
+        for k in range(n):
+            for c in ti.static(range(width)):
+                out[k * width + c] = self.record[k, c]
+        self.count[None] = 0
 
     def open_contacts(self) -> np.ndarray:
         """Bodies in contact with the slope now (rolling, sliding or resting): (B,) int."""
