@@ -33,7 +33,7 @@ class Snapshot:
     def __init__(self, world):
         self.world = world
         B, W = world.B, world.W
-        self.anchors = np.zeros(0, dtype=np.int32)
+        self.anchors = None  # (the first set_anchors writes the fields: pooled ones hold another World's)
         self._anchor_source = None
         self.anchor = fieldpool.field(ti.i32, shape=max(B, 1))  # bodies whose load is read [N]
         self.anchor_count = fieldpool.field(ti.i32, shape=())
@@ -52,7 +52,7 @@ class Snapshot:
             return
         d["_anchor_source"] = anchors
         anchors = np.asarray(anchors, dtype=np.int32)
-        if np.array_equal(anchors, d["anchors"]):
+        if d["anchors"] is not None and np.array_equal(anchors, d["anchors"]):
             return
         self.anchors = anchors
         if len(anchors):

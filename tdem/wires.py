@@ -21,6 +21,7 @@ from tdem import fieldpool
 from tdem.fieldio import load_pairs
 from tdem.math3d import vec3
 from tdem.model import Model
+from tdem.topology import next_pow2
 
 RUPTURE_COLUMNS = ["wire", "t", "x", "y", "z", "strain"]
 
@@ -59,9 +60,11 @@ class Wires:
         W = model.wire_count
         self.count = W
         n = max(W, 1)
-        C = max(model.curve_points.shape[0], 1)
-        P = max(model.curve_strain.shape[1], 1)
-        self.points = P
+        # the curve table padded to powers of two (at least 8 points; each curve's own count is
+        # in curve_points): Models of one layout whose curves differ in number or length take a
+        # gone World's fields (tdem.fieldpool) all the same
+        C = next_pow2(max(model.curve_points.shape[0], 1))
+        P = next_pow2(max(model.curve_strain.shape[1], 8))
         self.node = fieldpool.field(ti.i32, shape=(n, 2))
         self.rest_length = fieldpool.field(ti.f64, shape=n)
         self.curve = fieldpool.field(ti.i32, shape=n)
@@ -93,8 +96,13 @@ class Wires:
         if W:
             cs = np.zeros((C, P))
             cf = np.zeros((C, P))
-            cs[:, :model.curve_strain.shape[1]] = model.curve_strain
-            cf[:, :model.curve_force.shape[1]] = model.curve_force
+            c, p = model.curve_strain.shape
+            cs[:c, :p] = model.curve_strain
+            cf[:c, :p] = model.curve_force
+            points = np.zeros(C, np.int32)
+            points[:c] = model.curve_points
+            slope = np.zeros(C)
+            slope[:c] = curve_elastic_slope(model)
             ends = model.wire_nodes.reshape(-1)
             wires = np.repeat(np.arange(W, dtype=np.int32), 2)
             signs = np.tile(np.array([1.0, -1.0]), W)
@@ -105,7 +113,7 @@ class Wires:
             layout += [(self.node, model.wire_nodes), (self.rest_length, model.wire_rest_length),
                        (self.curve, model.wire_curve), (self.stiffness_factor, model.wire_stiffness_factor),
                        (self.curve_strain, cs), (self.curve_force, cf),
-                       (self.curve_points, model.curve_points), (self.curve_slope, curve_elastic_slope(model)),
+                       (self.curve_points, points), (self.curve_slope, slope),
                        (self.node_wire, wires[order]), (self.node_wire_sign, signs[order])]
         layout.append((self.node_wire_start, start))
         load_pairs(layout)

@@ -96,3 +96,35 @@ def test_a_world_on_a_gone_worlds_fields_is_a_fresh_world():
     again.step(1500)
     differ = [k for k, (a, b) in enumerate(zip(after, fields(again))) if not np.array_equal(a, b)]
     assert differ == [], f"fields {differ} of {len(start)} differ from a new World's after 1500 steps"
+
+
+def _two_nodes(anchored: bool):
+    """Two nodes of 10 mm joined by one wire, 1 m apart: both anchored or both free (the same
+    layout: the same counts, the anchors are data)."""
+    from dsl.builder import ModelBuilder
+
+    b = ModelBuilder()
+    b.add_group("drapery")
+    curve = b.add_curve([0.35], [1e6])
+    nodes = b.add_nodes("n", [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], radius=0.01, masses=0.2,
+                        fixed=[anchored, anchored])
+    b.add_wires([[nodes[0], nodes[1]]], curve)
+    return b.finalize()
+
+
+def test_a_world_without_anchors_on_the_fields_of_one_with_anchors_packs_none():
+    """A World's sample holds the load of its anchors; a World with none, on the fields of a gone
+    World with two, must not read the gone World's anchor count (it packed two anchors' forces
+    past the end of its sample buffer, and the heap corruption crashed the process at exit)."""
+    from tdem import World
+
+    anchored = World(_two_nodes(True), dt=1e-4)
+    assert len(anchored.anchor_bodies) == 2
+    assert anchored.take_snapshot()["anchor_forces"].shape == (2, 3)
+    del anchored
+    gc.collect()
+    reused = fieldpool.stats["reused"]
+    free = World(_two_nodes(False), dt=1e-4)
+    assert fieldpool.stats["reused"] == reused + 1  # it took the anchored World's fields
+    assert len(free.anchor_bodies) == 0 and free._snapshot.anchor_count[None] == 0
+    assert free.take_snapshot()["anchor_forces"].shape == (0, 3)
