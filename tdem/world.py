@@ -117,9 +117,10 @@ class World:
             # than its length, and the stepping kernel with the wire forces, the wire contacts and
             # the rebuild in one loop took 8.3-9.7 s of CPU to compile (small drapery), the two
             # apart 4.2 + 2.6 s; such a World steps ~100 us and rebuilds every ~200 steps, so the
-            # extra launch costs it nothing to speak of. Others keep the rebuild inside (a small
-            # world steps in a microsecond, and rebuilds every ~100 steps).
-            self.rebuild_apart = self.serial and team == 1 and model.wire_count > 0
+            # extra launch costs it nothing to speak of. A team of threads does the same (a 37-node
+            # mesh's team World: built in 6.7 s instead of 11 s). Others keep the rebuild inside (a
+            # small world steps in a microsecond, and rebuilds every ~100 steps).
+            self.rebuild_apart = self.serial and model.wire_count > 0
             # one thread only: each pair's owner adds its force to the partner's sums (no gather)
             self.partner_sums = self.serial and team == 1
             if not 1 <= self.contact_capacity <= 63:

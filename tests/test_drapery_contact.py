@@ -143,6 +143,7 @@ def catch_runs():
     out["wires in parallel"] = run_parallel()
     team, run_team = _drop(True, parallel_threshold=0)  # CPU threads sharing many-steps launches
     assert team.team == cpu_team_size() and team.serial == (team.team > 1)
+    assert team.rebuild_apart == team.serial  # a team rebuilds in a launch of its own too
     out["wires by a team"] = run_team()
     out["nodes"] = _drop(False)[1]()
     return out
