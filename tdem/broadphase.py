@@ -97,8 +97,9 @@ class Broadphase:
         self.facet_bucket_count = fieldpool.field(ti.i32, shape=bins.table_size)
         self.facet_entry_cell = fieldpool.vector_field(3, ti.i32, shape=N)
         self.facet_entry = fieldpool.field(ti.i32, shape=N)
-        fields = [self.facet_bucket_start, self.facet_bucket_count] + [f for f, _ in self.scan.layout()]
-        arrays = [bins.bucket_start, bins.bucket_count] + [a for _, a in self.scan.layout()]
+        scan = self.scan.layout()
+        fields = [self.facet_bucket_start, self.facet_bucket_count] + [f for f, _ in scan]
+        arrays = [bins.bucket_start, bins.bucket_count] + [a for _, a in scan]
         if len(bins.entry_facet):
             fields += [self.facet_entry_cell, self.facet_entry]
             pad = N - len(bins.entry_facet)  # (never read: each bucket lists its own entries)

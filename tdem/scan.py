@@ -60,36 +60,29 @@ class ExclusiveScan:
     def run(self, count: ti.template(), start: ti.template(), n):
         """start[k] = count[0] + ... + count[k-1] for k in [0, n] (start[n] is the total; n at most
         ``longest``), in three passes: the blocks' sums (in parallel), their offsets (one thread),
-        each block's entries (in parallel). Up to one block long (``longest``, which the
-        compiled code knows, at most the block), one pass on one thread: LLVM folds it small."""
-        if ti.static(self.one_block):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                running = 0
-                for k in range(n):
-                    start[k] = running
-                    running += count[k]
-                start[n] = running
-        else:
+        each block's entries (in parallel). Up to one block long (``longest`` at most the block),
+        the block length stays the constant it is, and LLVM folds the one block's passes small."""
+        B = self.block
+        if ti.static(not self.one_block):
             B = self.block_length[None]
-            blocks = (n + B - 1) // B
-            ti.loop_config(serialize=self.serial)
+        blocks = (n + B - 1) // B
+        ti.loop_config(serialize=self.serial)
+        for b in range(blocks):
+            total = 0
+            for k in range(b * B, ti.min(b * B + B, n)):
+                total += count[k]
+            self.offset[b] = total
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            running = 0
             for b in range(blocks):
-                total = 0
-                for k in range(b * B, ti.min(b * B + B, n)):
-                    total += count[k]
-                self.offset[b] = total
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                running = 0
-                for b in range(blocks):
-                    block_sum = self.offset[b]
-                    self.offset[b] = running
-                    running += block_sum
-                start[n] = running
-            ti.loop_config(serialize=self.serial)
-            for b in range(blocks):
-                running = self.offset[b]
-                for k in range(b * B, ti.min(b * B + B, n)):
-                    start[k] = running
-                    running += count[k]
+                block_sum = self.offset[b]
+                self.offset[b] = running
+                running += block_sum
+            start[n] = running
+        ti.loop_config(serialize=self.serial)
+        for b in range(blocks):
+            running = self.offset[b]
+            for k in range(b * B, ti.min(b * B + B, n)):
+                start[k] = running
+                running += count[k]
