@@ -20,6 +20,11 @@ the same code.
 A set is taken whole or from its start: at the first request that differs, the owner allocates
 new fields from there on (a different layout compiles, as before). Fields outside any scope are
 plain Taichi fields, never pooled. ``clear`` forgets every set (Taichi restarted: tdem.backend).
+
+Owners kept alive only for reuse (tdem.app's caches of Worlds) would hold their fields from a new
+owner of the same layout, which then compiled everything again: such a keeper registers with
+``add_keeper``, and when no set is free for an owner the pool asks the keepers to let go of the
+owners they keep of that class and layout (``keeper.let_go(owner)``), and looks again.
 """
 
 from __future__ import annotations
@@ -87,6 +92,7 @@ class _Scope:
 _free: list[_Set] = []  # sets whose owners are gone, oldest first
 _scopes: list[_Scope] = []  # nested owners (an Effect made while a World is built)
 _in_use: dict[tuple, int] = {}  # live owners per class and layout holding a set
+_keepers = weakref.WeakSet()  # holders of owners kept only for reuse (add_keeper)
 _generation = 0  # bumped by clear(): a set of an earlier Taichi never comes back
 stats = {"reused": 0, "partly": 0, "new": 0}
 """Owners whose fields all came from a set of the pool, owners that took a set and then needed
@@ -103,9 +109,25 @@ def _take(owner: tuple, key: tuple) -> _Set | None:
     if s is None and _in_use.get(owner, 0) > 0:
         gc.collect()  # an owner of this class may be unreachable yet (reference cycles)
         s = _oldest_free(owner, key)
+        if s is None and any([keeper.let_go(owner) for keeper in list(_keepers)]):
+            gc.collect()  # a kept owner let go: its fields come back when it is collected
+            s = _oldest_free(owner, key)
     if s is not None:
         _free.remove(s)
     return s
+
+
+def owner_key(owner, layout=()) -> tuple:
+    """The key under which ``owner``'s fields are pooled (its class and layout, owned_by)."""
+    return (type(owner).__qualname__, tuple(layout))
+
+
+def add_keeper(keeper) -> None:
+    """Register an object that keeps owners alive only to reuse them (held weakly): it must have
+    ``let_go(owner_key) -> bool``, which drops the owners it keeps whose class and layout are
+    ``owner_key`` (or that are built on such an owner) and says whether it dropped any. The pool
+    calls it when a new owner of that key finds no free set."""
+    _keepers.add(keeper)
 
 
 def _release(s: _Set) -> None:
@@ -122,7 +144,7 @@ def owned_by(owner, layout=()):
     only sets of owners of its class with the same, never the start of another layout's.
     Yields the scope: ``scope.reused`` says whether the owner took fields of one gone before,
     which hold what that one left in them (the owner brings them to its initial state)."""
-    scope = _Scope((type(owner).__qualname__, tuple(layout)), _generation)
+    scope = _Scope(owner_key(owner, layout), _generation)
     _scopes.append(scope)
     try:
         yield scope

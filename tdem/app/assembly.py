@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 import dsl
+from tdem import fieldpool
 from tdem.timestep import chosen_step
 
 
@@ -149,6 +150,20 @@ class WorldCache:
     def __init__(self, keep: int = 3):
         self.keep = keep
         self.worlds: list[tuple[tuple, object]] = []
+        fieldpool.add_keeper(self)  # a new World of a kept one's layout takes its fields instead
+
+    def let_go(self, owner: tuple) -> bool:
+        """Drop the kept Worlds whose fields (or whose effects' fields) a new owner of this pool
+        key (tdem.fieldpool.owner_key) would take; True if any. A World dropped here and still
+        in use elsewhere stays valid: its fields come back only when it is gone."""
+        def holds(world) -> bool:
+            return (world._pool_set.owner == owner
+                    or any(fieldpool.owner_key(e) == owner for e in world.effects))
+
+        kept = [(sig, w) for sig, w in self.worlds if not holds(w)]
+        dropped = len(kept) < len(self.worlds)
+        self.worlds = kept
+        return dropped
 
     def clear(self) -> None:
         self.worlds.clear()
