@@ -4,7 +4,8 @@ construction) and how many take a gone World's fields (tdem.fieldpool).
 
 Each line, tab-separated: process id, test, spheres, bodies, facets, wires, where its fields came
 from (reused: all from a gone World's, partly, new), seconds of wall and of CPU in
-``World.__init__``. The tdem commands the tests run as subprocesses build their Worlds elsewhere
+``World.__init__``, Taichi's field trees after it (they fall when the suite restarts Taichi,
+conftest.taichi_field_trees). The tdem commands the tests run as subprocesses build their Worlds elsewhere
 and are not counted.
 """
 
@@ -14,12 +15,12 @@ import os
 import time
 from pathlib import Path
 
-COLUMNS = ["pid", "test", "spheres", "bodies", "facets", "wires", "fields_from", "wall_s", "cpu_s"]
+COLUMNS = ["pid", "test", "spheres", "bodies", "facets", "wires", "fields_from", "wall_s", "cpu_s", "field_trees"]
 
 
 def install(path: str) -> None:
     """Wrap World.__init__ in this process so each construction appends its line to ``path``."""
-    from tdem import fieldpool
+    from tdem import backend, fieldpool
     from tdem.world import World
 
     built = World.__init__
@@ -32,7 +33,7 @@ def install(path: str) -> None:
         built(self, *args, **kwargs)
         fields_from = next(k for k in ("reused", "partly", "new") if fieldpool.stats[k] > before[k])
         row = [os.getpid(), os.environ.get("PYTEST_CURRENT_TEST", "-").rsplit(" ", 1)[0], self.S, self.B,
-               self.F, self.W, fields_from, f"{time.perf_counter() - wall:.3f}", f"{time.process_time() - cpu:.3f}"]
+               self.F, self.W, fields_from, f"{time.perf_counter() - wall:.3f}", f"{time.process_time() - cpu:.3f}", backend.snode_trees()]
         with open(path, "a") as f:  # one short append per World: lines of parallel workers stay whole
             f.write("\t".join(map(str, row)) + "\n")
 
@@ -47,6 +48,11 @@ def summary(path: str) -> str:
     at = {name: k for k, name in enumerate(COLUMNS)}
     cpu = [float(r[at["cpu_s"]]) for r in rows]
     pooled = [float(r[at["cpu_s"]]) for r in rows if r[at["fields_from"]] == "reused"]
+    restarts, trees = 0, {}
+    for r in rows:  # a process's field trees fall only when Taichi restarted
+        n = int(r[at["field_trees"]])
+        restarts += n < trees.get(r[0], 0)
+        trees[r[0]] = n
     return (f"world log {path}: {len(rows)} Worlds built in {len({r[0] for r in rows})} test processes, "
             f"{sum(cpu):.0f} s of CPU in World(); {len(pooled)} of them wholly on a gone World's fields "
-            f"(tdem.fieldpool), {sum(pooled):.0f} s")
+            f"(tdem.fieldpool), {sum(pooled):.0f} s; Taichi restarted {restarts} times between them")

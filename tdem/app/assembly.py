@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 import dsl
-from tdem import fieldpool
 from tdem.timestep import chosen_step
 
 
@@ -150,12 +149,14 @@ class WorldCache:
     def __init__(self, keep: int = 3):
         self.keep = keep
         self.worlds: list[tuple[tuple, object]] = []
-        fieldpool.add_keeper(self)  # a new World of a kept one's layout takes its fields instead
+        self._keeper = False  # registered with tdem.fieldpool once it keeps a World
 
     def let_go(self, owner: tuple) -> bool:
         """Drop the kept Worlds whose fields (or whose effects' fields) a new owner of this pool
         key (tdem.fieldpool.owner_key) would take; True if any. A World dropped here and still
         in use elsewhere stays valid: its fields come back only when it is gone."""
+        from tdem import fieldpool
+
         def holds(world) -> bool:
             return (world._pool_set.owner == owner
                     or any(fieldpool.owner_key(e) == owner for e in world.effects))
@@ -187,6 +188,11 @@ class WorldCache:
                 self.worlds.insert(0, self.worlds.pop(k))
                 return w, True
         w = build_world(compiled, create_effects(compiled, classes), dt=dt, model=model)
+        if not self._keeper:  # (imports Taichi: not before a World is built, `tdem view` needs none)
+            from tdem import fieldpool
+
+            fieldpool.add_keeper(self)  # a new World of a kept one's layout takes its fields instead
+            self._keeper = True
         self.worlds.insert(0, (sig, w))
         del self.worlds[self.keep:]
         return w, False
