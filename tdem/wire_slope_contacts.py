@@ -200,9 +200,10 @@ class WireSlopeContacts:
                     self.friction_work[w] += w_f
                     self.damping_work[w] += w_d
                     fold_max(wd.max_overlap_ratio, overlap / self.wire_radius[w])
-            self.force[w, k] = f_k
-            self.shear[w, k] = ft
-            self.lever[w, k] = s
+            if e >= 0:  # an empty slot keeps the zeros relist gave it (most wires list no edge)
+                self.force[w, k] = f_k
+                self.shear[w, k] = ft
+                self.lever[w, k] = s
         self.elastic[w] = elastic
 
     @ti.func
@@ -214,11 +215,12 @@ class WireSlopeContacts:
             w = wires.node_wire[r]
             first = wires.node_wire_sign[r] > 0.0
             for k in ti.static(range(CAPACITY)):
-                s = self.lever[w, k]
-                share = s
-                if first:
-                    share = 1.0 - s
-                f += share * self.force[w, k]
+                if self.candidate[w, k] >= 0:  # an empty slot's force is zero: adding it changes no bit
+                    s = self.lever[w, k]
+                    share = s
+                    if first:
+                        share = 1.0 - s
+                    f += share * self.force[w, k]
         return f
 
     # ------------------------------------------------------------------ host side

@@ -130,6 +130,7 @@ class Wires:
             f = self.curve_force[c, k]
             if eps > prev_e and eps <= e:
                 force = prev_f + (f - prev_f) * (eps - prev_e) / (e - prev_e)
+                break  # (the strains increase, dsl checks: no later segment holds eps)
             prev_e = e
             prev_f = f
         return ti.min(force, k0 * eps)
@@ -162,19 +163,23 @@ class Wires:
             else:
                 k0 = factor * self.curve_slope[c]
                 trial = k0 * (eps - self.plastic_strain[w])
-                envelope = self._envelope(c, eps, k0)
-                if trial > envelope:
-                    # plastic flow on the curve: the new plastic strain is where unloading would end
-                    new_plastic = eps - envelope / k0
-                    self.plastic_work[w] += envelope * (new_plastic - self.plastic_strain[w]) * l0
-                    self.plastic_strain[w] = new_plastic
-                    trial = envelope
+                # a slack wire (trial <= 0) is below its envelope (>= 0 at eps > 0, k0 eps <= trial
+                # at eps <= 0, as the plastic strain is >= 0): no flow, and no search of the curve
+                if trial > 0.0:
+                    envelope = self._envelope(c, eps, k0)
+                    if trial > envelope:
+                        # plastic flow on the curve: the new plastic strain is where unloading would end
+                        new_plastic = eps - envelope / k0
+                        self.plastic_work[w] += envelope * (new_plastic - self.plastic_strain[w]) * l0
+                        self.plastic_strain[w] = new_plastic
+                        trial = envelope
                 tension = ti.max(trial, 0.0)
                 self.elastic_energy[w] = 0.5 * tension * tension * l0 / k0
             self.strain[w] = eps
             self.direction[w] = d / length
         self.tension[w] = tension
-        ti.atomic_max(self.peak_tension[w], tension)
+        # (wire w is this loop iteration's alone: a plain maximum, not an atomic's compare-and-swap)
+        self.peak_tension[w] = ti.max(self.peak_tension[w], tension)
 
     @ti.func
     def force_on_node(self, b) -> vec3:

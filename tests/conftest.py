@@ -177,13 +177,17 @@ def small_drapery(tmp_path_factory, taichi_arch):
 @pytest.fixture(scope="module", autouse=True)
 def taichi_field_trees():
     """Taichi frees fields only when it restarts, and one process holds at most 512 field trees
-    (a World takes about ten): after a module whose Worlds brought the count past half of that,
-    restart Taichi, once that module's Worlds are gone (the process's own world caches emptied
-    too), so the whole suite runs in one process."""
+    (a World takes about ten): after a module whose Worlds brought the count past three quarters
+    of that, restart Taichi, once that module's Worlds are gone (the process's own world caches
+    emptied too), so the whole suite runs in one process. A restart costs the pool (tdem.fieldpool)
+    its fields, so a later World of a layout seen before compiles again: at half (256) each worker
+    restarted once and rebuilt the small drapery's World (~9 s of CPU) in test_state. The most a
+    module added in `--world-log` was 58 trees (test_one_path; test_sweeps 55), well within the
+    128 left above three quarters."""
     yield
     from tdem import backend
 
-    if backend.current_arch() is not None and backend.snode_trees() > backend.SNODE_TREE_LIMIT // 2:
+    if backend.current_arch() is not None and backend.snode_trees() > backend.SNODE_TREE_LIMIT * 3 // 4:
         import gc
 
         from tdem.app.assembly import process_worlds
