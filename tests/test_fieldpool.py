@@ -12,6 +12,7 @@ import gc
 from pathlib import Path
 
 import numpy as np
+import pytest
 import taichi as ti
 
 from tdem import fieldpool
@@ -33,7 +34,21 @@ class OtherOwner(Owner):
     pass
 
 
-def test_a_gone_owners_fields_go_to_the_next_owner_of_its_class_and_layout():
+@pytest.fixture
+def pool_put_back():
+    """The pool as it was before the test, afterwards: clear() forgets every set, and the other
+    tests' Worlds in this process would otherwise compile again (the small drapery's in
+    test_state.py did, ~9 s of CPU)."""
+    gc.collect()  # owners gone but not yet collected (reference cycles) hand their sets back first
+    saved = list(fieldpool._free), fieldpool._generation, dict(fieldpool._in_use)
+    yield
+    gc.collect()
+    fieldpool._free[:], fieldpool._generation = saved[0], saved[1]
+    fieldpool._in_use.clear()
+    fieldpool._in_use.update(saved[2])
+
+
+def test_a_gone_owners_fields_go_to_the_next_owner_of_its_class_and_layout(pool_put_back):
     layout = [("scalar", 4), ("vector", 4), ("scalar", ())]
     a = Owner(layout)
     alive = Owner(layout)  # a live owner's fields are never handed on
