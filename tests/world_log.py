@@ -5,8 +5,9 @@ construction) and how many take a gone World's fields (tdem.fieldpool).
 Each line, tab-separated: process id, test, spheres, bodies, facets, wires, where its fields came
 from (reused: all from a gone World's, partly, new), seconds of wall and of CPU in
 ``World.__init__``, Taichi's field trees after it (they fall when the suite restarts Taichi,
-conftest.taichi_field_trees). The tdem commands the tests run as subprocesses build their Worlds elsewhere
-and are not counted.
+conftest.taichi_field_trees), and how many other Worlds of its layout were alive then (a World on
+new fields beside a live one of its layout compiled again: could that one be gone?). The tdem
+commands the tests run as subprocesses build their Worlds elsewhere and are not counted.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import os
 import time
 from pathlib import Path
 
-COLUMNS = ["pid", "test", "spheres", "bodies", "facets", "wires", "fields_from", "wall_s", "cpu_s", "field_trees"]
+COLUMNS = ["pid", "test", "spheres", "bodies", "facets", "wires", "fields_from", "wall_s", "cpu_s", "field_trees", "alive_same_layout"]
 
 
 def install(path: str) -> None:
@@ -33,7 +34,8 @@ def install(path: str) -> None:
         built(self, *args, **kwargs)
         fields_from = next(k for k in ("reused", "partly", "new") if fieldpool.stats[k] > before[k])
         row = [os.getpid(), os.environ.get("PYTEST_CURRENT_TEST", "-").rsplit(" ", 1)[0], self.S, self.B,
-               self.F, self.W, fields_from, f"{time.perf_counter() - wall:.3f}", f"{time.process_time() - cpu:.3f}", backend.snode_trees()]
+               self.F, self.W, fields_from, f"{time.perf_counter() - wall:.3f}", f"{time.process_time() - cpu:.3f}",
+               backend.snode_trees(), fieldpool._in_use.get(self._pool_set.owner, 1) - 1]
         with open(path, "a") as f:  # one short append per World: lines of parallel workers stay whole
             f.write("\t".join(map(str, row)) + "\n")
 
