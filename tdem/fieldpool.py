@@ -125,8 +125,8 @@ def owner_key(owner, layout=()) -> tuple:
 def add_keeper(keeper) -> None:
     """Register an object that keeps owners alive only to reuse them (held weakly): it must have
     ``let_go(owner_key) -> bool``, which drops the owners it keeps whose class and layout are
-    ``owner_key`` (or that are built on such an owner) and says whether it dropped any. The pool
-    calls it when a new owner of that key finds no free set."""
+    ``owner_key`` and says whether it dropped any. The pool calls it when a new owner of that
+    key finds no free set."""
     _keepers.add(keeper)
 
 

@@ -143,3 +143,25 @@ def test_a_world_without_anchors_on_the_fields_of_one_with_anchors_packs_none():
     assert fieldpool.stats["reused"] == reused + 1  # it took the anchored World's fields
     assert len(free.anchor_bodies) == 0 and free._snapshot.anchor_count[None] == 0
     assert free.take_snapshot()["anchor_forces"].shape == (0, 3)
+
+
+def test_a_world_built_after_a_command_kept_one_of_its_layout_takes_its_fields():
+    """A World built directly (a script, a test) while a tdem.app WorldCache keeps one of its
+    layout for the next command: the cache lets its World go (a pool keeper) and the new World
+    takes its fields, with their compiled kernels, instead of compiling its own beside it."""
+    import dsl
+    from tdem.app.assembly import WorldCache, build_world, create_effects, effect_classes
+
+    c = dsl.compile(dsl.load(SCEN.parent / "normal_impact.yaml"))
+    classes = effect_classes(c)[0]
+    cache = WorldCache()
+    kept, _ = cache.get(c, classes)  # as a command keeps it
+    ids = [id(f) for f in kept._pool_set.fields]
+    del kept
+    gc.collect()
+    assert len(cache) == 1
+    before = dict(fieldpool.stats)
+    built = build_world(c, create_effects(c, classes))
+    assert fieldpool.stats["reused"] == before["reused"] + 1 and fieldpool.stats["new"] == before["new"]
+    assert [id(f) for f in built._pool_set.fields] == ids and len(cache) == 0
+    assert not cache.let_go(built._pool_set.owner)  # nothing kept: nothing to let go

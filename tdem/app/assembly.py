@@ -152,16 +152,13 @@ class WorldCache:
         self._keeper = False  # registered with tdem.fieldpool once it keeps a World
 
     def let_go(self, owner: tuple) -> bool:
-        """Drop the kept Worlds whose fields (or whose effects' fields) a new owner of this pool
-        key (tdem.fieldpool.owner_key) would take; True if any. A World dropped here and still
-        in use elsewhere stays valid: its fields come back only when it is gone."""
-        from tdem import fieldpool
-
-        def holds(world) -> bool:
-            return (world._pool_set.owner == owner
-                    or any(fieldpool.owner_key(e) == owner for e in world.effects))
-
-        kept = [(sig, w) for sig, w in self.worlds if not holds(w)]
+        """Drop the kept Worlds whose fields a new World of this pool key (tdem.fieldpool.owner_key:
+        its layout and effect classes) would take; True if any. A World dropped here and still in
+        use elsewhere stays valid: its fields come back only when it is gone. Only for Worlds: a
+        new effect does not say which World it is for, and a sweep that alternates two layouts
+        with the same effect would drop the one it needs next (a reset, ~10 ms, becoming a build
+        on pooled fields, seconds)."""
+        kept = [(sig, w) for sig, w in self.worlds if w._pool_set.owner != owner]
         dropped = len(kept) < len(self.worlds)
         self.worlds = kept
         return dropped
