@@ -53,7 +53,8 @@ def test_a_gone_owners_fields_go_to_the_next_owner_of_its_class_and_layout(pool_
     a = Owner(layout)
     alive = Owner(layout)  # a live owner's fields are never handed on
     assert not alive.reused and not set(map(id, alive.fields)) & set(map(id, a.fields))
-    ids = [id(f) for f in a.fields]
+    held = list(a.fields)  # alive, so that no new field can take one of their ids
+    ids = [id(f) for f in held]
     del a
     gc.collect()
     assert [id(f) for f in OtherOwner(layout).fields] != ids  # another class: its own fields

@@ -154,11 +154,12 @@ class WorldCache:
     def let_go(self, owner: tuple) -> bool:
         """Drop the kept Worlds whose fields a new World of this pool key (tdem.fieldpool.owner_key:
         its layout and effect classes) would take; True if any. A World dropped here and still in
-        use elsewhere stays valid: its fields come back only when it is gone. Only for Worlds: a
-        new effect does not say which World it is for, and a sweep that alternates two layouts
-        with the same effect would drop the one it needs next (a reset, ~10 ms, becoming a build
-        on pooled fields, seconds)."""
-        kept = [(sig, w) for sig, w in self.worlds if w._pool_set.owner != owner]
+        use elsewhere stays valid: its fields come back only when it is gone. Only Worlds without
+        effects: a new World's effects are made before it, on fields of their own while the kept
+        World's are alive, so its kernels compile anyway, and the cache would only lose the World
+        its next command resets (~10 ms) instead of building one (seconds); and never for an
+        effect, which does not say which World it is for."""
+        kept = [(sig, w) for sig, w in self.worlds if w.effects or w._pool_set.owner != owner]
         dropped = len(kept) < len(self.worlds)
         self.worlds = kept
         return dropped
