@@ -1,0 +1,152 @@
+"""Where a step of a drapery World spends its time: each phase of World._advance run as a kernel
+of its own, from one stored state of the installed mesh (the main job's by default).
+
+    python benchmarks/profile_drapery.py                                   # the main job's mesh
+    python benchmarks/profile_drapery.py --scenario scenarios/verification/drapery_small.yaml
+    python benchmarks/profile_drapery.py --no-install --warmup 200         # the mesh as laid
+
+The mesh is installed as `tdem run` installs it (settled under gravity, the blocks held; from the
+installation cache when it holds this mesh), or with --no-install stepped --warmup steps from
+where it was laid. Prints CPU microseconds per launch (process time) of: the whole step
+(World.step(1), one step per launch), 100 steps in one launch (World.step(100), per step), and
+the phases as World._advance runs them: the sphere-pair pass, the facet contacts with the
+partner sums, the block-wire contacts, the wires' tensions, the wire-slope (edge) contacts,
+placing the spheres with the displacement watch, and a rebuild of the lists; then the rebuilds
+in --steps steps. Before each phase the stored state is loaded again, so every phase sees the
+same mesh; the phases are timed apart, so their sum need not equal the step (which also sums
+the loads on the bodies and integrates them). Not run by the test suite: its own phase kernels
+and a drapery World take ~20 s of CPU to compile (the suite runs profile_pile.py).
+"""
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "highwall_drapery.yaml"))
+    ap.add_argument("--repeat", type=int, default=200, help="launches of each phase per timing")
+    ap.add_argument("--steps", type=int, default=2000, help="steps of the rebuild count")
+    ap.add_argument("--no-install", action="store_true", help="step the mesh as laid instead")
+    ap.add_argument("--warmup", type=int, default=0, help="steps before the timing")
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args(argv)
+
+    import numpy as np
+    import taichi as ti
+
+    import dsl
+    import tdem
+    from tdem.installation import install
+
+    tdem.init("cpu", threads=args.threads)
+    scenario = dsl.load(Path(args.scenario))
+    c = dsl.compile(scenario)
+    m, d = c.model, c.drapery
+    if not m.wire_count:
+        print(f"{args.scenario}: no drapery", file=sys.stderr)
+        return 2
+    t0 = time.process_time()
+    w = tdem.World(m, dt=c.timestep, safety=c.safety)
+    built = time.process_time() - t0
+    if not args.no_install:
+        blocks = np.array([m.body_names.index(n) for n in c.block_names])
+        inst = d["install"]
+        r = install(w, d["nodes"], blocks, kinetic_threshold=inst["kinetic_threshold"],
+                    max_time=inst["max_time"], use_cache=inst.get("cache", True))
+        print("installed from the cache" if r.from_cache else f"installed: {r.steps} steps, {r.wall_time:.1f} s")
+    w.step(args.warmup)
+    w.check()
+    stored = w.state()
+    serial = w.serial
+
+    @ti.kernel
+    def pairs():
+        ti.loop_config(serialize=serial)
+        for i in range(w.S):
+            w._pair_contacts(i)
+
+    @ti.kernel
+    def facets_and_partner_sums():
+        ti.loop_config(serialize=serial)
+        for i in range(w.S):
+            w._facet_contacts(i, 0, 1)
+
+    @ti.kernel
+    def block_wire_contacts():
+        ti.loop_config(serialize=serial)
+        for k in range(w.wire_contacts.count):
+            w.wire_contacts.contacts(k, 0, 1)
+
+    @ti.kernel
+    def wire_tensions():
+        ti.loop_config(serialize=serial)
+        for k in range(w.W):
+            w.wires.update(k, w.body_pos, 0.0)
+
+    @ti.kernel
+    def wire_slope_contacts():
+        ti.loop_config(serialize=serial)
+        for k in range(w.W):
+            w.wire_slope.contacts(k)
+
+    @ti.kernel
+    def place():
+        ti.loop_config(serialize=serial)
+        for i in range(w.S):
+            w._place_sphere(i)
+            w.grid.track_displacement(i)
+
+    def load():
+        w.load_state(stored)
+        # a serial World's pair pass adds each pair's force to its partner's sums, which the
+        # partner's facet pass reads and zeroes: zero between steps, not after a pair pass alone
+        w.partner_force.fill(0.0)
+        w.partner_torque.fill(0.0)
+
+    def per_launch_us(kernel, repeat) -> float:
+        load()
+        kernel()
+        ti.sync()
+        best = float("inf")
+        for _ in range(3):
+            load()
+            t = time.process_time()
+            for _ in range(repeat):
+                kernel()
+            ti.sync()
+            best = min(best, time.process_time() - t)
+        return best / repeat * 1e6
+
+    phases = {"step": (lambda: w.step(1), 1),
+              "100 steps, per step": (lambda: w.step(100), 100),
+              "sphere pairs": (pairs, 1), "facets + partner sums": (facets_and_partner_sums, 1)}
+    if w.has_wire_contacts:
+        phases["block-wire contacts"] = (block_wire_contacts, 1)
+    phases["wire tensions"] = (wire_tensions, 1)
+    if w.has_wire_slope:
+        phases["wire-slope contacts"] = (wire_slope_contacts, 1)
+    phases["place spheres"] = (place, 1)
+    phases["rebuild"] = (w._rebuild, 1)
+    print(f"{args.scenario}: {w.B} bodies, {w.S} spheres, {w.W} wires, dt {w.dt:.3g} s, "
+          f"World built in {built:.1f} s of CPU; {args.threads} thread(s), serial={serial}")
+    for name, (kernel, per) in phases.items():
+        repeat = max(1, args.repeat // per)
+        print(f"{name:24s} {per_launch_us(kernel, repeat) / per:9.1f} us", flush=True)
+    load()
+    before = w.grid.stats()["rebuilds"]
+    t = time.process_time()
+    w.step(args.steps)
+    spent = time.process_time() - t
+    print(f"{args.steps} steps from the stored state: {spent / args.steps * 1e6:.1f} us per step, "
+          f"{w.grid.stats()['rebuilds'] - before} rebuilds")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
