@@ -30,15 +30,49 @@ LONGEST_FIRST = ["test_yade_corpus.py", "test_sweeps.py", "test_measure_drapery.
                  "test_yade_net_tensile.py", "test_bad_input_fuzz.py", "test_one_path.py", "test_rockfall_runs.py",
                  "test_bad_input_cli.py", "test_cli.py", "test_mesh_test.py", "test_drapery_wire.py",
                  "test_physics_hertz.py", "test_broadphase.py"]
-# (test_state.py shares test_drapery_scenario.py's installation, conftest.small_drapery: it comes
-# late, so that it reads it rather than waiting for it)
+# Modules whose Worlds have one layout run on one worker, one after the other (one xdist work unit,
+# FamilyScheduling below), so that the later ones take the first one's fields and compiled
+# kernels (tdem.fieldpool) or its kept Worlds (tdem.app WorldCache) instead of compiling their
+# own on the other worker, and read the small drapery's installation (conftest.small_drapery)
+# rather than wait for the other worker to compute it. From `--world-log`: the small verification
+# drapery's World (495 spheres) is built in all of the first family, the one-block valley of the
+# missing-physics tutorial (1 sphere, 44 facets, its candidate effects) in the second.
+FAMILIES = {"small-drapery": ["test_sweeps.py", "test_measure_drapery.py", "test_drapery_effect.py",
+                              "test_drapery_scenario.py", "test_fieldpool.py", "test_state.py"],
+            "one-block-valley": ["test_tutorial.py", "test_missing_physics.py", "test_one_path.py"]}
+FAMILY_OF = {name: family for family, names in FAMILIES.items() for name in names}
 
 
 def pytest_collection_modifyitems(config, items):
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         return
     rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order kept otherwise
+    # a family comes where its longest member would, its members together in their own order
+    first = {family: min(rank.get(n, len(rank)) for n in names) for family, names in FAMILIES.items()}
+    member = {n: k for names in FAMILIES.values() for k, n in enumerate(names)}
+
+    def key(item):
+        name = item.path.name
+        if name in FAMILY_OF:
+            return first[FAMILY_OF[name]], member[name]
+        return rank.get(name, len(rank)), 0
+
+    items.sort(key=key)  # stable: file order kept otherwise
+
+
+def pytest_xdist_make_scheduler(config, log):
+    """--dist loadfile with the FAMILIES' modules as one work unit each (xdist hands out a work
+    unit whole, to one worker)."""
+    if config.getoption("dist") != "loadfile":
+        return None
+    from xdist.scheduler import LoadFileScheduling
+
+    class FamilyScheduling(LoadFileScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            path = nodeid.split("::", 1)[0]
+            return FAMILY_OF.get(Path(path).name, path)
+
+    return FamilyScheduling(config, log)
 
 
 def pytest_addoption(parser):
