@@ -23,8 +23,11 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT))
+from phase_timing import cpu_seconds_per_launch, load_stored, phase_kernels  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -38,7 +41,6 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     import numpy as np
-    import taichi as ti
 
     import dsl
     import tdem
@@ -63,82 +65,16 @@ def main(argv=None) -> int:
     w.step(args.warmup)
     w.check()
     stored = w.state()
-    serial = w.serial
 
-    @ti.kernel
-    def pairs():
-        ti.loop_config(serialize=serial)
-        for i in range(w.S):
-            w._pair_contacts(i)
-
-    @ti.kernel
-    def facets_and_partner_sums():
-        ti.loop_config(serialize=serial)
-        for i in range(w.S):
-            w._facet_contacts(i, 0, 1)
-
-    @ti.kernel
-    def block_wire_contacts():
-        ti.loop_config(serialize=serial)
-        for k in range(w.wire_contacts.count):
-            w.wire_contacts.contacts(k, 0, 1)
-
-    @ti.kernel
-    def wire_tensions():
-        ti.loop_config(serialize=serial)
-        for k in range(w.W):
-            w.wires.update(k, w.body_pos, 0.0)
-
-    @ti.kernel
-    def wire_slope_contacts():
-        ti.loop_config(serialize=serial)
-        for k in range(w.W):
-            w.wire_slope.contacts(k)
-
-    @ti.kernel
-    def place():
-        ti.loop_config(serialize=serial)
-        for i in range(w.S):
-            w._place_sphere(i)
-            w.grid.track_displacement(i)
-
-    def load():
-        w.load_state(stored)
-        # a serial World's pair pass adds each pair's force to its partner's sums, which the
-        # partner's facet pass reads and zeroes: zero between steps, not after a pair pass alone
-        w.partner_force.fill(0.0)
-        w.partner_torque.fill(0.0)
-
-    def per_launch_us(kernel, repeat) -> float:
-        load()
-        kernel()
-        ti.sync()
-        best = float("inf")
-        for _ in range(3):
-            load()
-            t = time.process_time()
-            for _ in range(repeat):
-                kernel()
-            ti.sync()
-            best = min(best, time.process_time() - t)
-        return best / repeat * 1e6
-
-    phases = {"step": (lambda: w.step(1), 1),
-              "100 steps, per step": (lambda: w.step(100), 100),
-              "sphere pairs": (pairs, 1), "facets + partner sums": (facets_and_partner_sums, 1)}
-    if w.has_wire_contacts:
-        phases["block-wire contacts"] = (block_wire_contacts, 1)
-    phases["wire tensions"] = (wire_tensions, 1)
-    if w.has_wire_slope:
-        phases["wire-slope contacts"] = (wire_slope_contacts, 1)
-    phases["place spheres"] = (place, 1)
+    phases = {"step": (lambda: w.step(1), 1), "100 steps, per step": (lambda: w.step(100), 100)}
+    phases.update({name: (kernel, 1) for name, kernel in phase_kernels(w).items()})
     phases["rebuild"] = (w._rebuild, 1)
     print(f"{args.scenario}: {w.B} bodies, {w.S} spheres, {w.W} wires, dt {w.dt:.3g} s, "
-          f"World built in {built:.1f} s of CPU; {args.threads} thread(s), serial={serial}")
+          f"World built in {built:.1f} s of CPU; {args.threads} thread(s), serial={w.serial}")
     for name, (kernel, per) in phases.items():
-        repeat = max(1, args.repeat // per)
-        print(f"{name:24s} {per_launch_us(kernel, repeat) / per:9.1f} us", flush=True)
-    load()
+        seconds = cpu_seconds_per_launch(w, stored, kernel, max(1, args.repeat // per))
+        print(f"{name:24s} {seconds / per * 1e6:9.1f} us", flush=True)
+    load_stored(w, stored)
     before = w.grid.stats()["rebuilds"]
     t = time.process_time()
     w.step(args.steps)

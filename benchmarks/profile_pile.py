@@ -16,7 +16,6 @@ sum need not equal the step (which also integrates the bodies).
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -24,6 +23,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 import bench_pile as bp  # noqa: E402
 import pile_common as pc  # noqa: E402
+from phase_timing import cpu_seconds_per_launch, load_stored, phase_kernels  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -33,8 +33,6 @@ def main(argv=None) -> int:
     ap.add_argument("--warmup", type=int, default=None, help="steps before (default: until dense)")
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args(argv)
-
-    import taichi as ti
 
     import tdem
 
@@ -48,54 +46,20 @@ def main(argv=None) -> int:
     def step():
         world.step(1)  # the World's own many-steps kernel, one step per launch (~10 us of launch)
 
-    @ti.kernel
-    def pairs():
-        ti.loop_config(serialize=world.serial)  # as World._advance: a parallel loop's sums are atomics
-        for i in range(world.S):
-            world._pair_contacts(i)
-
-    @ti.kernel
-    def facets_and_gather():
-        ti.loop_config(serialize=world.serial)
-        for i in range(world.S):
-            world._facet_contacts(i, 0, 1)
-
-    @ti.kernel
-    def place():
-        ti.loop_config(serialize=world.serial)
-        for i in range(world.S):
-            world._place_sphere(i)
-            world.grid.track_displacement(i)
-
-    def load():
-        world.load_state(stored)
-        # a serial World's pair pass adds each pair's force to its partner's sums, which the
-        # partner's pass reads and zeroes: zero between steps, but not after a pair pass alone
-        world.partner_force.fill(0.0)
-        world.partner_torque.fill(0.0)
+    kernels = phase_kernels(world)
+    phases = {"step": step, "pair pass": kernels["sphere pairs"],
+              "facets + gather": kernels["facets + partner sums"], "place spheres": kernels["place spheres"],
+              "rebuild": world._rebuild}
 
     def per_sphere_ns(kernel) -> float:
-        load()
-        kernel()
-        ti.sync()
-        best = float("inf")
-        for _ in range(3):
-            load()
-            t0 = time.process_time()
-            for _ in range(args.repeat):
-                kernel()
-            ti.sync()
-            best = min(best, time.process_time() - t0)
-        return best / args.repeat / world.S * 1e9
+        return cpu_seconds_per_launch(world, stored, kernel, args.repeat) / world.S * 1e9
 
-    phases = {"step": step, "pair pass": pairs, "facets + gather": facets_and_gather,
-              "place spheres": place, "rebuild": world._rebuild}
     stats = world.grid.stats()
     print(f"{world.S} spheres, {stats['pairs'] / world.S:.2f} listed pairs and "
           f"{world.pair_contact_count.to_numpy()[:world.S].sum() / world.S:.2f} pair contacts per sphere")
     for name, kernel in phases.items():
         print(f"{name:16s} {per_sphere_ns(kernel):8.1f} ns per sphere", flush=True)
-    load()
+    load_stored(world, stored)
     return 0
 
 
