@@ -229,9 +229,12 @@ class WireSlopeContacts:
         return {"edge_candidate": self.candidate.to_numpy(), "edge_shear": self.shear.to_numpy()}
 
     def load_state(self, data) -> None:
-        """Put back what state gave."""
+        """Put back what state gave; the forces and levers zeroed, as relist leaves them (a slot
+        that lists no edge is never written by a step: contacts)."""
         self.candidate.from_numpy(np.asarray(data["edge_candidate"], np.int32))
         self.shear.from_numpy(np.asarray(data["edge_shear"], np.float64))
+        self.force.fill(0.0)
+        self.lever.fill(0.0)
 
     def state_fields(self) -> dict:
         """Wire-edge contacts (tdem.state): candidate lists, springs, forces and energy books."""
