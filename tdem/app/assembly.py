@@ -149,7 +149,6 @@ class WorldCache:
     def __init__(self, keep: int = 3):
         self.keep = keep
         self.worlds: list[tuple[tuple, object]] = []
-        self._keeper = False  # registered with tdem.fieldpool once it keeps a World
 
     def let_go(self, owner: tuple) -> bool:
         """Drop the kept Worlds whose fields a new World of this pool key (tdem.fieldpool.owner_key:
@@ -186,11 +185,11 @@ class WorldCache:
                 self.worlds.insert(0, self.worlds.pop(k))
                 return w, True
         w = build_world(compiled, create_effects(compiled, classes), dt=dt, model=model)
-        if not self._keeper:  # (imports Taichi: not before a World is built, `tdem view` needs none)
-            from tdem import fieldpool
+        # a new World of a kept one's layout takes its fields instead (registered here, not at
+        # construction: tdem.fieldpool imports Taichi, which `tdem view` does not need)
+        from tdem import fieldpool
 
-            fieldpool.add_keeper(self)  # a new World of a kept one's layout takes its fields instead
-            self._keeper = True
+        fieldpool.add_keeper(self)  # (a weak set: once)
         self.worlds.insert(0, (sig, w))
         del self.worlds[self.keep:]
         return w, False
