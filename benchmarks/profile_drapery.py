@@ -40,27 +40,19 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args(argv)
 
-    import numpy as np
-
-    import dsl
     import tdem
-    from tdem.installation import install
+    from tdem.app.assembly import assemble
 
     tdem.init("cpu", threads=args.threads)
-    scenario = dsl.load(Path(args.scenario))
-    c = dsl.compile(scenario)
-    m, d = c.model, c.drapery
-    if not m.wire_count:
+    t0 = time.process_time()
+    a = assemble(Path(args.scenario), arch=None)  # the one path every command takes: World, effects
+    built = time.process_time() - t0
+    w = a.world
+    if not a.has_drapery:
         print(f"{args.scenario}: no drapery", file=sys.stderr)
         return 2
-    t0 = time.process_time()
-    w = tdem.World(m, dt=c.timestep, safety=c.safety)
-    built = time.process_time() - t0
     if not args.no_install:
-        blocks = np.array([m.body_names.index(n) for n in c.block_names])
-        inst = d["install"]
-        r = install(w, d["nodes"], blocks, kinetic_threshold=inst["kinetic_threshold"],
-                    max_time=inst["max_time"], use_cache=inst.get("cache", True))
+        r = a.install()  # as `tdem run` installs it (from the installation cache when it holds it)
         print("installed from the cache" if r.from_cache else f"installed: {r.steps} steps, {r.wall_time:.1f} s")
     w.step(args.warmup)
     w.check()
@@ -70,7 +62,7 @@ def main(argv=None) -> int:
     phases.update({name: (kernel, 1) for name, kernel in phase_kernels(w).items()})
     phases["rebuild"] = (w._rebuild, 1)
     print(f"{args.scenario}: {w.B} bodies, {w.S} spheres, {w.W} wires, dt {w.dt:.3g} s, "
-          f"World built in {built:.1f} s of CPU; {args.threads} thread(s), serial={w.serial}")
+          f"assembled (World built) in {built:.1f} s of CPU; {args.threads} thread(s), serial={w.serial}")
     for name, (kernel, per) in phases.items():
         seconds = cpu_seconds_per_launch(w, stored, kernel, max(1, args.repeat // per))
         print(f"{name:24s} {seconds / per * 1e6:9.1f} us", flush=True)
