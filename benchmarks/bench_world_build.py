@@ -1,20 +1,24 @@
 """Building World after World in one process: what a sweep script, a notebook or the test suite
 pays each time, with tdem.fieldpool handing a gone World's fields (and Taichi's compiled
-kernels) to the next World of the same layout.
+kernels) to the next World of the same layout, and tdem.kernel_reuse its compiled kernel instances
+(no trace) where the new World would trace the same code.
 
     python benchmarks/bench_world_build.py                      # both scenarios below
     python benchmarks/bench_world_build.py --scenarios scenarios/highwall_rockfall.yaml
     python benchmarks/bench_world_build.py --json out.json
+    python benchmarks/bench_world_build.py --no-kernel-reuse    # every World traces its kernels
 
 For each scenario, in one process with an empty Taichi compile cache of its own (a temporary
 folder, so the first World compiles everything, as on a fresh machine): World 1 is built; World 2
 is built while World 1 is still alive (new fields: every kernel compiles again, as before the
-pool); both are dropped; Worlds 3 and 4 are then built one after the other, each after the last
-was dropped (the pool's fields). Each row: the wall and CPU seconds of ``World(model)`` (the
-kernels compile on construction) and whether its fields came from the pool. World 3 also
-compiles the kernels of the World's reset (tdem.World.reset, which a World on a gone World's
-fields runs to start fresh) once; World 4 finds them compiled too. tdem only: YADE has no
-compile step.
+pool); both are dropped; Worlds 3, 4 and 5 are then built one after the other, each after the
+last was dropped (the pool's fields). Each row: the wall and CPU seconds of ``World(model)`` (the
+kernels compile on construction), whether its fields came from the pool, and how many of its
+kernels' first calls took another World's compiled instance instead of tracing
+(tdem.kernel_reuse). Worlds 1 and 2 leave two sets of fields, which Worlds 3 and 4 take; each of
+those also compiles, once per set, the kernels of the World's reset (tdem.World.reset, which a
+World on a gone World's fields runs to start fresh, and a World on new fields does not); World 5
+finds everything compiled. tdem only: YADE has no compile step.
 """
 
 from __future__ import annotations
@@ -32,30 +36,33 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ["scenarios/highwall_rockfall.yaml", "scenarios/verification/drapery_small.yaml"]
 
 
-def measure(scenarios: list[str]) -> list[dict]:
+def measure(scenarios: list[str], kernel_reuse: bool = True) -> list[dict]:
     import dsl
     from tdem import backend, fieldpool
+    from tdem import kernel_reuse as handing_on
     from tdem.app.assembly import build_world
 
     backend.init("cpu")
+    handing_on.enabled = kernel_reuse
     rows = []
     for name in scenarios:
         compiled = dsl.compile(dsl.load(ROOT / name if not Path(name).is_absolute() else name))
 
         def build(label, keep):
             gc.collect()
-            reused = fieldpool.stats["reused"]
+            reused, handed_on = fieldpool.stats["reused"], handing_on.stats["reused"]
             wall, cpu = time.perf_counter(), time.process_time()
             w = build_world(compiled)
             rows.append({"scenario": name, "world": label, "wall_s": time.perf_counter() - wall,
-                         "cpu_s": time.process_time() - cpu, "pooled": fieldpool.stats["reused"] > reused})
+                         "cpu_s": time.process_time() - cpu, "pooled": fieldpool.stats["reused"] > reused,
+                         "kernels_handed_on": handing_on.stats["reused"] - handed_on})
             keep.append(w)
 
         alive: list = []
         build("1 (first)", alive)
         build("2 (1 alive)", alive)
         alive.clear()
-        for label in ("3 (after 2)", "4 (after 3)"):
+        for label in ("3 (after 2)", "4 (after 3)", "5 (after 4)"):
             one: list = []
             build(label, one)
             one.clear()
@@ -63,11 +70,11 @@ def measure(scenarios: list[str]) -> list[dict]:
 
 
 def table(rows: list[dict]) -> str:
-    lines = [f"{'scenario':<44} {'World':<12} {'wall s':>7} {'CPU s':>7}  pool",
-             "-" * 78]
+    lines = [f"{'scenario':<44} {'World':<12} {'wall s':>7} {'CPU s':>7}  pool  kernels handed on",
+             "-" * 96]
     for r in rows:
         lines.append(f"{r['scenario']:<44} {r['world']:<12} {r['wall_s']:7.2f} {r['cpu_s']:7.2f}  "
-                     f"{'yes' if r['pooled'] else 'no'}")
+                     f"{'yes' if r['pooled'] else 'no ':<4}  {r['kernels_handed_on']}")
     return "\n".join(lines)
 
 
@@ -75,11 +82,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", nargs="+", default=DEFAULT)
     ap.add_argument("--json", help="write the rows here")
+    ap.add_argument("--no-kernel-reuse", action="store_true",
+                    help="every World traces its kernels (tdem.kernel_reuse off), as before it")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as cache:
         if "TI_OFFLINE_CACHE_FILE_PATH" not in os.environ:  # cold, unless the caller chose a cache
             os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = cache
-        rows = measure(args.scenarios)
+        rows = measure(args.scenarios, kernel_reuse=not args.no_kernel_reuse)
     print(table(rows))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))

@@ -6,6 +6,8 @@ import os
 
 import taichi as ti
 
+from tdem import kernel_reuse
+
 _ARCHS = {"cpu": "cpu", "cuda": "cuda", "gpu": "gpu", "vulkan": "vulkan"}
 _current: str | None = None
 _options: dict = {}
@@ -56,6 +58,7 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
         kwargs["cpu_max_num_threads"] = int(threads)
     _plain_source_positions()
     ti.init(**kwargs)
+    kernel_reuse.install()  # a World built like a gone one takes its compiled kernels
     _options.update(arch=arch, threads=threads, debug=debug)
     used = actual_arch()
     if arch != "cpu" and used == "cpu":

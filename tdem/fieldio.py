@@ -27,6 +27,8 @@ def _components(f) -> int:
 class FieldGroup:
     """A fixed list of scalar or vector fields; fill values per field (default 0)."""
 
+    _kernel_reuse = True  # a group of the same fields takes a gone group's kernels (tdem.kernel_reuse)
+
     def __init__(self, fields, fill=None, parallel: bool | None = None):
         """parallel: each field's entries in a parallel loop of its own (default: on a GPU, where
         one serial task runs on one GPU thread and a 100k-sphere World's state would take

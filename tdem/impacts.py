@@ -18,6 +18,8 @@ IMPACT_COLUMNS = ["body", "t_start", "t_end", "x", "y", "z", "vx_in", "vy_in", "
 class ImpactLog:
     """Per-body contact state and a buffer of finished impacts (drained by the run loop)."""
 
+    _kernel_reuse = True  # (tdem.kernel_reuse)
+
     def __init__(self, body_count: int, capacity: int = 4096):
         n = max(body_count, 1)
         self.capacity = int(capacity)

@@ -25,6 +25,10 @@ ContactLaw = LinearLaw
 class Model:
     """Compiled, sized description of a world. Arrays are float64 / int32 numpy arrays."""
 
+    _host_only = True
+    """A World reads its Model on the host only (loads, read-backs), never in a kernel: a World's
+    compiled kernels do not depend on its Model's values (tdem.kernel_reuse)."""
+
     # --- groups -------------------------------------------------------------------------------
     group_names: list[str]
     """Names of all groups (body groups and facet groups share one index space)."""

@@ -30,6 +30,10 @@ OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS = 1, 2, 4
 class Snapshot:
     """Packed read-back of one World (built by the World); ``pack`` is a Taichi function."""
 
+    # (tdem.kernel_reuse) the anchors' host copies: the kernels read the anchor fields
+    _kernel_reuse = True
+    _host_state = ("anchors", "_anchor_source")
+
     def __init__(self, world):
         self.world = world
         B, W = world.B, world.W

@@ -76,6 +76,11 @@ class World:
       and a World without effects compiles exactly the base kernel.
     """
 
+    # a World built like a gone one takes its compiled kernel instances (tdem.kernel_reuse); the
+    # kernels never read these attributes (the clock goes in as arguments, dt as a field)
+    _kernel_reuse = True
+    _host_state = ("_pool_set", "dt", "critical", "time", "step_count", "_parity", "blew_up")
+
     def __init__(self, model: Model, dt: float | None = None, safety: float | None = None,
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
                  contact_capacity: int = 24, parallel_threshold: int | None = None, effects=(),

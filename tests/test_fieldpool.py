@@ -5,7 +5,8 @@ The pool's matching is checked on bare fields (no kernel compiles); the World on
 verification drapery with air drag on (bodies, spheres, facets, wires, block-wire and wire-slope
 contacts, an effect's fields): a World of a different Model of the same layout, stepped so every
 field holds its own values, hands its fields to a World of the first Model, which must then hold,
-field for field, what a World on new fields held after construction and after stepping.
+field for field, what a World on new fields held after construction and after stepping (and
+has taken the other World's compiled kernels, tdem.kernel_reuse, without tracing them).
 """
 
 import gc
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from tdem import fieldpool
+from tdem import fieldpool, kernel_reuse
 
 SCEN = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "drapery_small.yaml"
 
@@ -103,8 +104,12 @@ def test_a_world_on_a_gone_worlds_fields_is_a_fresh_world():
     assert sum(not np.array_equal(a, b) for a, b in zip(fields(other), after)) > 10
     del other
     gc.collect()
+    handed_on = kernel_reuse.stats["reused"]
     again = world([])
     assert fieldpool.stats["reused"] >= before["reused"] + 2 + 2  # the Worlds' and the effects' fields
+    # and its compiled kernels, traced for the other Model (tdem.kernel_reuse): what follows checks
+    # that nothing of a Model is compiled into them
+    assert kernel_reuse.stats["reused"] > handed_on
     start = fields(again)
     assert len(start) == len(at_start)
     differ = [k for k, (a, b) in enumerate(zip(at_start, start)) if not np.array_equal(a, b)]

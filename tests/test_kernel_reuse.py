@@ -1,0 +1,137 @@
+"""tdem.kernel_reuse: an object that would trace the same kernel code on the same fields takes a
+gone object's compiled kernel instance (no trace); one that differs in anything its kernel could
+read (a Python value, a field, an array, a function's closure) traces its own.
+
+The fingerprints on plain objects (no kernel compiles); the hand-over on a small data-oriented
+class whose kernel bakes a Python value in, on fields from tdem.fieldpool (two tiny kernels). The
+World-level check, a World on a gone World's fields with its kernels handed on holding exactly what
+a fresh World holds, is test_fieldpool.py's."""
+
+import gc
+
+import numpy as np
+import taichi as ti
+
+from tdem import fieldpool, kernel_reuse
+from tdem.kernel_reuse import fingerprint
+
+
+class Plain:
+    def __init__(self, **attrs):
+        self.__dict__.update(attrs)
+
+
+class Clocked(Plain):
+    _host_state = ("time",)
+
+
+class Cache:
+    _host_only = True
+
+    def __init__(self, v):
+        self.v = v
+
+
+def test_fingerprints_follow_everything_an_object_reaches():
+    base = dict(n=3, x=0.1, flag=True, name="a", shape=(2, 3), arr=np.arange(4.0), child=Plain(k=1))
+    a = fingerprint(Plain(**base))
+    assert a is not None and a == fingerprint(Plain(**base)) and hash(a) == hash(fingerprint(Plain(**base)))
+    for change in (dict(n=4), dict(x=0.1 + 1e-16), dict(flag=False), dict(name="b"), dict(shape=(3, 2)),
+                   dict(arr=np.arange(4.0) + [0, 0, 0, 1e-12]), dict(arr=np.arange(4)), dict(child=Plain(k=2)),
+                   dict(extra=None)):
+        assert fingerprint(Plain(**{**base, **change})) != a, change
+    assert fingerprint(Plain(n=True)) != fingerprint(Plain(n=1))  # a bool is not an int
+
+    def closure(k):
+        return lambda x: x * k
+    assert fingerprint(Plain(f=closure(2))) == fingerprint(Plain(f=closure(2)))
+    assert fingerprint(Plain(f=closure(2))) != fingerprint(Plain(f=closure(3)))  # a closure's value
+    assert fingerprint(Plain(f=lambda x: x)) != fingerprint(Plain(f=lambda x: x))  # another code object
+
+    shared = Plain(k=1)  # the same object twice is not two equal objects
+    assert fingerprint(Plain(a=shared, b=shared)) != fingerprint(Plain(a=Plain(k=1), b=Plain(k=1)))
+    cyclic = Plain()
+    cyclic.me = cyclic
+    assert fingerprint(cyclic) is not None
+
+    assert fingerprint(Clocked(time=0.0, n=1)) == fingerprint(Clocked(time=5.0, n=1))  # host state
+    assert fingerprint(Clocked(time=0.0, n=1)) != fingerprint(Plain(time=0.0, n=1))  # the class counts
+    assert fingerprint(Plain(c=Cache(1))) == fingerprint(Plain(c=Cache(2)))  # a host-only object
+    assert fingerprint(Plain(o=object())) is None  # a value it cannot read: Taichi's own key
+
+
+def test_fields_count_by_identity():
+    a, b = ti.field(ti.f64, shape=3), ti.field(ti.f64, shape=3)
+    v = ti.Vector.field(3, ti.f64, shape=2)
+    assert fingerprint(Plain(f=a)) == fingerprint(Plain(f=a))
+    assert fingerprint(Plain(f=a)) != fingerprint(Plain(f=b))
+    assert fingerprint(Plain(f=[a, v])) != fingerprint(Plain(f=[v, a]))
+
+
+@ti.data_oriented
+class Scaler:
+    """out[i] = scale * x[i]: ``scale`` a Python float compiled into the kernel."""
+
+    _kernel_reuse = True
+
+    def __init__(self, scale: float):
+        with fieldpool.owned_by(self, ("test_kernel_reuse",)):
+            self.x = fieldpool.field(ti.f64, shape=4)
+            self.out = fieldpool.field(ti.f64, shape=4)
+        self.scale = scale
+        self.x.from_numpy(np.arange(4.0))
+
+    @ti.kernel
+    def apply(self):
+        for i in range(4):
+            self.out[i] = self.scale * self.x[i]
+
+
+def _instances():
+    return len(Scaler.apply._primal.compiled_kernels)
+
+
+def test_a_kernel_is_handed_on_only_to_an_object_that_would_trace_the_same_code():
+    assert kernel_reuse.install() and kernel_reuse.enabled
+    gc.collect()
+    first = Scaler(2.0)
+    first.apply()
+    assert first.out.to_numpy().tolist() == [0.0, 2.0, 4.0, 6.0]
+    compiled, reused = _instances(), kernel_reuse.stats["reused"]
+    del first
+    gc.collect()
+
+    again = Scaler(2.0)  # the same fields (the pool's) and the same value: the same code
+    again.apply()
+    assert kernel_reuse.stats["reused"] == reused + 1 and _instances() == compiled
+    assert again.out.to_numpy().tolist() == [0.0, 2.0, 4.0, 6.0]
+    del again
+    gc.collect()
+
+    other = Scaler(3.0)  # the same fields, another value compiled in: traced anew, and right
+    other.apply()
+    assert kernel_reuse.stats["reused"] == reused + 1 and _instances() == compiled + 1
+    assert other.out.to_numpy().tolist() == [0.0, 3.0, 6.0, 9.0]
+
+    alive = Scaler(3.0)  # the same value on new fields (the first set is in use): its own instance
+    alive.x.from_numpy(np.ones(4))
+    alive.apply()
+    assert _instances() == compiled + 2 and alive.out.to_numpy().tolist() == [3.0] * 4
+    assert other.out.to_numpy().tolist() == [0.0, 3.0, 6.0, 9.0]
+
+
+def test_switched_off_every_object_traces_its_own():
+    gc.collect()
+    first = Scaler(5.0)
+    first.apply()
+    compiled = _instances()
+    del first
+    gc.collect()
+    kernel_reuse.enabled = False
+    try:
+        again = Scaler(5.0)
+        again.apply()
+        assert _instances() == compiled + 1
+        assert again.out.to_numpy().tolist() == [0.0, 5.0, 10.0, 15.0]
+    finally:
+        kernel_reuse.enabled = True
