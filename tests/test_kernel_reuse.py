@@ -8,6 +8,7 @@ World-level check, a World on a gone World's fields with its kernels handed on h
 a fresh World holds, is test_fieldpool.py's."""
 
 import gc
+from pathlib import Path
 
 import numpy as np
 import taichi as ti
@@ -135,3 +136,43 @@ def test_switched_off_every_object_traces_its_own():
         assert again.out.to_numpy().tolist() == [0.0, 5.0, 10.0, 15.0]
     finally:
         kernel_reuse.enabled = True
+
+
+def test_a_world_of_another_model_on_handed_on_kernels_steps_as_one_that_traced_its_own():
+    """Nothing of a Model is compiled into a World's kernels: a World of another gravity, stiffness,
+    friction, restitution and release on the kernels a gone World traced steps exactly as a World
+    of its Model that traced its own (on other fields, so that both are alive)."""
+    import dsl
+    from tdem.app.assembly import build_world
+
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "normal_impact.yaml"
+    other = ["gravity=[0.8,-0.4,-9.0]", "contacts.ball-floor.kn=3.0e6", "contacts.ball-floor.friction_deg=12",
+             "contacts.ball-floor.damping.restitution=0.7", "blocks[0].release.velocity=[1.5,-0.5,-1.0]"]
+
+    def world(overrides):
+        return build_world(dsl.compile(dsl.load(scenario, overrides=overrides)))
+
+    gc.collect()
+    first = world([])
+    first.step(300)
+    del first
+    gc.collect()
+    before = dict(kernel_reuse.stats)
+    handed = world(other)
+    handed.step(10)  # the stepping kernels' first calls
+    assert kernel_reuse.stats["reused"] - before["reused"] >= 3
+    kernel_reuse.enabled = False
+    try:
+        own = world(other)
+        own.step(10)
+    finally:
+        kernel_reuse.enabled = True
+    assert own._pool_set is not handed._pool_set
+    rose = False
+    while handed.time < 0.5:  # through the impact (at ~0.2 s) and the rebound
+        handed.step(200)
+        own.step(200)
+        a, b = handed.body_state(), own.body_state()
+        assert all(np.array_equal(a[k], b[k]) for k in a), f"another Model stepped otherwise at {handed.time} s"
+        rose = rose or a["velocity"][0, 2] > 0
+    assert rose and handed.energy() == own.energy()
