@@ -17,8 +17,8 @@ at a kernel's first call (later changes are never traced), so nothing changes in
 The fingerprint: a field by its SNode ids (a field handed on by the pool keeps them; a new field
 never has a live field's), Python scalars and strings by value, numpy arrays by content,
 containers item by item, functions by their code, closure and defaults, classes by identity
-(held alive, so no other class takes their id), other objects by their class and attributes,
-each object once. A class may name attributes its kernels never read in ``_host_state`` (a
+(held alive, so no other class takes their id) and the plain values they hold, other objects by
+their class and attributes, each object once. A class may name attributes its kernels never read in ``_host_state`` (a
 World's clock and its pool bookkeeping); an object whose class sets ``_host_only`` counts by its
 class alone (a Model, which a World reads on the host only; a launch cache). Anything else, e.g. a
 value of a C extension whose repr shows an address, leaves the object with Taichi's own key, as do
@@ -157,6 +157,7 @@ class _Walk:
             self.put("host only", _keep(t))
         elif hasattr(v, "__dict__"):
             self.put("object", _keep(t))
+            self.class_data(t)
             skip = getattr(t, "_host_state", ())
             attrs = object.__getattribute__(v, "__dict__")
             for name, x in attrs.items():
@@ -168,6 +169,16 @@ class _Walk:
             if " at 0x" in text or "object at" in text:
                 raise _Refused
             self.put("repr", t.__qualname__, text)
+
+
+    def class_data(self, t) -> None:
+        """The plain values a class and its bases hold (a kernel may read ``self.NAME`` of the
+        class; one set anew between two objects then counts)."""
+        for klass in t.__mro__[:-1]:
+            for name, x in vars(klass).items():
+                if not name.startswith("__") and (x is None or type(x) in (bool, int, float, str, tuple)):
+                    self.put(name)
+                    self.value(x)
 
 
 def _lookup(self, args):

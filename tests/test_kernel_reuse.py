@@ -176,3 +176,11 @@ def test_a_world_of_another_model_on_handed_on_kernels_steps_as_one_that_traced_
         assert all(np.array_equal(a[k], b[k]) for k in a), f"another Model stepped otherwise at {handed.time} s"
         rose = rose or a["velocity"][0, 2] > 0
     assert rose and handed.energy() == own.energy()
+
+
+def test_a_class_value_set_anew_counts():
+    class Tuned(Plain):
+        k = 1
+    a = fingerprint(Tuned(n=1))
+    Tuned.k = 2
+    assert fingerprint(Tuned(n=1)) != a
