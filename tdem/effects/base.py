@@ -39,8 +39,6 @@ _REGISTRY: dict[str, type] = {}
 
 @ti.data_oriented
 class Effect:
-    # parameters are fields; ``values`` is their host copy, never read by a kernel (tdem.kernel_reuse)
-    _host_state = ("values",)
     name: str = ""
     doc: str = ""
     params: dict[str, Param] = {}
