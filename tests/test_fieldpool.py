@@ -163,11 +163,18 @@ def test_a_world_built_after_a_command_kept_one_of_its_layout_takes_its_fields()
     cache = WorldCache()
     kept, _ = cache.get(c, classes)  # as a command keeps it
     ids = [id(f) for f in kept._pool_set.fields]
+    owner = kept._pool_set.owner
     del kept
     gc.collect()
     assert len(cache) == 1
-    before = dict(fieldpool.stats)
-    built = build_world(c, create_effects(c, classes))
-    assert fieldpool.stats["reused"] == before["reused"] + 1 and fieldpool.stats["new"] == before["new"]
-    assert [id(f) for f in built._pool_set.fields] == ids and len(cache) == 0
-    assert not cache.let_go(built._pool_set.owner)  # nothing kept: nothing to let go
+    # sets of this layout that earlier tests in this process left free would be taken first
+    parked = [s for s in fieldpool._free if s.owner == owner]
+    fieldpool._free[:] = [s for s in fieldpool._free if s.owner != owner]
+    try:
+        before = dict(fieldpool.stats)
+        built = build_world(c, create_effects(c, classes))
+        assert fieldpool.stats["reused"] == before["reused"] + 1 and fieldpool.stats["new"] == before["new"]
+        assert [id(f) for f in built._pool_set.fields] == ids and len(cache) == 0
+        assert not cache.let_go(built._pool_set.owner)  # nothing kept: nothing to let go
+    finally:
+        fieldpool._free.extend(parked)
