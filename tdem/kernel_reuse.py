@@ -3,8 +3,8 @@
 Taichi 1.7 keys the compiled instances of a data-oriented object's kernel by the object itself (a
 weak reference to it). A World built on a gone World's fields (tdem.fieldpool) finds Taichi's
 compiled code in its cache, but first runs Taichi's Python front end over each of its kernels
-again, to learn that the code is the same: 1.5-2.5 s of CPU for a small World, most of what such
-a World costs to build.
+again, to learn that the code is the same: 0.9-2.5 s of CPU for a small World (the highwall block,
+the small drapery), most of what such a World costs to build.
 
 What the front end reads from the object is what is reachable from its attributes: fields, and
 Python values (sizes, flags, options, functions, other objects). Here an object's key for a
@@ -18,11 +18,12 @@ The fingerprint: a field by its SNode ids (a field handed on by the pool keeps t
 never has a live field's), Python scalars and strings by value, numpy arrays by content,
 containers item by item, functions by their code, closure and defaults, classes by identity
 (held alive, so no other class takes their id) and the plain values they hold, other objects by
-their class and attributes, each object once. A class may name attributes its kernels never read in ``_host_state`` (a
-World's clock and its pool bookkeeping); an object whose class sets ``_host_only`` counts by its
-class alone (a Model, which a World reads on the host only; a launch cache). Anything else, e.g. a
-value of a C extension whose repr shows an address, leaves the object with Taichi's own key, as do
-objects whose class does not set ``_kernel_reuse``. Module-level constants are taken as constants.
+their class and attributes, each object once. A class may name attributes its kernels never read
+in ``_host_state`` (a World's clock and its pool bookkeeping); an object whose class sets
+``_host_only`` counts by its class alone (a Model, which a World reads on the host only; a launch
+cache). Anything else, e.g. a value of a C extension whose repr shows an address, leaves the
+object with Taichi's own key, as do objects whose class does not set ``_kernel_reuse``.
+Module-level constants are taken as constants.
 """
 
 from __future__ import annotations
