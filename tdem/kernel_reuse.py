@@ -74,6 +74,7 @@ def fingerprint(obj) -> Fingerprint | None:
     """The fingerprint of ``obj`` and all it reaches (see the module docstring), or None where
     the walk meets something it cannot read."""
     h = hashlib.blake2b(digest_size=20)
+    h.update(repr(("program", _program)).encode())  # fields of another Taichi program are others
     try:
         _Walk(h).value(obj)
     except _Refused:
@@ -204,13 +205,23 @@ def _lookup(self, args):
 
 
 _taichi_lookup = None
+_program = 0
+"""Taichi programs seen in this process (SNode ids start again in each)."""
+_runtime = None  # (a weak reference to) the Taichi runtime of _program
 
 
 def install() -> bool:
     """Key opted-in owners by fingerprint (Taichi 1.7; else Taichi's keys stay, and every World
-    traces its kernels as before). Returns whether it is installed."""
-    global _taichi_lookup
-    from taichi.lang import kernel_impl
+    traces its kernels as before); called by tdem.backend.init after each ti.init (a Taichi
+    restarted is another program: fingerprints differ from its predecessor's). Returns whether it
+    is installed."""
+    global _taichi_lookup, _program, _runtime
+    from taichi.lang import impl, kernel_impl
+
+    runtime = impl.get_runtime()
+    if _runtime is None or _runtime() is not runtime:  # ti.reset made another
+        _program += 1
+        _runtime = weakref.ref(runtime)
 
     mapper = getattr(kernel_impl, "TaichiCallableTemplateMapper", None)
     if ti.__version__[:2] != (1, 7) or mapper is None or not hasattr(mapper, "lookup"):

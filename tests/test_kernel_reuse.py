@@ -184,3 +184,18 @@ def test_a_class_value_set_anew_counts():
     a = fingerprint(Tuned(n=1))
     Tuned.k = 2
     assert fingerprint(Tuned(n=1)) != a
+
+
+def test_another_taichi_program_gives_other_fingerprints():
+    """After a Taichi restart (tdem.backend.restart) SNode ids start again: a field then may have a
+    gone one's ids, so fingerprints hold the program; installing again in one program keeps it."""
+    program = kernel_reuse._program
+    kernel_reuse.install()
+    assert kernel_reuse._program == program
+    a = fingerprint(Plain(n=1))
+    kernel_reuse._program += 1
+    try:
+        assert fingerprint(Plain(n=1)) != a
+    finally:
+        kernel_reuse._program = program
+    assert fingerprint(Plain(n=1)) == a
