@@ -18,16 +18,18 @@ The fingerprint: a field by its SNode ids (a field handed on by the pool keeps t
 never has a live field's), Python scalars and strings by value, numpy arrays by content,
 containers item by item, functions by their code, closure and defaults, classes by identity
 (held alive, so no other class takes their id) and the plain values they hold, other objects by
-their class and attributes, each object once. A class may name attributes its kernels never read
-in ``_host_state`` (a World's clock and its pool bookkeeping); an object whose class sets
-``_host_only`` counts by its class alone (a Model, which a World reads on the host only; a launch
-cache). Anything else, e.g. a value of a C extension whose repr shows an address, leaves the
-object with Taichi's own key, as do objects whose class does not set ``_kernel_reuse``.
-Module-level constants are taken as constants.
+their class, attributes and slots (a partial by its function and arguments), each object once.
+A class may name attributes its kernels never read in ``_host_state`` (a World's clock and its
+pool bookkeeping); an object whose class sets ``_host_only`` counts by its class alone (a Model,
+which a World reads on the host only; a launch cache). A value of a C type counts by its repr;
+one whose repr shows an address (state the walk cannot see) leaves the object with Taichi's own
+key, as do objects whose class does not set ``_kernel_reuse``. Module-level constants are taken
+as constants.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import types
 import weakref
@@ -38,6 +40,7 @@ from taichi.lang.field import Field
 
 _ALIVE: set = set()
 """Classes and code objects whose ids a fingerprint holds: kept, so that no other takes an id."""
+_HEAP_TYPE = 1 << 9  # Py_TPFLAGS_HEAPTYPE: a class defined in Python
 _MAX_NODES = 200_000
 """A walk longer than this gives up (the object keeps Taichi's key)."""
 _NONE = object()
@@ -146,6 +149,12 @@ class _Walk:
             self.value(v.__defaults__)
             self.value(v.__kwdefaults__)
             self.value(tuple(c.cell_contents for c in v.__closure__ or ()))
+        elif t is functools.partial:  # state of its own, outside its __dict__
+            self.put("partial")
+            self.value(v.func)
+            self.value(v.args)
+            self.value(v.keywords)
+            self.value(object.__getattribute__(v, "__dict__"))
         elif t is types.MethodType:
             self.put("method")
             self.value(v.__func__)
@@ -157,21 +166,27 @@ class _Walk:
             self.value(v())
         elif getattr(t, "_host_only", False):
             self.put("host only", _keep(t))
-        elif hasattr(v, "__dict__"):
+        elif t.__flags__ & _HEAP_TYPE:  # an object of a Python class
             self.put("object", _keep(t))
             self.class_data(t)
             skip = getattr(t, "_host_state", ())
-            attrs = object.__getattribute__(v, "__dict__")
+            attrs = object.__getattribute__(v, "__dict__") if hasattr(v, "__dict__") else {}
             for name, x in attrs.items():
                 if name not in skip and name != "_kernel_tokens":
                     self.put(name)
                     self.value(x)
+            for klass in t.__mro__:  # values in slots beside the dict
+                for name in vars(klass).get("__slots__", ()):
+                    if name not in ("__dict__", "__weakref__") and hasattr(v, name):
+                        self.put("slot", name)
+                        self.value(object.__getattribute__(v, name))
         else:
-            text = repr(v)  # a value of a C extension (a Taichi type): its repr, unless it is an address
-            if " at 0x" in text or "object at" in text:
+            # a value of a C type (a Taichi data type, functools.partial...): its repr, unless it
+            # shows an address (state the repr does not show would be missed)
+            text = repr(v)
+            if " at 0x" in text or "object at" in text or hasattr(v, "__dict__"):
                 raise _Refused
             self.put("repr", t.__qualname__, text)
-
 
     def class_data(self, t) -> None:
         """The plain values a class and its bases hold (a kernel may read ``self.NAME`` of the

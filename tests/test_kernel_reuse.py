@@ -199,3 +199,18 @@ def test_another_taichi_program_gives_other_fingerprints():
     finally:
         kernel_reuse._program = program
     assert fingerprint(Plain(n=1)) == a
+
+
+def test_slots_and_partials_count_and_opaque_values_leave_taichis_key():
+    import functools
+
+    class Slotted:
+        __slots__ = ("k",)
+
+        def __init__(self, k):
+            self.k = k
+    assert fingerprint(Plain(s=Slotted(1))) != fingerprint(Plain(s=Slotted(2)))  # a slot's value counts
+    partial = functools.partial
+    assert fingerprint(Plain(f=partial(max, 1))) != fingerprint(Plain(f=partial(max, 2)))  # its own state
+    assert fingerprint(Plain(f=partial(max, 1))) == fingerprint(Plain(f=partial(max, 1)))
+    assert fingerprint(Plain(o=iter([1, 2]))) is None  # a C object whose repr is an address
