@@ -232,10 +232,10 @@ class WireSlopeContacts:
     def load_state(self, data) -> None:
         """Put back what state gave; the forces and levers zeroed, as relist leaves them (a slot
         that lists no edge is never written by a step: contacts)."""
-        self.candidate.from_numpy(np.asarray(data["edge_candidate"], np.int32))
-        self.shear.from_numpy(np.asarray(data["edge_shear"], np.float64))
-        self.force.fill(0.0)
-        self.lever.fill(0.0)
+        shape = self.force.shape
+        load_pairs([(self.candidate, np.asarray(data["edge_candidate"], np.int32)),
+                    (self.shear, np.asarray(data["edge_shear"], np.float64)),
+                    (self.force, np.zeros(shape + (3,))), (self.lever, np.zeros(shape))])  # one launch
 
     def state_fields(self) -> dict:
         """Wire-edge contacts (tdem.state): candidate lists, springs, forces and energy books."""
