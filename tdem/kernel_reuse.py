@@ -138,6 +138,7 @@ class _Walk:
             self.put(t.__name__, items)
         elif t is type:
             self.put("class", _keep(v))
+            self.class_data(v)
         elif t is types.FunctionType:
             primal = getattr(v, "_primal", None)  # a ti.func / ti.kernel wrapper: its own function
             inner = getattr(primal, "func", None)
@@ -181,8 +182,8 @@ class _Walk:
                         self.put("slot", name)
                         self.value(object.__getattribute__(v, name))
         else:
-            # a value of a C type (a Taichi data type, functools.partial...): its repr, unless it
-            # shows an address (state the repr does not show would be missed)
+            # a value of a C type (a Taichi data type, a numpy dtype): its repr, unless it shows an
+            # address or the object has a dict of its own (state the repr does not show)
             text = repr(v)
             if " at 0x" in text or "object at" in text or hasattr(v, "__dict__"):
                 raise _Refused

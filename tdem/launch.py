@@ -28,8 +28,8 @@ class QuickLaunch:
     Call it as the kernel; it returns what the kernel returns (one int or float, or None)."""
 
     enabled = ti.__version__[:2] == (1, 7)
-    _host_only = True  # a launch cache, never traced (tdem.kernel_reuse)
     """False: every call goes through Taichi's own path (other Taichi versions)."""
+    _host_only = True  # a launch cache, never traced (tdem.kernel_reuse)
 
     def __init__(self, kernel):
         self.kernel = kernel

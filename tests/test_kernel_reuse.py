@@ -181,9 +181,10 @@ def test_a_world_of_another_model_on_handed_on_kernels_steps_as_one_that_traced_
 def test_a_class_value_set_anew_counts():
     class Tuned(Plain):
         k = 1
-    a = fingerprint(Tuned(n=1))
+    a, held = fingerprint(Tuned(n=1)), fingerprint(Plain(cls=Tuned))
     Tuned.k = 2
     assert fingerprint(Tuned(n=1)) != a
+    assert fingerprint(Plain(cls=Tuned)) != held  # a class held as a value too
 
 
 def test_another_taichi_program_gives_other_fingerprints():

@@ -8,8 +8,8 @@ from (reused: all from a gone World's, partly, new), seconds of wall and of CPU 
 conftest.taichi_field_trees), how many other Worlds of its layout were alive then (a World on
 new fields beside a live one of its layout compiled again: could that one be gone?), and how many
 kernel first calls of its construction took a gone World's compiled instance instead of tracing
-(tdem.kernel_reuse). The tdem
-commands the tests run as subprocesses build their Worlds elsewhere and are not counted.
+(tdem.kernel_reuse). The tdem commands the tests run as subprocesses build their Worlds elsewhere
+and are not counted.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ import os
 import time
 from pathlib import Path
 
-COLUMNS = ["pid", "test", "spheres", "bodies", "facets", "wires", "fields_from", "wall_s", "cpu_s", "field_trees", "alive_same_layout",
-           "kernels_handed_on"]
+COLUMNS = ["pid", "test", "spheres", "bodies", "facets", "wires", "fields_from", "wall_s", "cpu_s", "field_trees",
+           "alive_same_layout", "kernels_handed_on"]
 
 
 def install(path: str) -> None:
@@ -54,7 +54,7 @@ def summary(path: str) -> str:
     at = {name: k for k, name in enumerate(COLUMNS)}
     cpu = [float(r[at["cpu_s"]]) for r in rows]
     pooled = [float(r[at["cpu_s"]]) for r in rows if r[at["fields_from"]] == "reused"]
-    handed_on = sum(int(r[at["kernels_handed_on"]]) for r in rows if len(r) == len(COLUMNS))
+    handed_on = sum(int(r[at["kernels_handed_on"]]) for r in rows)
     restarts, trees = 0, {}
     for r in rows:  # a process's field trees fall only when Taichi restarted
         n = int(r[at["field_trees"]])
