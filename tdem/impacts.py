@@ -14,6 +14,11 @@ IMPACT_COLUMNS = ["body", "t_start", "t_end", "x", "y", "z", "vx_in", "vy_in", "
                   "vx_out", "vy_out", "vz_out", "wx_in", "wy_in", "wz_in", "wx_out", "wy_out", "wz_out"]
 
 
+def by_end_time(rows: np.ndarray) -> np.ndarray:
+    """Impact rows sorted by end time, then body."""
+    return rows[np.lexsort((rows[:, 0], rows[:, 2]))]
+
+
 @ti.data_oriented
 class ImpactLog:
     """Per-body contact state and a buffer of finished impacts (drained by the run loop)."""
@@ -65,9 +70,10 @@ class ImpactLog:
         return {n: getattr(self, n) for n in ("in_contact", "start_time", "start_position", "incoming_velocity",
                                               "incoming_angular_velocity", "count", "lost", "record")}
 
-    def drain(self, count: int | None = None) -> np.ndarray:
-        """Finished impacts since the last drain, (N, len(IMPACT_COLUMNS)), sorted by end time;
-        count: how many were logged, when the caller read it already (a packed sample)."""
+    def drain(self, count: int | None = None, sort: bool = True) -> np.ndarray:
+        """Finished impacts since the last drain, (N, len(IMPACT_COLUMNS)), sorted by end time
+        (by_end_time; sort False: in the order they were logged); count: how many were logged,
+        when the caller read it already (a packed sample)."""
         n = int(self.count[None]) if count is None else int(count)
         if n == 0:
             return np.zeros((0, len(IMPACT_COLUMNS)))
@@ -75,8 +81,7 @@ class ImpactLog:
         rows = np.empty(n * len(IMPACT_COLUMNS))
         self._launch_take_rows(rows, n)
         rows = rows.reshape(n, len(IMPACT_COLUMNS))
-        order = np.lexsort((rows[:, 0], rows[:, 2]))
-        return rows[order]
+        return by_end_time(rows) if sort else rows
 
     @ti.kernel
     def _take_rows(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1), n: ti.i32):

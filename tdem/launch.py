@@ -10,7 +10,7 @@ QuickLaunch calls the kernel once the normal way (which compiles it, with every 
 what that call resolved, and from then on only sets the arguments and launches: ints, floats and
 C-contiguous numpy f64 arrays of the dimension of the first call. Anything else, another Taichi
 version, or an internal that is not where it was, goes the normal way (QuickLaunch.enabled
-False), so the result is the same either way; tests/test_launch.py checks that bit for bit.
+False), so the result is the same either way; tests/test_stepping.py checks that bit for bit.
 """
 
 from __future__ import annotations

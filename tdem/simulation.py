@@ -1,8 +1,11 @@
 """The run loop: step a World for a duration, sample it every `output_every`, hand samples to
 observers (writers, recorders, progress bars), and stop with a clear error when the run blows up.
 
-Between two samples a serial World runs every step in one kernel launch (World.step); a sample is
-one more launch (tdem.snapshot). What must not be missed between samples is kept on the device
+Between two samples a serial World runs every step in one kernel launch, which packs the sample
+at its end (World.step_and_snapshot, tdem.snapshot); without a stop rule, a serial World on one
+thread without wires runs many intervals in one launch, a sample packed after each
+(World.step_and_snapshots), and the observers see them one after the other. Observers see the
+Sample only: the World may be ahead of it. What must not be missed between samples is kept on the device
 every step: impacts and wire ruptures in their logs, the largest overlap, per-body peak speed and
 kinetic energy. Stop rules and gauge crossings are evaluated on the samples.
 """
@@ -43,6 +46,8 @@ class Sample:
     """per body, when that speed was reached [s]."""
     peak_kinetic: np.ndarray | None = None
     """per body, the largest kinetic energy (translation + rotation) over every step so far [J]."""
+    pair_contact: np.ndarray | None = None
+    """per body, touching another body (a block or the drapery) at the last step (None: not known)."""
 
 
 class Observer(Protocol):
@@ -90,16 +95,20 @@ def _take_sample(world, snap: dict | None = None) -> tuple[Sample, dict]:
         snap = world.take_snapshot()
     d = world.__dict__  # attribute reads on a data-oriented World cost a microsecond each
     bodies = snap["bodies"]
-    impacts = d["impacts"].drain(snap["impact_count"]) if snap["impact_count"] else _NO_IMPACTS.copy()
+    impacts = snap.get("impacts")  # (World.step_and_snapshots drained them for its samples)
+    if impacts is None:
+        impacts = d["impacts"].drain(snap["impact_count"]) if snap["impact_count"] else _NO_IMPACTS.copy()
     wires = None
     if d["has_wires"]:
         w = snap["wires"]
         ruptures = d["wires"].drain_ruptures() if snap["rupture_count"] else _NO_RUPTURES.copy()
         wires = {"tension": w[:, 0], "strain": w[:, 1], "plastic_strain": w[:, 2], "broken": w[:, 3] != 0,
                  "peak_tension": w[:, 4], "anchor_forces": snap["anchor_forces"], "ruptures": ruptures}
-    sample = Sample(d["time"], d["step_count"], bodies[:, 0:3], bodies[:, 3:7], bodies[:, 7:10],
+    step = snap["step"]  # (the World's clock may be ahead: several samples packed in one launch)
+    sample = Sample(d["time"] if step == d["step_count"] else step * d["dt"], step, bodies[:, 0:3], bodies[:, 3:7], bodies[:, 7:10],
                     bodies[:, 10:13], snap["energy"], snap["contacts"], impacts, wires,
-                    peak_speed=bodies[:, 13], peak_speed_time=bodies[:, 14], peak_kinetic=bodies[:, 15])
+                    peak_speed=bodies[:, 13], peak_speed_time=bodies[:, 14], peak_kinetic=bodies[:, 15],
+                    pair_contact=bodies[:, 16] != 0.0)
     return sample, snap
 
 
@@ -198,24 +207,36 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     status = "completed"
     d = world.__dict__  # attribute reads on a data-oriented World cost a microsecond each
     step_and_snapshot, raise_overflow = world.step_and_snapshot, world.raise_overflow
+    # without a stop rule, a small World packs many samples per launch (World.step_and_snapshots:
+    # the same samples, and the observers see each in turn; none reads the World itself)
+    chunked = stop is None and world.intervals_per_launch(per_sample) > 1
     while d["step_count"] < steps_total:
         # a serial world runs the whole interval in one launch; it stops early only at a
         # non-finite state, which the check below then reports
-        _, snap = step_and_snapshot(min(per_sample, steps_total - d["step_count"]))
-        sample, snap = _take_sample(world, snap)
-        raise_overflow(snap["overflow"])
-        lowest_potential = min(lowest_potential, sample.energy["potential"])
-        problem = _check_sample(sample, snap["max_overlap_ratio"], first, lowest_potential, snap["bodies"])
-        if problem is not None:
-            raise Diverged(sample.time, sample.step, world.dt, world.critical.dt, problem)
-        drift = max(drift, abs(sample.energy["total"] - e0["total"]))
-        for obs in observers:
-            obs.on_sample(sample)
-        samples += 1
-        last = sample
-        if progress is not None:
-            progress(sample.time, duration)
-        if stop is not None and stop(sample):
+        left = steps_total - d["step_count"]
+        if chunked and left >= 2 * per_sample:
+            snaps = world.step_and_snapshots(per_sample, left // per_sample)
+        else:
+            snaps = [step_and_snapshot(min(per_sample, left))[1]]
+        stopped = False
+        for snap in snaps:
+            sample, snap = _take_sample(world, snap)
+            raise_overflow(snap["overflow"])
+            lowest_potential = min(lowest_potential, sample.energy["potential"])
+            problem = _check_sample(sample, snap["max_overlap_ratio"], first, lowest_potential, snap["bodies"])
+            if problem is not None:
+                raise Diverged(sample.time, sample.step, world.dt, world.critical.dt, problem)
+            drift = max(drift, abs(sample.energy["total"] - e0["total"]))
+            for obs in observers:
+                obs.on_sample(sample)
+            samples += 1
+            last = sample
+            if progress is not None:
+                progress(sample.time, duration)
+            if stop is not None and stop(sample):
+                stopped = True
+                break
+        if stopped:
             break
     return RunResult(world.step_count, world.time, time.perf_counter() - wall0, samples, status,
                      e0, last.energy, drift)

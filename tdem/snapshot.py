@@ -5,8 +5,9 @@ energy, contact counts, overflow flags, overlap, impact and rupture counts, wire
 kernel launch or a field copy each, more than the stepping between two samples on a small world.
 `Snapshot.pack` packs them all into one f64 array and `unpack` makes numpy views of it. A serial
 World packs it in its stepping kernel (World.take_snapshot, World.step_and_snapshot: no kernel of
-its own to compile, and at the end of a stepping launch no launch of its own either).
-The energy terms are World.energy_sums, so they are the numbers World.energy gives bit for bit.
+its own to compile, and at the end of a stepping launch no launch of its own either), and a
+serial World on one thread without wires packs many samples in one launch, each at its place in
+one array (World.step_and_snapshots). The energy terms are World.energy_sums, so they are the numbers World.energy gives bit for bit.
 """
 
 
@@ -16,11 +17,12 @@ import taichi as ti
 from tdem import fieldpool
 from tdem.launch import QuickLaunch
 
-BODY_COLUMNS = 16
+BODY_COLUMNS = 17
 """Per body: position (3) [m], orientation wxyz (4), velocity (3) [m/s], angular velocity (3)
-[rad/s], and over every step so far: peak speed [m/s], its time [s], peak kinetic energy [J]."""
+[rad/s], over every step so far: peak speed [m/s], its time [s], peak kinetic energy [J]; and 1
+where it touched another body (a block or the drapery) at the last step, else 0."""
 ENERGY_TERMS = 8
-SCALARS = 6  # facet + pair contacts, wire contacts, impacts, ruptures, overflow bits, max overlap
+SCALARS = 7  # facet + pair contacts, wire contacts, impacts, ruptures, overflow bits, max overlap, step
 WIRE_COLUMNS = 5  # tension [N], strain, plastic strain, broken, peak tension [N]
 
 OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS = 1, 2, 4
@@ -41,6 +43,9 @@ class Snapshot:
         self._anchor_source = None
         self.anchor = fieldpool.field(ti.i32, shape=max(B, 1))  # bodies whose load is read [N]
         self.anchor_count = fieldpool.field(ti.i32, shape=())
+        # 1 where a body touches another at the last step (scratch of pack: a sample carries it, so
+        # a trial's phases need no read of the pair forces at the samples where bodies meet)
+        self.touching = fieldpool.field(ti.i32, shape=max(B, 1))
         self.B, self.W, self.has_wires = B, W, world.has_wires
         self.o_energy = B * BODY_COLUMNS
         self.o_scalars = self.o_energy + ENERGY_TERMS
@@ -68,30 +73,31 @@ class Snapshot:
     def buffer(self) -> np.ndarray:
         """An array to pack one sample into."""
         d = self.__dict__
-        return np.empty(d["o_anchors"] + (3 * len(d["anchors"]) if d["has_wires"] else 0))
+        return np.empty(self.size())
+
+    def size(self) -> int:
+        """Entries of one packed sample."""
+        d = self.__dict__
+        return d["o_anchors"] + (3 * len(d["anchors"]) if d["has_wires"] else 0)
 
     @ti.func
-    def pack(self, out: ti.template(), reset_overlap):
+    def pack(self, out: ti.template(), reset_overlap, base, step):
+        """Pack the World's sample into out[base:base + size()]; step: the World's step count."""
         w = self.world
         ti.loop_config(serialize=w.serial)
         for b in range(w.B):
-            o = b * BODY_COLUMNS
-            for k in ti.static(range(3)):
-                out[o + k] = w.body_pos[b][k]
-                out[o + 7 + k] = w.body_vel[b][k]
-                out[o + 10 + k] = w.body_angvel[b][k]
-            for k in ti.static(range(4)):
-                out[o + 3 + k] = w.body_quat[b][k]
-            out[o + 13] = w.body_peak_speed[b]
-            out[o + 14] = w.body_peak_speed_time[b]
-            out[o + 15] = w.body_peak_kinetic[b]
-        e = w.energy_sums()
-        for k in ti.static(range(ENERGY_TERMS)):
-            out[self.o_energy + k] = e[k]
+            self.touching[b] = 0
         contacts = 0  # integer sums: the same in any order (parallel in a parallel World)
+        grid = w.grid
         ti.loop_config(serialize=w.serial)
         for i in range(w.S):
             contacts += w.contact_facet_count[i] + w.pair_contact_count[i]
+            if w.pair_contact_count[i] > 0:  # (writes of 1 only: no race that matters in parallel)
+                for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
+                    f = w.pair_force[p]
+                    if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
+                        self.touching[w.sphere_body[i]] = 1
+                        self.touching[w.sphere_body[grid.pair_partner[p]]] = 1
         wire_contacts = 0
         overflow = w.contact_overflow[None] * OVERFLOW_CONTACTS + w.grid.overflow[None] * OVERFLOW_GRID
         if ti.static(w.has_wire_contacts):
@@ -102,21 +108,47 @@ class Snapshot:
                     f = wc.force[c, k]
                     if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
                         wire_contacts += 1
+                        # the block, and the wire's nodes that share the force (lever t: the
+                        # second node's share)
+                        self.touching[w.sphere_body[wc.client_sphere[c]]] = 1
+                        wire = wc.candidate[c, k]
+                        t = wc.lever[c, k]
+                        if t < 1.0:
+                            self.touching[w.wires.node[wire, 0]] = 1
+                        if t > 0.0:
+                            self.touching[w.wires.node[wire, 1]] = 1
             overflow += wc.overflow[None] * OVERFLOW_WIRE_CONTACTS
-        s = self.o_scalars
+        ti.loop_config(serialize=w.serial)
+        for b in range(w.B):
+            o = base + b * BODY_COLUMNS
+            for k in ti.static(range(3)):
+                out[o + k] = w.body_pos[b][k]
+                out[o + 7 + k] = w.body_vel[b][k]
+                out[o + 10 + k] = w.body_angvel[b][k]
+            for k in ti.static(range(4)):
+                out[o + 3 + k] = w.body_quat[b][k]
+            out[o + 13] = w.body_peak_speed[b]
+            out[o + 14] = w.body_peak_speed_time[b]
+            out[o + 15] = w.body_peak_kinetic[b]
+            out[o + 16] = ti.cast(self.touching[b], ti.f64)
+        e = w.energy_sums()
+        for k in ti.static(range(ENERGY_TERMS)):
+            out[base + self.o_energy + k] = e[k]
+        s = base + self.o_scalars
         out[s + 0] = ti.cast(contacts, ti.f64)
         out[s + 1] = ti.cast(wire_contacts, ti.f64)
         out[s + 2] = ti.cast(w.impacts.count[None], ti.f64)
         out[s + 3] = ti.cast(w.wires.rupture_count[None], ti.f64)
         out[s + 4] = ti.cast(overflow, ti.f64)
         out[s + 5] = w.max_overlap_ratio[None]
+        out[s + 6] = ti.cast(step, ti.f64)
         if reset_overlap == 1:
             w.max_overlap_ratio[None] = 0.0
         if ti.static(w.has_wires):
             ws = w.wires
             ti.loop_config(serialize=w.serial)
             for i in range(w.W):
-                o = self.o_wires + i * WIRE_COLUMNS
+                o = base + self.o_wires + i * WIRE_COLUMNS
                 out[o + 0] = ws.tension[i]
                 out[o + 1] = ws.strain[i]
                 out[o + 2] = ws.plastic_strain[i]
@@ -125,18 +157,18 @@ class Snapshot:
             ti.loop_config(serialize=w.serial)
             for a in range(self.anchor_count[None]):
                 for k in ti.static(range(3)):
-                    out[self.o_anchors + 3 * a + k] = w.body_load[self.anchor[a]][k]
+                    out[base + self.o_anchors + 3 * a + k] = w.body_load[self.anchor[a]][k]
 
     @ti.kernel
-    def _pack(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1), reset_overlap: ti.i32):
-        self.pack(out, reset_overlap)
+    def _pack(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1), reset_overlap: ti.i32, step: ti.i64):
+        self.pack(out, reset_overlap, 0, step)
 
     def unpack(self, out: np.ndarray) -> dict:
-        """Views of a packed sample (World.take_snapshot): ``bodies`` (B, 16) as BODY_COLUMNS, ``energy`` (the
+        """Views of a packed sample (World.take_snapshot): ``bodies`` (B, BODY_COLUMNS) as BODY_COLUMNS, ``energy`` (the
         World.energy dict), ``contacts`` (sphere-facet, sphere pairs and block-wire),
         ``impact_count`` and ``rupture_count`` (logged, not yet drained), ``overflow`` (bits
         OVERFLOW_*), ``max_overlap_ratio`` (largest overlap / radius since the previous sample,
-        which packing resets) and, with wires, ``wires`` (W, 5) as WIRE_COLUMNS and
+        which packing resets), ``step`` (the World's step count when it was packed) and, with wires, ``wires`` (W, 5) as WIRE_COLUMNS and
         ``anchor_forces`` (A, 3) [N]."""
         d = self.__dict__
         o_energy, o_scalars, o_wires, o_anchors = d["o_energy"], d["o_scalars"], d["o_wires"], d["o_anchors"]
@@ -149,6 +181,7 @@ class Snapshot:
             "rupture_count": int(s[3]),
             "overflow": int(s[4]),
             "max_overlap_ratio": s[5],
+            "step": int(s[6]),
         }
         if d["has_wires"]:
             snap["wires"] = out[o_wires:o_anchors].reshape(d["W"], WIRE_COLUMNS)

@@ -373,25 +373,6 @@ class WireContacts:
             "candidate", "candidate_count", "key", "shear", "slots", "history", "force", "lever",
             "reverse_start", "reverse_fill", "reverse_entry", "overflow")}
 
-    def touching_bodies(self) -> np.ndarray:
-        """(B,) bool: block bodies and nodes in a wire contact at the last step."""
-        wd = self.world
-        out = np.zeros(wd.B, dtype=bool)
-        if not self.active:
-            return out
-        force = np.abs(self.force.to_numpy()[:self.count]).sum(axis=2) > 0
-        c, k = np.nonzero(force)
-        if c.size:
-            m = wd.model
-            spheres = self.client_sphere.to_numpy()[:self.count]
-            out[m.sphere_body[spheres[c]]] = True
-            wire = self.candidate.to_numpy()[c, k]
-            t = self.lever.to_numpy()[c, k]
-            nodes = m.wire_nodes[wire]
-            out[nodes[t < 1.0, 0]] = True
-            out[nodes[t > 0.0, 1]] = True
-        return out
-
     def contact_count(self) -> int:
         if not self.active:
             return 0

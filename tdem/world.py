@@ -15,7 +15,7 @@ import taichi as ti
 from tdem import backend, fieldpool
 from tdem.broadphase import Broadphase
 from tdem.fieldio import FieldGroup, load_pairs
-from tdem.impacts import ImpactLog
+from tdem.impacts import IMPACT_COLUMNS, ImpactLog, by_end_time
 from tdem.integrator import integrate_body
 from tdem.launch import QuickLaunch
 from tdem.laws.base import Books, Contact, ContactLaws, book, law_names, no_books
@@ -36,6 +36,11 @@ LAYOUT = fields_with("layout")
 BODY_GEOMETRY = fields_with("geometry", per=("body", "sphere"))
 """What effects take from the bodies when they bind (bounding radii): equal for a World with effects."""
 MAX_STEPS_PER_LAUNCH = 4096
+_NO_IMPACTS = np.zeros((0, len(IMPACT_COLUMNS)))
+MAX_SAMPLES_PER_LAUNCH = 64
+"""Most output intervals World.step_and_snapshots packs in one launch (a serial World on one
+thread without wires), within MAX_STEPS_PER_CHUNK steps."""
+MAX_STEPS_PER_CHUNK = 16 * MAX_STEPS_PER_LAUNCH
 """Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
 short enough that the host sees progress and interrupts."""
 REBUILD_PENDING = 1 << 30
@@ -766,12 +771,15 @@ class World:
         """Up to n steps in one launch (serial worlds, and CPU teams) from step index ``step``. mode: the history
         parity (bit 0), rebuild the Verlet lists first (bit 1), pack the sample into ``sample`` at
         the end (bit 2, see Snapshot) and keep the largest overlap ratio instead of resetting it
-        (bit 3), place the spheres from the body poses first (bit 4). The lists are rebuilt here
-        whenever a sphere moved more than half the skin; a rebuild_apart World stops after that
-        step instead and adds REBUILD_PENDING to the count (the host rebuilds, and the sample is
-        packed in the next launch). Stops after a step that left a body's state non-finite.
-        Returns the number of steps done (few scalar arguments: each costs microseconds of
-        launch)."""
+        (bit 3), place the spheres from the body poses first (bit 4), and from bit 5 on a count
+        of output intervals K >= 1 (0 reads as 1): K times n steps, a sample packed after each
+        (Snapshot.o_anchors entries apart; one thread, no wires: World.step_and_snapshots). The lists
+        are rebuilt here whenever a sphere moved more than half the skin (a sample is packed
+        before the rebuild its last step asked for, so its pair forces match its lists); a
+        rebuild_apart World stops after that step instead and adds REBUILD_PENDING to the count
+        (the host rebuilds, and the sample is packed in the next launch). Stops after a step that
+        left a body's state non-finite (that sample packed, no later one). Returns the number of
+        steps done (few scalar arguments: each costs microseconds of launch)."""
         self.nonfinite[None] = 0
         ti.loop_config(serialize=True)  # (a parallel loop would cost a thread-pool dispatch)
         for member in range(self.team):  # a loop of its own: done before the team starts
@@ -786,31 +794,48 @@ class World:
                 member = slot // stride
                 parity = mode & 1
                 relist = (mode >> 1) & 1
+                intervals = ti.max(mode >> 5, 1)
                 if (mode >> 4) & 1 == 1:
                     lo, hi = self._share(self.S, member)
                     for i in range(lo, hi):
                         self._place_sphere(i)
                     self._team_barrier(member)
-                # one call site each for the step and the rebuild: each is inlined once (compile time)
+                # one call site each for the step, the rebuild and the packing: each is inlined
+                # once (compile time)
                 done = 0
                 pending = 0  # rebuild_apart: the step just done asks for a rebuild (the host's)
-                for k in range(n + 1):
-                    if ti.static(not self.rebuild_apart):
-                        if relist == 1:
-                            if member == 0:  # the rebuild is one thread's (the others wait for it)
-                                self._relist()
-                            self._team_barrier(member)
-                            relist = 0
-                    if k < n and self.nonfinite[None] == 0 and pending == 0:
-                        old = (parity + k) % 2
-                        relist = self._advance(old, 1 - old, step + k, member)
-                        done += 1
-                        if ti.static(self.rebuild_apart):
-                            if relist == 1 and self.nonfinite[None] == 0:
-                                pending = 1
+                for interval in range(intervals):
+                    last = 0  # this interval ends the launch
+                    for k in range(n + 1):
+                        if k == n:
+                            if member == 0 and (mode >> 2) & 1 == 1 and pending == 0:
+                                # (a World with wires packs one sample per launch: its anchors'
+                                # entries are the host's count, the stride here the rest)
+                                self._snapshot.pack(sample, 1 - ((mode >> 3) & 1),
+                                                    interval * ti.static(self._snapshot.o_anchors), step + done)
+                            # the launch ends early at a non-finite state, or with the impact log
+                            # half full (the host drains it before the next launch)
+                            if (interval == intervals - 1 or self.nonfinite[None] != 0
+                                    or 2 * self.impacts.count[None] > ti.static(self.impacts.capacity)):
+                                last = 1
+                        if ti.static(not self.rebuild_apart):
+                            # the rebuild the last step of an interval asked for waits for the
+                            # next step, or comes after the sample at the end of the launch
+                            if relist == 1 and (k < n or last == 1):
+                                if member == 0:  # the rebuild is one thread's (the others wait for it)
+                                    self._relist()
+                                self._team_barrier(member)
+                                relist = 0
+                        if k < n and self.nonfinite[None] == 0 and pending == 0:
+                            old = (parity + done) % 2
+                            relist = self._advance(old, 1 - old, step + done, member)
+                            done += 1
+                            if ti.static(self.rebuild_apart):
+                                if relist == 1 and self.nonfinite[None] == 0:
+                                    pending = 1
+                    if last == 1:
+                        break
                 if member == 0:
-                    if (mode >> 2) & 1 == 1 and pending == 0:
-                        self._snapshot.pack(sample, 1 - ((mode >> 3) & 1))
                     self.steps_done[None] = done + REBUILD_PENDING * pending
         return self.steps_done[None]
 
@@ -891,6 +916,62 @@ class World:
         done, packed = self._advance_host(int(n), out)
         return done, snapshot.unpack(out) if packed else self.take_snapshot()
 
+    def intervals_per_launch(self, n: int) -> int:
+        """How many output intervals of n steps step_and_snapshots runs in one launch: up to
+        MAX_SAMPLES_PER_LAUNCH within MAX_STEPS_PER_CHUNK steps for a serial World on one thread
+        without wires; 1 for the others (a World with wires rebuilds its lists in launches of its
+        own, a team or a parallel World steps larger worlds, where a sample costs little)."""
+        d = self.__dict__
+        if not d["serial"] or d["team"] > 1 or d["rebuild_apart"] or d["has_wires"] or n < 1:
+            return 1
+        return max(1, min(MAX_SAMPLES_PER_LAUNCH, MAX_STEPS_PER_CHUNK // n))
+
+    def step_and_snapshots(self, n: int, intervals: int) -> list[dict]:
+        """``intervals`` times step_and_snapshot(n): the samples (take_snapshot's dicts, each with
+        the impacts that ended in its interval under ``"impacts"``, as the run loop drains them),
+        several packed in one launch where intervals_per_launch allows, the same bit for bit as
+        one launch each. Stops at a sample whose interval left a body's state non-finite (that
+        sample is the last; ``blew_up`` is set when the steps stopped there)."""
+        d = self.__dict__
+        per_launch = self.intervals_per_launch(n)
+        snaps: list[dict] = []
+        if per_launch == 1:
+            while len(snaps) < intervals:
+                done, snap = self.step_and_snapshot(n)
+                snaps.append(snap)
+                if done < n:
+                    break
+            return snaps
+        snapshot = d["_snapshot"]
+        size = snapshot.size()
+        log = d["impacts"]
+        while len(snaps) < intervals:
+            k = min(per_launch, intervals - len(snaps))
+            buf = np.empty(k * size)
+            buf[snapshot.o_scalars + 6::size] = -1.0  # a sample's step: -1 where none was packed
+            did = int(d["_launch_steps"](n, d["step_count"], d["_parity"] + 4 + 32 * k, buf))
+            d["step_count"] += did
+            d["_parity"] = (d["_parity"] + did) % 2
+            d["time"] = d["step_count"] * d["dt"]
+            packed = int(np.count_nonzero(buf[snapshot.o_scalars + 6::size] >= 0.0))
+            batch = [snapshot.unpack(buf[j * size:(j + 1) * size]) for j in range(packed)]
+            # the impacts logged over the launch, in log order: each sample's share is what a
+            # drain at that sample would have given
+            counts = [snap["impact_count"] for snap in batch]
+            rows = log.drain(counts[-1], sort=False) if counts and counts[-1] else None
+            start = 0
+            for snap, count in zip(batch, counts):
+                snap["impacts"] = by_end_time(rows[start:count]) if count > start else _NO_IMPACTS.copy()
+                start = count
+            snaps += batch
+            if packed < k or did < packed * n:
+                # a non-finite state (the steps stopped), or the impact log half full (the
+                # launch stopped at a sample: the next one drains it)
+                if did < packed * n or int(self.nonfinite[None]):
+                    d["blew_up"] = True
+                    break
+        return snaps
+
     def _advance_host(self, n: int, sample) -> tuple[int, bool]:
         """Steps done, and whether the last launch packed ``sample`` (serial worlds)."""
         d = self.__dict__
@@ -962,7 +1043,7 @@ class World:
         if d["serial"]:
             d["_launch_steps"](0, d["step_count"], d["_parity"] + 4 + 8 * (not reset_overlap), out)
         else:
-            snapshot.launch_pack(out, int(reset_overlap))
+            snapshot.launch_pack(out, int(reset_overlap), d["step_count"])
         return snapshot.unpack(out)
 
     def body_state(self) -> dict[str, np.ndarray]:
@@ -1218,22 +1299,9 @@ class World:
         return out
 
     def body_pair_contacts(self) -> np.ndarray:
-        """(B,) bool: bodies touching another body (a block or the drapery) at the last step."""
-        S = self.S
-        out = np.zeros(self.B, dtype=bool)
-        # the pair forces are read only when a sphere holds a pair contact (reading them costs a
-        # millisecond a sample, two thirds of a diagnose trial of three separate blocks)
-        if S == 0:
-            return out
-        if not self.pair_contact_count.to_numpy()[:S].any():
-            return out | self.wire_contacts.touching_bodies()
-        owner, partner = self.grid.pairs()
-        touching = np.abs(self.pair_force.to_numpy()[:len(owner)]).sum(axis=1) > 0
-        if touching.any():
-            body = self.model.sphere_body
-            out[body[owner[touching]]] = True
-            out[body[partner[touching]]] = True
-        return out | self.wire_contacts.touching_bodies()
+        """(B,) bool: bodies touching another body (a block or the drapery) at the last step (a
+        packed sample's column, tdem.snapshot.BODY_COLUMNS)."""
+        return self.take_snapshot(reset_overlap=False)["bodies"][:, 16] != 0.0
 
     def contact_count(self) -> int:
         """Number of active contacts (a sphere pair counts once; block-wire contacts included)."""

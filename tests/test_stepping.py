@@ -192,3 +192,82 @@ def test_non_finite_state_stops_the_launch(ball_world):
     assert not np.all(np.isfinite(w.body_state()["position"]))
     w.reset()
     assert not w.blew_up and w.step(10) == 10 and np.all(np.isfinite(w.body_state()["position"]))
+
+
+def _sampled_run(world, duration=0.25, every=0.002):
+    from tdem import simulation
+
+    class Keep:
+        def __init__(self):
+            self.samples = []
+
+        def on_sample(self, s):
+            self.samples.append(s)
+
+    keep = Keep()
+    world.reset()
+    simulation.run(world, duration, every, [keep])
+    return keep.samples, _state(world), world.grid.stats()["rebuilds"]
+
+
+def _same_samples(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        assert (x.time, x.step, x.contacts, x.energy) == (y.time, y.step, y.contacts, y.energy)
+        for name in ("position", "orientation", "velocity", "angular_velocity", "impacts", "peak_speed",
+                     "peak_speed_time", "peak_kinetic", "pair_contact"):
+            assert np.array_equal(getattr(x, name), getattr(y, name)), name
+
+
+def test_samples_packed_many_per_launch_are_those_of_one_launch_each(serial_world, monkeypatch):
+    """A run without a stop rule packs many samples in one launch (World.step_and_snapshots): its
+    samples (clock, state, energies, contacts, pair contacts, impacts, peaks) and the World after
+    it are the same bit for bit as with one launch per sample."""
+    import tdem
+
+    w = serial_world
+    if not w.serial:
+        pytest.skip("one launch per step (a GPU's path, --gpu-path): one sample per launch")
+    assert w.intervals_per_launch(40) > 1
+    chunked = _sampled_run(w)
+    monkeypatch.setattr(tdem.World, "intervals_per_launch", lambda self, n: 1)
+    single = _sampled_run(w)
+    _same_samples(chunked[0], single[0])
+    assert np.array_equal(chunked[1], single[1]) and chunked[2] == single[2]
+    samples = chunked[0]
+    assert sum(len(s.impacts) for s in samples) >= 3 and any(s.pair_contact.any() for s in samples)
+    # the packed pair contacts are the pair forces' story: bodies a and b (spheres 0-3) touch
+    assert not samples[0].pair_contact.any()
+
+
+def test_a_launch_ends_at_a_half_full_impact_log(monkeypatch):
+    """With room for two impacts in the log, a launch of many samples stops at the sample where two
+    are logged (more would be lost: the run logs four in one launch's time), the host drains the
+    log, and the samples are those of one launch each."""
+    import functools
+
+    import tdem
+    from tdem import world as world_module
+
+    monkeypatch.setattr(world_module, "ImpactLog", functools.partial(world_module.ImpactLog, capacity=2))
+    w = tdem.World(_bouncing_clumps(), dt=5e-5)
+    if not w.serial:
+        pytest.skip("one launch per step (a GPU's path, --gpu-path): one sample per launch")
+    launches = []
+    steps = w._launch_steps
+
+    def counted(*args):
+        launches.append(args[2] >> 5)
+        return steps(*args)
+
+    monkeypatch.setattr(w, "_launch_steps", counted)
+    chunked = _sampled_run(w)
+    many = [k for k in launches if k > 1]  # launches of several samples
+    monkeypatch.setattr(tdem.World, "intervals_per_launch", lambda self, n: 1)
+    single = _sampled_run(w)
+    _same_samples(chunked[0], single[0])
+    assert np.array_equal(chunked[1], single[1])
+    impacts = sum(len(s.impacts) for s in chunked[0])
+    assert impacts >= 3
+    # 125 samples of 40 steps: two launches of 64 and 61 without the log's stops
+    assert len(many) > 2 and many[:1] == [64]

@@ -38,39 +38,18 @@ class ModelTrack:
 
 
 class _Collector:
-    few_bodies = 64
-    """up to this many bodies (and no wires), the pair contacts are read only at samples where two
-    bodies are within reach of each other"""
+    """The samples a trial keeps: time, positions, velocities, pair contacts (packed with each
+    sample: tdem.snapshot) and the impacts."""
 
     def __init__(self, world):
         self.world = world
         self.t, self.p, self.v, self.pc, self.imp = [], [], [], [], []
-        # a lone body touches no other; nor do bodies farther apart than their reach, which the
-        # sample's positions tell (reading the pair forces costs 0.3 ms a sample: 40 % of a trial
-        # of three blocks that never meet)
-        self.pairs = world.B > 1
-        self.reach = None
-        if self.pairs and world.B <= self.few_bodies and not world.has_wire_contacts:
-            from tdem.effects.base import body_bounding_radius
-
-            # the contacts of a sample are those of the last step, before it moved the bodies
-            # (by far less than the skin)
-            r = body_bounding_radius(world.model) + world.skin
-            self.reach = r[:, None] + r[None, :]
-            np.fill_diagonal(self.reach, -1.0)
-
-    def _may_touch(self, position) -> bool:
-        if self.reach is None:
-            return True
-        d = np.linalg.norm(position[:, None, :] - position[None, :, :], axis=2)
-        return bool(np.any(d <= self.reach))
 
     def on_sample(self, s):
         self.t.append(s.time)
         self.p.append(s.position.copy())
         self.v.append(s.velocity.copy())
-        touching = self.pairs and self._may_touch(s.position)
-        self.pc.append(self.world.body_pair_contacts() if touching else np.zeros(self.world.B, bool))
+        self.pc.append(s.pair_contact.copy())
         if len(s.impacts):
             self.imp.append(s.impacts)
 
