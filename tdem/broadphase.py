@@ -72,6 +72,10 @@ class Broadphase:
         self.pair_start = fieldpool.field(ti.i32, shape=S + 1)
         self.pair_partner = fieldpool.field(ti.i32, shape=P)
         self.pair_shear = fieldpool.vector_field(3, ti.f64, shape=P)  # tangential spring, force on the owner [N]
+        # the pair's force on its owner at the last step [N] (World._pair_contacts writes it); a
+        # rebuild carries it over with the spring, so it always matches the lists (a sample reads
+        # which bodies touch from it)
+        self.pair_force = fieldpool.vector_field(3, ti.f64, shape=P)
         # the pairs in which sphere j is the partner: partner_pair[partner_start[j]:partner_start[j+1]]
         self.partner_start = fieldpool.field(ti.i32, shape=S + 1)
         self.partner_pair = fieldpool.field(ti.i32, shape=P)
@@ -80,6 +84,7 @@ class Broadphase:
         self.previous_start = fieldpool.field(ti.i32, shape=S + 1)
         self.previous_partner = fieldpool.field(ti.i32, shape=P)
         self.previous_shear = fieldpool.vector_field(3, ti.f64, shape=P)
+        self.previous_force = fieldpool.vector_field(3, ti.f64, shape=P)
         self.facet_neighbour = fieldpool.field(ti.i32, shape=(S, self.facet_capacity))
         self.facet_neighbour_count = fieldpool.field(ti.i32, shape=S)
         self.max_displacement_squared = fieldpool.field(ti.f64, shape=())  # [m^2]: a square, no root per sphere
@@ -186,7 +191,7 @@ class Broadphase:
     @ti.func
     def relist(self):
         """Re-bin all spheres (counting sort) and rebuild the pair and facet lists, keeping the
-        tangential springs of the pairs that stay listed. At a kernel's top level (World._rebuild)
+        tangential springs and last forces of the pairs that stay listed. At a kernel's top level (World._rebuild)
         its loops run in parallel (unless serial), inside a World's many-steps loop in that
         loop's thread."""
         S = self.n_spheres
@@ -200,6 +205,7 @@ class Broadphase:
             for p in range(self.pair_start[i], self.pair_start[i + 1]):
                 self.previous_partner[p] = self.pair_partner[p]
                 self.previous_shear[p] = self.pair_shear[p]
+                self.previous_force[p] = self.pair_force[p]
         # 2) bin the spheres: count per cell, prefix sum, scatter, each cell's spheres sorted
         ti.loop_config(serialize=self.serial)
         for h in range(self.table_size):
@@ -245,9 +251,12 @@ class Broadphase:
                 while q < q_end and self.previous_partner[q] < j:
                     q += 1
                 shear = ti.Vector([0.0, 0.0, 0.0])
+                force = ti.Vector([0.0, 0.0, 0.0])  # (a pair in contact is always listed again)
                 if q < q_end and self.previous_partner[q] == j:
                     shear = self.previous_shear[q]
+                    force = self.previous_force[q]
                 self.pair_shear[p] = shear
+                self.pair_force[p] = force
             self.pair_tally[i] = 0
         # 6) each sphere's partner list: count, prefix sum, fill, sorted (owner order)
         ti.loop_config(serialize=self.serial)
@@ -289,7 +298,7 @@ class Broadphase:
         (the previous rows and the tallies are scratch of the rebuild)."""
         return {n: getattr(self, n) for n in (
             "cell_count", "cell_start", "cell_fill", "sorted_sphere", "sphere_cell", "sphere_hash",
-            "reference_pos", "pair_start", "pair_partner", "pair_shear", "partner_start", "partner_pair",
+            "reference_pos", "pair_start", "pair_partner", "pair_shear", "pair_force", "partner_start", "partner_pair",
             "facet_neighbour", "facet_neighbour_count", "max_displacement_squared", "overflow", "rebuild_count")}
 
     def pairs(self) -> tuple[np.ndarray, np.ndarray]:

@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-STATE_VERSION = 3
+STATE_VERSION = 4
 """2: the broad phase keeps one record per sphere pair (grid.pair_*), not per-sphere neighbour rows.
-3: the wire rupture log has one row per wire (was 65 536 rows whatever the mesh)."""
+3: the wire rupture log has one row per wire (was 65 536 rows whatever the mesh).
+4: a pair's last force is the broad phase's (grid.pair_force, carried over by a rebuild)."""
 
 
 @dataclass

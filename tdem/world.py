@@ -133,6 +133,8 @@ class World:
             self.rebuild_apart = self.serial and model.wire_count > 0
             # one thread only: each pair's owner adds its force to the partner's sums (no gather)
             self.partner_sums = self.serial and team == 1
+            # one thread without wires packs many samples per launch (step_and_snapshots)
+            self._many_samples = self.serial and team == 1 and model.wire_count == 0
             if not 1 <= self.contact_capacity <= 63:
                 raise ValueError("contact_capacity must be in [1, 63]")
 
@@ -155,7 +157,7 @@ class World:
             # by body_pair_contacts), and the contact point [m]: the partner gathers both in a parallel
             # World (_gather_pair_forces); the points are written and read within a step (not state)
             # and a serial World has no use for them
-            self.pair_force = fieldpool.vector_field(3, ti.f64, shape=self.grid.pair_capacity)
+            self.pair_force = self.grid.pair_force
             self.pair_point = fieldpool.vector_field(3, ti.f64, shape=1 if self.partner_sums else self.grid.pair_capacity)
             # a serial World's owners add each pair's force [N] and torque about the partner's body
             # centre [N m] on the partner here instead, zero again once the partner has read them
@@ -774,8 +776,7 @@ class World:
         (bit 3), place the spheres from the body poses first (bit 4), and from bit 5 on a count
         of output intervals K >= 1 (0 reads as 1): K times n steps, a sample packed after each
         (Snapshot.o_anchors entries apart; one thread, no wires: World.step_and_snapshots). The lists
-        are rebuilt here whenever a sphere moved more than half the skin (a sample is packed
-        before the rebuild its last step asked for, so its pair forces match its lists); a
+        are rebuilt here whenever a sphere moved more than half the skin; a
         rebuild_apart World stops after that step instead and adds REBUILD_PENDING to the count
         (the host rebuilds, and the sample is packed in the next launch). Stops after a step that
         left a body's state non-finite (that sample packed, no later one). Returns the number of
@@ -800,41 +801,58 @@ class World:
                     for i in range(lo, hi):
                         self._place_sphere(i)
                     self._team_barrier(member)
-                # one call site each for the step, the rebuild and the packing: each is inlined
-                # once (compile time)
                 done = 0
                 pending = 0  # rebuild_apart: the step just done asks for a rebuild (the host's)
-                for interval in range(intervals):
-                    last = 0  # this interval ends the launch
-                    for k in range(n + 1):
-                        if k == n:
-                            if member == 0 and (mode >> 2) & 1 == 1 and pending == 0:
-                                # (a World with wires packs one sample per launch: its anchors'
-                                # entries are the host's count, the stride here the rest)
+                # one call site each for the step, the rebuild and the packing: each is inlined
+                # once (compile time)
+                if ti.static(self._many_samples):
+                    # the launch's intervals in one loop over its steps, a sample at the end of
+                    # each after the rebuild its last step asked for, as one launch per interval
+                    # has it (a loop around the step loop, one per interval, made LLVM take a
+                    # tenth longer over the kernel)
+                    interval = 0
+                    total = intervals * n
+                    for k in range(total + 1):
+                        if relist == 1:
+                            self._relist()
+                            relist = 0
+                        last = 0  # this iteration ends the launch
+                        if k == (interval + 1) * n:  # an interval's end: its sample
+                            if (mode >> 2) & 1 == 1:
                                 self._snapshot.pack(sample, 1 - ((mode >> 3) & 1),
                                                     interval * ti.static(self._snapshot.o_anchors), step + done)
-                            # the launch ends early at a non-finite state, or with the impact log
-                            # half full (the host drains it before the next launch)
-                            if (interval == intervals - 1 or self.nonfinite[None] != 0
+                            # the launch ends early at a non-finite state, or with the impact
+                            # log half full (the host drains it before the next launch)
+                            if (k == total or self.nonfinite[None] != 0
                                     or 2 * self.impacts.count[None] > ti.static(self.impacts.capacity)):
                                 last = 1
+                            interval += 1
+                        if last == 1:
+                            break
+                        if k < total and self.nonfinite[None] == 0:
+                            old = (parity + done) % 2
+                            relist = self._advance(old, 1 - old, step + done, member)
+                            done += 1
+                else:
+                    # one interval per launch (a team, a World with wires: with the sample after
+                    # the step loop, LLVM takes less time over the wires' larger sample)
+                    for k in range(n + 1):
                         if ti.static(not self.rebuild_apart):
-                            # the rebuild the last step of an interval asked for waits for the
-                            # next step, or comes after the sample at the end of the launch
-                            if relist == 1 and (k < n or last == 1):
+                            if relist == 1:
                                 if member == 0:  # the rebuild is one thread's (the others wait for it)
                                     self._relist()
                                 self._team_barrier(member)
                                 relist = 0
                         if k < n and self.nonfinite[None] == 0 and pending == 0:
-                            old = (parity + done) % 2
-                            relist = self._advance(old, 1 - old, step + done, member)
+                            old = (parity + k) % 2
+                            relist = self._advance(old, 1 - old, step + k, member)
                             done += 1
                             if ti.static(self.rebuild_apart):
                                 if relist == 1 and self.nonfinite[None] == 0:
                                     pending = 1
-                    if last == 1:
-                        break
+                    if member == 0:
+                        if (mode >> 2) & 1 == 1 and pending == 0:
+                            self._snapshot.pack(sample, 1 - ((mode >> 3) & 1), 0, step + done)
                 if member == 0:
                     self.steps_done[None] = done + REBUILD_PENDING * pending
         return self.steps_done[None]
@@ -922,7 +940,7 @@ class World:
         without wires; 1 for the others (a World with wires rebuilds its lists in launches of its
         own, a team or a parallel World steps larger worlds, where a sample costs little)."""
         d = self.__dict__
-        if not d["serial"] or d["team"] > 1 or d["rebuild_apart"] or d["has_wires"] or n < 1:
+        if not d["_many_samples"] or n < 1:
             return 1
         return max(1, min(MAX_SAMPLES_PER_LAUNCH, MAX_STEPS_PER_CHUNK // n))
 
@@ -1199,7 +1217,7 @@ class World:
         names = ["body_pos", "body_vel", "body_quat", "body_angmom", "body_angvel", "body_damping_work",
                  "body_load", "body_fixed", "sphere_pos", "sphere_force", "sphere_torque", "sphere_elastic",
                  "sphere_friction_work", "sphere_damping_work", "contact_slots", "contact_key", "contact_shear",
-                 "contact_facet_count", "pair_contact_count", "contact_facet", "contact_history", "pair_force",
+                 "contact_facet_count", "pair_contact_count", "contact_facet", "contact_history",
                  "max_overlap_ratio", "contact_overflow", "nonfinite", "body_peak_speed",
                  "body_peak_speed_time", "body_peak_kinetic"]
         if self.has_effects:
