@@ -35,6 +35,10 @@ class ImpactLog:
         self.incoming_angular_velocity = fieldpool.vector_field(3, ti.f64, shape=n)  # [rad/s]
         self.count = fieldpool.field(ti.i32, shape=())
         self.lost = fieldpool.field(ti.i32, shape=())
+        # a launch of many samples ends at a sample once this many impacts wait in the log (half
+        # of it: one interval's impacts then still fit; World.step_and_snapshots drains it)
+        self.drain_at = fieldpool.field(ti.i32, shape=())
+        self.drain_at[None] = self.capacity // 2
         self.record = fieldpool.field(ti.f64, shape=(self.capacity, len(IMPACT_COLUMNS)))
         # the logged rows only, read in a launch of their own: record.to_numpy() copied the whole
         # buffer (4096 rows, 0.9 ms) at every sample with an impact, a tenth of a diagnosis

@@ -824,7 +824,7 @@ class World:
                             # the launch ends early at a non-finite state, or with the impact
                             # log half full (the host drains it before the next launch)
                             if (k == total or self.nonfinite[None] != 0
-                                    or 2 * self.impacts.count[None] > ti.static(self.impacts.capacity)):
+                                    or self.impacts.count[None] >= self.impacts.drain_at[None]):
                                 last = 1
                             interval += 1
                         if last == 1:

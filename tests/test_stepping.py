@@ -244,19 +244,16 @@ def test_samples_packed_many_per_launch_are_those_of_one_launch_each(serial_worl
         assert sum(len(s.impacts) for s in samples) >= 3 and any(s.pair_contact.any() for s in samples)
 
 
-def test_a_launch_ends_at_a_half_full_impact_log(monkeypatch):
-    """With room for two impacts in the log, a launch of many samples stops at the sample where two
-    are logged (more would be lost: the run logs four in one launch's time), the host drains the
+def test_a_launch_ends_at_a_half_full_impact_log(serial_world, monkeypatch):
+    """A launch of many samples stops at the sample where the impact log holds half its room
+    (ImpactLog.drain_at; here one impact, so that a launch stops at each), the host drains the
     log, and the samples are those of one launch each."""
-    import functools
-
     import tdem
-    from tdem import world as world_module
 
-    monkeypatch.setattr(world_module, "ImpactLog", functools.partial(world_module.ImpactLog, capacity=2))
-    w = tdem.World(_bouncing_clumps(), dt=5e-5)
+    w = serial_world
     if not w.serial:
         pytest.skip("one launch per step (a GPU's path, --gpu-path): one sample per launch")
+    assert w.impacts.drain_at[None] == w.impacts.capacity // 2
     launches = []
     steps = w._launch_steps
 
@@ -265,13 +262,17 @@ def test_a_launch_ends_at_a_half_full_impact_log(monkeypatch):
         return steps(*args)
 
     monkeypatch.setattr(w, "_launch_steps", counted)
-    chunked = _sampled_run(w)
-    many = [k for k in launches if k > 1]  # launches of several samples
+    w.impacts.drain_at[None] = 1
+    try:
+        chunked = _sampled_run(w)
+    finally:
+        w.impacts.drain_at[None] = w.impacts.capacity // 2
     monkeypatch.setattr(tdem.World, "intervals_per_launch", lambda self, n: 1)
     single = _sampled_run(w)
     _same_samples(chunked[0], single[0])
     assert np.array_equal(chunked[1], single[1])
     impacts = sum(len(s.impacts) for s in chunked[0])
     assert impacts >= 3
-    # 125 samples of 40 steps: two launches of 64 and 61 without the log's stops
-    assert len(many) > 2 and many[:1] == [64]
+    # 125 samples of 40 steps: two launches, of 64 and 61, without the log's stops
+    many = [k for k in launches if k > 1]  # launches of several samples
+    assert many[:1] == [64] and len(many) >= 2 + impacts - 1
