@@ -207,25 +207,19 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     status = "completed"
     d = world.__dict__  # attribute reads on a data-oriented World cost a microsecond each
     step_and_snapshot, raise_overflow = world.step_and_snapshot, world.raise_overflow
-    # a small World packs many samples per launch (World.step_and_snapshots: the same samples,
-    # and the observers see each in turn; none reads the World itself). When the stop rule ends
-    # the run at a sample before the launch's last, the World goes back to its state before the
-    # launch and takes the same steps again up to that sample: it ends where one launch per
-    # sample would have left it, bit for bit.
-    chunked = world.intervals_per_launch(per_sample) > 1
+    # without a stop rule, a small World packs many samples per launch (World.step_and_snapshots:
+    # the same samples, and the observers see each in turn; none reads the World itself)
+    chunked = stop is None and world.intervals_per_launch(per_sample) > 1
     while d["step_count"] < steps_total:
         # a serial world runs the whole interval in one launch; it stops early only at a
         # non-finite state, which the check below then reports
         left = steps_total - d["step_count"]
-        before = None
         if chunked and left >= 2 * per_sample:
-            if stop is not None:
-                before = world.state()
             snaps = world.step_and_snapshots(per_sample, left // per_sample)
         else:
             snaps = [step_and_snapshot(min(per_sample, left))[1]]
         stopped = False
-        for j, snap in enumerate(snaps):
+        for snap in snaps:
             sample, snap = _take_sample(world, snap)
             raise_overflow(snap["overflow"])
             lowest_potential = min(lowest_potential, sample.energy["potential"])
@@ -241,9 +235,6 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
                 progress(sample.time, duration)
             if stop is not None and stop(sample):
                 stopped = True
-                if before is not None and j < len(snaps) - 1:
-                    world.load_state(before)
-                    world.step_and_snapshots(per_sample, j + 1)
                 break
         if stopped:
             break
