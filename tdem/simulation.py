@@ -105,8 +105,9 @@ def _take_sample(world, snap: dict | None = None) -> tuple[Sample, dict]:
         wires = {"tension": w[:, 0], "strain": w[:, 1], "plastic_strain": w[:, 2], "broken": w[:, 3] != 0,
                  "peak_tension": w[:, 4], "anchor_forces": snap["anchor_forces"], "ruptures": ruptures}
     step = snap["step"]  # (the World's clock may be ahead: several samples packed in one launch)
-    sample = Sample(d["time"] if step == d["step_count"] else step * d["dt"], step, bodies[:, 0:3], bodies[:, 3:7], bodies[:, 7:10],
-                    bodies[:, 10:13], snap["energy"], snap["contacts"], impacts, wires,
+    t = d["time"] if step == d["step_count"] else step * d["dt"]
+    sample = Sample(t, step, bodies[:, 0:3], bodies[:, 3:7], bodies[:, 7:10], bodies[:, 10:13],
+                    snap["energy"], snap["contacts"], impacts, wires,
                     peak_speed=bodies[:, 13], peak_speed_time=bodies[:, 14], peak_kinetic=bodies[:, 15],
                     pair_contact=bodies[:, 16] != 0.0)
     return sample, snap
@@ -209,13 +210,13 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     step_and_snapshot, raise_overflow = world.step_and_snapshot, world.raise_overflow
     # without a stop rule, a small World packs many samples per launch (World.step_and_snapshots:
     # the same samples, and the observers see each in turn; none reads the World itself)
-    chunked = stop is None and world.intervals_per_launch(per_sample) > 1
+    per_launch = world.intervals_per_launch(per_sample) if stop is None else 1
     while d["step_count"] < steps_total:
         # a serial world runs the whole interval in one launch; it stops early only at a
         # non-finite state, which the check below then reports
         left = steps_total - d["step_count"]
-        if chunked and left >= 2 * per_sample:
-            snaps = world.step_and_snapshots(per_sample, left // per_sample)
+        if per_launch > 1 and left >= 2 * per_sample:  # (one launch's samples at a time)
+            snaps = world.step_and_snapshots(per_sample, min(left // per_sample, per_launch))
         else:
             snaps = [step_and_snapshot(min(per_sample, left))[1]]
         stopped = False

@@ -7,7 +7,8 @@ kernel launch or a field copy each, more than the stepping between two samples o
 World packs it in its stepping kernel (World.take_snapshot, World.step_and_snapshot: no kernel of
 its own to compile, and at the end of a stepping launch no launch of its own either), and a
 serial World on one thread without wires packs many samples in one launch, each at its place in
-one array (World.step_and_snapshots). The energy terms are World.energy_sums, so they are the numbers World.energy gives bit for bit.
+one array (World.step_and_snapshots). The energy terms are World.energy_sums, so they are the
+numbers World.energy gives bit for bit.
 """
 
 
@@ -164,11 +165,12 @@ class Snapshot:
         self.pack(out, reset_overlap, 0, step)
 
     def unpack(self, out: np.ndarray) -> dict:
-        """Views of a packed sample (World.take_snapshot): ``bodies`` (B, BODY_COLUMNS) as BODY_COLUMNS, ``energy`` (the
-        World.energy dict), ``contacts`` (sphere-facet, sphere pairs and block-wire),
-        ``impact_count`` and ``rupture_count`` (logged, not yet drained), ``overflow`` (bits
-        OVERFLOW_*), ``max_overlap_ratio`` (largest overlap / radius since the previous sample,
-        which packing resets), ``step`` (the World's step count when it was packed) and, with wires, ``wires`` (W, 5) as WIRE_COLUMNS and
+        """Views of a packed sample (World.take_snapshot): ``bodies`` (B, BODY_COLUMNS) as
+        BODY_COLUMNS, ``energy`` (the World.energy dict), ``contacts`` (sphere-facet, sphere
+        pairs and block-wire), ``impact_count`` and ``rupture_count`` (logged, not yet drained),
+        ``overflow`` (bits OVERFLOW_*), ``max_overlap_ratio`` (largest overlap / radius since the
+        previous sample, which packing resets), ``step`` (the World's step count when it was
+        packed) and, with wires, ``wires`` (W, 5) as WIRE_COLUMNS and
         ``anchor_forces`` (A, 3) [N]."""
         d = self.__dict__
         o_energy, o_scalars, o_wires, o_anchors = d["o_energy"], d["o_scalars"], d["o_wires"], d["o_anchors"]

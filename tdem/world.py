@@ -39,8 +39,11 @@ MAX_STEPS_PER_LAUNCH = 4096
 _NO_IMPACTS = np.zeros((0, len(IMPACT_COLUMNS)))
 MAX_SAMPLES_PER_LAUNCH = 64
 """Most output intervals World.step_and_snapshots packs in one launch (a serial World on one
-thread without wires), within MAX_STEPS_PER_CHUNK steps."""
+thread without wires), within MAX_STEPS_PER_CHUNK steps and MAX_SPHERE_STEPS_PER_CHUNK sphere-steps
+(a launch of a larger World lasts no longer than 4096 steps of 256 spheres: a fraction of a second,
+so progress and Ctrl-C are not held up)."""
 MAX_STEPS_PER_CHUNK = 16 * MAX_STEPS_PER_LAUNCH
+MAX_SPHERE_STEPS_PER_CHUNK = 256 * MAX_STEPS_PER_LAUNCH
 """Most steps one kernel launch runs (a serial world): long enough that the launch costs nothing,
 short enough that the host sees progress and interrupts."""
 REBUILD_PENDING = 1 << 30
@@ -936,13 +939,15 @@ class World:
 
     def intervals_per_launch(self, n: int) -> int:
         """How many output intervals of n steps step_and_snapshots runs in one launch: up to
-        MAX_SAMPLES_PER_LAUNCH within MAX_STEPS_PER_CHUNK steps for a serial World on one thread
-        without wires; 1 for the others (a World with wires rebuilds its lists in launches of its
-        own, a team or a parallel World steps larger worlds, where a sample costs little)."""
+        MAX_SAMPLES_PER_LAUNCH (within MAX_STEPS_PER_CHUNK steps and MAX_SPHERE_STEPS_PER_CHUNK
+        sphere-steps) for a serial World on one thread without wires; 1 for the others (a World
+        with wires rebuilds its lists in launches of its own, a team or a parallel World steps
+        larger worlds, where a sample costs little)."""
         d = self.__dict__
         if not d["_many_samples"] or n < 1:
             return 1
-        return max(1, min(MAX_SAMPLES_PER_LAUNCH, MAX_STEPS_PER_CHUNK // n))
+        return max(1, min(MAX_SAMPLES_PER_LAUNCH, MAX_STEPS_PER_CHUNK // n,
+                          MAX_SPHERE_STEPS_PER_CHUNK // (n * max(d["S"], 1))))
 
     def step_and_snapshots(self, n: int, intervals: int) -> list[dict]:
         """``intervals`` times step_and_snapshot(n): the samples (take_snapshot's dicts, each with
