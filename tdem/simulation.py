@@ -51,6 +51,9 @@ class Sample:
 
 
 class Observer(Protocol):
+    """Called with every good sample, in order. It reads the Sample, not the World: where a run
+    packs many samples in one launch, the World is already at the launch's last one."""
+
     def on_sample(self, sample: Sample) -> None: ...
 
 
