@@ -112,7 +112,7 @@ def _take_sample(world, snap: dict | None = None) -> tuple[Sample, dict]:
     sample = Sample(t, step, bodies[:, 0:3], bodies[:, 3:7], bodies[:, 7:10], bodies[:, 10:13],
                     snap["energy"], snap["contacts"], impacts, wires,
                     peak_speed=bodies[:, 13], peak_speed_time=bodies[:, 14], peak_kinetic=bodies[:, 15],
-                    pair_contact=bodies[:, 16] != 0.0)
+                    pair_contact=snap["pair_contact"])
     return sample, snap
 
 

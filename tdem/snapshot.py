@@ -24,6 +24,8 @@ BODY_COLUMNS = 17
 where it touched another body (a block or the drapery) at the last step, else 0."""
 ENERGY_TERMS = 8
 SCALARS = 7  # facet + pair contacts, wire contacts, impacts, ruptures, overflow bits, max overlap, step
+TOUCHING_COLUMN = 16  # of BODY_COLUMNS
+STEP_SCALAR = 6  # of SCALARS
 WIRE_COLUMNS = 5  # tension [N], strain, plastic strain, broken, peak tension [N]
 
 OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS = 1, 2, 4
@@ -73,8 +75,21 @@ class Snapshot:
 
     def buffer(self) -> np.ndarray:
         """An array to pack one sample into."""
-        d = self.__dict__
         return np.empty(self.size())
+
+    def buffers(self, count: int) -> np.ndarray:
+        """An array to pack ``count`` samples into, one after the other (World.step_and_snapshots),
+        each marked unpacked until a sample is packed there (unpack_packed)."""
+        size = self.size()
+        out = np.empty(count * size)
+        out[self.o_scalars + STEP_SCALAR::size] = -1.0  # a packed sample's step is >= 0
+        return out
+
+    def unpack_packed(self, out: np.ndarray) -> list[dict]:
+        """unpack of each sample a launch packed into ``buffers`` (the first ones, in order)."""
+        size = self.size()
+        packed = int(np.count_nonzero(out[self.o_scalars + STEP_SCALAR::size] >= 0.0))
+        return [self.unpack(out[j * size:(j + 1) * size]) for j in range(packed)]
 
     def size(self) -> int:
         """Entries of one packed sample."""
@@ -131,7 +146,7 @@ class Snapshot:
             out[o + 13] = w.body_peak_speed[b]
             out[o + 14] = w.body_peak_speed_time[b]
             out[o + 15] = w.body_peak_kinetic[b]
-            out[o + 16] = ti.cast(self.touching[b], ti.f64)
+            out[o + TOUCHING_COLUMN] = ti.cast(self.touching[b], ti.f64)
         e = w.energy_sums()
         for k in ti.static(range(ENERGY_TERMS)):
             out[base + self.o_energy + k] = e[k]
@@ -142,7 +157,7 @@ class Snapshot:
         out[s + 3] = ti.cast(w.wires.rupture_count[None], ti.f64)
         out[s + 4] = ti.cast(overflow, ti.f64)
         out[s + 5] = w.max_overlap_ratio[None]
-        out[s + 6] = ti.cast(step, ti.f64)
+        out[s + STEP_SCALAR] = ti.cast(step, ti.f64)
         if reset_overlap == 1:
             w.max_overlap_ratio[None] = 0.0
         if ti.static(w.has_wires):
@@ -166,7 +181,7 @@ class Snapshot:
 
     def unpack(self, out: np.ndarray) -> dict:
         """Views of a packed sample (World.take_snapshot): ``bodies`` (B, BODY_COLUMNS) as
-        BODY_COLUMNS, ``energy`` (the World.energy dict), ``contacts`` (sphere-facet, sphere
+        BODY_COLUMNS, ``pair_contact`` (B,) bool (its touching column), ``energy`` (the World.energy dict), ``contacts`` (sphere-facet, sphere
         pairs and block-wire), ``impact_count`` and ``rupture_count`` (logged, not yet drained),
         ``overflow`` (bits OVERFLOW_*), ``max_overlap_ratio`` (largest overlap / radius since the
         previous sample, which packing resets), ``step`` (the World's step count when it was
@@ -175,15 +190,17 @@ class Snapshot:
         d = self.__dict__
         o_energy, o_scalars, o_wires, o_anchors = d["o_energy"], d["o_scalars"], d["o_wires"], d["o_anchors"]
         s = out[o_scalars:o_wires].tolist()
+        bodies = out[:o_energy].reshape(d["B"], BODY_COLUMNS)
         snap = {
-            "bodies": out[:o_energy].reshape(d["B"], BODY_COLUMNS),
+            "bodies": bodies,
+            "pair_contact": bodies[:, TOUCHING_COLUMN] != 0.0,
             "energy": d["world"].energy_from_terms(out[o_energy:o_scalars].tolist()),
             "contacts": int(s[0]) + int(s[1]),
             "impact_count": int(s[2]),
             "rupture_count": int(s[3]),
             "overflow": int(s[4]),
             "max_overlap_ratio": s[5],
-            "step": int(s[6]),
+            "step": int(s[STEP_SCALAR]),
         }
         if d["has_wires"]:
             snap["wires"] = out[o_wires:o_anchors].reshape(d["W"], WIRE_COLUMNS)

@@ -966,18 +966,16 @@ class World:
                     break
             return snaps
         snapshot = d["_snapshot"]
-        size = snapshot.size()
         log = d["impacts"]
         while len(snaps) < intervals:
             k = min(per_launch, intervals - len(snaps))
-            buf = np.empty(k * size)
-            buf[snapshot.o_scalars + 6::size] = -1.0  # a sample's step: -1 where none was packed
+            buf = snapshot.buffers(k)
             did = int(d["_launch_steps"](n, d["step_count"], d["_parity"] + 4 + 32 * k, buf))
             d["step_count"] += did
             d["_parity"] = (d["_parity"] + did) % 2
             d["time"] = d["step_count"] * d["dt"]
-            packed = int(np.count_nonzero(buf[snapshot.o_scalars + 6::size] >= 0.0))
-            batch = [snapshot.unpack(buf[j * size:(j + 1) * size]) for j in range(packed)]
+            batch = snapshot.unpack_packed(buf)
+            packed = len(batch)
             # the impacts logged over the launch, in log order: each sample's share is what a
             # drain at that sample would have given
             counts = [snap["impact_count"] for snap in batch]
@@ -1324,7 +1322,7 @@ class World:
     def body_pair_contacts(self) -> np.ndarray:
         """(B,) bool: bodies touching another body (a block or the drapery) at the last step (a
         packed sample's column, tdem.snapshot.BODY_COLUMNS)."""
-        return self.take_snapshot(reset_overlap=False)["bodies"][:, 16] != 0.0
+        return self.take_snapshot(reset_overlap=False)["pair_contact"]
 
     def contact_count(self) -> int:
         """Number of active contacts (a sphere pair counts once; block-wire contacts included)."""

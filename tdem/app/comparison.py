@@ -41,8 +41,7 @@ class _Collector:
     """The samples a trial keeps: time, positions, velocities, pair contacts (packed with each
     sample: tdem.snapshot) and the impacts."""
 
-    def __init__(self, world):
-        self.world = world
+    def __init__(self):
         self.t, self.p, self.v, self.pc, self.imp = [], [], [], [], []
 
     def on_sample(self, s):
@@ -114,7 +113,7 @@ class Trials:
         w.reset()
         if self.after_reset is not None:
             self.after_reset(w)
-        col = _Collector(w)
+        col = _Collector()
         observers = [col, *observers]
         monitor = None
         if self.gauges and self.watch:
