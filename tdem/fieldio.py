@@ -5,6 +5,12 @@ kernel costs tens of milliseconds (LLVM optimises each one with Taichi's runtime
 some sixty fields, so loading a Model and resetting compiled well over a hundred small kernels, more
 than the stepping kernel itself. A FieldGroup does the same for a fixed list of fields with one
 kernel per operation.
+
+On a CPU each field's entries are one loop over a flat index whose start the kernel takes as an
+argument (always 0): LLVM then keeps the loops rolled. With loop bounds it can see, it unrolled
+the short ones whole and vectorised the stores of every field together (the superword pass
+grows faster than linearly with a block's stores): a World's two reset fills took 1.3 s of CPU to
+compile against 0.6 s so, and run in microseconds either way.
 """
 
 import math
@@ -65,6 +71,16 @@ class FieldGroup:
         return flat
 
     @ti.func
+    def _index(self, e, k: ti.template()):
+        """The index of field k's entry number e (row-major)."""
+        I = ti.Vector([0] * ti.static(len(self.shapes[k])))
+        rest = e
+        for d in ti.static(range(len(self.shapes[k]))):
+            I[d] = rest // ti.static(self.strides[k][d])
+            rest = rest % ti.static(self.strides[k][d])
+        return I
+
+    @ti.func
     def _entry(self, f: ti.template(), I: ti.template(), buf: ti.template(), o, k: ti.template(),
                op: ti.template()):
         """Entry I of field k (I None for a 0-d field): op "fill" sets its fill value, "load"
@@ -86,7 +102,7 @@ class FieldGroup:
     # On a CPU each kernel is one serial task: dozens of small parallel loops would each be an
     # offloaded task of its own, which compiles slower and runs no faster for the sizes of a World.
     @ti.func
-    def _each_entry(self, buf: ti.template(), op: ti.template()):
+    def _each_entry(self, buf: ti.template(), op: ti.template(), first):
         if ti.static(self.parallel):
             for run in ti.static(self.runs):
                 for k in ti.static(run):
@@ -96,12 +112,11 @@ class FieldGroup:
             for _ in range(1):
                 for run in ti.static(self.runs):
                     for k in ti.static(run):
-                        self._field_entries(k, buf, op)
+                        self._field_entries_rolled(k, buf, op, first)
 
     @ti.func
     def _field_entries(self, k: ti.template(), buf: ti.template(), op: ti.template()):
-        """Every entry of field k (a loop: parallel at the top level of a kernel, serial inside
-        another loop)."""
+        """Every entry of field k in a loop at the top level of the kernel (parallel)."""
         f = ti.static(self.fields[k])
         if ti.static(len(self.shapes[k]) == 0):
             self._entry(f, None, buf, ti.static(self.offsets[k]), k, op)
@@ -110,22 +125,34 @@ class FieldGroup:
                 o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
                 self._entry(f, I, buf, o, k, op)
 
-    @ti.kernel
-    def _fill(self):
-        self._each_entry(None, "fill")
+    @ti.func
+    def _field_entries_rolled(self, k: ti.template(), buf: ti.template(), op: ti.template(), first):
+        """Every entry of field k in a serial loop over its flat index from ``first`` (0, a
+        value LLVM cannot see: the loop stays a loop, see the module's docstring)."""
+        f = ti.static(self.fields[k])
+        if ti.static(len(self.shapes[k]) == 0):
+            self._entry(f, None, buf, ti.static(self.offsets[k]), k, op)
+        else:
+            for e in range(first, ti.static(math.prod(self.shapes[k]))):
+                self._entry(f, self._index(e, k), buf, ti.static(self.offsets[k]) + e * ti.static(self.comps[k]),
+                            k, op)
 
     @ti.kernel
-    def _load(self, buf: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-        self._each_entry(buf, "load")
+    def _fill(self, first: ti.i32):
+        self._each_entry(None, "fill", first)
 
     @ti.kernel
-    def _read(self, buf: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-        self._each_entry(buf, "read")
+    def _load(self, buf: ti.types.ndarray(dtype=ti.f64, ndim=1), first: ti.i32):
+        self._each_entry(buf, "load", first)
+
+    @ti.kernel
+    def _read(self, buf: ti.types.ndarray(dtype=ti.f64, ndim=1), first: ti.i32):
+        self._each_entry(buf, "read", first)
 
     def fill(self) -> None:
         """Every field to its fill value, in one launch."""
         if self.fields:
-            self._fill()
+            self._fill(0)
 
     def load(self, arrays) -> None:
         """Each field from the array at its place in ``arrays`` (numpy, the field's shape, plus
@@ -140,13 +167,13 @@ class FieldGroup:
                 raise ValueError(f"array of shape {a.shape} for a field of shape {want}")
             buf[o:o + a.size] = a.reshape(-1)
         if self.fields:
-            self._load(buf)
+            self._load(buf, 0)
 
     def read(self) -> list[np.ndarray]:
         """Every field as a numpy array (f64 values; vectors with a last axis), in one launch."""
         buf = np.empty(self.size)
         if self.fields:
-            self._read(buf)
+            self._read(buf, 0)
         out = []
         for shape, comps, o in zip(self.shapes, self.comps, self.offsets):
             n = math.prod(shape) * comps
