@@ -188,6 +188,15 @@ def check_run_length(duration: float, dt: float, output_every: float, critical_d
     return max(0, int(round(steps)))
 
 
+def _back_to(world, before, per_sample: int, j: int, packed: int) -> None:
+    """Put the World at sample j of the launch that packed ``packed`` samples from the state
+    ``before`` it (World.state(); None: the launch had one sample or no stop rule): the same
+    steps taken again, so it is where one launch per sample would have stopped, bit for bit."""
+    if before is not None and j < packed - 1:
+        world.load_state(before)
+        world.step_and_snapshots(per_sample, j + 1)
+
+
 def run(world, duration: float, output_every: float, observers: list[Observer] = (),
         progress: Callable[[float, float], None] | None = None,
         stop: Callable[[Sample], bool] | None = None) -> RunResult:
@@ -211,24 +220,31 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     status = "completed"
     d = world.__dict__  # attribute reads on a data-oriented World cost a microsecond each
     step_and_snapshot, raise_overflow = world.step_and_snapshot, world.raise_overflow
-    # without a stop rule, a small World packs many samples per launch (World.step_and_snapshots:
-    # the same samples, and the observers see each in turn; none reads the World itself)
-    per_launch = world.intervals_per_launch(per_sample) if stop is None else 1
+    # a small World packs many samples per launch (World.step_and_snapshots: the same samples,
+    # and the observers see each in turn; none reads the World itself). When the stop rule ends
+    # the run at a sample before the launch's last, the World goes back to its state before the
+    # launch and takes the same steps again up to that sample: it ends where one launch per
+    # sample would have left it, bit for bit.
+    per_launch = world.intervals_per_launch(per_sample)
     while d["step_count"] < steps_total:
         # a serial world runs the whole interval in one launch; it stops early only at a
         # non-finite state, which the check below then reports
         left = steps_total - d["step_count"]
+        before = None
         if per_launch > 1 and left >= 2 * per_sample:  # (one launch's samples at a time)
+            if stop is not None:
+                before = world.state()
             snaps = world.step_and_snapshots(per_sample, min(left // per_sample, per_launch))
         else:
             snaps = [step_and_snapshot(min(per_sample, left))[1]]
         stopped = False
-        for snap in snaps:
+        for j, snap in enumerate(snaps):
             sample, snap = _take_sample(world, snap)
             raise_overflow(snap["overflow"])
             lowest_potential = min(lowest_potential, sample.energy["potential"])
             problem = _check_sample(sample, snap["max_overlap_ratio"], first, lowest_potential, snap["bodies"])
             if problem is not None:
+                _back_to(world, before, per_sample, j, len(snaps))
                 raise Diverged(sample.time, sample.step, world.dt, world.critical.dt, problem)
             drift = max(drift, abs(sample.energy["total"] - e0["total"]))
             for obs in observers:
@@ -239,6 +255,7 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
                 progress(sample.time, duration)
             if stop is not None and stop(sample):
                 stopped = True
+                _back_to(world, before, per_sample, j, len(snaps))
                 break
         if stopped:
             break

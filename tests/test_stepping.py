@@ -194,7 +194,7 @@ def test_non_finite_state_stops_the_launch(ball_world):
     assert not w.blew_up and w.step(10) == 10 and np.all(np.isfinite(w.body_state()["position"]))
 
 
-def _sampled_run(world, duration=0.25, every=0.002):
+def _sampled_run(world, duration=0.25, every=0.002, stop=None):
     from tdem import simulation
 
     class Keep:
@@ -206,7 +206,7 @@ def _sampled_run(world, duration=0.25, every=0.002):
 
     keep = Keep()
     world.reset()
-    simulation.run(world, duration, every, [keep])
+    simulation.run(world, duration, every, [keep], stop=stop)
     return keep.samples, _state(world), world.grid.stats()["rebuilds"]
 
 
@@ -219,25 +219,29 @@ def _same_samples(a, b):
             assert np.array_equal(getattr(x, name), getattr(y, name)), name
 
 
-def test_samples_packed_many_per_launch_are_those_of_one_launch_each(serial_world, monkeypatch):
-    """A run without a stop rule packs many samples in one launch (World.step_and_snapshots): its
-    samples (clock, state, energies, contacts, pair contacts, impacts, peaks) and the World after
-    it are the same bit for bit as with one launch per sample."""
+@pytest.mark.parametrize("stop_at", [None, 0.1], ids=["to the end", "stopped mid-launch"])
+def test_samples_packed_many_per_launch_are_those_of_one_launch_each(serial_world, monkeypatch, stop_at):
+    """A run packs many samples in one launch (World.step_and_snapshots): its samples (clock,
+    state, energies, contacts, pair contacts, impacts, peaks) and the World after it are the same
+    bit for bit as with one launch per sample; where a stop rule ends it at a sample inside a
+    launch (the 51st of a launch of 64), the World is put back to that sample."""
     import tdem
 
     w = serial_world
     if not w.serial:
         pytest.skip("one launch per step (a GPU's path, --gpu-path): one sample per launch")
     assert w.intervals_per_launch(40) > 1
-    chunked = _sampled_run(w)
+    stop = None if stop_at is None else (lambda s: s.time >= stop_at - 1e-12)
+    chunked = _sampled_run(w, stop=stop)
     monkeypatch.setattr(tdem.World, "intervals_per_launch", lambda self, n: 1)
-    single = _sampled_run(w)
+    single = _sampled_run(w, stop=stop)
     _same_samples(chunked[0], single[0])
     assert np.array_equal(chunked[1], single[1]) and chunked[2] == single[2]
     samples = chunked[0]
-    assert sum(len(s.impacts) for s in samples) >= 3 and any(s.pair_contact.any() for s in samples)
-    # the packed pair contacts are the pair forces' story: bodies a and b (spheres 0-3) touch
+    assert len(samples) == (126 if stop_at is None else 51)
     assert not samples[0].pair_contact.any()
+    if stop_at is None:  # impacts and the blocks' meeting come later
+        assert sum(len(s.impacts) for s in samples) >= 3 and any(s.pair_contact.any() for s in samples)
 
 
 def test_a_launch_ends_at_a_half_full_impact_log(serial_world, monkeypatch):
