@@ -82,6 +82,9 @@ class RunResult:
     energy_final: dict[str, float] = field(default_factory=dict)
     max_energy_drift: float = 0.0
     """max |total(t) - total(0)| over the samples [J]."""
+    impacts_lost: int = 0
+    """impacts that ended while the World's impact log was full (tdem.impacts: more than its
+    capacity between two samples), so no sample carries them; 0 in a run that kept them all."""
 
 
 def sample_world(world) -> Sample:
@@ -260,4 +263,4 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
         if stopped:
             break
     return RunResult(world.step_count, world.time, time.perf_counter() - wall0, samples, status,
-                     e0, last.energy, drift)
+                     e0, last.energy, drift, int(world.impacts.lost[None]))

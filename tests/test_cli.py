@@ -47,6 +47,7 @@ def test_quick_start_rockfall_writes_the_output_contract(tmp_path):
                 "blocks", "energy", "status"):
         assert key in s
     assert s["status"] == "completed" and s["scenario"] == "highwall-rockfall"
+    assert s["impacts_lost"] == 0 and "impact log was full" not in proc.stderr
     b = s["blocks"]["b1"]
     for key in ("final_position", "run_out", "peak_speed", "peak_kinetic_energy", "gauge_crossings"):
         assert key in b

@@ -276,3 +276,18 @@ def test_a_launch_ends_at_a_half_full_impact_log(serial_world, monkeypatch):
     # 125 samples of 40 steps: two launches, of 64 and 61, without the log's stops
     many = [k for k in launches if k > 1]  # launches of several samples
     assert many[:1] == [64] and len(many) >= 2 + impacts - 1
+
+
+def test_a_run_reports_the_impacts_its_log_lost(serial_world):
+    """Impacts that ended while the log was full (ImpactLog.lost: more than its 4096 rows between
+    two samples) are reported by the run (RunResult.impacts_lost, `tdem run`'s summary and a
+    warning), and a reset World starts with none lost."""
+    from tdem import simulation
+
+    w = serial_world
+    w.reset()
+    assert simulation.run(w, 0.01, 0.002).impacts_lost == 0
+    w.impacts.lost[None] = 7  # as the stepping kernel counts them when the log is full
+    assert simulation.run(w, 0.01, 0.002).impacts_lost == 7
+    w.reset()
+    assert int(w.impacts.lost[None]) == 0

@@ -104,6 +104,10 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         bar.close()
         obs.close()
     wall = time.perf_counter() - wall0
+    if result is not None and result.impacts_lost and not quiet:
+        sys.stderr.write(f"tdem: warning: {result.impacts_lost} impacts ended while the impact log was full "
+                         f"({world.impacts.capacity} rows between two samples) and are missing from "
+                         "events.csv; sample more often (output.every)\n")
 
     stats, monitor = obs.stats, obs.monitor
     e_first = stats.first.energy if stats.first else {}
@@ -132,6 +136,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         "steps_per_second": world.step_count / wall if wall > 0 else None,
         "output_every": compiled.output_every,
         "samples": result.samples if result else None,
+        "impacts_lost": result.impacts_lost if result else None,
         "energy": {
             "initial": e_first,
             "final": e_last,
