@@ -125,11 +125,11 @@ ENERGY_GAIN_LIMIT = 0.25
 
 
 def _check_sample(sample: Sample, ratio: float, first: Sample, lowest_potential: float,
-                  state: np.ndarray) -> str | None:
+                  finite: bool) -> str | None:
     """Why the run diverged at this sample (None: it did not); ratio: the largest overlap over
-    radius since the previous sample; state: the packed sample's bodies, which hold the sample's
-    arrays, checked in one pass (each array only when it finds something non-finite)."""
-    if not np.isfinite(state).all():
+    radius since the previous sample; finite: whether the packed sample's bodies, which hold the
+    sample's arrays, are all finite (Snapshot.unpack; each array is looked at only when not)."""
+    if not finite:
         for name in ("position", "velocity", "angular_velocity"):
             if not np.all(np.isfinite(getattr(sample, name))):
                 return f"body {name} is no longer finite"
@@ -245,7 +245,7 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
             sample, snap = _take_sample(world, snap)
             raise_overflow(snap["overflow"])
             lowest_potential = min(lowest_potential, sample.energy["potential"])
-            problem = _check_sample(sample, snap["max_overlap_ratio"], first, lowest_potential, snap["bodies"])
+            problem = _check_sample(sample, snap["max_overlap_ratio"], first, lowest_potential, snap["finite"])
             if problem is not None:
                 _back_to(world, before, per_sample, j, len(snaps))
                 raise Diverged(sample.time, sample.step, world.dt, world.critical.dt, problem)

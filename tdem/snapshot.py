@@ -86,10 +86,58 @@ class Snapshot:
         return out
 
     def unpack_packed(self, out: np.ndarray) -> list[dict]:
-        """unpack of each sample a launch packed into ``buffers`` (the first ones, in order)."""
+        """unpack of each sample a launch packed into ``buffers`` (the first ones, in order), the
+        numbers of all of them read in a few numpy calls (a per-sample cost of a diagnosis)."""
+        d = self.__dict__
         size = self.size()
-        packed = int(np.count_nonzero(out[self.o_scalars + STEP_SCALAR::size] >= 0.0))
-        return [self.unpack(out[j * size:(j + 1) * size]) for j in range(packed)]
+        packed = int(np.count_nonzero(out[d["o_scalars"] + STEP_SCALAR::size] >= 0.0))
+        if packed == 0:
+            return []
+        rows = out[:packed * size].reshape(packed, size)
+        return self._unpack_rows(rows)
+
+    def unpack(self, out: np.ndarray) -> dict:
+        """Views of a packed sample (World.take_snapshot): ``bodies`` (B, BODY_COLUMNS) as
+        BODY_COLUMNS, ``pair_contact`` (B,) bool (its touching column), ``energy`` (the World.energy
+        dict), ``contacts`` (sphere-facet, sphere pairs and block-wire), ``impact_count`` and
+        ``rupture_count`` (logged, not yet drained), ``overflow`` (bits OVERFLOW_*),
+        ``max_overlap_ratio`` (largest overlap / radius since the previous sample, which packing
+        resets), ``step`` (the World's step count when it was packed), ``finite`` (whether every
+        body's entry is a finite number) and, with wires, ``wires`` (W, 5) as WIRE_COLUMNS and
+        ``anchor_forces`` (A, 3) [N]."""
+        return self._unpack_rows(out[:self.size()].reshape(1, -1))[0]
+
+    def _unpack_rows(self, rows: np.ndarray) -> list[dict]:
+        """unpack of each row of ``rows`` (samples, size())."""
+        d = self.__dict__
+        o_energy, o_scalars, o_wires, o_anchors = d["o_energy"], d["o_scalars"], d["o_wires"], d["o_anchors"]
+        n = rows.shape[0]
+        scalars = rows[:, o_scalars:o_wires].tolist()
+        energies = rows[:, o_energy:o_scalars].tolist()
+        bodies = rows[:, :o_energy].reshape(n, d["B"], BODY_COLUMNS)
+        touching = bodies[:, :, TOUCHING_COLUMN] != 0.0
+        finite = np.isfinite(rows[:, :o_energy]).all(axis=1).tolist()
+        energy_from_terms = d["world"].energy_from_terms
+        snaps = []
+        for j in range(n):
+            s = scalars[j]
+            snap = {
+                "bodies": bodies[j],
+                "pair_contact": touching[j],
+                "energy": energy_from_terms(energies[j]),
+                "contacts": int(s[0]) + int(s[1]),
+                "impact_count": int(s[2]),
+                "rupture_count": int(s[3]),
+                "overflow": int(s[4]),
+                "max_overlap_ratio": s[5],
+                "step": int(s[STEP_SCALAR]),
+                "finite": finite[j],
+            }
+            if d["has_wires"]:
+                snap["wires"] = rows[j, o_wires:o_anchors].reshape(d["W"], WIRE_COLUMNS)
+                snap["anchor_forces"] = rows[j, o_anchors:].reshape(-1, 3)
+            snaps.append(snap)
+        return snaps
 
     def size(self) -> int:
         """Entries of one packed sample."""
@@ -178,31 +226,3 @@ class Snapshot:
     @ti.kernel
     def _pack(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1), reset_overlap: ti.i32, step: ti.i64):
         self.pack(out, reset_overlap, 0, step)
-
-    def unpack(self, out: np.ndarray) -> dict:
-        """Views of a packed sample (World.take_snapshot): ``bodies`` (B, BODY_COLUMNS) as
-        BODY_COLUMNS, ``pair_contact`` (B,) bool (its touching column), ``energy`` (the World.energy dict), ``contacts`` (sphere-facet, sphere
-        pairs and block-wire), ``impact_count`` and ``rupture_count`` (logged, not yet drained),
-        ``overflow`` (bits OVERFLOW_*), ``max_overlap_ratio`` (largest overlap / radius since the
-        previous sample, which packing resets), ``step`` (the World's step count when it was
-        packed) and, with wires, ``wires`` (W, 5) as WIRE_COLUMNS and
-        ``anchor_forces`` (A, 3) [N]."""
-        d = self.__dict__
-        o_energy, o_scalars, o_wires, o_anchors = d["o_energy"], d["o_scalars"], d["o_wires"], d["o_anchors"]
-        s = out[o_scalars:o_wires].tolist()
-        bodies = out[:o_energy].reshape(d["B"], BODY_COLUMNS)
-        snap = {
-            "bodies": bodies,
-            "pair_contact": bodies[:, TOUCHING_COLUMN] != 0.0,
-            "energy": d["world"].energy_from_terms(out[o_energy:o_scalars].tolist()),
-            "contacts": int(s[0]) + int(s[1]),
-            "impact_count": int(s[2]),
-            "rupture_count": int(s[3]),
-            "overflow": int(s[4]),
-            "max_overlap_ratio": s[5],
-            "step": int(s[STEP_SCALAR]),
-        }
-        if d["has_wires"]:
-            snap["wires"] = out[o_wires:o_anchors].reshape(d["W"], WIRE_COLUMNS)
-            snap["anchor_forces"] = out[o_anchors:].reshape(-1, 3)
-        return snap

@@ -1307,8 +1307,9 @@ class World:
         return self.take_snapshot(reset_overlap=False)["energy"]
 
     def energy_from_terms(self, terms) -> dict[str, float]:
-        """The energy dict from the 8 sums of energy_sums (see energy)."""
-        tr, rot, pot, el, fw, dw, pw, ew = (float(v) for v in terms)
+        """The energy dict from the 8 sums of energy_sums (see energy), as Python floats (the
+        packed sample's numbers through numpy's tolist)."""
+        tr, rot, pot, el, fw, dw, pw, ew = terms
         kin = tr + rot
         has_effects = self.__dict__["has_effects"]
         out = dict(kinetic=kin, translational=tr, rotational=rot, potential=pot, elastic=el,
