@@ -8,6 +8,7 @@ plus the candidates, switched off), and runs a trial by setting effect parameter
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 
@@ -240,8 +241,20 @@ def smooth_track(t: np.ndarray, p: np.ndarray, v: np.ndarray | None = None,
     return ps, vs
 
 
-def _speed_from_positions(t: np.ndarray, p: np.ndarray, v=None) -> np.ndarray:
-    return np.linalg.norm(smooth_track(t, p, v)[1], axis=1)
+_SPEEDS: dict[bytes, np.ndarray] = {}
+"""Speeds of measured tracks by the digest of their samples: a diagnosis compares one measurement
+with a model track dozens of times, and the local fits cost a millisecond per hundred samples."""
+
+
+def _speed_from_positions(t: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Speed [m/s] at the times t from the positions p (smooth_track's local fits)."""
+    t, p = np.ascontiguousarray(t, float), np.ascontiguousarray(p, float)
+    key = hashlib.blake2b(t.tobytes() + p.tobytes(), digest_size=16).digest()
+    if key not in _SPEEDS:
+        if len(_SPEEDS) >= 64:
+            _SPEEDS.pop(next(iter(_SPEEDS)))
+        _SPEEDS[key] = np.linalg.norm(smooth_track(t, p)[1], axis=1)
+    return _SPEEDS[key].copy()
 
 
 def _fit_velocity(t, p, g, t_ref):
