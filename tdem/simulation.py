@@ -227,8 +227,15 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     # and the observers see each in turn; none reads the World itself). When the stop rule ends
     # the run at a sample before the launch's last, the World goes back to its state before the
     # launch and takes the same steps again up to that sample: it ends where one launch per
-    # sample would have left it, bit for bit.
+    # sample would have left it, bit for bit. That needs World.state/load_state, whose kernels
+    # take a fresh process ~2 s to compile: a World's first run with a stop rule (a `tdem run`)
+    # keeps one launch per sample, its later ones (a sweep's) pack many.
     per_launch = world.intervals_per_launch(per_sample)
+    if stop is not None:
+        runs_before = d.get("_runs_with_stop", 0)
+        d["_runs_with_stop"] = runs_before + 1
+        if runs_before == 0:
+            per_launch = 1
     while d["step_count"] < steps_total:
         # a serial world runs the whole interval in one launch; it stops early only at a
         # non-finite state, which the check below then reports

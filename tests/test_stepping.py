@@ -224,7 +224,9 @@ def test_samples_packed_many_per_launch_are_those_of_one_launch_each(serial_worl
     """A run packs many samples in one launch (World.step_and_snapshots): its samples (clock,
     state, energies, contacts, pair contacts, impacts, peaks) and the World after it are the same
     bit for bit as with one launch per sample; where a stop rule ends it at a sample inside a
-    launch (the 51st of a launch of 64), the World is put back to that sample."""
+    launch (the 51st of a launch of 64), the World is put back to that sample. A World's first
+    run with a stop rule takes one launch per sample (the going back costs a fresh process the
+    compile of World.state/load_state), its later ones pack many."""
     import tdem
 
     w = serial_world
@@ -232,7 +234,20 @@ def test_samples_packed_many_per_launch_are_those_of_one_launch_each(serial_worl
         pytest.skip("one launch per step (a GPU's path, --gpu-path): one sample per launch")
     assert w.intervals_per_launch(40) > 1
     stop = None if stop_at is None else (lambda s: s.time >= stop_at - 1e-12)
+    launches, loads = [], []
+    steps, load_state = w._launch_steps, w.load_state
+    monkeypatch.setattr(w, "_launch_steps", lambda *args: launches.append(args[2] >> 5) or steps(*args))
+    monkeypatch.setattr(w, "load_state", lambda state: loads.append(1) or load_state(state))
+    if stop is not None:
+        w.__dict__.pop("_runs_with_stop", None)  # this World's first run with a stop rule
+        first = _sampled_run(w, stop=stop)
+        assert max(launches) <= 1 and not loads  # (0 reads as 1: one interval)
+        launches.clear()
     chunked = _sampled_run(w, stop=stop)
+    assert max(launches) == 64 and len(loads) == (0 if stop is None else 1)
+    if stop is not None:
+        _same_samples(chunked[0], first[0])
+        assert np.array_equal(chunked[1], first[1])
     monkeypatch.setattr(tdem.World, "intervals_per_launch", lambda self, n: 1)
     single = _sampled_run(w, stop=stop)
     _same_samples(chunked[0], single[0])
