@@ -89,6 +89,12 @@ class Broadphase:
         self.facet_neighbour_count = fieldpool.field(ti.i32, shape=S)
         self.max_displacement_squared = fieldpool.field(ti.f64, shape=())  # [m^2]: a square, no root per sphere
         self.overflow = fieldpool.field(ti.i32, shape=())
+        # 0, read where relist's loops start: with bounds it can see (a small World's few spheres
+        # and cells), LLVM unrolled the loops whole, the cells' sorts among them, into the
+        # stepping kernel (the small drapery's stepping and rebuild kernels compiled in 6.2-6.7 s
+        # of CPU against 7.6-7.8 s, five alternating cold runs each)
+        self.loop_start = fieldpool.field(ti.i32, shape=())
+        self.loop_start[None] = 0
         self.rebuild_count = fieldpool.field(ti.i32, shape=())
 
         r_max = float(model.sphere_radius.max()) if model.sphere_count else 0.0
@@ -195,24 +201,25 @@ class Broadphase:
         its loops run in parallel (unless serial), inside a World's many-steps loop in that
         loop's thread."""
         S = self.n_spheres
+        z = self.loop_start[None]  # 0 (see __init__)
         P = ti.static(self.pair_capacity)
         # 1) keep the old rows: their springs are merged into the new ones (5)
         ti.loop_config(serialize=self.serial)
-        for i in range(S + 1):
+        for i in range(z, S + 1):
             self.previous_start[i] = self.pair_start[i]
         ti.loop_config(serialize=self.serial)
-        for i in range(S):
+        for i in range(z, S):
             for p in range(self.pair_start[i], self.pair_start[i + 1]):
                 self.previous_partner[p] = self.pair_partner[p]
                 self.previous_shear[p] = self.pair_shear[p]
                 self.previous_force[p] = self.pair_force[p]
         # 2) bin the spheres: count per cell, prefix sum, scatter, each cell's spheres sorted
         ti.loop_config(serialize=self.serial)
-        for h in range(self.table_size):
+        for h in range(z, self.table_size):
             self.cell_count[h] = 0
             self.cell_fill[h] = 0
         ti.loop_config(serialize=self.serial)
-        for i in range(S):
+        for i in range(z, S):
             c = self._cell_of(self.sphere_pos[i])
             self.sphere_cell[i] = c
             h = self._hash(c, self.table_size)
@@ -220,27 +227,27 @@ class Broadphase:
             ti.atomic_add(self.cell_count[h], 1)
         self.scan.run(self.cell_count, self.cell_start, self.table_size)
         ti.loop_config(serialize=self.serial)
-        for i in range(S):
+        for i in range(z, S):
             h = self.sphere_hash[i]
             self.sorted_sphere[self.cell_start[h] + ti.atomic_add(self.cell_fill[h], 1)] = i
         ti.loop_config(serialize=self.serial)
-        for h in range(self.table_size):
+        for h in range(z, self.table_size):
             sort_range(self.sorted_sphere, self.cell_start[h], self.cell_start[h + 1])
         # 3) count each sphere's partners (and list its facets), prefix sum into rows
         ti.loop_config(serialize=self.serial)
-        for i in range(S):
+        for i in range(z, S):
             self.pair_tally[i] = self._list_partners(i, 0, 0, False)
             self._list_facets(i)
             self.reference_pos[i] = self.sphere_pos[i]
         self.scan.run(self.pair_tally, self.pair_start, S)
         ti.loop_config(serialize=self.serial)
-        for i in range(S + 1):
+        for i in range(z, S + 1):
             if self.pair_start[i] > P:  # the pool is full: the rows past it are cut (CapacityError)
                 self.overflow[None] = 1
                 self.pair_start[i] = P
         # 4) fill the rows, sorted by partner; 5) the springs of the pairs that were listed before
         ti.loop_config(serialize=self.serial)
-        for i in range(S):
+        for i in range(z, S):
             a, b = self.pair_start[i], self.pair_start[i + 1]
             self._list_partners(i, a, b, True)
             sort_range(self.pair_partner, a, b)
@@ -260,20 +267,20 @@ class Broadphase:
             self.pair_tally[i] = 0
         # 6) each sphere's partner list: count, prefix sum, fill, sorted (owner order)
         ti.loop_config(serialize=self.serial)
-        for i in range(S):
+        for i in range(z, S):
             for p in range(self.pair_start[i], self.pair_start[i + 1]):
                 ti.atomic_add(self.pair_tally[self.pair_partner[p]], 1)
         self.scan.run(self.pair_tally, self.partner_start, S)
         ti.loop_config(serialize=self.serial)
-        for i in range(S):
+        for i in range(z, S):
             self.pair_tally[i] = 0
         ti.loop_config(serialize=self.serial)
-        for i in range(S):
+        for i in range(z, S):
             for p in range(self.pair_start[i], self.pair_start[i + 1]):
                 j = self.pair_partner[p]
                 self.partner_pair[self.partner_start[j] + ti.atomic_add(self.pair_tally[j], 1)] = p
         ti.loop_config(serialize=self.serial)
-        for j in range(S):
+        for j in range(z, S):
             sort_range(self.partner_pair, self.partner_start[j], self.partner_start[j + 1])
         self.rebuild_count[None] += 1
 
