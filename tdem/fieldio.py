@@ -6,7 +6,7 @@ some sixty fields, so loading a Model and resetting compiled well over a hundred
 than the stepping kernel itself. A FieldGroup does the same for a fixed list of fields with one
 kernel per operation.
 
-On a CPU each field's entries are one loop over a flat index whose start the kernel takes as an
+Each field's entries are one loop over a flat index whose start the kernel takes as an
 argument (always 0): LLVM then keeps the loops rolled. With loop bounds it can see, it unrolled
 the short ones whole and vectorised the stores of every field together (the superword pass
 grows faster than linearly with a block's stores): a World's two reset fills took 1.3 s of CPU to
@@ -64,13 +64,6 @@ class FieldGroup:
         self.runs = tuple(tuple(range(a, min(a + 32, len(self.fields)))) for a in range(0, len(self.fields), 32))
 
     @ti.func
-    def _flat(self, I, k: ti.template()):
-        flat = 0
-        for d in ti.static(range(len(self.shapes[k]))):
-            flat += I[d] * ti.static(self.strides[k][d])
-        return flat
-
-    @ti.func
     def _index(self, e, k: ti.template()):
         """The index of field k's entry number e (row-major)."""
         I = ti.Vector([0] * ti.static(len(self.shapes[k])))
@@ -106,29 +99,19 @@ class FieldGroup:
         if ti.static(self.parallel):
             for run in ti.static(self.runs):
                 for k in ti.static(run):
-                    self._field_entries(k, buf, op)
+                    self._field_entries(k, buf, op, first)
         else:
             ti.loop_config(serialize=True)
             for _ in range(1):
                 for run in ti.static(self.runs):
                     for k in ti.static(run):
-                        self._field_entries_rolled(k, buf, op, first)
+                        self._field_entries(k, buf, op, first)
 
     @ti.func
-    def _field_entries(self, k: ti.template(), buf: ti.template(), op: ti.template()):
-        """Every entry of field k in a loop at the top level of the kernel (parallel)."""
-        f = ti.static(self.fields[k])
-        if ti.static(len(self.shapes[k]) == 0):
-            self._entry(f, None, buf, ti.static(self.offsets[k]), k, op)
-        else:
-            for I in ti.grouped(ti.ndrange(*self.shapes[k])):
-                o = ti.static(self.offsets[k]) + self._flat(I, k) * ti.static(self.comps[k])
-                self._entry(f, I, buf, o, k, op)
-
-    @ti.func
-    def _field_entries_rolled(self, k: ti.template(), buf: ti.template(), op: ti.template(), first):
-        """Every entry of field k in a serial loop over its flat index from ``first`` (0, a
-        value LLVM cannot see: the loop stays a loop, see the module's docstring)."""
+    def _field_entries(self, k: ti.template(), buf: ti.template(), op: ti.template(), first):
+        """Every entry of field k in a loop over its flat index from ``first`` (0, a value LLVM
+        cannot see: the loop stays a loop, see the module's docstring): parallel at the top level
+        of a kernel, serial inside another loop."""
         f = ti.static(self.fields[k])
         if ti.static(len(self.shapes[k]) == 0):
             self._entry(f, None, buf, ti.static(self.offsets[k]), k, op)
