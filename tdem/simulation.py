@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
@@ -191,6 +192,11 @@ def check_run_length(duration: float, dt: float, output_every: float, critical_d
     return max(0, int(round(steps)))
 
 
+_RAN_WITH_STOP: weakref.WeakSet = weakref.WeakSet()
+"""The Worlds that ran with a stop rule before (their next runs with one pack many samples per
+launch: see run)."""
+
+
 def _back_to(world, before, per_sample: int, j: int, packed: int) -> None:
     """Put the World at sample j of the launch that packed ``packed`` samples from the state
     ``before`` it (World.state(); None: the launch had one sample or no stop rule): the same
@@ -232,10 +238,9 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     # keeps one launch per sample, its later ones (a sweep's) pack many.
     per_launch = world.intervals_per_launch(per_sample)
     if stop is not None:
-        runs_before = d.get("_runs_with_stop", 0)
-        d["_runs_with_stop"] = runs_before + 1
-        if runs_before == 0:
+        if world not in _RAN_WITH_STOP:
             per_launch = 1
+        _RAN_WITH_STOP.add(world)
     while d["step_count"] < steps_total:
         # a serial world runs the whole interval in one launch; it stops early only at a
         # non-finite state, which the check below then reports

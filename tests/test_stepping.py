@@ -228,6 +228,7 @@ def test_samples_packed_many_per_launch_are_those_of_one_launch_each(serial_worl
     run with a stop rule takes one launch per sample (the going back costs a fresh process the
     compile of World.state/load_state), its later ones pack many."""
     import tdem
+    from tdem import simulation
 
     w = serial_world
     if not w.serial:
@@ -239,7 +240,7 @@ def test_samples_packed_many_per_launch_are_those_of_one_launch_each(serial_worl
     monkeypatch.setattr(w, "_launch_steps", lambda *args: launches.append(args[2] >> 5) or steps(*args))
     monkeypatch.setattr(w, "load_state", lambda state: loads.append(1) or load_state(state))
     if stop is not None:
-        w.__dict__.pop("_runs_with_stop", None)  # this World's first run with a stop rule
+        simulation._RAN_WITH_STOP.discard(w)  # this World's first run with a stop rule
         first = _sampled_run(w, stop=stop)
         assert max(launches) <= 1 and not loads  # (0 reads as 1: one interval)
         launches.clear()
