@@ -44,6 +44,12 @@ class Broadphase:
                  neighbour_capacity: int, facet_capacity: int, serial: bool = False, no_pairs=None):
         # no_pairs: optional per-sphere i32 field; spheres where it is >= 0 are never paired with
         # another sphere (drapery nodes whose block contacts go through their wires)
+        # A layout of one body has no pair to list (spheres of one clump never touch), one without
+        # facets none of those: its rebuild leaves those passes out (bins each sphere's cell only,
+        # for its facets), which its kernels then compile without (a one-block rockfall, a
+        # diagnosis's trials; the drop tests without a slope)
+        self.has_pairs = model.body_count >= 2
+        self.has_facets = model.facet_count > 0
         self.no_pairs = no_pairs
         self.has_no_pairs = no_pairs is not None
         self.n_spheres = model.sphere_count
@@ -200,6 +206,23 @@ class Broadphase:
         tangential springs and last forces of the pairs that stay listed. At a kernel's top level (World._rebuild)
         its loops run in parallel (unless serial), inside a World's many-steps loop in that
         loop's thread."""
+        if ti.static(self.has_pairs):
+            self._relist_pairs()
+        else:  # each sphere's cell (its facets are listed from it), no pair
+            S = self.n_spheres
+            z = self.loop_start[None]  # 0 (see __init__)
+            ti.loop_config(serialize=self.serial)
+            for i in range(z, S):
+                self.sphere_cell[i] = self._cell_of(self.sphere_pos[i])
+                if ti.static(self.has_facets):
+                    self._list_facets(i)
+                self.reference_pos[i] = self.sphere_pos[i]
+        self.rebuild_count[None] += 1
+
+    @ti.func
+    def _relist_pairs(self):
+        """relist's passes of a layout with pairs: the spheres binned and sorted by cell, the pair
+        rows rebuilt with the springs carried over, the partner lists (and the facets listed)."""
         S = self.n_spheres
         z = self.loop_start[None]  # 0 (see __init__)
         P = ti.static(self.pair_capacity)
@@ -237,7 +260,8 @@ class Broadphase:
         ti.loop_config(serialize=self.serial)
         for i in range(z, S):
             self.pair_tally[i] = self._list_partners(i, 0, 0, False)
-            self._list_facets(i)
+            if ti.static(self.has_facets):
+                self._list_facets(i)
             self.reference_pos[i] = self.sphere_pos[i]
         self.scan.run(self.pair_tally, self.pair_start, S)
         ti.loop_config(serialize=self.serial)
@@ -282,7 +306,6 @@ class Broadphase:
         ti.loop_config(serialize=self.serial)
         for j in range(z, S):
             sort_range(self.partner_pair, self.partner_start[j], self.partner_start[j + 1])
-        self.rebuild_count[None] += 1
 
     @ti.func
     def track_displacement(self, i):

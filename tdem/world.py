@@ -416,51 +416,52 @@ class World:
         books = no_books()
         pairs = 0
         grid = self.grid
-        for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
-            j = grid.pair_partner[p]
-            d = self.sphere_pos[j] - xi
-            d2 = d.dot(d)
-            rj = self.sphere_radius[j]
-            reach = ri + rj
-            dist = 0.0
-            overlap = 0.0
-            if d2 < reach * reach:  # a listed pair apart (a third of them in a pile) takes no root
-                dist = ti.sqrt(d2)
-                overlap = reach - dist
-            pair_force = vec3(0.0, 0.0, 0.0)
-            shear = vec3(0.0, 0.0, 0.0)
-            cp = xi
-            if overlap > 0.0 and dist > 0.0:
-                bj = self.sphere_body[j]
-                gj = self.body_group[bj]
-                normal = d * (1.0 / dist)  # one division, not three
-                cp = xi + normal * (ri - 0.5 * overlap)
-                vi = vb + wb.cross(cp - cb)
-                vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
-                mj = self.body_mass[bj]
-                m_eff = mb * mj / (mb + mj)
-                if self.body_fixed[bj] == 1:
-                    m_eff = mb
-                elif self.body_fixed[b] == 1:
-                    m_eff = mj
-                spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
-                contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vj, spin=spin,
-                                  shear=grid.pair_shear[p], effective_mass=m_eff,
-                                  effective_radius=ri * rj / (ri + rj))
-                f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
-                pair_force = f
-                shear = ft
-                books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
-                pairs += 1
-                if ti.static(self.partner_sums):
-                    # the partner's gather in advance: its owners come in owner order, as its
-                    # list has them, and it has not read them yet (it comes later in the loop)
-                    self.partner_force[j] += -f
-                    self.partner_torque[j] += (cp - self.body_pos[bj]).cross(-f)
-            grid.pair_shear[p] = shear
-            self.pair_force[p] = pair_force
-            if ti.static(not self.partner_sums):
-                self.pair_point[p] = cp
+        if ti.static(grid.has_pairs):  # (a layout of one body lists none: no loop, no law)
+            for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
+                j = grid.pair_partner[p]
+                d = self.sphere_pos[j] - xi
+                d2 = d.dot(d)
+                rj = self.sphere_radius[j]
+                reach = ri + rj
+                dist = 0.0
+                overlap = 0.0
+                if d2 < reach * reach:  # a listed pair apart (a third of them in a pile) takes no root
+                    dist = ti.sqrt(d2)
+                    overlap = reach - dist
+                pair_force = vec3(0.0, 0.0, 0.0)
+                shear = vec3(0.0, 0.0, 0.0)
+                cp = xi
+                if overlap > 0.0 and dist > 0.0:
+                    bj = self.sphere_body[j]
+                    gj = self.body_group[bj]
+                    normal = d * (1.0 / dist)  # one division, not three
+                    cp = xi + normal * (ri - 0.5 * overlap)
+                    vi = vb + wb.cross(cp - cb)
+                    vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
+                    mj = self.body_mass[bj]
+                    m_eff = mb * mj / (mb + mj)
+                    if self.body_fixed[bj] == 1:
+                        m_eff = mb
+                    elif self.body_fixed[b] == 1:
+                        m_eff = mj
+                    spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
+                    contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vj, spin=spin,
+                                      shear=grid.pair_shear[p], effective_mass=m_eff,
+                                      effective_radius=ri * rj / (ri + rj))
+                    f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
+                    pair_force = f
+                    shear = ft
+                    books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
+                    pairs += 1
+                    if ti.static(self.partner_sums):
+                        # the partner's gather in advance: its owners come in owner order, as its
+                        # list has them, and it has not read them yet (it comes later in the loop)
+                        self.partner_force[j] += -f
+                        self.partner_torque[j] += (cp - self.body_pos[bj]).cross(-f)
+                grid.pair_shear[p] = shear
+                self.pair_force[p] = pair_force
+                if ti.static(not self.partner_sums):
+                    self.pair_point[p] = cp
         self.pair_contact_count[i] = pairs
         self.sphere_force[i] = books.force
         self.sphere_torque[i] = books.torque
@@ -491,65 +492,66 @@ class World:
         # over an edge onto the next face) inherits the history of the facet contact that vanished,
         # so the tangential spring and its energy are not lost at facet boundaries. The slots hold
         # facet contacts only (sphere pairs keep their springs in their pair records).
-        for k in range(self.grid.facet_neighbour_count[i]):
-            f_id = self.grid.facet_neighbour[i, k]
-            q, region = self._facet_region(xi, f_id)
-            if (q - xi).norm() < ri:
-                if self._is_distance_minimum(xi, f_id, region, gi) == 1:
-                    if n_new < self.contact_capacity:
-                        self.contact_key[new, i, n_new] = self._feature_key(f_id, region)
-                        self.contact_facet[i, n_new] = f_id
-                        self.contact_point[i, n_new] = q
-                        n_new += 1
-                    else:
-                        self.contact_overflow[None] = 1
-        claimed = ti.i64(0)
-        for s in range(n_new):
-            self.contact_history[i, s] = -1
-            for o in range(self.contact_slots[old, i]):
-                if self.contact_key[old, i, o] == self.contact_key[new, i, s]:
-                    self.contact_history[i, s] = o
-                    claimed |= ti.i64(1) << o
-        for s in range(n_new):
-            if self.contact_history[i, s] == -1:
+        if ti.static(self.grid.has_facets):  # (a layout without facets: none of this)
+            for k in range(self.grid.facet_neighbour_count[i]):
+                f_id = self.grid.facet_neighbour[i, k]
+                q, region = self._facet_region(xi, f_id)
+                if (q - xi).norm() < ri:
+                    if self._is_distance_minimum(xi, f_id, region, gi) == 1:
+                        if n_new < self.contact_capacity:
+                            self.contact_key[new, i, n_new] = self._feature_key(f_id, region)
+                            self.contact_facet[i, n_new] = f_id
+                            self.contact_point[i, n_new] = q
+                            n_new += 1
+                        else:
+                            self.contact_overflow[None] = 1
+            claimed = ti.i64(0)
+            for s in range(n_new):
+                self.contact_history[i, s] = -1
                 for o in range(self.contact_slots[old, i]):
-                    if self.contact_history[i, s] == -1 and self.contact_key[old, i, o] < 0:
-                        if (claimed >> o) & 1 == 0:
-                            self.contact_history[i, s] = o
-                            claimed |= ti.i64(1) << o
-        for s in range(n_new):
-            f_id = self.contact_facet[i, s]
-            d = self.contact_point[i, s] - xi
-            dist = d.norm()
-            overlap = ri - dist
-            gf = self.facet_group[f_id]
-            normal = -self.facet_normal[f_id]
-            if dist > 0.0:
-                normal = d / dist
-            cp = xi + normal * (ri - 0.5 * overlap)
-            vi = vb + wb.cross(cp - cb)
-            spin = normal * (0.5 * wb.dot(normal))
-            ft_old = vec3(0.0, 0.0, 0.0)
-            o = self.contact_history[i, s]
-            if o >= 0:
-                ft_old = self.contact_shear[old, i, o]
-            zeta = self.laws.damping_ratio(gi, gf)
-            if ti.static(len(self._damping_effects) > 0):
-                for e in ti.static(self._damping_effects):
-                    if e.active[None] == 1:
-                        zeta = e.contact_damping(i, b, normal, vb, zeta)
-            contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi, spin=spin, shear=ft_old,
-                              effective_mass=mb, effective_radius=ri)  # a facet is flat
-            f, ft, e_el, w_f, w_d = self.laws.force(gi, gf, contact, zeta, dt)
-            self.contact_shear[new, i, s] = ft
-            books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ri)
-            if ti.static(len(self._torque_effects) > 0):
-                fn = -f.dot(normal)
-                for e in ti.static(self._torque_effects):
-                    if e.active[None] == 1:
-                        extra = e.contact_torque(i, b, normal, fn, ri, dt)
-                        books.torque += extra
-                        effect_work -= extra.dot(wb) * dt
+                    if self.contact_key[old, i, o] == self.contact_key[new, i, s]:
+                        self.contact_history[i, s] = o
+                        claimed |= ti.i64(1) << o
+            for s in range(n_new):
+                if self.contact_history[i, s] == -1:
+                    for o in range(self.contact_slots[old, i]):
+                        if self.contact_history[i, s] == -1 and self.contact_key[old, i, o] < 0:
+                            if (claimed >> o) & 1 == 0:
+                                self.contact_history[i, s] = o
+                                claimed |= ti.i64(1) << o
+            for s in range(n_new):
+                f_id = self.contact_facet[i, s]
+                d = self.contact_point[i, s] - xi
+                dist = d.norm()
+                overlap = ri - dist
+                gf = self.facet_group[f_id]
+                normal = -self.facet_normal[f_id]
+                if dist > 0.0:
+                    normal = d / dist
+                cp = xi + normal * (ri - 0.5 * overlap)
+                vi = vb + wb.cross(cp - cb)
+                spin = normal * (0.5 * wb.dot(normal))
+                ft_old = vec3(0.0, 0.0, 0.0)
+                o = self.contact_history[i, s]
+                if o >= 0:
+                    ft_old = self.contact_shear[old, i, o]
+                zeta = self.laws.damping_ratio(gi, gf)
+                if ti.static(len(self._damping_effects) > 0):
+                    for e in ti.static(self._damping_effects):
+                        if e.active[None] == 1:
+                            zeta = e.contact_damping(i, b, normal, vb, zeta)
+                contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi, spin=spin, shear=ft_old,
+                                  effective_mass=mb, effective_radius=ri)  # a facet is flat
+                f, ft, e_el, w_f, w_d = self.laws.force(gi, gf, contact, zeta, dt)
+                self.contact_shear[new, i, s] = ft
+                books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ri)
+                if ti.static(len(self._torque_effects) > 0):
+                    fn = -f.dot(normal)
+                    for e in ti.static(self._torque_effects):
+                        if e.active[None] == 1:
+                            extra = e.contact_torque(i, b, normal, fn, ri, dt)
+                            books.torque += extra
+                            effect_work -= extra.dot(wb) * dt
         self.contact_slots[new, i] = n_new
         self.contact_facet_count[i] = n_new
         gathered_force, gathered_torque = self._gather_pair_forces(i, cb)
@@ -576,7 +578,7 @@ class World:
             torque = self.partner_torque[i]
             self.partner_force[i] = vec3(0.0, 0.0, 0.0)
             self.partner_torque[i] = vec3(0.0, 0.0, 0.0)
-        else:
+        elif ti.static(self.grid.has_pairs):
             grid = self.grid
             for r in range(grid.partner_start[i], grid.partner_start[i + 1]):
                 p = grid.partner_pair[r]
