@@ -31,6 +31,14 @@ from tdem.topology import HASH_PRIMES, bin_facets, next_pow2
 ivec3 = ti.types.vector(3, ti.i32)
 
 
+def bodies_may_touch(model: Model) -> bool:
+    """Whether two spheres of different bodies of ``model`` may touch: some two bodies whose groups
+    have a contact law between them."""
+    groups, counts = np.unique(model.body_group, return_counts=True)
+    present = dict(zip(groups.tolist(), counts.tolist()))
+    return any(a in present and b in present and (a != b or present[a] >= 2) for a, b in model.contact_laws)
+
+
 @ti.data_oriented
 class Broadphase:
     """The grid and the lists of one World.
@@ -44,11 +52,12 @@ class Broadphase:
                  neighbour_capacity: int, facet_capacity: int, serial: bool = False, no_pairs=None):
         # no_pairs: optional per-sphere i32 field; spheres where it is >= 0 are never paired with
         # another sphere (drapery nodes whose block contacts go through their wires)
-        # A layout of one body has no pair to list (spheres of one clump never touch), one without
-        # facets none of those: its rebuild leaves those passes out (bins each sphere's cell only,
-        # for its facets), which its kernels then compile without (a one-block rockfall, a
-        # diagnosis's trials; the drop tests without a slope)
-        self.has_pairs = model.body_count >= 2
+        # A Model whose bodies cannot touch has no pair to list (one body: spheres of one clump
+        # never touch; blocks of one group without a law between them, the batched runs of a
+        # sweep or a diagnosis), one without facets none of those: the rebuild leaves those
+        # passes out (it bins each sphere's cell only, for its facets), and the kernels compile
+        # without them (World.layout_mismatch refuses a Model whose bodies may touch)
+        self.has_pairs = bodies_may_touch(model)
         self.has_facets = model.facet_count > 0
         self.no_pairs = no_pairs
         self.has_no_pairs = no_pairs is not None

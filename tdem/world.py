@@ -13,7 +13,7 @@ import numpy as np
 import taichi as ti
 
 from tdem import backend, fieldpool
-from tdem.broadphase import Broadphase
+from tdem.broadphase import Broadphase, bodies_may_touch
 from tdem.fieldio import FieldGroup, load_pairs
 from tdem.impacts import IMPACT_COLUMNS, ImpactLog, by_end_time
 from tdem.integrator import integrate_body
@@ -1133,6 +1133,8 @@ class World:
         if a.sphere_count and (a.sphere_radius.min() != b.sphere_radius.min()
                                or a.sphere_radius.max() != b.sphere_radius.max()):
             return "smallest or largest sphere radius differs (Verlet skin and grid cell are compiled in)"
+        if not self.grid.has_pairs and bodies_may_touch(b):
+            return "its bodies may touch (a contact law between their groups): this World compiled without sphere pairs"
         if law_names(a) != law_names(b):
             return f"the contact laws used differ ({law_names(b)} != {law_names(a)}: each law is compiled in)"
         what = first_difference(a, b, LAYOUT)

@@ -11,6 +11,7 @@ is claimed; no fit is worse than the base model. One World for the module; each 
 once and its result shared by the tests that read it; the parameter-misfit rival is fitted where a
 test reads it (the control, velocity-dependent restitution)."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -70,6 +71,19 @@ def test_the_hidden_effect_ranks_first(setup, case, effect, label, truth_key):
     assert first["rmse_cut"] >= 0.8
     assert first["explains"] and first["residual_agrees"]
     assert abs(d["time_offset"] - META["cases"][case]["time_offset"]) < 0.005
+
+
+def test_the_three_releases_share_a_world_without_sphere_pairs(setup):
+    """The tracks' blocks are in one World, of one group without a law between them: it compiles
+    without the sphere pairs (tdem.broadphase has_pairs) and refuses a Model in which they may
+    touch (a sweep's or a trial's World.reset then needs a new World)."""
+    w = setup.trials.world
+    m = w.model
+    assert w.B == 3 and not w.grid.has_pairs
+    assert w.layout_mismatch(m) is None
+    block = m.group_names.index("block")
+    touching = dataclasses.replace(m, contact_laws={**m.contact_laws, (block, block): next(iter(m.contact_laws.values()))})
+    assert "may touch" in w.layout_mismatch(touching)
 
 
 def test_velocity_restitution_beats_its_rival(setup):
