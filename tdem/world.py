@@ -688,7 +688,9 @@ class World:
             if ti.static(self.has_wire_slope):
                 force += self.wire_slope.force_on_node(b)
             self.body_load[b] = force
-            self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b], self.body_angvel[b])
+            if ti.static(self.grid.has_facets):  # (impacts are on facets)
+                self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b],
+                                   self.body_angvel[b])
             if self.body_fixed[b] == 2:  # kinematic: moves at its set velocity, feels nothing
                 self.body_pos[b] += self.body_vel[b] * self.dt_field[None]
             elif self.body_fixed[b] == 0:
