@@ -3,6 +3,7 @@ settled mesh again (from a private cache), so a trial after other trials reprodu
 a fresh World installed from the same cache. Kept short: the mesh settles for 0.05 s only
 (settled or not does not matter here) and the runs last 0.05 s."""
 
+import gc
 from pathlib import Path
 
 import numpy as np
@@ -35,17 +36,22 @@ def test_drapery_trials_reproduce_a_fresh_run(tmp_path):
     b = trials.run()
     assert setup.installer.calls == 3
     assert np.array_equal(a.position, b.position) and not np.array_equal(a.position, between.position)
-    # a fresh World installed from the same cache runs the same trajectory
+    # a fresh World installed from the same cache runs the same trajectory; the trials' World is
+    # dropped first, so that this one takes its fields and compiled kernels (tdem.fieldpool: a
+    # World on a gone World's fields starts as a new one, test_fieldpool) instead of compiling
+    meas, index, installer = setup.meas, setup.index, setup.installer  # (its cache folder lives with it)
+    del setup, trials
+    gc.collect()
     c = dsl.compile(dsl.load(SCEN, overrides=SHORT))
     w = World(c.model, dt=c.timestep, safety=c.safety or 0.2)
     blocks = [c.model.body_names.index(n) for n in c.block_names]
     res = install(w, c.drapery["nodes"], blocks, kinetic_threshold=c.drapery["install"]["kinetic_threshold"],
-                  max_time=c.drapery["install"]["max_time"], cache_dir=setup.installer.cache_dir)
+                  max_time=c.drapery["install"]["max_time"], cache_dir=installer.cache_dir)
     assert res.from_cache
     seen = []
     run(w, c.duration, c.output_every, [type("O", (), {"on_sample": lambda self, s: seen.append(s.position.copy())})()])
     assert np.array_equal(np.array(seen), a.position)
     # the comparison runs on it (drapery contact is a phase of its own)
-    setup.meas.tracks = synthetic(a, {"b1": setup.index["b1"]}, rate=100.0, noise=0.001, t_end=0.05)
-    rep = compare(a, setup.meas, setup.index, 0.0, c.model.gravity, has_drapery=True)
+    meas.tracks = synthetic(a, {"b1": index["b1"]}, rate=100.0, noise=0.001, t_end=0.05)
+    rep = compare(a, meas, index, 0.0, c.model.gravity, has_drapery=True)
     assert 0 < rep["position_rmse"] < 0.003 and "drapery_contact" in rep["bodies"]["b1"]["by_phase"]
