@@ -27,14 +27,21 @@ from tdem.math3d import closest_point_on_triangle
 from tdem.model import Model
 from tdem.scan import ExclusiveScan, fold_max, sort_range
 from tdem.topology import HASH_PRIMES, bin_facets, next_pow2
+from tdem.wire_contacts import wire_contact_clients
 
 ivec3 = ti.types.vector(3, ti.i32)
 
 
 def bodies_may_touch(model: Model) -> bool:
     """Whether two spheres of different bodies of ``model`` may touch: some two bodies whose groups
-    have a contact law between them."""
-    groups, counts = np.unique(model.body_group, return_counts=True)
+    have a contact law between them, not counting the nodes of a mesh with block-wire contacts
+    (never paired: a block touches the mesh through its wires, tdem.wire_contacts)."""
+    group = model.body_group
+    if len(wire_contact_clients(model)):
+        paired = np.ones(model.body_count, bool)
+        paired[np.unique(model.wire_nodes)] = False
+        group = group[paired]
+    groups, counts = np.unique(group, return_counts=True)
     present = dict(zip(groups.tolist(), counts.tolist()))
     return any(a in present and b in present and (a != b or present[a] >= 2) for a, b in model.contact_laws)
 
@@ -57,10 +64,11 @@ class Broadphase:
         # sweep or a diagnosis), one without facets none of those: the rebuild leaves those
         # passes out (it bins each sphere's cell only, for its facets), and the kernels compile
         # without them (World.layout_mismatch refuses a Model whose bodies may touch)
-        self.has_pairs = bodies_may_touch(model)
-        self.has_facets = model.facet_count > 0
         self.no_pairs = no_pairs
         self.has_no_pairs = no_pairs is not None
+        self.has_pairs = bodies_may_touch(model)
+        self.has_facets = model.facet_count > 0
+        self.bins_cells = self.has_pairs or self.has_no_pairs  # (the wire contacts read the cells)
         self.n_spheres = model.sphere_count
         self.serial = bool(serial)
         S = max(self.n_spheres, 1)
@@ -214,64 +222,62 @@ class Broadphase:
         """Re-bin all spheres (counting sort) and rebuild the pair and facet lists, keeping the
         tangential springs and last forces of the pairs that stay listed. At a kernel's top level (World._rebuild)
         its loops run in parallel (unless serial), inside a World's many-steps loop in that
-        loop's thread."""
-        if ti.static(self.has_pairs):
-            self._relist_pairs()
-        else:  # each sphere's cell (its facets are listed from it), no pair
-            S = self.n_spheres
-            z = self.loop_start[None]  # 0 (see __init__)
-            ti.loop_config(serialize=self.serial)
-            for i in range(z, S):
-                self.sphere_cell[i] = self._cell_of(self.sphere_pos[i])
-                if ti.static(self.has_facets):
-                    self._list_facets(i)
-                self.reference_pos[i] = self.sphere_pos[i]
-        self.rebuild_count[None] += 1
-
-    @ti.func
-    def _relist_pairs(self):
-        """relist's passes of a layout with pairs: the spheres binned and sorted by cell, the pair
-        rows rebuilt with the springs carried over, the partner lists (and the facets listed)."""
+        loop's thread. Where no two bodies may touch (has_pairs) the pair passes are left out,
+        and the cells too unless the wire contacts look nodes up in them (bins_cells)."""
         S = self.n_spheres
         z = self.loop_start[None]  # 0 (see __init__)
-        P = ti.static(self.pair_capacity)
-        # 1) keep the old rows: their springs are merged into the new ones (5)
-        ti.loop_config(serialize=self.serial)
-        for i in range(z, S + 1):
-            self.previous_start[i] = self.pair_start[i]
-        ti.loop_config(serialize=self.serial)
-        for i in range(z, S):
-            for p in range(self.pair_start[i], self.pair_start[i + 1]):
-                self.previous_partner[p] = self.pair_partner[p]
-                self.previous_shear[p] = self.pair_shear[p]
-                self.previous_force[p] = self.pair_force[p]
-        # 2) bin the spheres: count per cell, prefix sum, scatter, each cell's spheres sorted
-        ti.loop_config(serialize=self.serial)
-        for h in range(z, self.table_size):
-            self.cell_count[h] = 0
-            self.cell_fill[h] = 0
-        ti.loop_config(serialize=self.serial)
-        for i in range(z, S):
-            c = self._cell_of(self.sphere_pos[i])
-            self.sphere_cell[i] = c
-            h = self._hash(c, self.table_size)
-            self.sphere_hash[i] = h
-            ti.atomic_add(self.cell_count[h], 1)
-        self.scan.run(self.cell_count, self.cell_start, self.table_size)
-        ti.loop_config(serialize=self.serial)
-        for i in range(z, S):
-            h = self.sphere_hash[i]
-            self.sorted_sphere[self.cell_start[h] + ti.atomic_add(self.cell_fill[h], 1)] = i
-        ti.loop_config(serialize=self.serial)
-        for h in range(z, self.table_size):
-            sort_range(self.sorted_sphere, self.cell_start[h], self.cell_start[h + 1])
+        if ti.static(self.has_pairs):
+            # 1) keep the old rows: their springs are merged into the new ones (5)
+            ti.loop_config(serialize=self.serial)
+            for i in range(z, S + 1):
+                self.previous_start[i] = self.pair_start[i]
+            ti.loop_config(serialize=self.serial)
+            for i in range(z, S):
+                for p in range(self.pair_start[i], self.pair_start[i + 1]):
+                    self.previous_partner[p] = self.pair_partner[p]
+                    self.previous_shear[p] = self.pair_shear[p]
+                    self.previous_force[p] = self.pair_force[p]
+        if ti.static(self.bins_cells):
+            # 2) bin the spheres: count per cell, prefix sum, scatter, each cell's spheres sorted
+            ti.loop_config(serialize=self.serial)
+            for h in range(z, self.table_size):
+                self.cell_count[h] = 0
+                self.cell_fill[h] = 0
+            ti.loop_config(serialize=self.serial)
+            for i in range(z, S):
+                c = self._cell_of(self.sphere_pos[i])
+                self.sphere_cell[i] = c
+                h = self._hash(c, self.table_size)
+                self.sphere_hash[i] = h
+                ti.atomic_add(self.cell_count[h], 1)
+            self.scan.run(self.cell_count, self.cell_start, self.table_size)
+            ti.loop_config(serialize=self.serial)
+            for i in range(z, S):
+                h = self.sphere_hash[i]
+                self.sorted_sphere[self.cell_start[h] + ti.atomic_add(self.cell_fill[h], 1)] = i
+            ti.loop_config(serialize=self.serial)
+            for h in range(z, self.table_size):
+                sort_range(self.sorted_sphere, self.cell_start[h], self.cell_start[h + 1])
         # 3) count each sphere's partners (and list its facets), prefix sum into rows
         ti.loop_config(serialize=self.serial)
         for i in range(z, S):
-            self.pair_tally[i] = self._list_partners(i, 0, 0, False)
+            if ti.static(self.has_pairs):
+                self.pair_tally[i] = self._list_partners(i, 0, 0, False)
+            if ti.static(not self.bins_cells):  # (its cell, from which its facets are listed)
+                self.sphere_cell[i] = self._cell_of(self.sphere_pos[i])
             if ti.static(self.has_facets):
                 self._list_facets(i)
             self.reference_pos[i] = self.sphere_pos[i]
+        if ti.static(self.has_pairs):
+            self._fill_pair_rows()
+        self.rebuild_count[None] += 1
+
+    @ti.func
+    def _fill_pair_rows(self):
+        """relist's passes 3 (the rows' prefix sum) to 6 (the partner lists)."""
+        S = self.n_spheres
+        z = self.loop_start[None]  # 0 (see __init__)
+        P = ti.static(self.pair_capacity)
         self.scan.run(self.pair_tally, self.pair_start, S)
         ti.loop_config(serialize=self.serial)
         for i in range(z, S + 1):

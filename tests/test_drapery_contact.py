@@ -134,6 +134,9 @@ def catch_runs():
     contact model; the wire-contact run twice (World.reset between), and once more with the
     World's loops in parallel (one launch per step, as on a GPU) and shared by a team of CPU threads."""
     w, run = _drop(True)
+    # the nodes touch the block through their wires only: no sphere pair to list, but the cells
+    # are binned (the wire contacts find the nodes near a block sphere there)
+    assert not w.grid.has_pairs and w.grid.bins_cells
     out = {"wires": run()}
     w.reset()
     out["wires again"] = run()
@@ -145,7 +148,9 @@ def catch_runs():
     assert team.team == cpu_team_size() and team.serial == (team.team > 1)
     assert team.rebuild_apart == team.serial  # a team rebuilds in a launch of its own too
     out["wires by a team"] = run_team()
-    out["nodes"] = _drop(False)[1]()
+    nodes, run_nodes = _drop(False)
+    assert nodes.grid.has_pairs  # the block against the nodes as spheres
+    out["nodes"] = run_nodes()
     return out
 
 
