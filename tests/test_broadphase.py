@@ -97,50 +97,19 @@ def test_parallel_rebuild_gives_the_serial_lists_and_run(piles):
     _check_partner_lists(parallel)
 
 
-def _clump_on_an_incline(far_body: bool):
-    """A three-sphere clump thrown spinning onto a tilted floor of two triangles, with friction
-    (it bounces, slides and rolls); with ``far_body`` a fixed sphere 40 m away in a group of its
-    own with a contact law against the block: a second body it may touch (the World lists pairs)."""
-    mb = ModelBuilder()
-    mb.set_contact("block", "floor", kn=2e6, friction_deg=35, restitution=0.4)
-    if far_body:
-        mb.set_contact("block", "far", kn=2e6, friction_deg=35, restitution=0.4)
-    v = np.array([[-3, -3, 0.3], [3, -3, -0.3], [3, 3, -0.3], [-3, 3, 0.3]], float)
-    mb.add_facets(v, np.array([[0, 1, 2], [0, 2, 3]]), group="floor")
-    mb.add_body("rock", [[0, 0, 0, 0.1], [0.12, 0, 0, 0.08], [0, 0.1, 0.05, 0.07]], density=2650,
-                position=(-1.0, 0.2, 0.6), velocity=(2.0, 0.3, -1.0), angular_velocity=(1.0, -4.0, 2.0))
-    if far_body:
-        mb.add_sphere("far", 0.1, density=2650, position=(40.0, 0.0, 0.5), group="far", fixed=True)
-    return mb.finalize()
-
-
-def test_bodies_that_cannot_touch_leave_the_pairs_out_and_step_as_with_them():
+def test_bodies_that_cannot_touch_list_no_pairs():
     """A Model whose bodies cannot touch (one body: spheres of one clump never touch; or no
     contact law between their groups) compiles its stepping and rebuild without the sphere pairs
-    (tdem.broadphase has_pairs), one without facets without the facet contacts: the clump on the
-    incline alone steps bit for bit as beside a second body it may touch, whose World runs the
-    pair passes (and finds no pair)."""
-    import tdem
+    (tdem.broadphase has_pairs); the physics tests of one block on a slope run such Worlds, the
+    pile's Worlds above the pair passes, and benchmarks/contact_digest.py gives the same digests
+    with and without (the one-block highwall and normal impact among them)."""
     from tdem.broadphase import bodies_may_touch
 
     two = ModelBuilder()
     two.set_contact("block", "floor", kn=1e6)
-    for k in range(2):
-        two.add_sphere(f"b{k}", 0.1, density=2650, position=(k, 0.0, 0.5), group="block")
+    two.add_sphere("b0", 0.1, density=2650, position=(0.0, 0.0, 0.5), group="block")
+    assert not bodies_may_touch(two.finalize())  # one body
+    two.add_sphere("b1", 0.1, density=2650, position=(1.0, 0.0, 0.5), group="block")
     assert not bodies_may_touch(two.finalize())  # two blocks, no block-block law
     two.set_contact("block", "block", kn=1e6)
     assert bodies_may_touch(two.finalize())
-
-    alone = tdem.World(_clump_on_an_incline(False), dt=2e-5)
-    beside = tdem.World(_clump_on_an_incline(True), dt=2e-5)
-    assert not alone.grid.has_pairs and alone.grid.has_facets
-    assert beside.grid.has_pairs and beside.grid.has_facets
-    for w in (alone, beside):
-        w.step(30000)  # 0.6 s: bounces, then slides and rolls down the floor
-        w.check()
-    a, b = alone.body_state(), beside.body_state()
-    for key in ("position", "velocity", "angular_velocity", "orientation"):
-        assert np.array_equal(a[key][0], b[key][0]), key
-    assert alone.grid.stats()["rebuilds"] == beside.grid.stats()["rebuilds"] > 3
-    assert beside.grid.stats()["pairs"] == 0
-    assert a["position"][0][0] > -0.5  # it moved down the incline (+x)
