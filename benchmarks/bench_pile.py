@@ -93,7 +93,11 @@ TRAFFIC_PER_PAIR_CONTACT = 160  # the partner's body (velocities, pose, mass, gr
 # contact's force and torque to the partner's sums, which the partner reads and zeroes.
 SERIAL_TRAFFIC_PER_LISTED_PAIR = 84  # partner, its position and radius, spring and force written
 SERIAL_TRAFFIC_PER_PAIR_CONTACT = 160 + 96  # as above, and the partner's sums read and written
-SERIAL_TRAFFIC_PER_SPHERE = TRAFFIC_PER_SPHERE + 96  # its own sums read and zeroed
+# It also takes each sphere's pairs and facets in one pass (World._sphere_contacts): the sphere and
+# its body are read once (not 120 B again), and its books stay in registers between the two (the
+# pair part writes only its count: 88 B of books not written there and 56 B not read back).
+ONE_PASS_SAVING = 120 + 88 + 56 + 8  # (and the row bounds' 8 B read once)
+SERIAL_TRAFFIC_PER_SPHERE = TRAFFIC_PER_SPHERE + 96 - ONE_PASS_SAVING  # its own sums read and zeroed
 TRAFFIC_PER_LISTED_FACET = 88  # the facet index and its three vertices
 TRAFFIC_PER_FACET_CONTACT = 200  # key, point, history slots, spring read and written, normal
 

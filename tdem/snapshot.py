@@ -156,12 +156,13 @@ class Snapshot:
         ti.loop_config(serialize=w.serial)
         for i in range(w.S):
             contacts += w.contact_facet_count[i] + w.pair_contact_count[i]
-            if w.pair_contact_count[i] > 0:  # (writes of 1 only: no race that matters in parallel)
-                for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
-                    f = w.pair_force[p]
-                    if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
-                        self.touching[w.sphere_body[i]] = 1
-                        self.touching[w.sphere_body[grid.pair_partner[p]]] = 1
+            if ti.static(grid.has_pairs):  # (bodies that cannot touch list no pair)
+                if w.pair_contact_count[i] > 0:  # (writes of 1 only: no race that matters in parallel)
+                    for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
+                        f = w.pair_force[p]
+                        if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
+                            self.touching[w.sphere_body[i]] = 1
+                            self.touching[w.sphere_body[grid.pair_partner[p]]] = 1
         wire_contacts = 0
         overflow = w.contact_overflow[None] * OVERFLOW_CONTACTS + w.grid.overflow[None] * OVERFLOW_GRID
         if ti.static(w.has_wire_contacts):

@@ -399,11 +399,32 @@ class World:
 
     @ti.func
     def _pair_contacts(self, i):
+        """The pairs sphere i owns, its books stored for the facet pass (_facet_contacts): a loop
+        of its own, before the facet contacts and the gather, where threads share the spheres
+        (one function each in a parallel World; the dense pile steps a few percent faster so)."""
+        books = self._pair_books(i)
+        self.sphere_force[i] = books.force
+        self.sphere_torque[i] = books.torque
+        self.sphere_elastic[i] = books.elastic
+        self.sphere_friction_work[i] += books.friction_work
+        self.sphere_damping_work[i] += books.damping_work
+
+    @ti.func
+    def _sphere_contacts(self, i, old, new):
+        """Sphere i's pairs, then its facets and its partners' sums, in one pass (one thread: the
+        owners of i's pairs, lower-numbered, came before it in the loop and added their forces to
+        its sums already): its books stay in registers and its sphere and body are read once;
+        the two passes' arithmetic in the same order, so the same bits (the main job's mesh steps
+        ~7 % faster so, the pile ~2 %)."""
+        self._facets_then_gather(i, old, new, self._pair_books(i))
+
+    @ti.func
+    def _pair_books(self, i):
         """The pairs sphere i owns (tdem.broadphase: i is the lower-numbered sphere): each pair's
         force computed once, its spring kept in the pair record and its force and contact point
-        stored there for the partner (_gather_pair_forces, no atomics); sphere i's books start
-        with their sum. A loop of its own, before the facet contacts and the gather (one
-        function each in a parallel World; the dense pile steps a few percent faster so)."""
+        stored there for the partner (_gather_pair_forces, no atomics), or added to the partner's
+        sums (one thread). Returns the Books of their sum on sphere i (its pair count and worst
+        overlap stored)."""
         b = self.sphere_body[i]
         xi = self.sphere_pos[i]
         ri = self.sphere_radius[i]
@@ -463,17 +484,22 @@ class World:
                 if ti.static(not self.partner_sums):
                     self.pair_point[p] = cp
         self.pair_contact_count[i] = pairs
-        self.sphere_force[i] = books.force
-        self.sphere_torque[i] = books.torque
-        self.sphere_elastic[i] = books.elastic
-        self.sphere_friction_work[i] += books.friction_work
-        self.sphere_damping_work[i] += books.damping_work
         fold_max(self.max_overlap_ratio, books.worst)
+        return books
 
     @ti.func
     def _facet_contacts(self, i, old, new):
-        """Sphere i's slope-facet contacts, added to the books its pairs started
-        (_pair_contacts), then the forces of the pairs in which it is the partner."""
+        """Sphere i's slope-facet contacts, added to the books its pairs stored (_pair_contacts),
+        then the forces of the pairs in which it is the partner."""
+        self._facets_then_gather(i, old, new, Books(
+            force=self.sphere_force[i], torque=self.sphere_torque[i], elastic=self.sphere_elastic[i],
+            friction_work=0.0, damping_work=0.0, worst=0.0))
+
+    @ti.func
+    def _facets_then_gather(self, i, old, new, pairs):
+        """Sphere i's slope-facet contacts added to the Books ``pairs`` of its pairs (their works
+        not stored yet; zero where _pair_contacts stored them: a work sum is never -0, so adding
+        +0 changes no bit), then the forces of the pairs in which it is the partner."""
         b = self.sphere_body[i]
         xi = self.sphere_pos[i]
         ri = self.sphere_radius[i]
@@ -483,8 +509,8 @@ class World:
         wb = self.body_angvel[b]
         mb = self.body_mass[b]
         dt = self.dt_field[None]
-        books = Books(force=self.sphere_force[i], torque=self.sphere_torque[i],
-                      elastic=self.sphere_elastic[i], friction_work=0.0, damping_work=0.0, worst=0.0)
+        books = Books(force=pairs.force, torque=pairs.torque, elastic=pairs.elastic, friction_work=0.0,
+                      damping_work=0.0, worst=0.0)
         effect_work = 0.0
         n_new = 0
         # Facet contacts, in three passes: find the kept features, pair them with their shear
@@ -558,8 +584,9 @@ class World:
         self.sphere_force[i] = books.force + gathered_force
         self.sphere_torque[i] = books.torque + gathered_torque
         self.sphere_elastic[i] = books.elastic
-        self.sphere_friction_work[i] += books.friction_work
-        self.sphere_damping_work[i] += books.damping_work
+        # the pairs' works added first, then the facets' (as when the pair pass stored them)
+        self.sphere_friction_work[i] = self.sphere_friction_work[i] + pairs.friction_work + books.friction_work
+        self.sphere_damping_work[i] = self.sphere_damping_work[i] + pairs.damping_work + books.damping_work
         if ti.static(len(self._torque_effects) > 0):
             self.sphere_effect_work[i] += effect_work
         fold_max(self.max_overlap_ratio, books.worst)
@@ -644,14 +671,18 @@ class World:
         dt = self.dt_field[None]
         time = ti.cast(step, ti.f64) * dt
         lo, hi = self._share(self.S, member)
-        ti.loop_config(serialize=self.serial)
-        for i in range(lo, hi):
-            self._pair_contacts(i)
-        self._team_barrier(member)
-        ti.loop_config(serialize=self.serial)
-        for i in range(lo, hi):
-            self._facet_contacts(i, old, new)
-        self._team_barrier(member)
+        if ti.static(self.partner_sums):  # one thread: each sphere's pairs and facets in one pass
+            for i in range(lo, hi):
+                self._sphere_contacts(i, old, new)
+        else:
+            ti.loop_config(serialize=self.serial)
+            for i in range(lo, hi):
+                self._pair_contacts(i)
+            self._team_barrier(member)
+            ti.loop_config(serialize=self.serial)
+            for i in range(lo, hi):
+                self._facet_contacts(i, old, new)
+            self._team_barrier(member)
         if ti.static(self.has_wire_contacts):
             c0, c1 = self._share(self.wire_contacts.count, member)
             ti.loop_config(serialize=self.serial)
