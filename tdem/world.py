@@ -437,7 +437,7 @@ class World:
         books = no_books()
         pairs = 0
         grid = self.grid
-        if ti.static(grid.has_pairs):  # (a layout of one body lists none: no loop, no law)
+        if ti.static(grid.has_pairs):  # (bodies that cannot touch list none: no loop, no law)
             for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
                 j = grid.pair_partner[p]
                 d = self.sphere_pos[j] - xi

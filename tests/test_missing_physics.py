@@ -83,6 +83,28 @@ def test_compare_localises_the_failure(setup):
     assert rep["where_it_fails"][0]["phase"] == "rolling_sliding"
 
 
+def test_a_trial_reports_the_impacts_its_log_lost(setup):
+    """A trial's impacts that ended while the impact log was full (ImpactLog.lost) are in its
+    track and in the trials' count, which compare, diagnose and calibrate report; a reset World
+    (the next trial) starts with none lost."""
+    trials = setup.trials
+    before, after_reset = trials.impacts_lost, trials.after_reset
+
+    def lose(w):  # as the stepping kernel counts them when the log is full
+        if after_reset is not None:
+            after_reset(w)
+        w.impacts.lost[None] = 5
+
+    trials.after_reset = lose
+    try:
+        track = trials.run({"air_drag": {"cd": 0.123}})  # a setting no other test runs (not kept)
+    finally:
+        trials.after_reset = after_reset
+    assert track.impacts_lost == 5 and trials.impacts_lost == before + 5
+    assert trials.run({"air_drag": {"cd": 0.124}}).impacts_lost == 0
+    trials.impacts_lost = before
+
+
 def test_plugin_effect_reduces_the_error(setup):
     _data(setup, "linear_drag", {"k": 0.05}, seed=7)
     d = diagnose(setup.trials, ["linear_drag"], setup.meas, setup.index, setup.masses, setup.radii,
@@ -213,11 +235,13 @@ def test_cli_compare_and_calibrate(setup, tmp_path, capsys):
     fast = ["--set", "output.every=0.02"]
     assert main(["compare", str(SCENARIO), str(f), "--out", str(tmp_path / "c"), "--crossings", str(table), *fast]) == 0
     rep = json.loads((tmp_path / "c" / "compare.json").read_text())
+    assert rep["impacts_lost"] == 0
     assert rep["bodies"]["ball"]["position_rmse"] > 0.05 and (tmp_path / "c" / "recording.rrd").is_file()
     g = rep["bodies"]["ball"]["gauges"]
     assert g[0]["t_measured"] == pytest.approx(1.1) and g[0]["speed_measured"] == 9.2
     assert g[0]["source"] == "crossing table" and g[1]["source"].startswith("crossing table (speed from")
-    assert "runout" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert "runout" in printed.out and "impact log was full" not in printed.err
     bad = tmp_path / "bad_gates.csv"
     bad.write_text("gauge,body,t\nbarrier,ball,1.0\n")
     assert main(["compare", str(SCENARIO), str(f), "--out", str(tmp_path / "c"), "--crossings", str(bad)]) == 2

@@ -36,6 +36,9 @@ class ModelTrack:
     status: str = "completed"
     crossings: list = field(default_factory=list)
     """tdem.gauges.Crossing of the watched bodies (when the run was asked for them)."""
+    impacts_lost: int = 0
+    """impacts that ended while the World's impact log was full (ImpactLog.lost): their slope
+    contacts are missing from ``contacts`` and ``impacts``, and so from the phases compared."""
 
 
 class _Collector:
@@ -74,6 +77,8 @@ class Trials:
         self.gauges, self.watch = list(gauges), list(watch)
         self.count = 0
         self.reused = 0
+        self.impacts_lost = 0
+        """impacts lost by all the runs so far (ModelTrack.impacts_lost), for the commands' reports"""
         self.baseline = {e.name: (e.enabled, dict(e.values)) for e in world.effects}
         self._model_version = 0
         self._kept: dict = {}
@@ -128,6 +133,8 @@ class Trials:
         except Diverged:
             status = "diverged"
         self.count += 1
+        lost = int(w.impacts.lost[None])  # (a reset World starts at 0)
+        self.impacts_lost += lost
         imp = np.concatenate(col.imp) if col.imp else np.zeros((0, 18))
         B = w.B
         contacts = [[] for _ in range(B)]
@@ -139,7 +146,7 @@ class Trials:
             if open_now[b]:
                 contacts[b].append((float(starts[b]), math.inf))
         track = ModelTrack(np.array(col.t), np.array(col.p), np.array(col.v), np.array(col.pc),
-                           contacts, imp, status, monitor.crossings if monitor is not None else [])
+                           contacts, imp, status, monitor.crossings if monitor is not None else [], lost)
         self._kept[key] = track
         size = track.position.nbytes + track.velocity.nbytes + track.pair_contact.nbytes
         while self._kept and (len(self._kept) > self.keep or len(self._kept) * size > self.keep_bytes):

@@ -121,6 +121,17 @@ def _write_json(path: Path, data) -> None:
     write_json_atomic(path, data)
 
 
+def _impacts_lost(setup: Setup, data: dict) -> None:
+    """The impacts the model runs lost (their impact log full) into the report, and a warning:
+    those contacts are missing from the phases the comparison is split into."""
+    lost = setup.trials.impacts_lost
+    data["impacts_lost"] = lost
+    if lost:
+        sys.stderr.write(f"tdem: warning: {lost} impacts ended while the impact log was full in the model "
+                         f"runs ({setup.world.impacts.capacity} rows between two samples): their slope "
+                         "contacts are missing from the phases compared; sample more often (output.every)\n")
+
+
 def _record(setup: Setup, path: Path, settings=None, extra=None) -> None:
     """Run once more with a recording: model and measurement side by side with the residual."""
     from viz.observer import RecordingObserver
@@ -205,6 +216,7 @@ def cmd_compare(args) -> int:
     rep = compare(track, setup.meas, setup.index, offset, model.gravity, has_drapery=setup.has_drapery,
                   masses=setup.masses, gauges=setup.compiled.gauges, slope=(model.vertices, model.facets))
     rep["scenario"], rep["measurement"] = str(args.scenario), str(args.measured)
+    _impacts_lost(setup, rep)
     _write_json(out / "compare.json", rep)
     text = compare_table(rep)
     (out / "compare.txt").write_text(text + "\n")
@@ -305,6 +317,7 @@ def cmd_diagnose(args) -> int:
         finally:
             setup.trials.run = trial
     diag["scenario"], diag["measurement"] = str(args.scenario), str(args.measured)
+    _impacts_lost(setup, diag)
     _write_json(out / "diagnosis.json", diag)
     text = table(diag)
     (out / "diagnosis.txt").write_text(text + "\n")
@@ -451,6 +464,7 @@ def cmd_calibrate(args) -> int:
               "fitted": fitted, "start": {k.text: k.start for k in keys},
               "bounds": {k.text: [k.lower, k.upper] for k in keys},
               "iterations": [{"x": h[0], "rmse": h[1]} for h in history]}
+    _impacts_lost(setup, report)
     _write_json(out / "calibration.json", report)
     _plot(history, rmse0, out / "calibration.png", list(fitted))
     write_calibrated(setup.scenario, Path(args.scenario), cal.settings(best_x), keys, out / "calibrated.yaml",
