@@ -496,8 +496,8 @@ class World:
             friction_work=0.0, damping_work=0.0, worst=0.0))
 
     @ti.func
-    def _facets_then_gather(self, i, old, new, pairs):
-        """Sphere i's slope-facet contacts added to the Books ``pairs`` of its pairs (their works
+    def _facets_then_gather(self, i, old, new, pair_books):
+        """Sphere i's slope-facet contacts added to the Books ``pair_books`` of its pairs (their works
         not stored yet; zero where _pair_contacts stored them: a work sum is never -0, so adding
         +0 changes no bit), then the forces of the pairs in which it is the partner."""
         b = self.sphere_body[i]
@@ -509,8 +509,8 @@ class World:
         wb = self.body_angvel[b]
         mb = self.body_mass[b]
         dt = self.dt_field[None]
-        books = Books(force=pairs.force, torque=pairs.torque, elastic=pairs.elastic, friction_work=0.0,
-                      damping_work=0.0, worst=0.0)
+        books = Books(force=pair_books.force, torque=pair_books.torque, elastic=pair_books.elastic,
+                      friction_work=0.0, damping_work=0.0, worst=0.0)
         effect_work = 0.0
         n_new = 0
         # Facet contacts, in three passes: find the kept features, pair them with their shear
@@ -585,8 +585,8 @@ class World:
         self.sphere_torque[i] = books.torque + gathered_torque
         self.sphere_elastic[i] = books.elastic
         # the pairs' works added first, then the facets' (as when the pair pass stored them)
-        self.sphere_friction_work[i] = self.sphere_friction_work[i] + pairs.friction_work + books.friction_work
-        self.sphere_damping_work[i] = self.sphere_damping_work[i] + pairs.damping_work + books.damping_work
+        self.sphere_friction_work[i] = self.sphere_friction_work[i] + pair_books.friction_work + books.friction_work
+        self.sphere_damping_work[i] = self.sphere_damping_work[i] + pair_books.damping_work + books.damping_work
         if ti.static(len(self._torque_effects) > 0):
             self.sphere_effect_work[i] += effect_work
         fold_max(self.max_overlap_ratio, books.worst)

@@ -83,7 +83,7 @@ def test_compare_localises_the_failure(setup):
     assert rep["where_it_fails"][0]["phase"] == "rolling_sliding"
 
 
-def test_a_trial_reports_the_impacts_its_log_lost(setup):
+def test_a_trial_reports_the_impacts_its_log_lost(setup, capsys):
     """A trial's impacts that ended while the impact log was full (ImpactLog.lost) are in its
     track and in the trials' count, which compare, diagnose and calibrate report; a reset World
     (the next trial) starts with none lost."""
@@ -101,6 +101,12 @@ def test_a_trial_reports_the_impacts_its_log_lost(setup):
     finally:
         trials.after_reset = after_reset
     assert track.impacts_lost == 5 and trials.impacts_lost == before + 5
+    from tdem.app.measure.cli import _impacts_lost  # what compare, diagnose and calibrate write
+
+    report = {}
+    _impacts_lost(setup, report)
+    assert report["impacts_lost"] == before + 5
+    assert f"{before + 5} impacts ended while the impact log was full" in capsys.readouterr().err
     assert trials.run({"air_drag": {"cd": 0.124}}).impacts_lost == 0
     trials.impacts_lost = before
 

@@ -60,6 +60,15 @@ def _bad_input_errors() -> tuple[type[Exception], ...]:
     return dsl.ScenarioError, BackendUnavailable, SweepError, BadInput, ViewerError
 
 
+def warn_impacts_lost(count: int, capacity: int, missing_from: str) -> None:
+    """The warning of a run (or of the model runs of a comparison) whose impact log was full when
+    ``count`` impacts ended: they are missing from ``missing_from``."""
+    if count:
+        sys.stderr.write(f"tdem: warning: {count} impacts ended while the impact log was full ({capacity} "
+                         f"rows between two samples) and are missing from {missing_from}; sample more "
+                         "often (output.every)\n")
+
+
 def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, overrides=(),
                  arch: str = "cpu", recording: bool = True, progress: bool | None = None,
                  quiet: bool = False, cache=None) -> RunOutcome:
@@ -104,10 +113,8 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         bar.close()
         obs.close()
     wall = time.perf_counter() - wall0
-    if result is not None and result.impacts_lost and not quiet:
-        sys.stderr.write(f"tdem: warning: {result.impacts_lost} impacts ended while the impact log was full "
-                         f"({world.impacts.capacity} rows between two samples) and are missing from "
-                         "events.csv; sample more often (output.every)\n")
+    if result is not None and not quiet:
+        warn_impacts_lost(result.impacts_lost, world.impacts.capacity, "events.csv")
 
     stats, monitor = obs.stats, obs.monitor
     e_first = stats.first.energy if stats.first else {}

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tdem.app.cli import EXIT_OK
+from tdem.app.cli import EXIT_OK, warn_impacts_lost
 
 
 class BadInput(Exception):
@@ -124,12 +124,9 @@ def _write_json(path: Path, data) -> None:
 def _impacts_lost(setup: Setup, data: dict) -> None:
     """The impacts the model runs lost (their impact log full) into the report, and a warning:
     those contacts are missing from the phases the comparison is split into."""
-    lost = setup.trials.impacts_lost
-    data["impacts_lost"] = lost
-    if lost:
-        sys.stderr.write(f"tdem: warning: {lost} impacts ended while the impact log was full in the model "
-                         f"runs ({setup.world.impacts.capacity} rows between two samples): their slope "
-                         "contacts are missing from the phases compared; sample more often (output.every)\n")
+    data["impacts_lost"] = setup.trials.impacts_lost
+    warn_impacts_lost(setup.trials.impacts_lost, setup.world.impacts.capacity,
+                      "the model runs' slope contacts, and so from the phases compared")
 
 
 def _record(setup: Setup, path: Path, settings=None, extra=None) -> None:
