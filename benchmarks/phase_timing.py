@@ -10,7 +10,7 @@ def phase_kernels(world) -> dict:
     """Kernels running one phase of a step over the whole World, as World._advance runs it
     (serial or parallel as the World is: a parallel loop's partner sums are atomics): the sphere
     pairs, the facet contacts with the partner sums, the block-wire contacts, the wire tensions
-    and the wire-slope contacts where the World has them, and placing the spheres with the
+    and the wire-slope contacts where the World has them, the bodies' loads and integration, and placing the spheres with the
     displacement watch."""
     serial = world.serial
 
@@ -45,6 +45,12 @@ def phase_kernels(world) -> dict:
             world.wire_slope.contacts(k)
 
     @ti.kernel
+    def bodies():
+        ti.loop_config(serialize=serial)
+        for b in range(world.B):
+            world._advance_body(b, 0)
+
+    @ti.kernel
     def place_spheres():
         ti.loop_config(serialize=serial)
         for i in range(world.S):
@@ -58,6 +64,7 @@ def phase_kernels(world) -> dict:
         phases["wire tensions"] = wire_tensions
     if world.has_wire_slope:
         phases["wire-slope contacts"] = wire_slope_contacts
+    phases["bodies"] = bodies
     phases["place spheres"] = place_spheres
     return phases
 

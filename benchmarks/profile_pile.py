@@ -48,7 +48,7 @@ def main(argv=None) -> int:
 
     kernels = phase_kernels(world)
     phases = {"step": step, "pair pass": kernels["sphere pairs"],
-              "facets + gather": kernels["facets + partner sums"], "place spheres": kernels["place spheres"],
+              "facets + gather": kernels["facets + partner sums"], "bodies": kernels["bodies"], "place spheres": kernels["place spheres"],
               "rebuild": world._rebuild}
 
     def per_sphere_ns(kernel) -> float:

@@ -704,47 +704,7 @@ class World:
         b0, b1 = self._share(self.B, member)
         ti.loop_config(serialize=self.serial)
         for b in range(b0, b1):
-            force = vec3(0.0, 0.0, 0.0)
-            torque = vec3(0.0, 0.0, 0.0)
-            facet_contacts = 0
-            s0 = self.body_sphere_start[b]
-            for s in range(s0, s0 + self.body_sphere_count[b]):
-                force += self.sphere_force[s]
-                torque += self.sphere_torque[s]
-                facet_contacts += self.contact_facet_count[s]
-            if ti.static(self.has_wires):
-                force += self.wires.force_on_node(b)
-            if ti.static(self.has_wire_contacts):
-                force += self.wire_contacts.force_on_node(b)
-            if ti.static(self.has_wire_slope):
-                force += self.wire_slope.force_on_node(b)
-            self.body_load[b] = force
-            if ti.static(self.grid.has_facets):  # (impacts are on facets)
-                self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b],
-                                   self.body_angvel[b])
-            if self.body_fixed[b] == 2:  # kinematic: moves at its set velocity, feels nothing
-                self.body_pos[b] += self.body_vel[b] * self.dt_field[None]
-            elif self.body_fixed[b] == 0:
-                if ti.static(len(self._body_effects) > 0):
-                    extra_f = vec3(0.0, 0.0, 0.0)
-                    extra_t = vec3(0.0, 0.0, 0.0)
-                    for e in ti.static(self._body_effects):
-                        if e.active[None] == 1:
-                            fe, te = e.body_force(b, time)
-                            extra_f += fe
-                            extra_t += te
-                    integrate_body(b, force + extra_f, torque + extra_t, self.dt_field[None], self.gravity[None],
-                                   self.body_pos, self.body_vel, self.body_quat, self.body_angmom,
-                                   self.body_angvel, self.body_inv_inertia, self.body_mass, self.body_group,
-                                   self.group_local_damping, self.body_damping_work)
-                    self.body_effect_work[b] -= (extra_f.dot(self.body_vel[b])
-                                                 + extra_t.dot(self.body_angvel[b])) * self.dt_field[None]
-                else:
-                    integrate_body(b, force, torque, self.dt_field[None], self.gravity[None], self.body_pos,
-                                   self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
-                                   self.body_inv_inertia, self.body_mass, self.body_group,
-                                   self.group_local_damping, self.body_damping_work)
-            self._watch_body(b, ti.cast(step + 1, ti.f64) * dt)
+            self._advance_body(b, step)
         self._team_barrier(member)
         ti.loop_config(serialize=self.serial)
         for i in range(lo, hi):
@@ -760,6 +720,55 @@ class World:
         else:
             flag = self.grid.take_rebuild_flag()
         return flag
+
+    @ti.func
+    def _advance_body(self, b, step):
+        """Body b through step index ``step``: its spheres' contact loads and its wires' summed,
+        its impacts tracked, then moved (integrate_body; a kinematic body at its set velocity) and
+        watched at the step's end."""
+        dt = self.dt_field[None]
+        time = ti.cast(step, ti.f64) * dt
+        force = vec3(0.0, 0.0, 0.0)
+        torque = vec3(0.0, 0.0, 0.0)
+        facet_contacts = 0
+        s0 = self.body_sphere_start[b]
+        for s in range(s0, s0 + self.body_sphere_count[b]):
+            force += self.sphere_force[s]
+            torque += self.sphere_torque[s]
+            facet_contacts += self.contact_facet_count[s]
+        if ti.static(self.has_wires):
+            force += self.wires.force_on_node(b)
+        if ti.static(self.has_wire_contacts):
+            force += self.wire_contacts.force_on_node(b)
+        if ti.static(self.has_wire_slope):
+            force += self.wire_slope.force_on_node(b)
+        self.body_load[b] = force
+        if ti.static(self.grid.has_facets):  # (impacts are on facets)
+            self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b],
+                               self.body_angvel[b])
+        if self.body_fixed[b] == 2:  # kinematic: moves at its set velocity, feels nothing
+            self.body_pos[b] += self.body_vel[b] * self.dt_field[None]
+        elif self.body_fixed[b] == 0:
+            if ti.static(len(self._body_effects) > 0):
+                extra_f = vec3(0.0, 0.0, 0.0)
+                extra_t = vec3(0.0, 0.0, 0.0)
+                for e in ti.static(self._body_effects):
+                    if e.active[None] == 1:
+                        fe, te = e.body_force(b, time)
+                        extra_f += fe
+                        extra_t += te
+                integrate_body(b, force + extra_f, torque + extra_t, self.dt_field[None], self.gravity[None],
+                               self.body_pos, self.body_vel, self.body_quat, self.body_angmom,
+                               self.body_angvel, self.body_inv_inertia, self.body_mass, self.body_group,
+                               self.group_local_damping, self.body_damping_work)
+                self.body_effect_work[b] -= (extra_f.dot(self.body_vel[b])
+                                             + extra_t.dot(self.body_angvel[b])) * self.dt_field[None]
+            else:
+                integrate_body(b, force, torque, self.dt_field[None], self.gravity[None], self.body_pos,
+                               self.body_vel, self.body_quat, self.body_angmom, self.body_angvel,
+                               self.body_inv_inertia, self.body_mass, self.body_group,
+                               self.group_local_damping, self.body_damping_work)
+        self._watch_body(b, ti.cast(step + 1, ti.f64) * dt)
 
     @ti.func
     def _watch_body(self, b, time):
