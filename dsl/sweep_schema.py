@@ -145,9 +145,10 @@ How runs are simulated: runs whose scenarios differ only in their releases are p
 time into one world (the blocks of different runs never touch; each run ends on its own stop
 rule, and its blocks are then held still). Each process (this one, or each Dask worker) keeps the
 worlds it compiled and resets one to the next batch when the layout matches (same body, sphere,
-facet and wire counts, slope, and smallest and largest sphere radius; masses, poses, contact laws,
-dt and wire rest lengths may differ), so the Taichi compilation (some 5 s) is paid once per
-process and layout, not once per batch; a reset world gives the records of a new one bit for bit.
+facet and wire counts and slope; masses, poses, sphere radii, block sizes, contact laws, dt and
+wire rest lengths may differ: the contact grid's cell size and skin follow the spheres), so the
+Taichi compilation (some 3–5 s) is paid once per process and layout, not once per batch or per
+block size; a reset world gives the records of a new one bit for bit.
 Drapery runs are never merged into one world (each needs its own mesh over its own blocks), but
 they reuse one: the world is reset and the settled mesh is loaded from the installation cache
 (`drapery.install.cache`; when the scenario says `cache: false` the sweep keeps the settled mesh

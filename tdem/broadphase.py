@@ -54,6 +54,9 @@ class Broadphase:
     holds (pair_capacity = S * neighbour_capacity / 2 pairs; one sphere may have many more than the
     mean); facet_capacity: facets listed per sphere."""
 
+    # host copies of what the kernels read from fields (tdem.kernel_reuse: not traced)
+    _host_state = ("cell_size", "skin", "_binned")
+
     def __init__(self, model: Model, sphere_pos, sphere_body, sphere_radius, body_group,
                  facet_vertex, vertex, facet_group, law_active, cell_size: float, skin: float,
                  neighbour_capacity: int, facet_capacity: int, serial: bool = False, no_pairs=None):
@@ -72,8 +75,12 @@ class Broadphase:
         self.n_spheres = model.sphere_count
         self.serial = bool(serial)
         S = max(self.n_spheres, 1)
+        # the cell size and the skin are fields, not constants compiled in: a World of this
+        # layout runs Models whose spheres are larger or smaller (World.layout_mismatch)
         self.cell_size = float(cell_size)
         self.skin = float(skin)
+        self.cell_size_field = fieldpool.field(ti.f64, shape=())  # [m]
+        self.skin_field = fieldpool.field(ti.f64, shape=())  # [m]
         self.neighbour_capacity = int(neighbour_capacity)
         self.facet_capacity = int(facet_capacity)
         self.pair_capacity = max(1, min(S * (S - 1) // 2, S * self.neighbour_capacity // 2))
@@ -120,32 +127,74 @@ class Broadphase:
         self.loop_start[None] = 0
         self.rebuild_count = fieldpool.field(ti.i32, shape=())
 
+        bins = self._bin_facets(model, self.cell_size, self.skin)
+        # room for the next power of two of entries and of buckets: Models of one layout whose
+        # blocks differ in size bin their facets into a different number of entries (a larger
+        # block into more), and would not take a gone World's fields (tdem.fieldpool), or reset
+        # this one, for that alone
+        self.facet_table_capacity = next_pow2(2 * bins.table_size)
+        self.facet_entry_capacity = next_pow2(2 * max(len(bins.entry_facet), 1))
+        self.facet_bucket_start = fieldpool.field(ti.i32, shape=self.facet_table_capacity)
+        self.facet_bucket_count = fieldpool.field(ti.i32, shape=self.facet_table_capacity)
+        self.facet_entry_cell = fieldpool.vector_field(3, ti.i32, shape=self.facet_entry_capacity)
+        self.facet_entry = fieldpool.field(ti.i32, shape=self.facet_entry_capacity)
+        self.facet_table_size = fieldpool.field(ti.i32, shape=())  # buckets in use (a power of two)
+        self._binned = None
+        self.load_geometry(model, self.cell_size, self.skin, bins)
+
+    @staticmethod
+    def _bin_facets(model: Model, cell_size: float, skin: float):
         r_max = float(model.sphere_radius.max()) if model.sphere_count else 0.0
-        bins = bin_facets(model.vertices, model.facets, self.cell_size, r_max + self.skin)
-        self.facet_table_size = bins.table_size
-        # room for the next power of two of entries: Models of one layout whose blocks differ
-        # in size bin their facets into a different number of entries, and would not take a gone
-        # World's fields (tdem.fieldpool) for that alone
-        N = next_pow2(max(len(bins.entry_facet), 1))
-        self.facet_bucket_start = fieldpool.field(ti.i32, shape=bins.table_size)
-        self.facet_bucket_count = fieldpool.field(ti.i32, shape=bins.table_size)
-        self.facet_entry_cell = fieldpool.vector_field(3, ti.i32, shape=N)
-        self.facet_entry = fieldpool.field(ti.i32, shape=N)
-        scan = self.scan.layout()
-        fields = [self.facet_bucket_start, self.facet_bucket_count] + [f for f, _ in scan]
-        arrays = [bins.bucket_start, bins.bucket_count] + [a for _, a in scan]
-        if len(bins.entry_facet):
+        return bin_facets(model.vertices, model.facets, cell_size, r_max + skin)
+
+    def _misfit(self, bins) -> str | None:
+        if bins.table_size > self.facet_table_capacity or len(bins.entry_facet) > self.facet_entry_capacity:
+            return (f"its slope facets, binned for its spheres, need {len(bins.entry_facet)} grid entries "
+                    f"and this World has room for {self.facet_entry_capacity}")
+        return None
+
+    def geometry_misfit(self, model: Model, cell_size: float, skin: float) -> str | None:
+        """Why ``model``'s facets, binned for cells of ``cell_size`` [m] and its largest sphere
+        plus ``skin`` [m], do not fit this grid's fields (None: they do)."""
+        return self._misfit(self._bin_facets(model, cell_size, skin))
+
+    def load_geometry(self, model: Model, cell_size: float, skin: float, bins=None) -> None:
+        """Cells of ``cell_size`` [m], a Verlet skin of ``skin`` [m] and ``model``'s facets binned
+        for them (its largest sphere plus the skin) into the fields the kernels read (the same
+        slope as this grid's Model: World.layout_mismatch); the lists are to be rebuilt after
+        (World.reset does)."""
+        r_max = float(model.sphere_radius.max()) if model.sphere_count else 0.0
+        key = (float(cell_size), float(skin), r_max)
+        if key == self._binned:
+            return
+        if bins is None:
+            bins = self._bin_facets(model, cell_size, skin)
+        why = self._misfit(bins)
+        if why is not None:
+            raise ValueError(why)
+        self.cell_size, self.skin = float(cell_size), float(skin)
+        T, N, n = self.facet_table_capacity, self.facet_entry_capacity, len(bins.entry_facet)
+        fields = [self.facet_bucket_start, self.facet_bucket_count]
+        arrays = [np.pad(bins.bucket_start, (0, T - bins.table_size)),
+                  np.pad(bins.bucket_count, (0, T - bins.table_size))]
+        if self.has_facets:  # (entries past n are never read: each bucket lists its own)
             fields += [self.facet_entry_cell, self.facet_entry]
-            pad = N - len(bins.entry_facet)  # (never read: each bucket lists its own entries)
-            arrays += [np.pad(bins.entry_cell, ((0, pad), (0, 0))), np.pad(bins.entry_facet, (0, pad))]
-        FieldGroup(fields).load(arrays)  # one kernel, not one per field
+            arrays += [np.pad(bins.entry_cell, ((0, N - n), (0, 0))), np.pad(bins.entry_facet, (0, N - n))]
+        scan = self.scan.layout()  # (the same every time: loaded with the rest, one kernel)
+        fields += [f for f, _ in scan] + [self.cell_size_field, self.skin_field, self.facet_table_size]
+        arrays += [a for _, a in scan] + [np.array(self.cell_size), np.array(self.skin),
+                                          np.array(bins.table_size, np.int32)]
+        FieldGroup(fields).load(arrays)
+        self._binned = key
 
     @ti.func
     def _cell_of(self, x):
-        return ti.floor(x / self.cell_size, ti.i32)
+        return ti.floor(x / self.cell_size_field[None], ti.i32)
 
     @ti.func
-    def _hash(self, c, table_size: ti.template()):
+    def _hash(self, c, table_size):
+        """Bucket of cell c in a table of ``table_size`` buckets (a power of two: the spheres'
+        table's, a constant, or the facets', a value read at run time)."""
         h = (c[0] * HASH_PRIMES[0]) ^ (c[1] * HASH_PRIMES[1]) ^ (c[2] * HASH_PRIMES[2])
         return h & (table_size - 1)
 
@@ -175,7 +224,7 @@ class Broadphase:
                     if j > i:
                         cj = self.sphere_cell[j]
                         if cj[0] == c[0] and cj[1] == c[1] and cj[2] == c[2]:
-                            reach = ri + self.sphere_radius[j] + self.skin
+                            reach = ri + self.sphere_radius[j] + self.skin_field[None]
                             if (self.sphere_pos[j] - xi).norm_sqr() < reach * reach:
                                 bj = self.sphere_body[j]
                                 paired = 1
@@ -197,7 +246,7 @@ class Broadphase:
         gi = self.body_group[self.sphere_body[i]]
         ci = self.sphere_cell[i]
         n_facets = 0
-        h = self._hash(ci, self.facet_table_size)
+        h = self._hash(ci, self.facet_table_size[None])
         start = self.facet_bucket_start[h]
         for k in range(start, start + self.facet_bucket_count[h]):
             ce = self.facet_entry_cell[k]
@@ -208,7 +257,7 @@ class Broadphase:
                     b = self.vertex[self.facet_vertex[f, 1]]
                     c = self.vertex[self.facet_vertex[f, 2]]
                     q, region = closest_point_on_triangle(xi, a, b, c)
-                    reach = ri + self.skin
+                    reach = ri + self.skin_field[None]
                     if (q - xi).norm_sqr() < reach * reach:
                         if n_facets < self.facet_capacity:
                             self.facet_neighbour[i, n_facets] = f
@@ -332,7 +381,7 @@ class Broadphase:
     def take_rebuild_flag(self) -> ti.i32:
         """1 when some sphere has moved more than half the skin since the last build; resets."""
         flag = 0
-        half_skin = 0.5 * self.skin
+        half_skin = 0.5 * self.skin_field[None]
         if self.max_displacement_squared[None] > half_skin * half_skin:
             flag = 1
         self.max_displacement_squared[None] = 0.0

@@ -55,12 +55,35 @@ def wire_half_reach(model) -> float:
     return float(0.5 * np.max(model.wire_rest_length * (1.0 + np.maximum(last, 0.0))))
 
 
+def wire_end_radii(model) -> np.ndarray:
+    """(W, 2) radii of each wire's two end nodes [m]."""
+    nodes = np.unique(model.wire_nodes)
+    r_node = np.zeros(model.body_count)
+    r_node[nodes] = model.sphere_radius[model.body_sphere_start[nodes]]
+    return r_node[model.wire_nodes]
+
+
+def cell_reach(model) -> float:
+    """How far from a block sphere's centre the farthest node it must find may be [m]: the
+    largest block sphere touching wires, the largest node and half the longest a wire may
+    stretch (the radii 0 where no block touches the wires)."""
+    clients = wire_contact_clients(model)
+    client_max = node_max = 0.0
+    if len(clients):
+        client_max = float(model.sphere_radius[clients].max())
+        node_max = float(wire_end_radii(model).max())
+    return client_max + node_max + wire_half_reach(model)
+
+
 @ti.data_oriented
 class WireContacts:
     """Block-sphere ↔ wire-capsule contacts of a World (see the module docstring).
 
     capacity: wires listed per block sphere (raise it for blocks much larger than the opening).
     """
+
+    # host copies of what the kernels read from fields (tdem.kernel_reuse: not traced)
+    _host_state = ("half_reach", "node_radius_max", "client_radius_max")
 
     def __init__(self, world, capacity: int = 48):
         m = world.model
@@ -91,10 +114,12 @@ class WireContacts:
         self.reverse_entry = fieldpool.field(ti.i32, shape=C * K)  # c * K + k
         self.reverse_scan = ExclusiveScan(W, serial=world.serial)
         self.overflow = fieldpool.field(ti.i32, shape=())
-        self.half_reach = wire_half_reach(m)
-        self.node_radius_max = 0.0
-        self.client_radius_max = 0.0
-        layout = []  # (field, array): loaded in one kernel, not a from_numpy each
+        # how far a block sphere looks for wires (the longest a wire may stretch, the largest
+        # node): fields, so a World of this layout runs Models of other wire lengths and radii
+        self.half_reach_field = fieldpool.field(ti.f64, shape=())  # [m]
+        self.node_radius_max_field = fieldpool.field(ti.f64, shape=())  # [m]
+        self.half_reach = self.node_radius_max = self.client_radius_max = 0.0
+        layout = [(self.key, np.full(self.key.shape, -1, np.int32))]
         if self.active:
             node_of_sphere = np.full(m.sphere_count, -1, np.int32)
             nodes = np.unique(m.wire_nodes)
@@ -102,19 +127,22 @@ class WireContacts:
             if np.any(m.body_sphere_count[nodes] != 1) or np.any(np.abs(m.sphere_offset[first]) > 0):
                 raise ValueError("wire nodes must be single-sphere bodies centred on their sphere")
             node_of_sphere[first] = nodes
-            r_node = np.zeros(m.body_count)
-            r_node[nodes] = m.sphere_radius[first]
-            ends = r_node[m.wire_nodes]
-            layout = [(self.client_sphere, clients.astype(np.int32)), (self.sphere_node, node_of_sphere),
-                      (self.wire_radius, ends.min(axis=1)), (self.wire_reach, ends.max(axis=1))]
-            self.node_radius_max = float(ends.max())
-            self.client_radius_max = float(m.sphere_radius[clients].max())
-        layout.append((self.key, np.full(self.key.shape, -1, np.int32)))
-        load_pairs(layout + self.reverse_scan.layout())
+            layout += [(self.client_sphere, clients.astype(np.int32)), (self.sphere_node, node_of_sphere)]
+        load_pairs(layout + self.reverse_scan.layout() + self.reach_layout(m))
 
-    def cell_reach(self) -> float:
-        """The distance [m] from a block sphere's centre to the farthest node it must find."""
-        return self.client_radius_max + self.node_radius_max + self.half_reach
+    def reach_layout(self, m) -> list[tuple]:
+        """(field, array) pairs of the wires' capsule radii and reaches and of how far a block
+        sphere looks for them, from Model ``m`` (this World's layout: the same wires, nodes and
+        block spheres; World._load_model loads them), the host copies set."""
+        self.half_reach = wire_half_reach(m)
+        layout = []
+        if self.active:
+            ends = wire_end_radii(m)
+            layout = [(self.wire_radius, ends.min(axis=1)), (self.wire_reach, ends.max(axis=1))]
+            self.node_radius_max = float(ends.max())
+            self.client_radius_max = float(m.sphere_radius[wire_contact_clients(m)].max())
+        return layout + [(self.half_reach_field, np.array(self.half_reach)),
+                         (self.node_radius_max_field, np.array(self.node_radius_max))]
 
     # ------------------------------------------------------------------ lists
     @ti.func
@@ -137,7 +165,7 @@ class WireContacts:
         i = self.client_sphere[c]
         xi = wd.sphere_pos[i]
         ri = wd.sphere_radius[i]
-        reach = ri + self.node_radius_max + grid.skin + self.half_reach
+        reach = ri + self.node_radius_max_field[None] + grid.skin_field[None] + self.half_reach_field[None]
         ci = grid._cell_of(xi)
         count = 0
         for off in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
@@ -154,7 +182,7 @@ class WireContacts:
                             w = wires.node_wire[e]
                             if wires.broken[w] == 0:
                                 t, q = self._segment_point(xi, w)
-                                r = ri + self.wire_reach[w] + grid.skin
+                                r = ri + self.wire_reach[w] + grid.skin_field[None]
                                 if (q - xi).norm_sqr() < r * r:
                                     listed = 0
                                     for k in range(count):

@@ -144,7 +144,7 @@ class WireSlopeContacts:
             if wires.broken[w] == 0:
                 p = wd.body_pos[wires.node[w, 0]]
                 u = wd.body_pos[wires.node[w, 1]] - p
-                reach = self.wire_radius[w] + wd.grid.skin
+                reach = self.wire_radius[w] + wd.grid.skin_field[None]
                 count = 0
                 for e in range(self.count):
                     q = self.edge_a[e]

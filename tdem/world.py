@@ -26,7 +26,8 @@ from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
 from tdem.timestep import CriticalStep, chosen_step, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
-from tdem.wire_contacts import WireContacts, wire_contact_clients, wire_half_reach
+from tdem.wire_contacts import WireContacts, wire_contact_clients
+from tdem.wire_contacts import cell_reach as wire_cell_reach
 from tdem.wire_slope_contacts import WireSlopeContacts
 from tdem.wires import Wires, node_wire_stiffness
 
@@ -87,7 +88,7 @@ class World:
     # a World built like a gone one takes its compiled kernel instances (tdem.kernel_reuse); the
     # kernels never read these attributes (the clock goes in as arguments, dt as a field)
     _kernel_reuse = True
-    _host_state = ("_pool_set", "dt", "critical", "time", "step_count", "_parity", "blew_up")
+    _host_state = ("_pool_set", "dt", "critical", "time", "step_count", "_parity", "blew_up", "skin")
 
     def __init__(self, model: Model, dt: float | None = None, safety: float | None = None,
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
@@ -111,9 +112,7 @@ class World:
 
             B, S, F, G = model.body_count, model.sphere_count, model.facet_count, model.group_count
             self.B, self.S, self.F, self.G = B, S, F, G
-            r_min = float(model.sphere_radius.min()) if S else 1.0
-            r_max = float(model.sphere_radius.max()) if S else 1.0
-            self.skin = float(skin) if skin is not None else 0.2 * r_min
+            self._skin_given = skin
             self.contact_capacity = int(contact_capacity)
             # Thread-pool dispatch costs tens of microseconds per parallel loop on CPU: small worlds
             # (a few blocks, a drapery of a few thousand nodes) run every loop on one thread.
@@ -148,8 +147,7 @@ class World:
             self.W = model.wire_count
             self.wire_contacts = WireContacts(self)
             self.has_wire_contacts = self.wire_contacts.active
-            # a block sphere must find, in the 27 cells around it, every node of a wire it may touch
-            cell_size = max(2.0 * r_max, self.wire_contacts.cell_reach()) + self.skin
+            cell_size, self.skin = self._grid_geometry(model)
             self.grid = Broadphase(model, self.sphere_pos, self.sphere_body, self.sphere_radius,
                                    self.body_group, self.facet_vertex, self.vertex, self.facet_group,
                                    self.law_active, cell_size=cell_size, skin=self.skin,
@@ -207,6 +205,17 @@ class World:
             else:
                 self._place_spheres()
                 self._rebuild_lists()
+
+    def _grid_geometry(self, model: Model) -> tuple[float, float]:
+        """(cell size, Verlet skin) [m] of the grid for ``model``: the skin the World was given,
+        or a fifth of the smallest sphere radius; cells that hold the largest pair of spheres
+        and, where blocks touch wires, every node of a wire a block sphere in the 27 cells
+        around it may touch (tdem.wire_contacts.cell_reach)."""
+        S = model.sphere_count
+        r_min = float(model.sphere_radius.min()) if S else 1.0
+        r_max = float(model.sphere_radius.max()) if S else 1.0
+        skin = float(self._skin_given) if self._skin_given is not None else 0.2 * r_min
+        return max(2.0 * r_max, wire_cell_reach(model)) + skin, skin
 
     # ---------------------------------------------------------------- effects
     def _bind_effects(self, effects) -> None:
@@ -1162,8 +1171,10 @@ class World:
 
     def layout_mismatch(self, model: Model) -> str | None:
         """Why this World's compiled kernels cannot run ``model`` (None: they can, see reset):
-        the sizes, the slope, the grid (set by the smallest and largest sphere radius), the wire
-        graph and curves must be the same; masses, poses, spheres, laws and rest lengths may differ."""
+        the sizes, the slope, the wire graph and curves must be the same; masses, poses, spheres
+        (their radii too: the grid's cell size and skin are fields, set from the spheres, so long
+        as the slope's facets binned for them fit the grid's room), laws and rest lengths may
+        differ."""
         a, b = self.model, model
         if a is b:
             return None
@@ -1172,9 +1183,6 @@ class World:
         for what, x, y in checks:
             if x != y:
                 return f"{what} {y} != {x}"
-        if a.sphere_count and (a.sphere_radius.min() != b.sphere_radius.min()
-                               or a.sphere_radius.max() != b.sphere_radius.max()):
-            return "smallest or largest sphere radius differs (Verlet skin and grid cell are compiled in)"
         if not self.grid.has_pairs and bodies_may_touch(b):
             return "its bodies may touch (a contact law between their groups): this World compiled without sphere pairs"
         if law_names(a) != law_names(b):
@@ -1185,18 +1193,13 @@ class World:
         if what is not None and what != "wire_contact":
             return f"{what} differ"
         if self.has_wire_contacts:
-            wc = self.wire_contacts
             clients = wire_contact_clients(b)
-            nodes = b.body_sphere_start[np.unique(b.wire_nodes)]
             if not np.array_equal(clients, wire_contact_clients(a)):
                 return "the spheres touching the wires differ"
-            if (wire_half_reach(b) != wc.half_reach or b.sphere_radius[nodes].max() != wc.node_radius_max
-                    or b.sphere_radius[clients].max() != wc.client_radius_max
-                    or not np.array_equal(b.sphere_radius[nodes], a.sphere_radius[nodes])):
-                return "wire lengths or node or block radii differ (the wire-contact reach is compiled in)"
         if self.effects and first_difference(a, b, BODY_GEOMETRY) is not None:
             return "a World with effects resets only to Models with the same spheres (effects hold per-body data)"
-        return None
+        # (the cell size and the skin follow the spheres; the facets binned for them must fit)
+        return self.grid.geometry_misfit(b, *self._grid_geometry(b))
 
     def _load_model(self, m: Model) -> None:
         """Make ``m`` this World's Model: its per-body, per-sphere and per-group arrays, contact
@@ -1206,6 +1209,10 @@ class World:
             raise ValueError(f"this World cannot run that Model: {why}")
         self.model = m
         self.critical = critical_timestep(m, node_wire_stiffness(m))
+        cell_size, self.skin = self._grid_geometry(m)
+        self.grid.load_geometry(m, cell_size, self.skin)
+        if self.has_wire_contacts:
+            load_pairs(self.wire_contacts.reach_layout(m))
         self._load_bodies(m)
         self._load_spheres(m)
         self._load_laws(m)

@@ -99,7 +99,8 @@ def test_a_world_on_a_gone_worlds_fields_is_a_fresh_world():
     del fresh
     gc.collect()
     other = world(["gravity=[0.5,0.3,-11.0]", "groups.drapery.local_damping=0.05",
-                   "blocks[0].release.position=[0.3,2.4,8.5]", "contacts.drapery-slope.friction_deg=20"])
+                   "blocks[0].release.position=[0.3,2.4,8.5]", "contacts.drapery-slope.friction_deg=20",
+                   "blocks[0].shape.radius=0.3"])  # (a larger block: the wire-contact reach and the cells grow)
     other.step(1500)  # its own values in every field it steps
     assert sum(not np.array_equal(a, b) for a, b in zip(fields(other), after)) > 10
     del other

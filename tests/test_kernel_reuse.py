@@ -140,14 +140,16 @@ def test_switched_off_every_object_traces_its_own():
 
 def test_a_world_of_another_model_on_handed_on_kernels_steps_as_one_that_traced_its_own():
     """Nothing of a Model is compiled into a World's kernels: a World of another gravity, stiffness,
-    friction, restitution and release on the kernels a gone World traced steps exactly as a World
-    of its Model that traced its own (on other fields, so that both are alive)."""
+    friction, restitution, release and ball radius (the grid's cell and skin follow it) on the
+    kernels a gone World traced steps exactly as a World of its Model that traced its own (on
+    other fields, so that both are alive)."""
     import dsl
     from tdem.app.assembly import build_world
 
     scenario = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "normal_impact.yaml"
     other = ["gravity=[0.8,-0.4,-9.0]", "contacts.ball-floor.kn=3.0e6", "contacts.ball-floor.friction_deg=12",
-             "contacts.ball-floor.damping.restitution=0.7", "blocks[0].release.velocity=[1.5,-0.5,-1.0]"]
+             "contacts.ball-floor.damping.restitution=0.7", "blocks[0].release.velocity=[1.5,-0.5,-1.0]",
+             "blocks[0].shape.radius=0.13"]
 
     def world(overrides):
         return build_world(dsl.compile(dsl.load(scenario, overrides=overrides)))
@@ -168,6 +170,7 @@ def test_a_world_of_another_model_on_handed_on_kernels_steps_as_one_that_traced_
     finally:
         kernel_reuse.enabled = True
     assert own._pool_set is not handed._pool_set
+    assert handed.grid.cell_size == own.grid.cell_size > 2 * 0.13
     rose = False
     while handed.time < 0.5:  # through the impact (at ~0.2 s) and the rebound
         handed.step(200)

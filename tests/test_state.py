@@ -65,6 +65,33 @@ def test_reset_is_a_fresh_world(two_blocks):
     _same(w.state(), fresh.state())
 
 
+def test_reset_to_larger_spheres_is_a_fresh_world_of_them(two_blocks):
+    """The grid's cell size and Verlet skin follow the spheres (fields, not constants compiled
+    in): a World reset to a Model whose spheres are larger, or smaller, runs it exactly as a
+    fresh World of that Model does."""
+    from dataclasses import replace
+
+    from tdem.world import World
+
+    w = two_blocks.world
+    own = w.model
+    cell = w.grid.cell_size
+    try:
+        for scale in (1.25, 0.8):
+            other = replace(own, sphere_radius=own.sphere_radius * scale)
+            assert w.layout_mismatch(other) is None
+            w.reset(other)
+            assert w.grid.cell_size == pytest.approx(cell * scale)
+            w.step(800)
+            fresh = World(other, dt=w.dt)
+            fresh.step(800)
+            _same(w.state(), fresh.state())
+            del fresh
+    finally:
+        w.reset(own)
+    assert w.grid.cell_size == cell
+
+
 def test_state_of_another_time_step_is_refused(two_blocks):
     w = two_blocks.world
     s = w.state()

@@ -204,11 +204,13 @@ def test_a_reused_world_gives_the_records_of_a_fresh_world():
                                                          "contacts.block-slope.kn=2.0e7"])
     dt_c = 0.2 * critical_timestep(dsl.compile(dsl.load(pl["scenario"], overrides=c["overrides"])).model).dt
     assert dt_c != dt
+    # and a larger ball (the grid's cell and skin follow it: no new world for another block size)
+    d = dict(b, run_id="d", overrides=b["overrides"] + ["blocks.0.shape.radius=0.3"])
     runner._worlds.clear()
-    ra, rb, rc = _one(pl, a, dt), _one(pl, b, dt), _one(pl, c, dt_c)
-    assert [r["world_reused"] for r in (ra, rb, rc)] == [False, True, True]
-    assert len({_physics(r) for r in (ra, rb, rc)}) == 3
-    for item, step, rec in ((b, dt, rb), (c, dt_c, rc)):
+    ra, rb, rc, rd = _one(pl, a, dt), _one(pl, b, dt), _one(pl, c, dt_c), _one(pl, d, dt)
+    assert [r["world_reused"] for r in (ra, rb, rc, rd)] == [False, True, True, True]
+    assert len({_physics(r) for r in (ra, rb, rc, rd)}) == 4
+    for item, step, rec in ((b, dt, rb), (c, dt_c, rc), (d, dt, rd)):
         runner._worlds.clear()
         fresh = _one(pl, item, step)
         assert not fresh["world_reused"] and fresh["dt"] == step
