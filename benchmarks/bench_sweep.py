@@ -3,6 +3,7 @@ several batch sizes (one process, tdem.sweep with workers=0) against one run per
 (`tdem run --no-recording`, a fresh Python and Taichi each time).
 
     python benchmarks/bench_sweep.py [--runs 16] [--batches 1,4,16] [--per-process 3] [--duration 8] [--cold]
+                                     [--size-scale 0.7,1.4]
 
 Every release is drawn along the crest (y uniform in [-8, 8] m, push-off speed uniform in
 [0.5, 2] m/s, Latin hypercube); the scenario is otherwise unchanged. Wall time includes planning,
@@ -28,9 +29,14 @@ sys.path.insert(0, str(ROOT))  # measure this checkout, not an installed tdem
 SCENARIO = ROOT / "scenarios" / "highwall_rockfall.yaml"
 
 
-def sweep_file(folder: Path, runs: int, duration: float) -> Path:
+def sweep_file(folder: Path, runs: int, duration: float, size_scale: str | None = None) -> Path:
+    """The Monte Carlo sweep: a Latin hypercube of release y and speed, or with ``size_scale``
+    ("MIN,MAX") each run a replicate of the scenario whose block is drawn by its own seed (a
+    monte_carlo release of one body: y and speed from the same ranges, the block's size scaled
+    by a factor uniform in [MIN, MAX])."""
     f = folder / "highwall_mc.yaml"
-    f.write_text(f"""sweep: highwall-mc
+    if size_scale is None:
+        f.write_text(f"""sweep: highwall-mc
 scenario: {SCENARIO}
 set: ["duration={duration}"]
 method: latin_hypercube
@@ -39,6 +45,26 @@ seed: 3
 vary:
   - {{key: blocks.0.release.position.1, name: y0, distribution: {{kind: uniform, min: -8, max: 8}}}}
   - {{key: blocks.0.release.velocity.0, name: vx, distribution: {{kind: uniform, min: 0.5, max: 2.0}}}}
+outputs: {{plots: false}}
+""")
+        return f
+    import yaml
+
+    lo, hi = (float(x) for x in size_scale.split(","))
+    scenario = yaml.safe_load(SCENARIO.read_text())
+    block = scenario["blocks"][0]
+    z = block["release"]["position"][2]
+    block.pop("release")
+    block["monte_carlo"] = {"count": 1, "line": [[0.3, -8.0, z], [0.3, 8.0, z]],
+                            "velocity": {"min": [0.5, 0.0, 0.0], "max": [2.0, 0.0, 0.0]},
+                            "orientation": "fixed", "size_scale": {"min": lo, "max": hi}}
+    sized = folder / "highwall_sized.yaml"
+    sized.write_text(yaml.safe_dump(scenario, sort_keys=False))
+    f.write_text(f"""sweep: highwall-mc-sizes
+scenario: {sized}
+set: ["duration={duration}"]
+method: grid
+replicates: {runs}
 outputs: {{plots: false}}
 """)
     return f
@@ -53,10 +79,13 @@ def main() -> int:
     ap.add_argument("--no-reuse", action="store_true", help="a new world for every batch")
     ap.add_argument("--cold", action="store_true",
                     help="every process with an empty Taichi kernel cache of its own (a first run)")
+    ap.add_argument("--size-scale", metavar="MIN,MAX",
+                    help="each release's block size scaled by a factor drawn in [MIN, MAX] (its own "
+                         "seed per run: a monte_carlo release of one block), e.g. 0.7,1.4")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: "BATCH OUT" timed in this process
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="tdem-bench-sweep-"))
-    f = sweep_file(tmp, args.runs, args.duration)
+    f = sweep_file(tmp, args.runs, args.duration, args.size_scale)
     if args.one:
         return _one_batch_size(f, args)
     import pandas as pd
@@ -67,7 +96,8 @@ def main() -> int:
         out = tmp / f"batch{b}"
         # a fresh process per batch size: the worlds an earlier batch size built are not reused
         cmd = [sys.executable, __file__, "--runs", str(args.runs), "--duration", str(args.duration),
-               "--one", f"{b} {out}"] + (["--no-reuse"] if args.no_reuse else [])
+               "--one", f"{b} {out}"] + (["--no-reuse"] if args.no_reuse else []) + \
+            (["--size-scale", args.size_scale] if args.size_scale else [])
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, cwd=ROOT, env=_env(args, tmp, f"batch{b}"))
         wall = float((out / "bench_wall.txt").read_text())
@@ -84,9 +114,10 @@ def main() -> int:
     sw = load_sweep(f)
     n = args.per_process
     t0 = time.perf_counter()
+    scenario = sw.scenario_path if args.size_scale else SCENARIO
     for r in sw.runs[:n]:
-        cmd = [sys.executable, "-m", "tdem.app.cli", "run", str(SCENARIO), "--out", str(tmp / "proc" / r.run_id),
-               "--no-recording"] + sum((["--set", o] for o in r.overrides), [])
+        cmd = [sys.executable, "-m", "tdem.app.cli", "run", str(scenario), "--out", str(tmp / "proc" / r.run_id),
+               "--no-recording"] + sum((["--set", o] for o in r.overrides), [])  # (a replicate's seed too)
         subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                        env=_env(args, tmp, r.run_id))
     wall = time.perf_counter() - t0
@@ -97,7 +128,7 @@ def main() -> int:
     ref = tables[big].set_index("run_id")
     for r in sw.runs[:min(n, len(ref))]:
         s = json.loads((tmp / "proc" / r.run_id / "summary.json").read_text())
-        b = s["blocks"]["b1"]
+        b = next(iter(s["blocks"].values()))  # (b1, or b1.0 drawn by a monte_carlo release)
         # the final position: a block that left the model has no run-out
         batched = float(ref.loc[r.run_id, "final_x"])
         alone = float(b["final_position"][0])
@@ -107,7 +138,7 @@ def main() -> int:
     print("\n| mode | runs | wall [s] | runs/hour |\n|---|---|---|---|")
     for mode, n, wall in rows:
         print(f"| {mode} | {n} | {wall:.1f} | {n / wall * 3600:.0f} |")
-    print(f"\n(scenario {SCENARIO.name}, duration {args.duration:g} s, {os.cpu_count()} CPU cores; "
+    print(f"\n(scenario {scenario.name}, duration {args.duration:g} s, {os.cpu_count()} CPU cores; "
           f"outputs in {tmp})")
     return 0
 
