@@ -359,25 +359,23 @@ class WireContacts:
         fold_max(wd.max_overlap_ratio, books.worst)
 
     @ti.func
-    def force_on_node(self, n) -> vec3:
-        """Reaction of the blocks on node body n through its wires' contacts this step [N]."""
-        wires = self.world.wires
-        f = vec3(0.0, 0.0, 0.0)
-        for e in range(wires.node_wire_start[n], wires.node_wire_start[n + 1]):
-            w = wires.node_wire[e]
-            second = 0
-            if wires.node[w, 1] == n:
-                second = 1
-            for r in range(self.reverse_start[w], self.reverse_start[w + 1]):
-                entry = self.reverse_entry[r]
-                c = entry // self.capacity
-                k = entry % self.capacity
-                t = self.lever[c, k]
-                share = 1.0 - t
-                if second == 1:
-                    share = t
-                if share > 0.0:
-                    f -= share * self.force[c, k]
+    @ti.func
+    def reaction(self, n, w, f):
+        """``f`` [N] less node body n's share of the forces the blocks' contacts put on its wire w
+        this step (the reaction on the wire): World._node_loads goes through the node's wires."""
+        second = 0
+        if self.world.wires.node[w, 1] == n:
+            second = 1
+        for r in range(self.reverse_start[w], self.reverse_start[w + 1]):
+            entry = self.reverse_entry[r]
+            c = entry // self.capacity
+            k = entry % self.capacity
+            t = self.lever[c, k]
+            share = 1.0 - t
+            if second == 1:
+                share = t
+            if share > 0.0:
+                f -= share * self.force[c, k]
         return f
 
     # ------------------------------------------------------------------ host side

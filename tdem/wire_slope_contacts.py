@@ -208,20 +208,17 @@ class WireSlopeContacts:
         self.elastic[w] = elastic
 
     @ti.func
-    def force_on_node(self, b) -> vec3:
-        """Share of node body b in the edge contacts of its wires this step [N]."""
-        wires = self.world.wires
-        f = vec3(0.0, 0.0, 0.0)
-        for r in range(wires.node_wire_start[b], wires.node_wire_start[b + 1]):
-            w = wires.node_wire[r]
-            first = wires.node_wire_sign[r] > 0.0
-            for k in ti.static(range(CAPACITY)):
-                if self.candidate[w, k] >= 0:  # an empty slot's force is zero: adding it changes no bit
-                    s = self.lever[w, k]
-                    share = s
-                    if first:
-                        share = 1.0 - s
-                    f += share * self.force[w, k]
+    def share(self, s, w, f):
+        """``f`` [N] plus the share of the node of entry s in the node lists (node_wire[s] is w)
+        in wire w's edge contacts this step: World._node_loads goes through the node's wires."""
+        first = self.world.wires.node_wire_sign[s] > 0.0
+        for k in ti.static(range(CAPACITY)):
+            if self.candidate[w, k] >= 0:  # an empty slot's force is zero: adding it changes no bit
+                lever = self.lever[w, k]
+                part = lever
+                if first:
+                    part = 1.0 - lever
+                f += part * self.force[w, k]
         return f
 
     # ------------------------------------------------------------------ host side

@@ -182,13 +182,10 @@ class Wires:
         self.peak_tension[w] = ti.max(self.peak_tension[w], tension)
 
     @ti.func
-    def force_on_node(self, b) -> vec3:
-        """Sum of the wire pulls on body b [N]."""
-        f = vec3(0.0, 0.0, 0.0)
-        for s in range(self.node_wire_start[b], self.node_wire_start[b + 1]):
-            w = self.node_wire[s]
-            f += self.node_wire_sign[s] * self.tension[w] * self.direction[w]
-        return f
+    def pull(self, s, w) -> vec3:
+        """The pull [N] of wire w on the node of its entry s in the node lists (node_wire[s] is
+        w): World._node_loads sums them over the node's wires."""
+        return self.node_wire_sign[s] * self.tension[w] * self.direction[w]
 
     def state_fields(self) -> dict:
         """What loading does to the wires (tdem.state): plastic strains, broken flags, tensions,

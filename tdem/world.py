@@ -746,11 +746,12 @@ class World:
             torque += self.sphere_torque[s]
             facet_contacts += self.contact_facet_count[s]
         if ti.static(self.has_wires):
-            force += self.wires.force_on_node(b)
-        if ti.static(self.has_wire_contacts):
-            force += self.wire_contacts.force_on_node(b)
-        if ti.static(self.has_wire_slope):
-            force += self.wire_slope.force_on_node(b)
+            pulls, reactions, edge_shares = self._node_loads(b)
+            force += pulls
+            if ti.static(self.has_wire_contacts):
+                force += reactions
+            if ti.static(self.has_wire_slope):
+                force += edge_shares
         self.body_load[b] = force
         if ti.static(self.grid.has_facets):  # (impacts are on facets)
             self.impacts.track(b, facet_contacts, time, self.body_pos[b], self.body_vel[b],
@@ -778,6 +779,25 @@ class World:
                                self.body_inv_inertia, self.body_mass, self.body_group,
                                self.group_local_damping, self.body_damping_work)
         self._watch_body(b, ti.cast(step + 1, ti.f64) * dt)
+
+    @ti.func
+    def _node_loads(self, b):
+        """The loads [N] on body b through its wires (none unless it is a drapery node): the
+        wires' pulls, the reactions of the blocks' contacts on them and its share of their edge
+        contacts, each summed over its wires in one pass over them (in the order of the node
+        lists, as three passes had them)."""
+        wires = self.wires
+        pulls = vec3(0.0, 0.0, 0.0)
+        reactions = vec3(0.0, 0.0, 0.0)
+        edge_shares = vec3(0.0, 0.0, 0.0)
+        for s in range(wires.node_wire_start[b], wires.node_wire_start[b + 1]):
+            w = wires.node_wire[s]
+            pulls += wires.pull(s, w)
+            if ti.static(self.has_wire_contacts):
+                reactions = self.wire_contacts.reaction(b, w, reactions)
+            if ti.static(self.has_wire_slope):
+                edge_shares = self.wire_slope.share(s, w, edge_shares)
+        return pulls, reactions, edge_shares
 
     @ti.func
     def _watch_body(self, b, time):
