@@ -16,8 +16,11 @@ other's plane (normals point up and away from the rock, as the slope generators 
 more than `fold` (1 degree) of turn. Wire ends (s = 0 or 1) are the node spheres' own contacts.
 
 Lists: each wire keeps up to CAPACITY convex edges within reach (its radius + the Verlet skin) at
-each rebuild of the grid (a brute-force pass over the few convex edges); a spring follows its edge
-from one list to the next.
+each rebuild of the grid, in edge order; a spring follows its edge from one list to the next. The
+edges are binned once into the grid's cells (tdem.topology.bin_facets, each edge a flat
+triangle) with a reach that covers any wire whose midpoint lies in the cell: the wire's radius,
+the skin and half the longest a wire may stretch. A wire tests the edges of its midpoint's cell
+only (a brute-force pass over every convex edge took 2.7 of the main job's 3.9 ms per rebuild).
 """
 
 from __future__ import annotations
@@ -29,10 +32,11 @@ import taichi as ti
 
 from tdem import fieldpool
 from tdem.fieldio import load_pairs
+from tdem.wire_contacts import wire_half_reach
 from tdem.laws.base import Contact
 from tdem.math3d import vec3
 from tdem.scan import fold_max
-from tdem.topology import weld_vertices
+from tdem.topology import bin_facets, next_pow2, weld_vertices
 
 CAPACITY = 4  # convex edges per wire
 
@@ -116,14 +120,75 @@ class WireSlopeContacts:
         self.damping_work = fieldpool.field(ti.f64, shape=n)  # [J] accumulated
         self.overflow = fieldpool.field(ti.i32, shape=())
         layout = []  # (field, array): loaded in one kernel, not a from_numpy each
+        self._ends = np.zeros((0, 2, 3))
+        self._binned = None
+        bins = None
         if self.active:
             ends = world.topology.edges[edges]
-            first = m.body_sphere_start[m.wire_nodes]
-            layout = [(self.edge_a, m.vertices[ends[:, 0]]), (self.edge_b, m.vertices[ends[:, 1]]),
-                      (self.edge_group, m.facet_group[owner].astype(np.int32)),
-                      (self.wire_radius, m.sphere_radius[first].min(axis=1))]
+            self._ends = np.stack([m.vertices[ends[:, 0]], m.vertices[ends[:, 1]]], axis=1)  # (K, 2, 3)
+            layout = [(self.edge_a, self._ends[:, 0]), (self.edge_b, self._ends[:, 1]),
+                      (self.edge_group, m.facet_group[owner].astype(np.int32))]
+            bins = self._bin_edges(m, world.grid.cell_size, world.grid.skin)
+        # the edges' bins, with room (twice the buckets and entries) for Models of this layout
+        # whose spheres bin them into more
+        T = next_pow2(2 * bins.table_size) if bins is not None else 1
+        N = next_pow2(2 * max(len(bins.entry_facet), 1)) if bins is not None else 1
+        self.bucket_start = fieldpool.field(ti.i32, shape=T)
+        self.bucket_count = fieldpool.field(ti.i32, shape=T)
+        self.entry_cell = fieldpool.vector_field(3, ti.i32, shape=N)
+        self.entry_edge = fieldpool.field(ti.i32, shape=N)
+        self.table_size = fieldpool.field(ti.i32, shape=())
         layout.append((self.candidate, np.full(self.candidate.shape, -1, np.int32)))
-        load_pairs(layout)
+        load_pairs(layout + self.geometry_layout(m, bins))
+
+    # host copies of what the kernels read from fields (tdem.kernel_reuse: not traced)
+    _host_state = ("_binned",)
+
+    def _bin_edges(self, m, cell_size: float, skin: float):
+        """The convex edges binned into cells of ``cell_size`` [m], each entered in every cell
+        within the reach of a wire of Model m whose midpoint lies there (its radius, ``skin``
+        and half the longest a wire may stretch; tdem.topology.FacetBins, an edge as a flat
+        triangle)."""
+        first = m.body_sphere_start[m.wire_nodes]
+        reach = float(m.sphere_radius[first].min(axis=1).max()) + skin + wire_half_reach(m)
+        K = len(self._ends)
+        corners = np.stack([self._ends[:, 0], self._ends[:, 1], self._ends[:, 1]], axis=1).reshape(-1, 3)
+        return bin_facets(corners, np.arange(3 * K, dtype=np.int64).reshape(K, 3), cell_size, reach)
+
+    def misfit(self, m, cell_size: float, skin: float) -> str | None:
+        """Why Model m's edge bins for cells of ``cell_size`` and ``skin`` [m] do not fit this
+        World's fields (None: they do)."""
+        if not self.active:
+            return None
+        bins = self._bin_edges(m, cell_size, skin)
+        if bins.table_size > self.bucket_start.shape[0] or len(bins.entry_facet) > self.entry_edge.shape[0]:
+            return (f"its convex slope edges, binned for its wires and spheres, need {len(bins.entry_facet)} "
+                    f"grid entries and this World has room for {self.entry_edge.shape[0]}")
+        return None
+
+    def geometry_layout(self, m, bins=None) -> list[tuple]:
+        """(field, array) pairs of the wires' capsule radii and of the edges' bins for Model m
+        (this World's layout, its grid loaded for m: World._load_model loads them)."""
+        if not self.active:
+            return []
+        first = m.body_sphere_start[m.wire_nodes]
+        layout = [(self.wire_radius, m.sphere_radius[first].min(axis=1))]
+        grid = self.world.grid
+        key = (grid.cell_size, grid.skin, m.sphere_radius[first].min(axis=1).max(), wire_half_reach(m))
+        if key == self._binned:
+            return layout
+        if bins is None:
+            bins = self._bin_edges(m, grid.cell_size, grid.skin)
+        T, N, n = self.bucket_start.shape[0], self.entry_edge.shape[0], len(bins.entry_facet)
+        if bins.table_size > T or n > N:
+            raise ValueError(self.misfit(m, grid.cell_size, grid.skin))
+        self._binned = key
+        return layout + [
+            (self.bucket_start, np.pad(bins.bucket_start, (0, T - bins.table_size))),
+            (self.bucket_count, np.pad(bins.bucket_count, (0, T - bins.table_size))),
+            (self.entry_cell, np.pad(bins.entry_cell, ((0, N - n), (0, 0)))),
+            (self.entry_edge, np.pad(bins.entry_facet, (0, N - n))),
+            (self.table_size, np.array(bins.table_size, np.int32))]
 
     @ti.func
     def relist(self):
@@ -145,20 +210,38 @@ class WireSlopeContacts:
                 p = wd.body_pos[wires.node[w, 0]]
                 u = wd.body_pos[wires.node[w, 1]] - p
                 reach = self.wire_radius[w] + wd.grid.skin_field[None]
+                # the edges within reach, in edge order (the slots' order, and so the sums over
+                # them, as a pass over every edge had them), from the midpoint's cell
+                found = ti.Vector([-1] * CAPACITY)
                 count = 0
-                for e in range(self.count):
-                    q = self.edge_a[e]
-                    s, t = _segment_segment(p, u, q, self.edge_b[e] - q)
-                    gap = (p + s * u) - (q + t * (self.edge_b[e] - q))
-                    if gap.norm_sqr() < reach * reach:
-                        if count < CAPACITY:
-                            self.candidate[w, count] = e
-                            for k in ti.static(range(CAPACITY)):
-                                if old_edge[k] == e:
-                                    self.shear[w, count] = vec3(old_shear[k, 0], old_shear[k, 1], old_shear[k, 2])
-                            count += 1
-                        else:
-                            self.overflow[None] = 1
+                c = wd.grid._cell_of(p + 0.5 * u)
+                h = wd.grid._hash(c, self.table_size[None])
+                for k in range(self.bucket_start[h], self.bucket_start[h] + self.bucket_count[h]):
+                    ce = self.entry_cell[k]
+                    if ce[0] == c[0] and ce[1] == c[1] and ce[2] == c[2]:
+                        e = self.entry_edge[k]
+                        q = self.edge_a[e]
+                        s, t = _segment_segment(p, u, q, self.edge_b[e] - q)
+                        gap = (p + s * u) - (q + t * (self.edge_b[e] - q))
+                        if gap.norm_sqr() < reach * reach:
+                            if count < CAPACITY:
+                                # insert e in order: the larger ones found move up a slot
+                                slot = count
+                                for j in ti.static(range(CAPACITY - 1, 0, -1)):
+                                    if j <= count and found[j - 1] > e:
+                                        found[j] = found[j - 1]
+                                        slot = j - 1
+                                found[slot] = e
+                                count += 1
+                            else:
+                                self.overflow[None] = 1
+                for slot in ti.static(range(CAPACITY)):
+                    e = found[slot]
+                    if e >= 0:
+                        self.candidate[w, slot] = e
+                        for k in ti.static(range(CAPACITY)):
+                            if old_edge[k] == e:
+                                self.shear[w, slot] = vec3(old_shear[k, 0], old_shear[k, 1], old_shear[k, 2])
 
     @ti.func
     def contacts(self, w):

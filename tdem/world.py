@@ -1218,8 +1218,10 @@ class World:
                 return "the spheres touching the wires differ"
         if self.effects and first_difference(a, b, BODY_GEOMETRY) is not None:
             return "a World with effects resets only to Models with the same spheres (effects hold per-body data)"
-        # (the cell size and the skin follow the spheres; the facets binned for them must fit)
-        return self.grid.geometry_misfit(b, *self._grid_geometry(b))
+        # (the cell size and the skin follow the spheres; the facets and the convex edges binned
+        # for them must fit)
+        cell_size, skin = self._grid_geometry(b)
+        return self.grid.geometry_misfit(b, cell_size, skin) or self.wire_slope.misfit(b, cell_size, skin)
 
     def _load_model(self, m: Model) -> None:
         """Make ``m`` this World's Model: its per-body, per-sphere and per-group arrays, contact
@@ -1231,8 +1233,7 @@ class World:
         self.critical = critical_timestep(m, node_wire_stiffness(m))
         cell_size, self.skin = self._grid_geometry(m)
         self.grid.load_geometry(m, cell_size, self.skin)
-        if self.has_wire_contacts:
-            load_pairs(self.wire_contacts.reach_layout(m))
+        load_pairs(self.wire_contacts.reach_layout(m) + self.wire_slope.geometry_layout(m))
         self._load_bodies(m)
         self._load_spheres(m)
         self._load_laws(m)
