@@ -5,6 +5,7 @@ against YADE (when `yade` is on PATH) in the same invocation.
     python benchmarks/bench_small_world.py --duration 2    # shorter
     python benchmarks/bench_small_world.py --engine tdem   # tdem only
     python benchmarks/bench_small_world.py --json out.json
+    python benchmarks/bench_small_world.py --engine tdem --replicas 6   # 6 copies in one World
 
 The case: a valley 20 m long and 6 m wide, a 30 deg face (x in [0, 10] m) and a 20 deg counter-slope
 (x in [10, 20] m), tessellated into 10 x 5 quads = 100 triangles. Spheres of radius 0.3, 0.25 and
@@ -111,13 +112,17 @@ def build_model():
     return mb.finalize()
 
 
-def run_tdem(duration: float, every: float, threads: int | None, arch: str, repeat: int) -> dict:
+def run_tdem(duration: float, every: float, threads: int | None, arch: str, repeat: int,
+             replicas: int = 1) -> dict:
     import tdem
     from tdem.app.output import BlockStatistics, TrajectoryWriter
+    from tdem.batch import merge_models
     from tdem.simulation import run
 
     tdem.init(arch, threads=threads)
     model = build_model()
+    if replicas > 1:  # copies of the case side by side in one World (they never touch)
+        model, _ = merge_models([model] * replicas, [f"r{k}" for k in range(replicas)])
     t0 = time.perf_counter()
     world = tdem.World(model, dt=DT)
     world.step(1)
@@ -128,7 +133,7 @@ def run_tdem(duration: float, every: float, threads: int | None, arch: str, repe
     def sampled(folder: Path) -> tuple[float, int]:
         world.reset()
         writer = TrajectoryWriter(folder / "trajectory.csv", model.body_names)
-        stats = BlockStatistics(model.body_mass, model.body_principal_inertia, [0, 1, 2])
+        stats = BlockStatistics(model.body_mass, model.body_principal_inertia, list(range(model.body_count)))
         t0, c0 = time.perf_counter(), time.process_time()
         result = run(world, duration, every, [writer, stats])
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -147,8 +152,8 @@ def run_tdem(duration: float, every: float, threads: int | None, arch: str, repe
             steps_cpu = min(steps_cpu, time.process_time() - c0)
             wall, cpu, samples = sampled(Path(tmp))
             sampled_wall, sampled_cpu = min(sampled_wall, wall), min(sampled_cpu, cpu)
-    final = world.body_state()["position"]
-    return dict(engine="tdem", steps=steps, samples=samples, compile_s=compile_s, steps_wall_s=steps_wall,
+    final = world.body_state()["position"][:3]
+    return dict(engine="tdem", replicas=replicas, steps=steps, samples=samples, compile_s=compile_s, steps_wall_s=steps_wall,
                 sampled_wall_s=sampled_wall, steps_cpu_s=steps_cpu, sampled_cpu_s=sampled_cpu,
                 rebuilds=world.grid.stats()["rebuilds"],
                 final_positions=final.tolist())
@@ -265,6 +270,10 @@ def print_table(t: dict | None, y: dict | None) -> None:
             print(" | ".join([r["engine"], clock, str(r["steps"]), str(r["samples"]),
                               f"{r[f'steps_{clock}_s']:.3f}", f"{r[f'sampled_{clock}_s']:.3f}",
                               f"{c['per_step_us']:.2f}", f"{c['per_sample_us']:.1f}"]))
+    if t and t.get("replicas", 1) > 1:
+        n = t["replicas"]
+        print(f"\ntdem, {n} copies in one World, per copy: steps only {t['steps_cpu_s'] / n:.3f} s, "
+              f"sampled {t['sampled_cpu_s'] / n:.3f} s of CPU (YADE below: one copy)")
     if t and y:
         print()
         for clock in ("wall", "cpu"):
@@ -287,10 +296,14 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="timed repeats per figure; the fastest is kept")
     ap.add_argument("--yade-timeout", type=float, default=None)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--replicas", type=int, default=1,
+                    help="tdem: this many copies of the case in one World (a population of trials "
+                         "stepped together); the table then also gives the cost per copy")
     args = ap.parse_args(argv)
     t = y = None
     if args.engine in ("both", "tdem"):
-        t = run_tdem(args.duration, args.every, args.threads or None, args.arch, max(1, args.repeat))
+        t = run_tdem(args.duration, args.every, args.threads or None, args.arch, max(1, args.repeat),
+                     max(1, args.replicas))
         print(f"# tdem: {json.dumps(t)}", flush=True)
     if args.engine in ("both", "yade"):
         if shutil.which("yade"):
