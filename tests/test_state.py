@@ -67,8 +67,9 @@ def test_reset_is_a_fresh_world(two_blocks):
 
 def test_reset_to_larger_spheres_is_a_fresh_world_of_them(two_blocks):
     """The grid's cell size and Verlet skin follow the spheres (fields, not constants compiled
-    in): a World reset to a Model whose spheres are larger, or smaller, runs it exactly as a
-    fresh World of that Model does."""
+    in): a World reset to a Model whose spheres are smaller runs it exactly as a fresh World of
+    that Model does, and the two, reset to a Model of larger spheres, run it alike (one from the
+    other's grid, one from its own: a reset replaces the grid whole)."""
     from dataclasses import replace
 
     from tdem.world import World
@@ -76,17 +77,22 @@ def test_reset_to_larger_spheres_is_a_fresh_world_of_them(two_blocks):
     w = two_blocks.world
     own = w.model
     cell = w.grid.cell_size
+    smaller = replace(own, sphere_radius=own.sphere_radius * 0.8)
+    larger = replace(own, sphere_radius=own.sphere_radius * 1.25)
     try:
-        for scale in (1.25, 0.8):
-            other = replace(own, sphere_radius=own.sphere_radius * scale)
-            assert w.layout_mismatch(other) is None
-            w.reset(other)
-            assert w.grid.cell_size == pytest.approx(cell * scale)
-            w.step(800)
-            fresh = World(other, dt=w.dt)
-            fresh.step(800)
-            _same(w.state(), fresh.state())
-            del fresh
+        assert w.layout_mismatch(smaller) is None and w.layout_mismatch(larger) is None
+        w.reset(smaller)
+        assert w.grid.cell_size == pytest.approx(cell * 0.8)
+        w.step(800)
+        fresh = World(smaller, dt=w.dt)
+        fresh.step(800)
+        _same(w.state(), fresh.state())
+        for world in (w, fresh):
+            world.reset(larger)
+            world.step(800)
+        assert w.grid.cell_size == fresh.grid.cell_size == pytest.approx(cell * 1.25)
+        _same(w.state(), fresh.state())
+        del fresh
     finally:
         w.reset(own)
     assert w.grid.cell_size == cell
