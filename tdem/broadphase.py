@@ -55,7 +55,7 @@ class Broadphase:
     mean); facet_capacity: facets listed per sphere."""
 
     # host copies of what the kernels read from fields (tdem.kernel_reuse: not traced)
-    _host_state = ("cell_size", "skin", "_binned")
+    _host_state = ("cell_size", "skin", "_binned", "_last_bins")
 
     def __init__(self, model: Model, sphere_pos, sphere_body, sphere_radius, body_group,
                  facet_vertex, vertex, facet_group, law_active, cell_size: float, skin: float,
@@ -127,7 +127,9 @@ class Broadphase:
         self.loop_start[None] = 0
         self.rebuild_count = fieldpool.field(ti.i32, shape=())
 
-        bins = self._bin_facets(model, self.cell_size, self.skin)
+        self._binned = None
+        self._last_bins = None
+        _, bins = self._bins_for(model, self.cell_size, self.skin)
         # room for the next power of two of entries and of buckets: Models of one layout whose
         # blocks differ in size bin their facets into a different number of entries (a larger
         # block into more), and would not take a gone World's fields (tdem.fieldpool), or reset
@@ -139,13 +141,17 @@ class Broadphase:
         self.facet_entry_cell = fieldpool.vector_field(3, ti.i32, shape=self.facet_entry_capacity)
         self.facet_entry = fieldpool.field(ti.i32, shape=self.facet_entry_capacity)
         self.facet_table_size = fieldpool.field(ti.i32, shape=())  # buckets in use (a power of two)
-        self._binned = None
-        self.load_geometry(model, self.cell_size, self.skin, bins)
+        self.load_geometry(model, self.cell_size, self.skin)
 
-    @staticmethod
-    def _bin_facets(model: Model, cell_size: float, skin: float):
+    def _bins_for(self, model: Model, cell_size: float, skin: float):
+        """(key, FacetBins) of the slope's facets for cells of ``cell_size`` and ``model``'s
+        largest sphere plus ``skin`` [m]; the last ones are kept (binning is a host loop over the
+        facets, tens of microseconds each: a reset checks and loads the same bins)."""
         r_max = float(model.sphere_radius.max()) if model.sphere_count else 0.0
-        return bin_facets(model.vertices, model.facets, cell_size, r_max + skin)
+        key = (float(cell_size), float(skin), r_max)
+        if self._last_bins is None or self._last_bins[0] != key:
+            self._last_bins = (key, bin_facets(model.vertices, model.facets, cell_size, r_max + skin))
+        return self._last_bins
 
     def _misfit(self, bins) -> str | None:
         if bins.table_size > self.facet_table_capacity or len(bins.entry_facet) > self.facet_entry_capacity:
@@ -156,19 +162,17 @@ class Broadphase:
     def geometry_misfit(self, model: Model, cell_size: float, skin: float) -> str | None:
         """Why ``model``'s facets, binned for cells of ``cell_size`` [m] and its largest sphere
         plus ``skin`` [m], do not fit this grid's fields (None: they do)."""
-        return self._misfit(self._bin_facets(model, cell_size, skin))
+        key, bins = self._bins_for(model, cell_size, skin)
+        return None if key == self._binned else self._misfit(bins)
 
-    def load_geometry(self, model: Model, cell_size: float, skin: float, bins=None) -> None:
+    def load_geometry(self, model: Model, cell_size: float, skin: float) -> None:
         """Cells of ``cell_size`` [m], a Verlet skin of ``skin`` [m] and ``model``'s facets binned
         for them (its largest sphere plus the skin) into the fields the kernels read (the same
         slope as this grid's Model: World.layout_mismatch); the lists are to be rebuilt after
         (World.reset does)."""
-        r_max = float(model.sphere_radius.max()) if model.sphere_count else 0.0
-        key = (float(cell_size), float(skin), r_max)
+        key, bins = self._bins_for(model, cell_size, skin)
         if key == self._binned:
             return
-        if bins is None:
-            bins = self._bin_facets(model, cell_size, skin)
         why = self._misfit(bins)
         if why is not None:
             raise ValueError(why)

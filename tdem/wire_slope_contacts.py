@@ -155,10 +155,18 @@ class WireSlopeContacts:
         corners = np.stack([self._ends[:, 0], self._ends[:, 1], self._ends[:, 1]], axis=1).reshape(-1, 3)
         return bin_facets(corners, np.arange(3 * K, dtype=np.int64).reshape(K, 3), cell_size, reach)
 
+    @staticmethod
+    def _edge_key(m, cell_size: float, skin: float) -> tuple:
+        """What the edges' bins depend on besides the slope: the cell, the skin, the largest
+        wire radius and half the longest wire."""
+        first = m.body_sphere_start[m.wire_nodes]
+        return (float(cell_size), float(skin), float(m.sphere_radius[first].min(axis=1).max()),
+                wire_half_reach(m))
+
     def misfit(self, m, cell_size: float, skin: float) -> str | None:
         """Why Model m's edge bins for cells of ``cell_size`` and ``skin`` [m] do not fit this
         World's fields (None: they do)."""
-        if not self.active:
+        if not self.active or self._edge_key(m, cell_size, skin) == self._binned:
             return None
         bins = self._bin_edges(m, cell_size, skin)
         if bins.table_size > self.bucket_start.shape[0] or len(bins.entry_facet) > self.entry_edge.shape[0]:
@@ -174,7 +182,7 @@ class WireSlopeContacts:
         first = m.body_sphere_start[m.wire_nodes]
         layout = [(self.wire_radius, m.sphere_radius[first].min(axis=1))]
         grid = self.world.grid
-        key = (grid.cell_size, grid.skin, m.sphere_radius[first].min(axis=1).max(), wire_half_reach(m))
+        key = self._edge_key(m, grid.cell_size, grid.skin)
         if key == self._binned:
             return layout
         if bins is None:
