@@ -110,27 +110,23 @@ class FacetBins:
 def bin_facets(vertices: np.ndarray, facets: np.ndarray, cell_size: float, reach: float,
                max_entries: int = 50_000_000) -> FacetBins:
     """Bin facets (F,3) into cells of `cell_size` [m], with AABBs inflated by `reach` [m]."""
-    cells_list, facet_list = [], []
-    total = 0
     if len(facets):
         tri = vertices[facets]  # (F,3,3)
         lo = np.floor((tri.min(axis=1) - reach) / cell_size).astype(np.int64)
         hi = np.floor((tri.max(axis=1) + reach) / cell_size).astype(np.int64)
         span = hi - lo + 1
-        for f in range(len(facets)):
-            nx, ny, nz = span[f]
-            total += nx * ny * nz
-            if total > max_entries:
-                raise ValueError(
-                    f"facet binning needs more than {max_entries} entries: facets are much larger than "
-                    f"the contact cell ({cell_size:.3g} m); split the slope into smaller facets")
-            g = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"),
-                         axis=-1).reshape(-1, 3) + lo[f]
-            cells_list.append(g)
-            facet_list.append(np.full(len(g), f, np.int32))
-    if cells_list:
-        cells = np.concatenate(cells_list).astype(np.int32)
-        ents = np.concatenate(facet_list)
+        counts = span.prod(axis=1)
+        if counts.sum() > max_entries:
+            raise ValueError(
+                f"facet binning needs more than {max_entries} entries: facets are much larger than "
+                f"the contact cell ({cell_size:.3g} m); split the slope into smaller facets")
+        # every facet's cells lo + (i, j, k) over its span, i slowest and k fastest, facet after
+        # facet: one pass of numpy over all entries (a loop over the facets took ~50 us each)
+        ents = np.repeat(np.arange(len(facets), dtype=np.int32), counts)
+        first = np.cumsum(counts) - counts  # each facet's first entry
+        local = np.arange(int(counts.sum()), dtype=np.int64) - np.repeat(first, counts)
+        ny, nz = span[ents, 1], span[ents, 2]
+        cells = (lo[ents] + np.column_stack([local // (ny * nz), (local // nz) % ny, local % nz])).astype(np.int32)
     else:
         cells = np.zeros((0, 3), np.int32)
         ents = np.zeros(0, np.int32)

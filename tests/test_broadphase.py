@@ -113,3 +113,34 @@ def test_bodies_that_cannot_touch_list_no_pairs():
     assert not bodies_may_touch(two.finalize())  # two blocks, no block-block law
     two.set_contact("block", "block", kn=1e6)
     assert bodies_may_touch(two.finalize())
+
+
+def test_facet_bins_enter_each_facet_in_every_cell_its_inflated_box_overlaps():
+    """tdem.topology.bin_facets: each facet is entered once in every cell of `cell_size` that its
+    bounding box grown by `reach` overlaps, facet after facet (cells in i, j, k order), and the
+    entries are sorted by bucket (stably) with each bucket's start and count: checked against a
+    loop over the facets on 200 random triangles of mixed sizes."""
+    from tdem.topology import bin_facets, cell_hash
+
+    rng = np.random.default_rng(7)
+    v = rng.uniform(-4.0, 4.0, (150, 3))
+    t = rng.integers(0, len(v), (200, 3))
+    cell, reach = 0.9, 0.25
+    bins = bin_facets(v, t, cell, reach)
+    cells, facets = [], []
+    for f, tri in enumerate(v[t]):
+        lo = np.floor((tri.min(axis=0) - reach) / cell).astype(int)
+        hi = np.floor((tri.max(axis=0) + reach) / cell).astype(int)
+        for i in range(lo[0], hi[0] + 1):
+            for j in range(lo[1], hi[1] + 1):
+                for k in range(lo[2], hi[2] + 1):
+                    cells.append((i, j, k))
+                    facets.append(f)
+    cells, facets = np.array(cells, np.int32), np.array(facets, np.int32)
+    order = np.argsort(cell_hash(cells, bins.table_size), kind="stable")
+    assert bins.table_size >= 2 * len(facets)
+    assert np.array_equal(bins.entry_cell, cells[order]) and np.array_equal(bins.entry_facet, facets[order])
+    h = cell_hash(bins.entry_cell, bins.table_size)
+    for b in np.unique(h):
+        assert np.all(h[bins.bucket_start[b]:bins.bucket_start[b] + bins.bucket_count[b]] == b)
+    assert bins.bucket_count.sum() == len(facets)
