@@ -256,60 +256,62 @@ class WireSlopeContacts:
         """Edge contacts of wire w for this step: stores each force (on the wire) and lever."""
         wd = self.world
         wires = wd.wires
-        na = wires.node[w, 0]
-        nb = wires.node[w, 1]
-        gn = wd.body_group[na]
-        dt = wd.dt_field[None]
         elastic = 0.0
-        for k in ti.static(range(CAPACITY)):
-            e = self.candidate[w, k]
-            if e >= 0:  # an empty slot keeps the zeros relist gave it (most wires list no edge)
-                f_k = vec3(0.0, 0.0, 0.0)
-                ft = vec3(0.0, 0.0, 0.0)
-                s = 0.0
-                if wires.broken[w] == 0:
-                    p = wd.body_pos[na]
-                    u = wd.body_pos[nb] - p
-                    q = self.edge_a[e]
-                    v = self.edge_b[e] - q
-                    s, t = _segment_segment(p, u, q, v)
-                    d = (q + t * v) - (p + s * u)  # from the wire to the edge
-                    dist = d.norm()
-                    overlap = self.wire_radius[w] - dist
-                    if overlap > 0.0 and dist > 0.0 and s > 0.0 and s < 1.0 and t > 0.0 and t < 1.0:
-                        normal = d / dist
-                        vel = (1.0 - s) * wd.body_vel[na] + s * wd.body_vel[nb]
-                        m_eff = (1.0 - s) * wd.body_mass[na] + s * wd.body_mass[nb]
-                        gf = self.edge_group[e]
-                        # the wire against the edge as a sphere of its radius against a facet
-                        contact = Contact(overlap=overlap, normal=normal, relative_velocity=vel,
-                                          spin=vec3(0.0, 0.0, 0.0), shear=self.shear[w, k],
-                                          effective_mass=m_eff, effective_radius=self.wire_radius[w])
-                        f, ft_new, e_el, w_f, w_d = wd.laws.force(gn, gf, contact, wd.laws.damping_ratio(gn, gf),
-                                                                  dt)
-                        f_k = f
-                        ft = ft_new
-                        elastic += e_el
-                        self.friction_work[w] += w_f
-                        self.damping_work[w] += w_d
-                        fold_max(wd.max_overlap_ratio, overlap / self.wire_radius[w])
-                self.force[w, k] = f_k
-                self.shear[w, k] = ft
-                self.lever[w, k] = s
+        if self.candidate[w, 0] >= 0:  # (slots fill from the first: most wires list no edge)
+            na = wires.node[w, 0]
+            nb = wires.node[w, 1]
+            gn = wd.body_group[na]
+            dt = wd.dt_field[None]
+            for k in ti.static(range(CAPACITY)):
+                e = self.candidate[w, k]
+                if e >= 0:  # an empty slot keeps the zeros relist gave it
+                    f_k = vec3(0.0, 0.0, 0.0)
+                    ft = vec3(0.0, 0.0, 0.0)
+                    s = 0.0
+                    if wires.broken[w] == 0:
+                        p = wd.body_pos[na]
+                        u = wd.body_pos[nb] - p
+                        q = self.edge_a[e]
+                        v = self.edge_b[e] - q
+                        s, t = _segment_segment(p, u, q, v)
+                        d = (q + t * v) - (p + s * u)  # from the wire to the edge
+                        dist = d.norm()
+                        overlap = self.wire_radius[w] - dist
+                        if overlap > 0.0 and dist > 0.0 and s > 0.0 and s < 1.0 and t > 0.0 and t < 1.0:
+                            normal = d / dist
+                            vel = (1.0 - s) * wd.body_vel[na] + s * wd.body_vel[nb]
+                            m_eff = (1.0 - s) * wd.body_mass[na] + s * wd.body_mass[nb]
+                            gf = self.edge_group[e]
+                            # the wire against the edge as a sphere of its radius against a facet
+                            contact = Contact(overlap=overlap, normal=normal, relative_velocity=vel,
+                                              spin=vec3(0.0, 0.0, 0.0), shear=self.shear[w, k],
+                                              effective_mass=m_eff, effective_radius=self.wire_radius[w])
+                            f, ft_new, e_el, w_f, w_d = wd.laws.force(gn, gf, contact, wd.laws.damping_ratio(gn, gf),
+                                                                      dt)
+                            f_k = f
+                            ft = ft_new
+                            elastic += e_el
+                            self.friction_work[w] += w_f
+                            self.damping_work[w] += w_d
+                            fold_max(wd.max_overlap_ratio, overlap / self.wire_radius[w])
+                    self.force[w, k] = f_k
+                    self.shear[w, k] = ft
+                    self.lever[w, k] = s
         self.elastic[w] = elastic
 
     @ti.func
     def share(self, s, w, f):
         """``f`` [N] plus the share of the node of entry s in the node lists (node_wire[s] is w)
         in wire w's edge contacts this step: World._node_loads goes through the node's wires."""
-        first = self.world.wires.node_wire_sign[s] > 0.0
-        for k in ti.static(range(CAPACITY)):
-            if self.candidate[w, k] >= 0:  # an empty slot's force is zero: adding it changes no bit
-                lever = self.lever[w, k]
-                part = lever
-                if first:
-                    part = 1.0 - lever
-                f += part * self.force[w, k]
+        if self.candidate[w, 0] >= 0:  # (slots fill from the first: most wires list no edge)
+            first = self.world.wires.node_wire_sign[s] > 0.0
+            for k in ti.static(range(CAPACITY)):
+                if self.candidate[w, k] >= 0:  # an empty slot's force is zero: adding it changes no bit
+                    lever = self.lever[w, k]
+                    part = lever
+                    if first:
+                        part = 1.0 - lever
+                    f += part * self.force[w, k]
         return f
 
     # ------------------------------------------------------------------ host side
