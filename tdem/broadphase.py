@@ -22,7 +22,7 @@ import numpy as np
 import taichi as ti
 
 from tdem import fieldpool
-from tdem.fieldio import FieldGroup
+from tdem.fieldio import load_pairs
 from tdem.math3d import closest_point_on_triangle
 from tdem.model import Model
 from tdem.scan import ExclusiveScan, fold_max, sort_range
@@ -44,6 +44,64 @@ def bodies_may_touch(model: Model) -> bool:
     groups, counts = np.unique(group, return_counts=True)
     present = dict(zip(groups.tolist(), counts.tolist()))
     return any(a in present and b in present and (a != b or present[a] >= 2) for a, b in model.contact_laws)
+
+
+@ti.func
+def cell_bucket(c, table_size):
+    """Bucket of cell c in a hash table of ``table_size`` buckets (a power of two: a constant, or
+    a value read at run time)."""
+    h = (c[0] * HASH_PRIMES[0]) ^ (c[1] * HASH_PRIMES[1]) ^ (c[2] * HASH_PRIMES[2])
+    return h & (table_size - 1)
+
+
+@ti.data_oriented
+class CellBins:
+    """Items binned once into the grid's cells (tdem.topology.FacetBins: the slope's facets, or
+    its convex edges as flat triangles) in fields with room for twice the buckets and entries of
+    the bins they are made for, so that Models of one layout whose spheres bin them into more
+    take a gone World's fields (tdem.fieldpool) or reset this one. A kernel reads the items
+    entered in cell c as ``lo, hi = bucket(c)`` and, for lo <= k < hi, ``entry_item[k]`` where
+    ``holds(k, c)`` (a bucket also holds the entries of other cells)."""
+
+    def __init__(self, bins=None):
+        T = next_pow2(2 * bins.table_size) if bins is not None else 1
+        N = next_pow2(2 * max(len(bins.entry_facet), 1)) if bins is not None else 1
+        self.bucket_start = fieldpool.field(ti.i32, shape=T)
+        self.bucket_count = fieldpool.field(ti.i32, shape=T)
+        self.entry_cell = fieldpool.vector_field(3, ti.i32, shape=N)
+        self.entry_item = fieldpool.field(ti.i32, shape=N)
+        self.table_size = fieldpool.field(ti.i32, shape=())  # buckets in use (a power of two)
+
+    def misfit(self, bins, what: str) -> str | None:
+        """Why ``bins`` (of ``what``) do not fit these fields (None: they do)."""
+        T, N = self.bucket_start.shape[0], self.entry_item.shape[0]
+        if bins.table_size > T or len(bins.entry_facet) > N:
+            return (f"{what}, binned for its spheres, need {len(bins.entry_facet)} grid entries and "
+                    f"this World has room for {N}")
+        return None
+
+    def layout(self, bins) -> list[tuple]:
+        """(field, array) pairs that load ``bins`` (which fit: misfit) into these fields; the
+        entries past theirs are never read (each bucket lists its own)."""
+        T, N, n = self.bucket_start.shape[0], self.entry_item.shape[0], len(bins.entry_facet)
+        return [(self.bucket_start, np.pad(bins.bucket_start, (0, T - bins.table_size))),
+                (self.bucket_count, np.pad(bins.bucket_count, (0, T - bins.table_size))),
+                (self.entry_cell, np.pad(bins.entry_cell, ((0, N - n), (0, 0)))),
+                (self.entry_item, np.pad(bins.entry_facet, (0, N - n))),
+                (self.table_size, np.array(bins.table_size, np.int32))]
+
+    @ti.func
+    def bucket(self, c):
+        """The range [lo, hi) of the entries in cell c's bucket."""
+        h = cell_bucket(c, self.table_size[None])
+        lo = self.bucket_start[h]
+        return lo, lo + self.bucket_count[h]
+
+    @ti.func
+    def holds(self, k, c) -> ti.i32:
+        """Whether entry k is of cell c (not of another cell hashed to its bucket)."""
+        ce = self.entry_cell[k]
+        return ce[0] == c[0] and ce[1] == c[1] and ce[2] == c[2]
 
 
 @ti.data_oriented
@@ -130,17 +188,7 @@ class Broadphase:
         self._binned = None
         self._last_bins = None
         _, bins = self._bins_for(model, self.cell_size, self.skin)
-        # room for the next power of two of entries and of buckets: Models of one layout whose
-        # blocks differ in size bin their facets into a different number of entries (a larger
-        # block into more), and would not take a gone World's fields (tdem.fieldpool), or reset
-        # this one, for that alone
-        self.facet_table_capacity = next_pow2(2 * bins.table_size)
-        self.facet_entry_capacity = next_pow2(2 * max(len(bins.entry_facet), 1))
-        self.facet_bucket_start = fieldpool.field(ti.i32, shape=self.facet_table_capacity)
-        self.facet_bucket_count = fieldpool.field(ti.i32, shape=self.facet_table_capacity)
-        self.facet_entry_cell = fieldpool.vector_field(3, ti.i32, shape=self.facet_entry_capacity)
-        self.facet_entry = fieldpool.field(ti.i32, shape=self.facet_entry_capacity)
-        self.facet_table_size = fieldpool.field(ti.i32, shape=())  # buckets in use (a power of two)
+        self.facet_bins = CellBins(bins)
         self.load_geometry(model, self.cell_size, self.skin)
 
     def _bins_for(self, model: Model, cell_size: float, skin: float):
@@ -153,17 +201,11 @@ class Broadphase:
             self._last_bins = (key, bin_facets(model.vertices, model.facets, cell_size, r_max + skin))
         return self._last_bins
 
-    def _misfit(self, bins) -> str | None:
-        if bins.table_size > self.facet_table_capacity or len(bins.entry_facet) > self.facet_entry_capacity:
-            return (f"its slope facets, binned for its spheres, need {len(bins.entry_facet)} grid entries "
-                    f"and this World has room for {self.facet_entry_capacity}")
-        return None
-
     def geometry_misfit(self, model: Model, cell_size: float, skin: float) -> str | None:
         """Why ``model``'s facets, binned for cells of ``cell_size`` [m] and its largest sphere
         plus ``skin`` [m], do not fit this grid's fields (None: they do)."""
         key, bins = self._bins_for(model, cell_size, skin)
-        return None if key == self._binned else self._misfit(bins)
+        return None if key == self._binned else self.facet_bins.misfit(bins, "its slope facets")
 
     def load_geometry(self, model: Model, cell_size: float, skin: float) -> None:
         """Cells of ``cell_size`` [m], a Verlet skin of ``skin`` [m] and ``model``'s facets binned
@@ -173,22 +215,13 @@ class Broadphase:
         key, bins = self._bins_for(model, cell_size, skin)
         if key == self._binned:
             return
-        why = self._misfit(bins)
+        why = self.facet_bins.misfit(bins, "its slope facets")
         if why is not None:
             raise ValueError(why)
         self.cell_size, self.skin = float(cell_size), float(skin)
-        T, N, n = self.facet_table_capacity, self.facet_entry_capacity, len(bins.entry_facet)
-        fields = [self.facet_bucket_start, self.facet_bucket_count]
-        arrays = [np.pad(bins.bucket_start, (0, T - bins.table_size)),
-                  np.pad(bins.bucket_count, (0, T - bins.table_size))]
-        if self.has_facets:  # (entries past n are never read: each bucket lists its own)
-            fields += [self.facet_entry_cell, self.facet_entry]
-            arrays += [np.pad(bins.entry_cell, ((0, N - n), (0, 0))), np.pad(bins.entry_facet, (0, N - n))]
-        scan = self.scan.layout()  # (the same every time: loaded with the rest, one kernel)
-        fields += [f for f, _ in scan] + [self.cell_size_field, self.skin_field, self.facet_table_size]
-        arrays += [a for _, a in scan] + [np.array(self.cell_size), np.array(self.skin),
-                                          np.array(bins.table_size, np.int32)]
-        FieldGroup(fields).load(arrays)
+        # (the scan's layout is the same every time: loaded with the rest, one kernel)
+        load_pairs(self.facet_bins.layout(bins) + self.scan.layout()
+                   + [(self.cell_size_field, np.array(self.cell_size)), (self.skin_field, np.array(self.skin))])
         self._binned = key
 
     @ti.func
@@ -196,11 +229,8 @@ class Broadphase:
         return ti.floor(x / self.cell_size_field[None], ti.i32)
 
     @ti.func
-    def _hash(self, c, table_size):
-        """Bucket of cell c in a table of ``table_size`` buckets (a power of two: the spheres'
-        table's, a constant, or the facets', a value read at run time)."""
-        h = (c[0] * HASH_PRIMES[0]) ^ (c[1] * HASH_PRIMES[1]) ^ (c[2] * HASH_PRIMES[2])
-        return h & (table_size - 1)
+    def _hash(self, c, table_size: ti.template()):
+        return cell_bucket(c, table_size)
 
     @ti.func
     def _list_partners(self, i, base, end, write: ti.template()) -> ti.i32:
@@ -250,12 +280,10 @@ class Broadphase:
         gi = self.body_group[self.sphere_body[i]]
         ci = self.sphere_cell[i]
         n_facets = 0
-        h = self._hash(ci, self.facet_table_size[None])
-        start = self.facet_bucket_start[h]
-        for k in range(start, start + self.facet_bucket_count[h]):
-            ce = self.facet_entry_cell[k]
-            if ce[0] == ci[0] and ce[1] == ci[1] and ce[2] == ci[2]:
-                f = self.facet_entry[k]
+        lo, hi = self.facet_bins.bucket(ci)
+        for k in range(lo, hi):
+            if self.facet_bins.holds(k, ci):
+                f = self.facet_bins.entry_item[k]
                 if self.law_active[gi, self.facet_group[f]] == 1:
                     a = self.vertex[self.facet_vertex[f, 0]]
                     b = self.vertex[self.facet_vertex[f, 1]]

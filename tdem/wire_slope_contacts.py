@@ -31,12 +31,13 @@ import numpy as np
 import taichi as ti
 
 from tdem import fieldpool
+from tdem.broadphase import CellBins
 from tdem.fieldio import load_pairs
 from tdem.wire_contacts import wire_half_reach
 from tdem.laws.base import Contact
 from tdem.math3d import vec3
 from tdem.scan import fold_max
-from tdem.topology import bin_facets, next_pow2, weld_vertices
+from tdem.topology import bin_facets, weld_vertices
 
 CAPACITY = 4  # convex edges per wire
 
@@ -129,15 +130,7 @@ class WireSlopeContacts:
             layout = [(self.edge_a, self._ends[:, 0]), (self.edge_b, self._ends[:, 1]),
                       (self.edge_group, m.facet_group[owner].astype(np.int32))]
             bins = self._bin_edges(m, world.grid.cell_size, world.grid.skin)
-        # the edges' bins, with room (twice the buckets and entries) for Models of this layout
-        # whose spheres bin them into more
-        T = next_pow2(2 * bins.table_size) if bins is not None else 1
-        N = next_pow2(2 * max(len(bins.entry_facet), 1)) if bins is not None else 1
-        self.bucket_start = fieldpool.field(ti.i32, shape=T)
-        self.bucket_count = fieldpool.field(ti.i32, shape=T)
-        self.entry_cell = fieldpool.vector_field(3, ti.i32, shape=N)
-        self.entry_edge = fieldpool.field(ti.i32, shape=N)
-        self.table_size = fieldpool.field(ti.i32, shape=())
+        self.edge_bins = CellBins(bins)
         layout.append((self.candidate, np.full(self.candidate.shape, -1, np.int32)))
         load_pairs(layout + self.geometry_layout(m, bins))
 
@@ -168,11 +161,7 @@ class WireSlopeContacts:
         World's fields (None: they do)."""
         if not self.active or self._edge_key(m, cell_size, skin) == self._binned:
             return None
-        bins = self._bin_edges(m, cell_size, skin)
-        if bins.table_size > self.bucket_start.shape[0] or len(bins.entry_facet) > self.entry_edge.shape[0]:
-            return (f"its convex slope edges, binned for its wires and spheres, need {len(bins.entry_facet)} "
-                    f"grid entries and this World has room for {self.entry_edge.shape[0]}")
-        return None
+        return self.edge_bins.misfit(self._bin_edges(m, cell_size, skin), "its convex slope edges")
 
     def geometry_layout(self, m, bins=None) -> list[tuple]:
         """(field, array) pairs of the wires' capsule radii and of the edges' bins for Model m
@@ -187,16 +176,11 @@ class WireSlopeContacts:
             return layout
         if bins is None:
             bins = self._bin_edges(m, grid.cell_size, grid.skin)
-        T, N, n = self.bucket_start.shape[0], self.entry_edge.shape[0], len(bins.entry_facet)
-        if bins.table_size > T or n > N:
-            raise ValueError(self.misfit(m, grid.cell_size, grid.skin))
+        why = self.edge_bins.misfit(bins, "its convex slope edges")
+        if why is not None:
+            raise ValueError(why)
         self._binned = key
-        return layout + [
-            (self.bucket_start, np.pad(bins.bucket_start, (0, T - bins.table_size))),
-            (self.bucket_count, np.pad(bins.bucket_count, (0, T - bins.table_size))),
-            (self.entry_cell, np.pad(bins.entry_cell, ((0, N - n), (0, 0)))),
-            (self.entry_edge, np.pad(bins.entry_facet, (0, N - n))),
-            (self.table_size, np.array(bins.table_size, np.int32))]
+        return layout + self.edge_bins.layout(bins)
 
     @ti.func
     def relist(self):
@@ -223,11 +207,10 @@ class WireSlopeContacts:
                 found = ti.Vector([-1] * CAPACITY)
                 count = 0
                 c = wd.grid._cell_of(p + 0.5 * u)
-                h = wd.grid._hash(c, self.table_size[None])
-                for k in range(self.bucket_start[h], self.bucket_start[h] + self.bucket_count[h]):
-                    ce = self.entry_cell[k]
-                    if ce[0] == c[0] and ce[1] == c[1] and ce[2] == c[2]:
-                        e = self.entry_edge[k]
+                lo, hi = self.edge_bins.bucket(c)
+                for k in range(lo, hi):
+                    if self.edge_bins.holds(k, c):
+                        e = self.edge_bins.entry_item[k]
                         q = self.edge_a[e]
                         s, t = _segment_segment(p, u, q, self.edge_b[e] - q)
                         gap = (p + s * u) - (q + t * (self.edge_b[e] - q))

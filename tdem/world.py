@@ -88,7 +88,7 @@ class World:
     # a World built like a gone one takes its compiled kernel instances (tdem.kernel_reuse); the
     # kernels never read these attributes (the clock goes in as arguments, dt as a field)
     _kernel_reuse = True
-    _host_state = ("_pool_set", "dt", "critical", "time", "step_count", "_parity", "blew_up", "skin")
+    _host_state = ("_pool_set", "dt", "critical", "time", "step_count", "_parity", "blew_up")
 
     def __init__(self, model: Model, dt: float | None = None, safety: float | None = None,
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
@@ -147,10 +147,10 @@ class World:
             self.W = model.wire_count
             self.wire_contacts = WireContacts(self)
             self.has_wire_contacts = self.wire_contacts.active
-            cell_size, self.skin = self._grid_geometry(model)
+            cell_size, skin = self._grid_geometry(model)
             self.grid = Broadphase(model, self.sphere_pos, self.sphere_body, self.sphere_radius,
                                    self.body_group, self.facet_vertex, self.vertex, self.facet_group,
-                                   self.law_active, cell_size=cell_size, skin=self.skin,
+                                   self.law_active, cell_size=cell_size, skin=skin,
                                    neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity,
                                    serial=self.serial,
                                    no_pairs=self.wire_contacts.sphere_node if self.has_wire_contacts else None)
@@ -205,6 +205,11 @@ class World:
             else:
                 self._place_spheres()
                 self._rebuild_lists()
+
+    @property
+    def skin(self) -> float:
+        """The Verlet skin [m] of the grid (for the Model loaded: _grid_geometry)."""
+        return self.grid.skin
 
     def _grid_geometry(self, model: Model) -> tuple[float, float]:
         """(cell size, Verlet skin) [m] of the grid for ``model``: the skin the World was given,
@@ -1231,8 +1236,7 @@ class World:
             raise ValueError(f"this World cannot run that Model: {why}")
         self.model = m
         self.critical = critical_timestep(m, node_wire_stiffness(m))
-        cell_size, self.skin = self._grid_geometry(m)
-        self.grid.load_geometry(m, cell_size, self.skin)
+        self.grid.load_geometry(m, *self._grid_geometry(m))
         load_pairs(self.wire_contacts.reach_layout(m) + self.wire_slope.geometry_layout(m))
         self._load_bodies(m)
         self._load_spheres(m)
