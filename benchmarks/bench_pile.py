@@ -140,8 +140,10 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
     import taichi as ti
 
     import tdem
+    from tdem import backend
 
-    tdem.init(arch=arch, threads=threads)
+    # (called from a process that runs Taichi already, a test: its threads are kept)
+    tdem.init(arch=arch, threads=None if backend.current_arch() else threads)
     t0 = time.perf_counter()
     model = build_model(case)
     world = tdem.World(model, dt=case["dt"])

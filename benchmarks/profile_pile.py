@@ -35,8 +35,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     import tdem
+    from tdem import backend
 
-    tdem.init("cpu", threads=args.threads)
+    # (called from a process that runs Taichi already, a test: its threads are kept)
+    tdem.init("cpu", threads=None if backend.current_arch() else args.threads)
     case = pc.pile(args.spheres)
     world = tdem.World(bp.build_model(case), dt=case["dt"])
     world.step(args.warmup if args.warmup is not None else pc.warmup_steps(case))

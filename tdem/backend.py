@@ -20,20 +20,35 @@ class BackendUnavailable(RuntimeError):
     """The requested arch has no device here: Taichi would silently run on the CPU instead."""
 
 
+class BackendInUse(BackendUnavailable):
+    """Taichi already runs in this process with another arch or thread count (it starts once per
+    process; restart() would invalidate every World and field made so far)."""
+
+
 def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> str:
     """Initialise Taichi once (later calls with the same arch are no-ops).
 
     arch: "cpu" or "cuda" (or "gpu"/"vulkan"); positions, velocities and all physics run in f64.
-    threads: CPU worker threads (default: all cores). Returns the arch in use. Raises
-    BackendUnavailable when a GPU arch is asked for and Taichi finds no such device (it would
-    fall back to the CPU without saying so in anything a run writes).
+    threads: CPU worker threads (default None: all cores, which other processes may share). Given
+    explicitly, the process owns them: Worlds from CPU_OWNED_THREADS_THRESHOLD spheres step as a
+    team (parallel_threshold). A later call with threads None keeps the current count. Returns
+    the arch in use. Raises BackendUnavailable when a GPU arch is asked for and Taichi finds no
+    such device (it would fall back to the CPU without saying so in anything a run writes), and
+    BackendInUse when Taichi already runs with another arch or thread count.
     """
     global _current
     if arch not in _ARCHS:
         raise ValueError(f"unknown arch {arch!r}; choose one of {sorted(_ARCHS)}")
+    if threads is not None and int(threads) < 1:
+        raise ValueError(f"threads must be 1 or more, got {threads}")
     if _current is not None:
         if _current != arch:
-            raise RuntimeError(f"Taichi already initialised for {_current!r}; one arch per process")
+            raise BackendInUse(f"Taichi already runs on {_current!r} in this process (one arch per "
+                               f"process); start a new process for --arch {arch}")
+        if threads is not None and int(threads) != (_options.get("threads") or 0):
+            raise BackendInUse(f"Taichi already runs with {cpu_threads()} CPU thread(s) in this process "
+                               f"({'chosen' if _options.get('threads') else 'its default, one per core'}); "
+                               f"--threads {threads} needs a new process")
         return _current
     kwargs = dict(
         arch=getattr(ti, _ARCHS[arch]),
@@ -124,8 +139,21 @@ def snode_trees() -> int:
 
 
 CPU_PARALLEL_THRESHOLD = 4096
-"""Spheres from which a World on several CPU threads runs its loops in parallel: below it the
-thread pool's dispatch (tens of microseconds per parallel loop) costs more than the loops."""
+"""Spheres from which a World on several CPU threads of Taichi's default count (one per core, which
+other processes may share: the test suite's workers, a sweep's) steps as a team: a member spins at
+every barrier, and one whose partner lost its core waits a scheduler slice there."""
+
+CPU_OWNED_THREADS_THRESHOLD = 256
+"""The same where the threads were chosen (tdem.init(threads=N), `tdem run --threads N`): the
+process owns them. Measured with two threads on the settled pile (team against one thread, the
+same state bit for bit, 2 cores otherwise idle): 100 spheres 1.0x, 200 1.35x, 300 1.3-1.6x,
+600 1.6x, 1000 1.6x, 2000 1.1-1.5x; the small verification drapery (495 spheres, 937 wires)
+1.2-1.5x, the main job (2177 spheres, 4239 wires) 1.08x (benchmarks/README.md)."""
+
+
+def cpu_threads() -> int:
+    """Taichi's CPU threads in this process: the count chosen at init, else one per core."""
+    return int(_options.get("threads") or os.cpu_count() or 1)
 
 
 _gpu_path = False
@@ -145,11 +173,13 @@ def parallel_threshold() -> int:
     there runs on one GPU thread); on a CPU with one thread never (the same loops, fewer
     launches: the dense pile of benchmarks/bench_pile.py at 10k spheres ran 4.35e6
     sphere-steps/s serial, 4.15e6 parallel on one thread); on several CPU threads from
-    CPU_PARALLEL_THRESHOLD, as a team sharing many-steps launches (tdem.World ``cpu_team``)."""
+    CPU_OWNED_THREADS_THRESHOLD where they were chosen, else from CPU_PARALLEL_THRESHOLD, as a
+    team sharing many-steps launches (tdem.World ``cpu_team``)."""
     if _gpu_path or actual_arch() != "cpu":
         return 0
-    threads = _options.get("threads") or os.cpu_count() or 1
-    return CPU_PARALLEL_THRESHOLD if threads > 1 else 2 ** 31 - 1
+    if cpu_threads() == 1:
+        return 2 ** 31 - 1
+    return CPU_OWNED_THREADS_THRESHOLD if _options.get("threads") else CPU_PARALLEL_THRESHOLD
 
 
 def cpu_team_size() -> int:

@@ -302,10 +302,11 @@ def free_blocks(compiled, model=None) -> np.ndarray:
 
 
 def assemble(scenario, overrides=(), arch: str | None = "cpu", candidates: bool = False, plugins=(),
-             cache: WorldCache | None = None, before_world=None) -> Assembly:
+             cache: WorldCache | None = None, before_world=None, threads: int | None = None) -> Assembly:
     """A scenario (file or loaded dsl.Scenario) -> Assembly: compiled, with its effects (and the
     candidates when asked), in a World (from ``cache`` when one of the same layout is kept).
-    arch: the Taichi backend to initialise (None: leave it as it is). The drapery is not
+    arch: the Taichi backend to initialise (None: leave it as it is); threads: its CPU threads
+    (None: Taichi's default, or the count it already runs with; see tdem.backend.init). The drapery is not
     installed yet (``Assembly.install``). Raises dsl.ScenarioError for bad input.
     before_world: called once the scenario, its effects and the arch are known good, before the
     World compiles its kernels (seconds): `tdem run` checks its --out folder there."""
@@ -315,7 +316,7 @@ def assemble(scenario, overrides=(), arch: str | None = "cpu", candidates: bool 
     planned_steps(scenario, compiled)  # a run that cannot end: refused before Taichi starts
     classes, cand = effect_classes(compiled, candidates=candidates, plugins=plugins)
     if arch is not None:
-        tdem.init(arch)
+        tdem.init(arch, threads=threads)
     if before_world is not None:
         before_world()
     if cache is not None:

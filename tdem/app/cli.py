@@ -4,7 +4,7 @@ This is the application layer: it is the one module of the package that joins ds
 the engine (tdem.World, tdem.simulation) and viz (the Rerun recording). The engine modules never
 import dsl or viz.
 
-    tdem run SCENARIO.yaml --out DIR [--set key.path=value ...] [--arch cpu|cuda] [--no-recording]
+    tdem run SCENARIO.yaml --out DIR [--set key.path=value ...] [--arch cpu|cuda] [--threads N] [--no-recording]
     tdem validate SCENARIO.yaml [--set ...]
     tdem view OUT_DIR [--print-command]
     tdem schema
@@ -71,22 +71,23 @@ def warn_impacts_lost(count: int, capacity: int, missing_from: str) -> None:
 
 def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, overrides=(),
                  arch: str = "cpu", recording: bool = True, progress: bool | None = None,
-                 quiet: bool = False, cache=None) -> RunOutcome:
+                 quiet: bool = False, cache=None, threads: int | None = None) -> RunOutcome:
     """Run one scenario file into out_dir (trajectory.csv, summary.json, events.csv, recording.rrd),
     its world built by tdem.app.assembly (effects, drapery installation, monitors).
 
     Raises dsl.ScenarioError for bad input (before anything is written). An unstable run does not
     raise: its outcome has exit_code 2, status "diverged" in the summary and the kept output.
     cache: a tdem.app.assembly.WorldCache to reuse compiled worlds across calls (tests, scripts).
+    threads: Taichi's CPU threads (tdem.backend.init; None: its default, one per core).
     """
     import tdem
     from tdem import simulation
     from tdem.app.assembly import assemble
     from tdem.app.output import remove_stale, write_json_atomic
-    from tdem.backend import actual_arch
+    from tdem.backend import actual_arch, cpu_threads
 
     folder = []  # a bad --out is refused before the World compiles, bad input before --out is made
-    a = assemble(scenario_path, overrides, arch=arch, cache=cache,
+    a = assemble(scenario_path, overrides, arch=arch, cache=cache, threads=threads,
                  before_world=lambda: folder.append(output_folder(out_dir)))
     compiled, world, model = a.compiled, a.world, a.model
     out = folder[0]
@@ -130,6 +131,8 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         "message": message,
         "tdem_version": tdem.__version__,
         "arch": actual_arch(),
+        "cpu_threads": cpu_threads() if actual_arch() == "cpu" else None,
+        "team": world.team,  # threads stepping this World together (1: one thread; tdem.World)
         "parameters": compiled.effective,
         "effects": {e.name: {"active": e.enabled, **{k: list(v) if isinstance(v, tuple) else v
                                                      for k, v in e.values.items()}} for e in world.effects},
@@ -186,7 +189,7 @@ def _cmd_run(args) -> int:
     from tdem.app.assembly import process_worlds
 
     outcome = run_scenario(args.scenario, args.out, args.set or (), arch=args.arch,
-                           recording=not args.no_recording, cache=process_worlds())
+                           recording=not args.no_recording, cache=process_worlds(), threads=args.threads)
     if outcome.exit_code != EXIT_OK:
         _print_error(outcome.message)
         return outcome.exit_code
@@ -311,8 +314,8 @@ def _cmd_mesh_test(args) -> int:
     except ValueError as exc:  # (not a ScenarioError, which main reports as it stands)
         _print_error(f"{args.scenario}: {exc}")
         return EXIT_BAD_INPUT
+    tdem.init(args.arch, threads=args.threads)  # (a missing device or a busy Taichi: before --out is made)
     out = output_folder(args.out) if args.out else None  # checked before the long pull
-    tdem.init(args.arch)
     spec = panel.spec
     print(f"tdem mesh-test: {spec.pattern} mesh, opening {spec.opening:g} m, wire "
           f"{spec.wire.diameter * 1e3:g} mm; panel {panel.width:.3g} m wide (the width the clamp "
@@ -369,6 +372,10 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(EXIT_BAD_INPUT)
 
 
+_THREADS_HELP = ("CPU threads (default: one per core, which other processes may share); chosen, the run "
+                 "owns them and a world from 256 spheres steps as a team of them (tdem.backend)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="tdem", description="3-D DEM rockfall simulator (Thoeni et al. 2014 model) on Taichi")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -378,6 +385,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
                    help="override a scenario value, e.g. --set blocks.0.release.velocity=[2,0,0]")
     r.add_argument("--arch", choices=["cpu", "cuda"], default="cpu", help="Taichi backend (default cpu)")
+    r.add_argument("--threads", type=_count(1), default=None, metavar="N", help=_THREADS_HELP)
     r.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
     r.set_defaults(func=_cmd_run)
     v = sub.add_parser("validate", help="check a scenario (or sweep) file without running it")
@@ -430,6 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "(default 0.5, as YADE's net tensile example)")
     mt.add_argument("--out", default=None, help="folder for mesh_test.csv (created if missing)")
     mt.add_argument("--arch", choices=["cpu", "cuda"], default="cpu", help="Taichi backend (default cpu)")
+    mt.add_argument("--threads", type=_count(1), default=None, metavar="N", help=_THREADS_HELP)
     mt.set_defaults(func=_cmd_mesh_test)
     from tdem.app.measure.cli import add_parsers as _measure_parsers
 
