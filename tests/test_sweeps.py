@@ -176,6 +176,10 @@ def test_local_dask_cluster_runs_a_sweep(batched, tmp_path):
     assert sorted(df["batch_size"].tolist()) == [1, 2, 2]
     recs = sweeps.load_records(tmp_path / "dask")
     assert {r["pid"] for r in recs.values()} != {os.getpid()}  # ran in a worker process
+    # the one worker was given this process's cores (Taichi's default in every worker would give
+    # each worker all of them: the teams of several workers would share cores)
+    assert {r["cpu_threads"] for r in recs.values()} == {sweeps.worker_threads(1)}
+    assert sweeps.worker_threads(10 ** 6) == 1
     _same(df, batched[1])
 
 

@@ -153,11 +153,23 @@ def _batches(the_plan: dict, pending: list[dict], batch: int) -> list[dict]:
 
 
 def _batch_task(scenario: str, items: list[dict], dt, arch: str, points: list, out: str | None,
-                batch_id: str) -> list[dict]:
+                batch_id: str, threads: int | None = None) -> list[dict]:
     from tdem.app.sweeps.runner import run_batch
 
     return run_batch(scenario, items, dt, arch=arch, points=points,
-                     on_result=_Writer(out) if out else None, batch_id=batch_id)
+                     on_result=_Writer(out) if out else None, batch_id=batch_id, threads=threads)
+
+
+def worker_threads(workers: int) -> int:
+    """CPU threads of each of ``workers`` local worker processes: their share of this process's
+    cores (at least one). Given so, and not Taichi's default of one per core in every worker, no
+    worker's World steps as a team of threads that the other workers' need (a team's members spin
+    at its barriers, and one whose partner lost its core waits a scheduler slice there)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return max(1, cores // max(1, workers))
 
 
 def _check_effects(sweep) -> None:
@@ -248,6 +260,7 @@ def _run_dask(batches, scenario, arch, points, out: Path, store: _Store, workers
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
+    threads = None  # a running scheduler's workers: Taichi's default on their machines
     if scheduler is not None:
         client = Client(scheduler)
         shared = None  # the workers may not see this folder: the client writes the records
@@ -257,9 +270,10 @@ def _run_dask(batches, scenario, arch, points, out: Path, store: _Store, workers
                                dashboard_address=None)
         client = Client(cluster)
         shared = str(out)
+        threads = worker_threads(n) if arch == "cpu" else None
     try:
         futures = [client.submit(_batch_task, scenario, b["items"], b["dt"], arch, points, shared,
-                                 b["batch_id"], key=f"tdem-batch-{b['batch_id']}-{os.getpid()}",
+                                 b["batch_id"], threads, key=f"tdem-batch-{b['batch_id']}-{os.getpid()}",
                                  pure=False) for b in batches]
         for fut in as_completed(futures):
             try:

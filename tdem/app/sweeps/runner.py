@@ -108,7 +108,14 @@ def _failed(item: dict, exc: BaseException, stage: str, dt: float | None = None,
 def _head(item: dict) -> dict:
     return {"version": RECORD_VERSION, "run_id": item["run_id"], "index": item["index"],
             "point": item["point"], "replicate": item["replicate"], "seed": item["seed"],
-            "values": item["values"], "host": socket.gethostname(), "pid": os.getpid()}
+            "values": item["values"], "host": socket.gethostname(), "pid": os.getpid(),
+            "cpu_threads": _cpu_threads()}
+
+
+def _cpu_threads() -> int | None:
+    from tdem.backend import actual_arch, cpu_threads
+
+    return cpu_threads() if actual_arch() == "cpu" else None
 
 
 def _strip(name: str) -> str:
@@ -116,19 +123,21 @@ def _strip(name: str) -> str:
 
 
 def run_batch(scenario_path: str, items: list[dict], dt: float, arch: str = "cpu",
-              points: list[dict] = (), on_result=None, batch_id: str = "") -> list[dict]:
+              points: list[dict] = (), on_result=None, batch_id: str = "",
+              threads: int | None = None) -> list[dict]:
     """Run ``items`` (dicts with run_id, index, point, replicate, seed, values, overrides) of the
     scenario at ``scenario_path``, all with time step ``dt`` [s]. Returns one record per item (in
-    item order); ``on_result(record)`` is called as each run ends."""
+    item order); ``on_result(record)`` is called as each run ends. threads: Taichi's CPU threads
+    in this process (None: its default, or the count it runs with; tdem.backend.init)."""
     with _lock:
-        return _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id)
+        return _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id, threads)
 
 
-def _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id) -> list[dict]:
+def _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id, threads) -> list[dict]:
     import dsl
     import tdem
 
-    tdem.init(arch)
+    tdem.init(arch, threads=threads)
     records: dict[str, dict] = {}
 
     def emit(rec: dict) -> None:
