@@ -46,9 +46,10 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
             raise BackendInUse(f"Taichi already runs on {_current!r} in this process (one arch per "
                                f"process); start a new process for --arch {arch}")
         if threads is not None and int(threads) != (_options.get("threads") or 0):
-            raise BackendInUse(f"Taichi already runs with {cpu_threads()} CPU thread(s) in this process "
-                               f"({'chosen' if _options.get('threads') else 'its default, one per core'}); "
-                               f"--threads {threads} needs a new process")
+            running = (f"{cpu_threads()} chosen CPU thread(s)" if _options.get("threads") else
+                       f"Taichi's default CPU threads (one per core, {cpu_threads()} here, not chosen)")
+            raise BackendInUse(f"Taichi already runs in this process with {running}; --threads {threads} "
+                               "needs a new process (Taichi starts once per process)")
         return _current
     kwargs = dict(
         arch=getattr(ti, _ARCHS[arch]),
