@@ -188,11 +188,16 @@ def cpu_team_size() -> int:
     (World ``team``): Taichi's threads, at most the cores this process may run on; 1 on a GPU."""
     if _gpu_path or actual_arch() != "cpu":
         return 1
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cores = os.cpu_count() or 1
+    cores = usable_cores()
     return max(1, min(int(_options.get("threads") or cores), cores))
+
+
+def usable_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask; the CPU count where it has none)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def restart() -> None:

@@ -38,7 +38,7 @@ def test_the_team_starts_lower_where_the_threads_were_chosen(monkeypatch, on_cpu
     monkeypatch.setitem(backend._options, "threads", 1)  # one thread: never in parallel
     assert backend.parallel_threshold() == 2 ** 31 - 1
     # the command line's help says the same number
-    assert f"from {backend.CPU_OWNED_THREADS_THRESHOLD} spheres" in cli._THREADS_HELP
+    assert f"from {backend.CPU_OWNED_THREADS_THRESHOLD} spheres" in cli.THREADS_HELP
 
 
 def test_another_thread_count_in_a_running_process_is_refused(tmp_path, capsys, on_cpu):
@@ -54,10 +54,14 @@ def test_another_thread_count_in_a_running_process_is_refused(tmp_path, capsys, 
     err = capsys.readouterr().err
     assert f"--threads {other} needs a new process" in err and "Traceback" not in err
     assert not out.exists()
-    with pytest.raises(SystemExit) as info:
-        main(["run", str(FREE_FLIGHT), "--out", str(out), "--threads", "0"])
-    assert info.value.code == 2
-    assert "--threads" in capsys.readouterr().err
+    for command in (["run", str(FREE_FLIGHT)], ["mesh-test", str(FREE_FLIGHT)],
+                    ["compare", str(FREE_FLIGHT), "m.csv"], ["diagnose", str(FREE_FLIGHT), "m.csv"],
+                    ["calibrate", str(FREE_FLIGHT), "m.csv", "--params", "duration"]):
+        with pytest.raises(SystemExit) as info:
+            main([*command, "--out", str(out), "--threads", "0"])
+        assert info.value.code == 2
+        assert "argument --threads: must be 1 or more" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_run_with_chosen_threads_says_so_and_gives_the_same_run(tmp_path):

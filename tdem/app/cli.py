@@ -372,8 +372,13 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(EXIT_BAD_INPUT)
 
 
-_THREADS_HELP = ("CPU threads (default: one per core, which other processes may share); chosen, the run "
-                 "owns them and a world from 256 spheres steps as a team of them (tdem.backend)")
+THREADS_HELP = ("CPU threads (default: one per core, which other processes may share); chosen, the run "
+                "owns them and a world from 256 spheres steps as a team of them (tdem.backend)")
+
+
+def add_threads_option(parser) -> None:
+    """--threads N of a command that runs worlds (tdem.backend.init's threads)."""
+    parser.add_argument("--threads", type=_count(1), default=None, metavar="N", help=THREADS_HELP)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -385,7 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
                    help="override a scenario value, e.g. --set blocks.0.release.velocity=[2,0,0]")
     r.add_argument("--arch", choices=["cpu", "cuda"], default="cpu", help="Taichi backend (default cpu)")
-    r.add_argument("--threads", type=_count(1), default=None, metavar="N", help=_THREADS_HELP)
+    add_threads_option(r)
     r.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
     r.set_defaults(func=_cmd_run)
     v = sub.add_parser("validate", help="check a scenario (or sweep) file without running it")
@@ -438,7 +443,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "(default 0.5, as YADE's net tensile example)")
     mt.add_argument("--out", default=None, help="folder for mesh_test.csv (created if missing)")
     mt.add_argument("--arch", choices=["cpu", "cuda"], default="cpu", help="Taichi backend (default cpu)")
-    mt.add_argument("--threads", type=_count(1), default=None, metavar="N", help=_THREADS_HELP)
+    add_threads_option(mt)
     mt.set_defaults(func=_cmd_mesh_test)
     from tdem.app.measure.cli import add_parsers as _measure_parsers
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tdem.app.cli import EXIT_OK, warn_impacts_lost
+from tdem.app.cli import EXIT_OK, add_threads_option, warn_impacts_lost
 
 
 class BadInput(Exception):
@@ -65,7 +65,7 @@ class _Declared:
 
 
 def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: bool = False,
-            crossings_path=None, params=None) -> Setup:
+            crossings_path=None, params=None, threads: int | None = None) -> Setup:
     """Load the scenario (its effects on), the candidate effects (off), one World for all trials
     (a drapery is installed again after every reset), the measurement and optionally a measured
     gauge-crossing table; the World comes from tdem.app.assembly, as every command's does.
@@ -102,7 +102,7 @@ def prepare(scenario_path, measured_path, overrides=(), plugins=(), candidates: 
             raise BadInput(str(exc)) from None
     # the World (kernel compilation, seconds) only once the inputs are known to be good; a
     # command before it in this process may have left one of this layout (assembly.process_worlds)
-    tdem.init("cpu")
+    tdem.init("cpu", threads=threads)  # (threads: tdem.backend.init; a drapery's trials step as a team)
     world, _ = assembly.process_worlds().get(compiled, classes)
     a = assembly.Assembly(scenario, compiled, world, classes, assembly.free_blocks(compiled), cand)
     index = {n: model.body_names.index(n) for n in meas.tracks}
@@ -205,7 +205,8 @@ def compare_table(rep: dict) -> str:
 def cmd_compare(args) -> int:
     from tdem.app.comparison import compare, estimate_offset
 
-    setup = prepare(args.scenario, args.measured, args.set or (), crossings_path=args.crossings)
+    setup = prepare(args.scenario, args.measured, args.set or (), crossings_path=args.crossings,
+                    threads=args.threads)
     out = _output_folder(args.out)
     track = setup.trials.run()
     offset = _offset(args, track, setup)
@@ -287,7 +288,8 @@ def misfit_parameters(setup: Setup, overrides=()):
 def cmd_diagnose(args) -> int:
     from tdem.app.diagnosis import diagnose, table
 
-    setup = prepare(args.scenario, args.measured, args.set or (), plugins=args.plugin or (), candidates=True)
+    setup = prepare(args.scenario, args.measured, args.set or (), plugins=args.plugin or (), candidates=True,
+                    threads=args.threads)
     if not setup.candidates:
         raise BadInput("no candidate effect left to try: the scenario already enables every built-in effect")
     out = _output_folder(args.out)
@@ -403,7 +405,7 @@ def cmd_calibrate(args) -> int:
     from tdem.app.comparison import estimate_offset, residuals, rmse
 
     setup = prepare(args.scenario, args.measured, args.set or (), plugins=args.plugin or (), candidates=True,
-                    params=(args.params, args.bounds))
+                    params=(args.params, args.bounds), threads=args.threads)
     keys = parse_params(args.params, setup, args.bounds)
     out = _output_folder(args.out)
     cal = Calibration(setup, keys, args.set or ())
@@ -582,5 +584,6 @@ def add_parsers(sub) -> None:
                            help="measured gauge crossings: gauge,body,t[,speed] (light barriers, radar)")
         if name != "diagnose":
             p.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
+        add_threads_option(p)
         p.set_defaults(func=func)  # bad input (ScenarioError, BadInput) is reported by tdem.app.cli.main
         common.append(p)

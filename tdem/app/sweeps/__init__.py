@@ -165,11 +165,9 @@ def worker_threads(workers: int) -> int:
     cores (at least one). Given so, and not Taichi's default of one per core in every worker, no
     worker's World steps as a team of threads that the other workers' need (a team's members spin
     at its barriers, and one whose partner lost its core waits a scheduler slice there)."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cores = os.cpu_count() or 1
-    return max(1, cores // max(1, workers))
+    from tdem.backend import usable_cores
+
+    return max(1, usable_cores() // max(1, workers))
 
 
 def _check_effects(sweep) -> None:
