@@ -47,7 +47,7 @@ def _digest(world) -> str:
     return hashlib.sha256(s["position"].tobytes() + s["velocity"].tobytes()).hexdigest()[:16]
 
 
-def piles(sizes: list[int], threads: int, steps: int, repeat: int) -> list[dict]:
+def piles(sizes: list[int], threads: int, steps: int, repeat: int, warmup: int | None = None) -> list[dict]:
     import taichi as ti
 
     import bench_pile as bp
@@ -69,7 +69,7 @@ def piles(sizes: list[int], threads: int, steps: int, repeat: int) -> list[dict]
                   "team": tdem.World(model, dt=case["dt"], parallel_threshold=0)}
         settled = {}
         for name, w in worlds.items():
-            w.step(pc.warmup_steps(case))
+            w.step(pc.warmup_steps(case) if warmup is None else warmup)
             w.check()
             settled[name] = w.state()
         walls = {name: [] for name in worlds}
@@ -126,11 +126,12 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", nargs="*", default=DEFAULT_SCENARIOS)
     ap.add_argument("--threads", type=int, default=2, help="the team's threads (default 2)")
     ap.add_argument("--steps", type=int, default=3000, help="pile steps per timing")
+    ap.add_argument("--warmup", type=int, default=None, help="pile steps before (default: until dense)")
     ap.add_argument("--duration", type=float, default=2.0, help="simulated seconds of each scenario run")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args(argv)
-    pile_rows = piles(args.sizes, args.threads, args.steps, args.repeat) if args.sizes else []
+    pile_rows = piles(args.sizes, args.threads, args.steps, args.repeat, args.warmup) if args.sizes else []
     scen_rows = scenarios(args.scenarios, args.threads, args.duration, args.repeat) if args.scenarios else []
     if pile_rows:
         print(f"\npile, {args.threads} threads: one thread against a team, fastest of {args.repeat}")

@@ -1,7 +1,8 @@
 """The pile benchmarks run (a script that imports fine can still fail inside a kernel: the team's
 new argument of World._advance broke profile_pile.py unnoticed). A 64-sphere pile, settled for
-600 steps, through bench_pile.py, bench_team.py and profile_pile.py as a user runs them; what
-they print and write is checked for sense, not for speed."""
+600 steps, through bench_pile.py and profile_pile.py as a user runs them; what they print and
+write is checked for sense, not for speed. (bench_team.py is not run here: its team World would
+compile for ~7 s of the suite, and the team's steps are tests/test_stepping.py's.)"""
 
 import json
 import math
@@ -35,15 +36,6 @@ def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
     assert math.isfinite(row["sphere_steps_per_s"]) and row["sphere_steps_per_s"] > 0
     assert 0 < row["bandwidth_fraction"] and row["bytes_per_sphere_step"] > 100
     capsys.readouterr()
-    # bench_team.py: the pile on one thread (the World bench_pile.py left, from the pool) and as a
-    # team, the same end state bit for bit; before profile_pile.py, whose phase kernels keep
-    # their World alive to the end of the process
-    team = tmp_path / "team.json"
-    assert _import("bench_team").main(["--sizes", "64", "--scenarios", "--steps", "200", "--repeat", "1",
-                                       "--json", str(team)]) == 0
-    row = json.loads(team.read_text())["piles"][0]
-    assert row["spheres"] == 64 and row["same_state"] and row["team_sphere_steps_per_s"] > 0
-    assert "team / one" in capsys.readouterr().out
     assert _import("profile_pile").main(["--spheres", "64", "--warmup", "600", "--repeat", "2"]) == 0
     printed = capsys.readouterr().out
     for phase in ("step", "pair pass", "facets + gather", "place spheres", "rebuild"):
