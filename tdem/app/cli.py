@@ -101,7 +101,8 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         sys.stderr.write(
             f"tdem: {compiled.name}: {model.body_count} bodies, {model.sphere_count} spheres, "
             f"{model.facet_count} facets; dt = {world.dt:.4g} s (critical {world.critical.dt:.4g} s), "
-            f"{int(round(compiled.duration / world.dt))} steps{f'; effects: {fx}' if fx else ''}\n")
+            f"{int(round(compiled.duration / world.dt))} steps{f'; effects: {fx}' if fx else ''}"
+            f"{f'; stepped by a team of {world.team} threads' if world.team > 1 else ''}\n")
     status, message, exit_code = "completed", "", EXIT_OK
     bar = SimulatedTime(compiled.name, compiled.duration, enabled=None if progress is None else progress)
     wall0 = time.perf_counter()
