@@ -146,15 +146,23 @@ every barrier, and one whose partner lost its core waits a scheduler slice there
 
 CPU_OWNED_THREADS_THRESHOLD = 256
 """The same where the threads were chosen (tdem.init(threads=N), `tdem run --threads N`): the
-process owns them. Measured with two threads on the settled pile (team against one thread, the
-same state bit for bit, 2 cores otherwise idle): 100 spheres 1.0x, 200 1.35x, 300 1.3-1.6x,
-600 1.6x, 1000 1.6x, 2000 1.1-1.5x; the small verification drapery (495 spheres, 937 wires)
-1.2-1.5x, the main job (2177 spheres, 4239 wires) 1.08x (benchmarks/README.md)."""
+process owns them. Measured with two threads, a team against one thread, the same states bit for
+bit, 2 cores otherwise idle (`python benchmarks/bench_team.py`, benchmarks/README.md): the settled
+pile 1.22-1.67x from 100 to 2000 spheres, `tdem run` of the small verification drapery (495
+spheres, 937 wires) 1.27x and of the main job (2177 spheres, 4239 wires) 1.14x; a scratch run
+before it had 100 spheres at 1.0x and 200 at 1.35x, so below ~200 the gain is within the
+machine's swings."""
 
 
 def cpu_threads() -> int:
     """Taichi's CPU threads in this process: the count chosen at init, else one per core."""
     return int(_options.get("threads") or os.cpu_count() or 1)
+
+
+def recorded_cpu_threads() -> int | None:
+    """The CPU threads a run's output names (summary.json, a sweep's run records): cpu_threads()
+    on the CPU, None on a GPU."""
+    return cpu_threads() if actual_arch() == "cpu" else None
 
 
 _gpu_path = False

@@ -41,4 +41,3 @@ def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
     for phase in ("step", "pair pass", "facets + gather", "place spheres", "rebuild"):
         line = next(l for l in printed.splitlines() if l.startswith(phase + " "))
         assert float(line.split()[-4]) > 0, line
-

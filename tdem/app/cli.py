@@ -84,7 +84,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
     from tdem import simulation
     from tdem.app.assembly import assemble
     from tdem.app.output import remove_stale, write_json_atomic
-    from tdem.backend import actual_arch, cpu_threads
+    from tdem.backend import actual_arch, recorded_cpu_threads
 
     folder = []  # a bad --out is refused before the World compiles, bad input before --out is made
     a = assemble(scenario_path, overrides, arch=arch, cache=cache, threads=threads,
@@ -132,7 +132,7 @@ def run_scenario(scenario_path: str | os.PathLike, out_dir: str | os.PathLike, o
         "message": message,
         "tdem_version": tdem.__version__,
         "arch": actual_arch(),
-        "cpu_threads": cpu_threads() if actual_arch() == "cpu" else None,
+        "cpu_threads": recorded_cpu_threads(),
         "team": world.team,  # threads stepping this World together (1: one thread; tdem.World)
         "parameters": compiled.effective,
         "effects": {e.name: {"active": e.enabled, **{k: list(v) if isinstance(v, tuple) else v

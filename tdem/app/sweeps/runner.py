@@ -106,16 +106,12 @@ def _failed(item: dict, exc: BaseException, stage: str, dt: float | None = None,
 
 
 def _head(item: dict) -> dict:
+    from tdem.backend import recorded_cpu_threads
+
     return {"version": RECORD_VERSION, "run_id": item["run_id"], "index": item["index"],
             "point": item["point"], "replicate": item["replicate"], "seed": item["seed"],
             "values": item["values"], "host": socket.gethostname(), "pid": os.getpid(),
-            "cpu_threads": _cpu_threads()}
-
-
-def _cpu_threads() -> int | None:
-    from tdem.backend import actual_arch, cpu_threads
-
-    return cpu_threads() if actual_arch() == "cpu" else None
+            "cpu_threads": recorded_cpu_threads()}
 
 
 def _strip(name: str) -> str:
