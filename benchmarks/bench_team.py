@@ -131,6 +131,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args(argv)
+    if args.threads < 2:
+        ap.error("--threads must be 2 or more (a team against one thread)")
     pile_rows = piles(args.sizes, args.threads, args.steps, args.repeat, args.warmup) if args.sizes else []
     scen_rows = scenarios(args.scenarios, args.threads, args.duration, args.repeat) if args.scenarios else []
     if pile_rows:
