@@ -25,6 +25,7 @@ from tdem import fieldpool
 from tdem.fieldio import load_pairs
 from tdem.math3d import closest_point_on_triangle
 from tdem.model import Model
+from tdem.rooms import HostCount
 from tdem.scan import ExclusiveScan, fold_max, sort_range
 from tdem.topology import HASH_PRIMES, bin_facets, next_pow2
 from tdem.wire_contacts import wire_contact_clients
@@ -63,9 +64,12 @@ class CellBins:
     entered in cell c as ``lo, hi = bucket(c)`` and, for lo <= k < hi, ``entry_item[k]`` where
     ``holds(k, c)`` (a bucket also holds the entries of other cells)."""
 
-    def __init__(self, bins=None):
-        T = next_pow2(2 * bins.table_size) if bins is not None else 1
-        N = next_pow2(2 * max(len(bins.entry_facet), 1)) if bins is not None else 1
+    def __init__(self, bins=None, floor: int = 0):
+        # floor: room for the bins of that many entries at least, so that slopes of one size
+        # class share a layout (tdem.rooms; the bins of n entries have next_pow2(2 n) buckets)
+        n = max(len(bins.entry_facet), floor) if bins is not None else 0
+        T = next_pow2(2 * max(bins.table_size, next_pow2(max(2 * n, 16)))) if bins is not None else 1
+        N = next_pow2(2 * max(n, 1)) if bins is not None else 1
         self.bucket_start = fieldpool.field(ti.i32, shape=T)
         self.bucket_count = fieldpool.field(ti.i32, shape=T)
         self.entry_cell = fieldpool.vector_field(3, ti.i32, shape=N)
@@ -113,11 +117,14 @@ class Broadphase:
     mean); facet_capacity: facets listed per sphere."""
 
     # host copies of what the kernels read from fields (tdem.kernel_reuse: not traced)
-    _host_state = ("cell_size", "skin", "_binned", "_last_bins")
+    # (and the Model's sphere count: the kernels read the spheres in use from a field, tdem.rooms)
+    _host_state = ("cell_size", "skin", "_binned", "_last_bins", "_n_spheres")
+    n_spheres = HostCount()
 
     def __init__(self, model: Model, sphere_pos, sphere_body, sphere_radius, body_group,
                  facet_vertex, vertex, facet_group, law_active, cell_size: float, skin: float,
-                 neighbour_capacity: int, facet_capacity: int, serial: bool = False, no_pairs=None):
+                 neighbour_capacity: int, facet_capacity: int, serial: bool = False, no_pairs=None,
+                 spheres_in_use=None, sphere_room: int | None = None, facet_bin_floor: int = 0):
         # no_pairs: optional per-sphere i32 field; spheres where it is >= 0 are never paired with
         # another sphere (drapery nodes whose block contacts go through their wires)
         # A Model whose bodies cannot touch has no pair to list (one body: spheres of one clump
@@ -130,9 +137,15 @@ class Broadphase:
         self.has_pairs = bodies_may_touch(model)
         self.has_facets = model.facet_count > 0
         self.bins_cells = self.has_pairs or self.has_no_pairs  # (the wire contacts read the cells)
+        # spheres_in_use: the World's 0-d field of the spheres in use (the fields have room for
+        # sphere_room, tdem.rooms); without it (a grid of its own) exactly the Model's
         self.n_spheres = model.sphere_count
+        if spheres_in_use is None:
+            spheres_in_use = fieldpool.field(ti.i32, shape=())
+            spheres_in_use[None] = self.n_spheres
+        self.spheres_in_use = spheres_in_use
         self.serial = bool(serial)
-        S = max(self.n_spheres, 1)
+        S = sphere_room if sphere_room is not None else max(self.n_spheres, 1)
         # the cell size and the skin are fields, not constants compiled in: a World of this
         # layout runs Models whose spheres are larger or smaller (World.layout_mismatch)
         self.cell_size = float(cell_size)
@@ -188,7 +201,7 @@ class Broadphase:
         self._binned = None
         self._last_bins = None
         _, bins = self._bins_for(model, self.cell_size, self.skin)
-        self.facet_bins = CellBins(bins)
+        self.facet_bins = CellBins(bins, facet_bin_floor)
         self.load_geometry(model, self.cell_size, self.skin)
 
     def _bins_for(self, model: Model, cell_size: float, skin: float):
@@ -305,7 +318,7 @@ class Broadphase:
         its loops run in parallel (unless serial), inside a World's many-steps loop in that
         loop's thread. Where no two bodies may touch (has_pairs) the pair passes are left out,
         and the cells too unless the wire contacts look nodes up in them (bins_cells)."""
-        S = self.n_spheres
+        S = self.spheres_in_use[None]
         z = self.loop_start[None]  # 0 (see __init__)
         if ti.static(self.has_pairs):
             # 1) keep the old rows: their springs are merged into the new ones (5)
@@ -356,7 +369,7 @@ class Broadphase:
     @ti.func
     def _fill_pair_rows(self):
         """relist's passes 3 (the rows' prefix sum) to 6 (the partner lists)."""
-        S = self.n_spheres
+        S = self.spheres_in_use[None]
         z = self.loop_start[None]  # 0 (see __init__)
         P = ti.static(self.pair_capacity)
         self.scan.run(self.pair_tally, self.pair_start, S)

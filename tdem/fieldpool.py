@@ -8,8 +8,8 @@ suite, a sweep script or a notebook that builds World after World spent most of 
 
 Every field of tdem is allocated here, in the scope of the object that owns it (a World, an
 Effect: ``owned_by``). When the owner is garbage collected its fields come back to a pool, as one
-set in their allocation order; the next owner of the same class and layout (a World's sizes and
-options) whose requests (kind, dtype, shape, in order) match the set's takes the set's fields,
+set in their allocation order; the next owner of the same class and layout (a World's layout
+class, tdem.rooms, and options) whose requests (kind, dtype, shape, in order) match the set's takes the set's fields,
 and Taichi's cache then finds every kernel already compiled (only its Python front end runs
 again). The fields come as the last
 owner left them: the new owner brings them to its initial state (a World resets itself, which

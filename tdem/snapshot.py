@@ -17,6 +17,7 @@ import taichi as ti
 
 from tdem import fieldpool
 from tdem.launch import QuickLaunch
+from tdem.rooms import HostCount
 
 BODY_COLUMNS = 17
 """Per body: position (3) [m], orientation wxyz (4), velocity (3) [m/s], angular velocity (3)
@@ -37,18 +38,21 @@ class Snapshot:
 
     # (tdem.kernel_reuse) the anchors' host copies: the kernels read the anchor fields
     _kernel_reuse = True
-    _host_state = ("anchors", "_anchor_source")
+    # and the host's offsets in a sample of its World's bodies (the kernels reckon them from the
+    # bodies in use: tdem.rooms)
+    _host_state = ("anchors", "_anchor_source", "_B", "o_energy", "o_scalars", "o_wires", "o_anchors")
+    B = HostCount()
 
     def __init__(self, world):
         self.world = world
         B, W = world.B, world.W
         self.anchors = None  # (the first set_anchors writes the fields: pooled ones hold another World's)
         self._anchor_source = None
-        self.anchor = fieldpool.field(ti.i32, shape=max(B, 1))  # bodies whose load is read [N]
+        self.anchor = fieldpool.field(ti.i32, shape=world.body_room)  # bodies whose load is read [N]
         self.anchor_count = fieldpool.field(ti.i32, shape=())
         # 1 where a body touches another at the last step (scratch of pack: a sample carries it, so
         # a trial's phases need no read of the pair forces at the samples where bodies meet)
-        self.touching = fieldpool.field(ti.i32, shape=max(B, 1))
+        self.touching = fieldpool.field(ti.i32, shape=world.body_room)
         self.B, self.W, self.has_wires = B, W, world.has_wires
         self.o_energy = B * BODY_COLUMNS
         self.o_scalars = self.o_energy + ENERGY_TERMS
@@ -68,7 +72,7 @@ class Snapshot:
             return
         self.anchors = anchors
         if len(anchors):
-            full = np.zeros(max(self.world.B, 1), np.int32)
+            full = np.zeros(self.world.body_room, np.int32)
             full[:len(anchors)] = anchors
             self.anchor.from_numpy(full)
         self.anchor_count[None] = len(anchors)
@@ -114,7 +118,7 @@ class Snapshot:
         n = rows.shape[0]
         scalars = rows[:, o_scalars:o_wires].tolist()
         energies = rows[:, o_energy:o_scalars].tolist()
-        bodies = rows[:, :o_energy].reshape(n, d["B"], BODY_COLUMNS)
+        bodies = rows[:, :o_energy].reshape(n, d["_B"], BODY_COLUMNS)
         touching = bodies[:, :, TOUCHING_COLUMN] != 0.0
         finite = np.isfinite(rows[:, :o_energy]).all(axis=1).tolist()
         energy_from_terms = d["world"].energy_from_terms
@@ -145,16 +149,31 @@ class Snapshot:
         return d["o_anchors"] + (3 * len(d["anchors"]) if d["has_wires"] else 0)
 
     @ti.func
+    def _offsets(self):
+        """(o_energy, o_scalars, o_wires, o_anchors) of a sample of the bodies in use."""
+        o_energy = self.world.bodies_in_use[None] * BODY_COLUMNS
+        o_scalars = o_energy + ENERGY_TERMS
+        o_wires = o_scalars + SCALARS
+        return o_energy, o_scalars, o_wires, o_wires + ti.static(WIRE_COLUMNS * self.W if self.has_wires else 0)
+
+    @ti.func
+    def sample_size(self):
+        """Entries of a packed sample without the anchors' loads (size() of a World without wires)."""
+        _, _, _, o_anchors = self._offsets()
+        return o_anchors
+
+    @ti.func
     def pack(self, out: ti.template(), reset_overlap, base, step):
         """Pack the World's sample into out[base:base + size()]; step: the World's step count."""
         w = self.world
+        o_energy, o_scalars, o_wires, o_anchors = self._offsets()
         ti.loop_config(serialize=w.serial)
-        for b in range(w.B):
+        for b in range(w.bodies_in_use[None]):
             self.touching[b] = 0
         contacts = 0  # integer sums: the same in any order (parallel in a parallel World)
         grid = w.grid
         ti.loop_config(serialize=w.serial)
-        for i in range(w.S):
+        for i in range(w.spheres_in_use[None]):
             contacts += w.contact_facet_count[i] + w.pair_contact_count[i]
             if ti.static(grid.has_pairs):  # (bodies that cannot touch list no pair)
                 if w.pair_contact_count[i] > 0:  # (writes of 1 only: no race that matters in parallel)
@@ -184,7 +203,7 @@ class Snapshot:
                             self.touching[w.wires.node[wire, 1]] = 1
             overflow += wc.overflow[None] * OVERFLOW_WIRE_CONTACTS
         ti.loop_config(serialize=w.serial)
-        for b in range(w.B):
+        for b in range(w.bodies_in_use[None]):
             o = base + b * BODY_COLUMNS
             for k in ti.static(range(3)):
                 out[o + k] = w.body_pos[b][k]
@@ -198,8 +217,8 @@ class Snapshot:
             out[o + TOUCHING_COLUMN] = ti.cast(self.touching[b], ti.f64)
         e = w.energy_sums()
         for k in ti.static(range(ENERGY_TERMS)):
-            out[base + self.o_energy + k] = e[k]
-        s = base + self.o_scalars
+            out[base + o_energy + k] = e[k]
+        s = base + o_scalars
         out[s + 0] = ti.cast(contacts, ti.f64)
         out[s + 1] = ti.cast(wire_contacts, ti.f64)
         out[s + 2] = ti.cast(w.impacts.count[None], ti.f64)
@@ -213,7 +232,7 @@ class Snapshot:
             ws = w.wires
             ti.loop_config(serialize=w.serial)
             for i in range(w.W):
-                o = base + self.o_wires + i * WIRE_COLUMNS
+                o = base + o_wires + i * WIRE_COLUMNS
                 out[o + 0] = ws.tension[i]
                 out[o + 1] = ws.strain[i]
                 out[o + 2] = ws.plastic_strain[i]
@@ -222,7 +241,7 @@ class Snapshot:
             ti.loop_config(serialize=w.serial)
             for a in range(self.anchor_count[None]):
                 for k in ti.static(range(3)):
-                    out[base + self.o_anchors + 3 * a + k] = w.body_load[self.anchor[a]][k]
+                    out[base + o_anchors + 3 * a + k] = w.body_load[self.anchor[a]][k]
 
     @ti.kernel
     def _pack(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1), reset_overlap: ti.i32, step: ti.i64):

@@ -19,17 +19,20 @@ from pathlib import Path
 
 import numpy as np
 
-STATE_VERSION = 4
+STATE_VERSION = 5
 """2: the broad phase keeps one record per sphere pair (grid.pair_*), not per-sphere neighbour rows.
 3: the wire rupture log has one row per wire (was 65 536 rows whatever the mesh).
-4: a pair's last force is the broad phase's (grid.pair_force, carried over by a rebuild)."""
+4: a pair's last force is the broad phase's (grid.pair_force, carried over by a rebuild).
+5: per-body and per-sphere arrays have the World's rooms (tdem.rooms); ``world.counts`` holds the
+Model's bodies, spheres, facets, groups and wires."""
 
 
 @dataclass
 class State:
     """A World's evolving state.
 
-    arrays: ``"<part>.<field>"`` -> array (e.g. ``world.body_pos`` (B,3) [m], ``wires.plastic_strain``
+    arrays: ``"<part>.<field>"`` -> array (e.g. ``world.body_pos`` (rooms for B, 3) [m], the first B
+    rows the bodies', tdem.rooms; ``wires.plastic_strain``
     (W,) [-], ``grid.pair_shear`` (P,3) [N]); time [s], step_count and parity (the slot of
     the double-buffered contact histories that holds the current step) are the clock; dt [s] the
     time step it was taken at (a State loads into a World of the same layout and dt)."""

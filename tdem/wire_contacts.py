@@ -96,7 +96,7 @@ class WireContacts:
             raise ValueError("wire contact capacity must be at most 63")
         C, K, W = max(self.count, 1), self.capacity, max(m.wire_count, 1)
         self.client_sphere = fieldpool.field(ti.i32, shape=C)
-        self.sphere_node = fieldpool.field(ti.i32, shape=max(m.sphere_count, 1))  # node body, or -1
+        self.sphere_node = fieldpool.field(ti.i32, shape=world.sphere_room)  # node body, or -1
         self.wire_radius = fieldpool.field(ti.f64, shape=W)  # capsule radius [m]
         self.wire_reach = fieldpool.field(ti.f64, shape=W)  # largest node radius of the wire [m]
         self.candidate = fieldpool.field(ti.i32, shape=(C, K))
@@ -121,7 +121,7 @@ class WireContacts:
         self.half_reach = self.node_radius_max = self.client_radius_max = 0.0
         layout = [(self.key, np.full(self.key.shape, -1, np.int32))]
         if self.active:
-            node_of_sphere = np.full(m.sphere_count, -1, np.int32)
+            node_of_sphere = np.full(world.sphere_room, -1, np.int32)
             nodes = np.unique(m.wire_nodes)
             first = m.body_sphere_start[nodes]
             if np.any(m.body_sphere_count[nodes] != 1) or np.any(np.abs(m.sphere_offset[first]) > 0):

@@ -56,7 +56,8 @@ def node_wire_stiffness(model: Model) -> np.ndarray:
 
 @ti.data_oriented
 class Wires:
-    def __init__(self, model: Model, rupture_capacity: int | None = None):
+    def __init__(self, model: Model, rupture_capacity: int | None = None, body_room: int | None = None):
+        # body_room: bodies the World's fields have room for (tdem.rooms; default the Model's)
         W = model.wire_count
         self.count = W
         n = max(W, 1)
@@ -87,7 +88,7 @@ class Wires:
         self.rupture_count = fieldpool.field(ti.i32, shape=())
         self.rupture_record = fieldpool.field(ti.f64, shape=(self.rupture_capacity, len(RUPTURE_COLUMNS)))
         # node -> wires (CSR): wire index and +1 when the node is the wire's first end, -1 otherwise
-        B = max(model.body_count, 1)
+        B = body_room if body_room is not None else max(model.body_count, 1)
         self.node_wire_start = fieldpool.field(ti.i32, shape=B + 1)
         self.node_wire = fieldpool.field(ti.i32, shape=max(2 * W, 1))
         self.node_wire_sign = fieldpool.field(ti.f64, shape=max(2 * W, 1))

@@ -23,6 +23,8 @@ from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle,
 from tdem.model import Model, fields_with, first_difference
 from tdem.scan import fold_max
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
+from tdem.rooms import (BODY_FLOOR, EDGE_FLOOR, FACET_BIN_FLOOR, FACET_FLOOR, GROUP_FLOOR, SPHERE_FLOOR,
+                        VERTEX_FLOOR, HostCount, padded, room)
 from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
 from tdem.timestep import CriticalStep, chosen_step, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
@@ -64,6 +66,29 @@ class CapacityError(RuntimeError):
     """A per-sphere list (neighbours, facets or contacts) overflowed its capacity."""
 
 
+class _SlopeFacets:
+    """The slope's facets as the World's fields hold them (host arrays): vertices, welded facet
+    vertices, edges, groups, normals and the edge and vertex facet lists, and their rooms."""
+
+    def __init__(self, m: Model):
+        welded = weld_vertices(m.vertices, m.facets)
+        topo = facet_topology(welded, m.vertices.shape[0])
+        self.topology = topo
+        self.count = m.facet_count
+        normal = np.zeros((m.facet_count, 3))
+        if m.facet_count:
+            tri = m.vertices[m.facets]
+            normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+            normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+        self.arrays = [m.vertices, welded, topo.facet_edges, m.facet_group, normal, topo.edge_facet_start,
+                       topo.edge_facets, topo.vertex_facet_start, topo.vertex_facets]
+        V = room(m.vertices.shape[0], VERTEX_FLOOR)
+        E = room(len(topo.edges), EDGE_FLOOR)
+        # (vertices, facets, edges, entries of the edges' and of the vertices' facet lists)
+        self.rooms = (V, room(m.facet_count, FACET_FLOOR), E, room(len(topo.edge_facets), 2 * EDGE_FLOOR),
+                      room(len(topo.vertex_facets), 3 * FACET_FLOOR))
+
+
 @ti.data_oriented
 class World:
     """Mutable simulation state of a Model on Taichi fields.
@@ -88,7 +113,12 @@ class World:
     # a World built like a gone one takes its compiled kernel instances (tdem.kernel_reuse); the
     # kernels never read these attributes (the clock goes in as arguments, dt as a field)
     _kernel_reuse = True
-    _host_state = ("_pool_set", "dt", "critical", "time", "step_count", "_parity", "blew_up")
+    # (the Model's counts too, and the slope's topology and the drapery's node lists: the
+    # kernels read the counts from fields and the rest from fields loaded from them, tdem.rooms)
+    _host_state = ("_pool_set", "dt", "critical", "time", "step_count", "_parity", "blew_up",
+                   "_B", "_S", "_F", "_G", "_E", "topology", "drapery_nodes", "anchor_bodies")
+    # bodies, spheres, facets, groups and slope edges of the Model (the host's, tdem.rooms)
+    B, S, F, G, E = HostCount(), HostCount(), HostCount(), HostCount(), HostCount()
 
     def __init__(self, model: Model, dt: float | None = None, safety: float | None = None,
                  skin: float | None = None, neighbour_capacity: int = 32, facet_capacity: int = 32,
@@ -96,9 +126,13 @@ class World:
                  cpu_team: bool = True):
         # fields of a World of the same layout that is gone are taken again, with their compiled
         # kernels (tdem.fieldpool)
-        layout = (model.body_count, model.sphere_count, model.facet_count, model.group_count, model.wire_count,
-                  skin, neighbour_capacity, facet_capacity, contact_capacity, parallel_threshold, cpu_team,
-                  tuple(type(e).__qualname__ for e in effects))
+        # (its layout class: the fields' rooms, tdem.rooms, not the Model's counts, so that Worlds
+        # of a few bodies more or fewer, or of another slope, share compiled kernels)
+        facets = _SlopeFacets(model)
+        rooms = (room(model.body_count, BODY_FLOOR), room(model.sphere_count, SPHERE_FLOOR),
+                 room(model.group_count, GROUP_FLOOR)) + facets.rooms
+        layout = rooms + (tuple(law_names(model)), model.wire_count, skin, neighbour_capacity, facet_capacity, contact_capacity,
+                          parallel_threshold, cpu_team, tuple(type(e).__qualname__ for e in effects))
         with fieldpool.owned_by(self, layout) as pooled:
             self._pool_set = pooled.claimed  # every field of this World, in allocation order
             if backend.current_arch() is None:
@@ -111,7 +145,13 @@ class World:
             self._parity = 0
 
             B, S, F, G = model.body_count, model.sphere_count, model.facet_count, model.group_count
-            self.B, self.S, self.F, self.G = B, S, F, G
+            self.B, self.S, self.F, self.G = B, S, F, G  # the Model's counts (the host's: kernels read *_in_use)
+            self.body_room, self.sphere_room, self.group_room = rooms[:3]
+            # the counts in use, read by the kernels at run time (their loops' bounds)
+            self.bodies_in_use = fieldpool.field(ti.i32, shape=())
+            self.spheres_in_use = fieldpool.field(ti.i32, shape=())
+            self.bodies_in_use[None] = B
+            self.spheres_in_use[None] = S
             self._skin_given = skin
             self.contact_capacity = int(contact_capacity)
             # Thread-pool dispatch costs tens of microseconds per parallel loop on CPU: small worlds
@@ -142,7 +182,7 @@ class World:
 
             self._allocate_bodies(model)
             self._allocate_spheres(model)
-            self._allocate_facets(model)
+            self._allocate_facets(facets)
             self._allocate_laws(model)
             self.W = model.wire_count
             self.wire_contacts = WireContacts(self)
@@ -153,7 +193,9 @@ class World:
                                    self.law_active, cell_size=cell_size, skin=skin,
                                    neighbour_capacity=neighbour_capacity, facet_capacity=facet_capacity,
                                    serial=self.serial,
-                                   no_pairs=self.wire_contacts.sphere_node if self.has_wire_contacts else None)
+                                   no_pairs=self.wire_contacts.sphere_node if self.has_wire_contacts else None,
+                                   spheres_in_use=self.spheres_in_use, sphere_room=self.sphere_room,
+                                   facet_bin_floor=FACET_BIN_FLOOR if model.facet_count else 0)
             # force of pair p (tdem.broadphase) on its owner, the lower-numbered sphere [N] (read back
             # by body_pair_contacts), and the contact point [m]: the partner gathers both in a parallel
             # World (_gather_pair_forces); the points are written and read within a step (not state)
@@ -162,29 +204,30 @@ class World:
             self.pair_point = fieldpool.vector_field(3, ti.f64, shape=1 if self.partner_sums else self.grid.pair_capacity)
             # a serial World's owners add each pair's force [N] and torque about the partner's body
             # centre [N m] on the partner here instead, zero again once the partner has read them
-            self.partner_force = fieldpool.vector_field(3, ti.f64, shape=max(S, 1) if self.partner_sums else 1)
-            self.partner_torque = fieldpool.vector_field(3, ti.f64, shape=max(S, 1) if self.partner_sums else 1)
+            self.partner_force = fieldpool.vector_field(3, ti.f64, shape=self.sphere_room if self.partner_sums else 1)
+            self.partner_torque = fieldpool.vector_field(3, ti.f64, shape=self.sphere_room if self.partner_sums else 1)
             # the team's meeting point (_team_barrier): barriers each member passed in this launch,
             # and what member 0 decided for all (rebuild the lists) or counted (steps done)
             self.team_passed = fieldpool.field(ti.i32, shape=team)
             self.team_flag = fieldpool.field(ti.i32, shape=())
             self.steps_done = fieldpool.field(ti.i32, shape=())
-            self.impacts = ImpactLog(B)
+            self.impacts = ImpactLog(self.body_room)
             self.has_wires = model.wire_count > 0
-            self.wires = Wires(model)
+            self.wires = Wires(model, body_room=self.body_room)
             # wires against the slope's convex edges (tdem.wire_slope_contacts)
             self.wire_slope = WireSlopeContacts(self)
             self.has_wire_slope = self.wire_slope.active
             self.drapery_nodes = np.unique(model.wire_nodes)  # bodies at the ends of wires
             self.anchor_bodies = self.drapery_nodes[model.body_fixed[self.drapery_nodes] != 0]
-            self.body_load = fieldpool.vector_field(3, ti.f64, shape=max(B, 1))  # contact + wire force [N]
+            self.body_load = fieldpool.vector_field(3, ti.f64, shape=self.body_room)  # contact + wire force [N]
             self.max_overlap_ratio = fieldpool.field(ti.f64, shape=())
             self.nonfinite = fieldpool.field(ti.i32, shape=())  # a body's state became NaN or infinite this launch
             # one row per block of ENERGY_BLOCK bodies, spheres or wires (energy_sums)
             self.energy_partial = fieldpool.vector_field(energy_terms.n, energy_terms.dtype,
-                                                         shape=max(B, S, model.wire_count, 1) // ENERGY_BLOCK + 1)
+                                                         shape=max(self.body_room, self.sphere_room, model.wire_count, 1)
+                                                         // ENERGY_BLOCK + 1)
             self.blew_up = False  # step() stopped at a non-finite state
-            n = max(B, 1)
+            n = self.body_room
             self.body_peak_speed = fieldpool.field(ti.f64, shape=n)  # over every step [m/s]
             self.body_peak_speed_time = fieldpool.field(ti.f64, shape=n)  # [s]
             self.body_peak_kinetic = fieldpool.field(ti.f64, shape=n)  # translation + rotation [J]
@@ -233,8 +276,8 @@ class World:
         self._damping_effects = [e for e in self.effects if e.has_contact_damping]
         self._torque_effects = [e for e in self.effects if e.has_contact_torque]
         if self.has_effects:  # work done against the effects' forces and torques [J]
-            self.body_effect_work = fieldpool.field(ti.f64, shape=max(self.B, 1))
-            self.sphere_effect_work = fieldpool.field(ti.f64, shape=max(self.S, 1))
+            self.body_effect_work = fieldpool.field(ti.f64, shape=self.body_room)
+            self.sphere_effect_work = fieldpool.field(ti.f64, shape=self.sphere_room)
         for e in self.effects:
             e.bind(self)
 
@@ -247,7 +290,7 @@ class World:
 
     # ---------------------------------------------------------------- allocation
     def _allocate_bodies(self, m: Model) -> None:
-        n = max(m.body_count, 1)
+        n = self.body_room
         self.body_pos = fieldpool.vector_field(3, ti.f64, shape=n)
         self.body_vel = fieldpool.vector_field(3, ti.f64, shape=n)
         self.body_quat = fieldpool.vector_field(4, ti.f64, shape=n)
@@ -269,12 +312,13 @@ class World:
                     self.body_pos, self.body_vel, self.body_quat, self.body_inv_inertia, self.body_mass,
                     self.body_group, self.body_fixed, self.body_sphere_start, self.body_sphere_count,
                     self.body_angvel, self.body_angmom])
-            self._body_fields.load([
+            n = self.body_room
+            self._body_fields.load([padded(a, n) for a in (
                 m.body_position, m.body_velocity,
                 m.body_orientation / np.linalg.norm(m.body_orientation, axis=1)[:, None],
                 1.0 / m.body_principal_inertia, m.body_mass, m.body_group, m.body_fixed,
                 m.body_sphere_start, m.body_sphere_count, m.body_angular_velocity,
-                self._angular_momentum(m.body_orientation, m.body_angular_velocity)])
+                self._angular_momentum(m.body_orientation, m.body_angular_velocity))])
 
     def _angular_momentum(self, quat: np.ndarray, angvel: np.ndarray) -> np.ndarray:
         """World angular momentum L = R I R^T w for each body."""
@@ -285,7 +329,7 @@ class World:
         return out
 
     def _allocate_spheres(self, m: Model) -> None:
-        n = max(m.sphere_count, 1)
+        n = self.sphere_room
         self.sphere_body = fieldpool.field(ti.i32, shape=n)
         self.sphere_offset = fieldpool.vector_field(3, ti.f64, shape=n)
         self.sphere_radius = fieldpool.field(ti.f64, shape=n)
@@ -311,40 +355,34 @@ class World:
         if m.sphere_count:
             if self.__dict__.get("_sphere_fields") is None:
                 self._sphere_fields = FieldGroup([self.sphere_body, self.sphere_offset, self.sphere_radius])
-            self._sphere_fields.load([m.sphere_body, m.sphere_offset, m.sphere_radius])
+            n = self.sphere_room
+            self._sphere_fields.load([padded(a, n) for a in (m.sphere_body, m.sphere_offset, m.sphere_radius)])
 
-    def _allocate_facets(self, m: Model) -> None:
-        welded = weld_vertices(m.vertices, m.facets)
-        topo = facet_topology(welded, m.vertices.shape[0])
+    def _allocate_facets(self, facets: "_SlopeFacets") -> None:
+        topo = facets.topology
         self.topology = topo
         self.E = int(len(topo.edges))
-        F = max(m.facet_count, 1)
-        V = max(m.vertices.shape[0], 1)
+        V, F, E, EF, VF = facets.rooms
+        self.facet_room, self.edge_room = F, E  # (the facet features' contact keys, _feature_key)
         self.vertex = fieldpool.vector_field(3, ti.f64, shape=V)
         self.facet_vertex = fieldpool.field(ti.i32, shape=(F, 3))
         self.facet_edge = fieldpool.field(ti.i32, shape=(F, 3))
         self.facet_group = fieldpool.field(ti.i32, shape=F)
         self.facet_normal = fieldpool.vector_field(3, ti.f64, shape=F)
-        self.edge_facet_start = fieldpool.field(ti.i32, shape=max(len(topo.edge_facet_start), 1))
-        self.edge_facets = fieldpool.field(ti.i32, shape=max(len(topo.edge_facets), 1))
-        self.vertex_facet_start = fieldpool.field(ti.i32, shape=max(len(topo.vertex_facet_start), 1))
-        self.vertex_facets = fieldpool.field(ti.i32, shape=max(len(topo.vertex_facets), 1))
-        if m.facet_count:
-            tri = m.vertices[m.facets]
-            nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-            nrm /= np.maximum(np.linalg.norm(nrm, axis=1), 1e-300)[:, None]
-            pairs = [(self.vertex, m.vertices), (self.facet_vertex, welded), (self.facet_edge, topo.facet_edges),
-                     (self.facet_group, m.facet_group), (self.facet_normal, nrm),
-                     (self.edge_facet_start, topo.edge_facet_start), (self.edge_facets, topo.edge_facets),
-                     (self.vertex_facet_start, topo.vertex_facet_start), (self.vertex_facets, topo.vertex_facets)]
-            pairs = [(f, a) for f, a in pairs if len(a)]  # a slope without edges keeps its empty lists
-            FieldGroup([f for f, _ in pairs]).load([a for _, a in pairs])
+        self.edge_facet_start = fieldpool.field(ti.i32, shape=E + 1)
+        self.edge_facets = fieldpool.field(ti.i32, shape=EF)
+        self.vertex_facet_start = fieldpool.field(ti.i32, shape=V + 1)
+        self.vertex_facets = fieldpool.field(ti.i32, shape=VF)
+        if facets.count:
+            fields = [self.vertex, self.facet_vertex, self.facet_edge, self.facet_group, self.facet_normal,
+                      self.edge_facet_start, self.edge_facets, self.vertex_facet_start, self.vertex_facets]
+            FieldGroup(fields).load([padded(a, f.shape[0]) for f, a in zip(fields, facets.arrays)])
 
     def _allocate_laws(self, m: Model) -> None:
         """The contact law units of the laws the Model uses (tdem.laws.base.ContactLaws); which
         pairs of groups touch at all (law_active) is read by the broad phase."""
-        G = max(m.group_count, 1)
-        self.laws = ContactLaws(m)
+        G = self.group_room
+        self.laws = ContactLaws(m, G)
         self.law_active = self.laws.active
         self.group_local_damping = fieldpool.field(ti.f64, shape=G)
         self._law_fields = None
@@ -353,7 +391,7 @@ class World:
     def _load_laws(self, m: Model) -> None:
         pairs = self.laws.field_arrays(m)
         if m.group_count:
-            pairs.append((self.group_local_damping, m.group_local_damping))
+            pairs.append((self.group_local_damping, padded(m.group_local_damping, self.group_room)))
         self._law_fields = load_pairs(pairs, self._law_fields)  # one kernel, not one per field
 
     # ---------------------------------------------------------------- contact physics
@@ -406,9 +444,9 @@ class World:
         """Negative contact key of a facet feature (face, edge or vertex); spheres use keys >= 0."""
         code = f
         if region >= REGION_VERTEX0:
-            code = self.F + self.E + self.facet_vertex[f, region - REGION_VERTEX0]
+            code = self.facet_room + self.edge_room + self.facet_vertex[f, region - REGION_VERTEX0]
         elif region >= REGION_EDGE0:
-            code = self.F + self.facet_edge[f, region - REGION_EDGE0]
+            code = self.facet_room + self.facet_edge[f, region - REGION_EDGE0]
         return -1 - code
 
     @ti.func
@@ -640,7 +678,7 @@ class World:
 
     @ti.kernel
     def _place_spheres_kernel(self):
-        for i in range(self.S):
+        for i in range(self.spheres_in_use[None]):
             self._place_sphere(i)
 
     def _place_spheres(self) -> None:
@@ -684,7 +722,7 @@ class World:
         World's loops end."""
         dt = self.dt_field[None]
         time = ti.cast(step, ti.f64) * dt
-        lo, hi = self._share(self.S, member)
+        lo, hi = self._share(self.spheres_in_use[None], member)
         if ti.static(self.partner_sums):  # one thread: each sphere's pairs and facets in one pass
             for i in range(lo, hi):
                 self._sphere_contacts(i, old, new)
@@ -715,7 +753,7 @@ class World:
             for w in range(w0, w1):
                 self.wire_slope.contacts(w)
             self._team_barrier(member)
-        b0, b1 = self._share(self.B, member)
+        b0, b1 = self._share(self.bodies_in_use[None], member)
         ti.loop_config(serialize=self.serial)
         for b in range(b0, b1):
             self._advance_body(b, step)
@@ -878,7 +916,7 @@ class World:
                 relist = (mode >> 1) & 1
                 intervals = ti.max(mode >> 5, 1)
                 if (mode >> 4) & 1 == 1:
-                    lo, hi = self._share(self.S, member)
+                    lo, hi = self._share(self.spheres_in_use[None], member)
                     for i in range(lo, hi):
                         self._place_sphere(i)
                     self._team_barrier(member)
@@ -901,7 +939,7 @@ class World:
                         if k == (interval + 1) * n:  # an interval's end: its sample
                             if (mode >> 2) & 1 == 1:
                                 self._snapshot.pack(sample, 1 - ((mode >> 3) & 1),
-                                                    interval * ti.static(self._snapshot.o_anchors), step + done)
+                                                    interval * self._snapshot.sample_size(), step + done)
                             # the launch ends early at a non-finite state, or with the impact
                             # log half full (the host drains it before the next launch)
                             if (k == total or self.nonfinite[None] != 0
@@ -944,7 +982,7 @@ class World:
         work, work against the effects) [J], summed in blocks of ENERGY_BLOCK in a fixed order, so
         the numbers are the same every run, serial or parallel (and the same in World.energy and
         in a packed sample)."""
-        out = self._energy_in_blocks(self.B, 0) + self._energy_in_blocks(self.S, 1)
+        out = self._energy_in_blocks(self.bodies_in_use[None], 0) + self._energy_in_blocks(self.spheres_in_use[None], 1)
         if ti.static(self.has_wires or self.has_wire_slope):
             out += self._energy_in_blocks(self.W, 2)
         return out
@@ -1025,7 +1063,7 @@ class World:
         if not d["_many_samples"] or n < 1:
             return 1
         return max(1, min(MAX_SAMPLES_PER_LAUNCH, MAX_STEPS_PER_CHUNK // n,
-                          MAX_SPHERE_STEPS_PER_CHUNK // (n * max(d["S"], 1))))
+                          MAX_SPHERE_STEPS_PER_CHUNK // (n * max(d["_S"], 1))))
 
     def step_and_snapshots(self, n: int, intervals: int) -> list[dict]:
         """``intervals`` times step_and_snapshot(n): the samples (take_snapshot's dicts, each with
@@ -1326,7 +1364,14 @@ class World:
         names, group, _ = self._reset_fields
         arrays = {n: a.astype(np.int32 if f.dtype == ti.i32 else np.float64)
                   for n, a, f in zip(names, group.read(), group.fields)}
+        # (the fields have room for more: a World of other counts in its layout class could load
+        # the arrays, and is refused by these)
+        arrays["world.counts"] = self._counts()
         return State(arrays, self.time, self.step_count, self._parity, self.dt)
+
+    def _counts(self) -> np.ndarray:
+        """The Model's bodies, spheres, facets, groups and wires."""
+        return np.array([self.B, self.S, self.F, self.G, self.W], np.int32)
 
     def load_state(self, state) -> None:
         """Continue from ``state`` (taken from this World or one of the same layout, Model and
@@ -1336,8 +1381,12 @@ class World:
             raise ValueError(f"the state was taken at dt = {state.dt!r} s, this World steps at {self.dt!r} s")
         names, group, _ = self._reset_fields
         missing = [n for n in names if n not in state.arrays]
-        if missing:
-            raise ValueError(f"the state has no {', '.join(missing[:3])} (taken from a World of another kind)")
+        if missing or "world.counts" not in state.arrays:
+            raise ValueError(f"the state has no {', '.join((missing or ['world.counts'])[:3])} (taken from a World of "
+                             "another kind)")
+        if not np.array_equal(state.arrays["world.counts"], self._counts()):
+            raise ValueError(f"the state does not fit this World: it has (bodies, spheres, facets, groups, wires) "
+                             f"{tuple(state.arrays['world.counts'].tolist())}, this World {tuple(self._counts().tolist())}")
         try:
             group.load([state.arrays[n] for n in names])
         except ValueError as exc:

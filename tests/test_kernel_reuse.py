@@ -218,3 +218,86 @@ def test_slots_and_partials_count_and_opaque_values_leave_taichis_key():
     assert fingerprint(Plain(f=partial(max, 1))) != fingerprint(Plain(f=partial(max, 2)))  # its own state
     assert fingerprint(Plain(f=partial(max, 1))) == fingerprint(Plain(f=partial(max, 1)))
     assert fingerprint(Plain(o=iter([1, 2]))) is None  # a C object whose repr is an address
+
+
+def test_a_world_of_other_counts_in_its_layout_class_steps_as_one_that_traced_its_own():
+    """tdem.rooms: a World's fields have room for a size class of bodies, spheres and facets, and
+    its kernels loop over the counts in use. Two balls on a floor of 32 facets, built after a
+    World of one ball on a floor of 2 is gone, take its fields and its compiled kernels, and step
+    exactly as a World of their Model that traced its own (on other fields, so that both are
+    alive)."""
+    import dataclasses
+
+    import dsl
+    from tdem import World
+    from tdem.batch import merge_models
+
+    def build_world(compiled, model=None):
+        # (a contact capacity of its own: a layout class no other test leaves a gone World of)
+        return World(compiled.model if model is None else model, safety=compiled.safety, contact_capacity=23)
+
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "normal_impact.yaml"
+    gc.collect()
+    first = build_world(dsl.compile(dsl.load(scenario)))
+    first.step(300)
+    rooms = (first.body_room, first.sphere_room, first.facet_room)
+    one_ball = first.state()
+    del first
+    gc.collect()
+    compiled = dsl.compile(dsl.load(scenario, overrides=["slope.generate.facet_size=0.5"]))
+    one = compiled.model
+    moved = dataclasses.replace(one, body_position=one.body_position + [0.6, -0.8, 0.2],
+                                body_velocity=one.body_velocity + [0.5, 0.0, -1.0])
+    two, _ = merge_models([one, moved])
+    assert (two.body_count, two.facet_count) == (2, 32)
+    before, pooled = dict(kernel_reuse.stats), dict(fieldpool.stats)
+    handed = build_world(compiled, model=two)
+    handed.step(10)  # the stepping kernels' first calls
+    assert (handed.body_room, handed.sphere_room, handed.facet_room) == rooms
+    assert fieldpool.stats["reused"] == pooled["reused"] + 1  # every field the gone World's
+    assert kernel_reuse.stats["reused"] - before["reused"] >= 3
+    import pytest
+    with pytest.raises(ValueError, match="does not fit this World"):  # (the arrays would: the same rooms)
+        handed.load_state(one_ball)
+    kernel_reuse.enabled = False
+    try:
+        own = build_world(compiled, model=two)
+        own.step(10)
+    finally:
+        kernel_reuse.enabled = True
+    assert own._pool_set is not handed._pool_set
+    bounced = 0
+    while handed.time < 0.6:  # both balls through their impacts and rebounds
+        handed.step(200)
+        own.step(200)
+        a, b = handed.body_state(), own.body_state()
+        assert a["position"].shape == (2, 3)
+        assert all(np.array_equal(a[k], b[k]) for k in a), f"the World of other counts stepped otherwise at {handed.time} s"
+        bounced = max(bounced, int(np.sum(a["velocity"][:, 2] > 0)))
+    assert bounced == 2 and handed.energy() == own.energy()
+
+
+def test_a_kernel_cannot_read_a_host_count():
+    """A World's counts (World.B, World.S, ...) would be compiled into a kernel that read them,
+    and a World of other counts taking that kernel would loop over the wrong number: reading one
+    while Taichi traces a kernel raises, naming the field to read instead."""
+    import pytest
+
+    from tdem.rooms import HostCount, room
+
+    class Counted:
+        n = HostCount()
+
+    c = Counted()
+    c.n = 3
+    assert c.n == 3 and c.__dict__ == {"_n": 3}
+    out = ti.field(ti.i32, shape=())
+
+    @ti.kernel
+    def reads_it():
+        out[None] = c.n
+
+    with pytest.raises(Exception, match="host count"):
+        reads_it()
+    # rooms: powers of two from the floor up to 4096, then multiples of 4096
+    assert [room(n, 64) for n in (0, 1, 64, 65, 4096, 4097, 10000)] == [64, 64, 64, 128, 4096, 8192, 12288]

@@ -8,14 +8,15 @@ import taichi as ti
 from tdem import fieldpool
 from .base import Effect, body_bounding_radius
 from tdem.math3d import vec3
+from tdem.rooms import padded
 
 
 @ti.data_oriented
 class AirDrag(Effect, builtin="air_drag"):
     def setup(self, world) -> None:
-        self.area = fieldpool.field(ti.f64, shape=max(world.B, 1))
+        self.area = fieldpool.field(ti.f64, shape=world.body_room)  # (tdem.rooms)
         if world.B:
-            self.area.from_numpy(math.pi * body_bounding_radius(world.model) ** 2)
+            self.area.from_numpy(padded(math.pi * body_bounding_radius(world.model) ** 2, world.body_room))
 
     @ti.func
     def body_force(self, b, time):

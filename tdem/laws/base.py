@@ -203,12 +203,13 @@ class ContactLaws:
     every field made after a kernel ran costs Taichi another SNode tree, of which a process has
     a limited number)."""
 
-    def __init__(self, model):
-        G = max(model.group_count, 1)
+    def __init__(self, model, group_room: int | None = None):
+        # group_room: groups the fields have room for (tdem.rooms; default the Model's)
+        G = group_room if group_room is not None else max(model.group_count, 1)
         self.G = G
         classes = _unit_classes()
         self.names = law_names(model)
-        self.units = [classes[n](model.group_count) for n in self.names]
+        self.units = [classes[n](G) for n in self.names]
         self.active = fieldpool.field(ti.i32, shape=(G, G))
         self.kind = fieldpool.field(ti.i32, shape=(G, G))
 
