@@ -18,7 +18,9 @@ kernels' first calls took another World's compiled instance instead of tracing
 (tdem.kernel_reuse). Worlds 1 and 2 leave two sets of fields, which Worlds 3 and 4 take; each of
 those also compiles, once per set, the kernels of the World's reset (tdem.World.reset, which a
 World on a gone World's fields runs to start fresh, and a World on new fields does not); World 5
-finds everything compiled. tdem only: YADE has no compile step.
+finds everything compiled. For a scenario without wires, World 6 is of another Model in the same
+layout class (tdem.rooms): the scenario's bodies twice, the copy 2 m aside along y (the fields
+have room for more bodies than the Model has). tdem only: YADE has no compile step.
 """
 
 from __future__ import annotations
@@ -48,11 +50,11 @@ def measure(scenarios: list[str], kernel_reuse: bool = True) -> list[dict]:
     for name in scenarios:
         compiled = dsl.compile(dsl.load(ROOT / name if not Path(name).is_absolute() else name))
 
-        def build(label, keep):
+        def build(label, keep, model=None):
             gc.collect()
             reused, handed_on = fieldpool.stats["reused"], handing_on.stats["reused"]
             wall, cpu = time.perf_counter(), time.process_time()
-            w = build_world(compiled)
+            w = build_world(compiled, model=model)
             rows.append({"scenario": name, "world": label, "wall_s": time.perf_counter() - wall,
                          "cpu_s": time.process_time() - cpu, "pooled": fieldpool.stats["reused"] > reused,
                          "kernels_handed_on": handing_on.stats["reused"] - handed_on})
@@ -66,7 +68,22 @@ def measure(scenarios: list[str], kernel_reuse: bool = True) -> list[dict]:
             one: list = []
             build(label, one)
             one.clear()
+        if compiled.model.wire_count == 0:
+            one = []
+            build("6 (2x bodies)", one, model=twice(compiled.model))
+            one.clear()
     return rows
+
+
+def twice(model):
+    """The Model's bodies twice, the copy 2 m aside along y (tdem.batch.merge_models)."""
+    import dataclasses
+
+    import numpy as np
+    from tdem.batch import merge_models
+
+    aside = dataclasses.replace(model, body_position=model.body_position + np.array([0.0, 2.0, 0.0]))
+    return merge_models([model, aside], ["a", "b"])[0]
 
 
 def table(rows: list[dict]) -> str:

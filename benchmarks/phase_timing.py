@@ -17,13 +17,13 @@ def phase_kernels(world) -> dict:
     @ti.kernel
     def sphere_pairs():
         ti.loop_config(serialize=serial)
-        for i in range(world.spheres_in_use[None]):
+        for i in range(world._spheres()):
             world._pair_contacts(i)
 
     @ti.kernel
     def facets_and_partner_sums():
         ti.loop_config(serialize=serial)
-        for i in range(world.spheres_in_use[None]):
+        for i in range(world._spheres()):
             world._facet_contacts(i, 0, 1)
 
     @ti.kernel
@@ -47,13 +47,13 @@ def phase_kernels(world) -> dict:
     @ti.kernel
     def bodies():
         ti.loop_config(serialize=serial)
-        for b in range(world.bodies_in_use[None]):
+        for b in range(world._bodies()):
             world._advance_body(b, 0)
 
     @ti.kernel
     def place_spheres():
         ti.loop_config(serialize=serial)
-        for i in range(world.spheres_in_use[None]):
+        for i in range(world._spheres()):
             world._place_sphere(i)
             world.grid.track_displacement(i)
 

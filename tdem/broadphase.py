@@ -25,7 +25,7 @@ from tdem import fieldpool
 from tdem.fieldio import load_pairs
 from tdem.math3d import closest_point_on_triangle
 from tdem.model import Model
-from tdem.rooms import HostCount
+from tdem.rooms import HostCount, in_use
 from tdem.scan import ExclusiveScan, fold_max, sort_range
 from tdem.topology import HASH_PRIMES, bin_facets, next_pow2
 from tdem.wire_contacts import wire_contact_clients
@@ -146,6 +146,7 @@ class Broadphase:
         self.spheres_in_use = spheres_in_use
         self.serial = bool(serial)
         S = sphere_room if sphere_room is not None else max(self.n_spheres, 1)
+        self.sphere_room = S
         # the cell size and the skin are fields, not constants compiled in: a World of this
         # layout runs Models whose spheres are larger or smaller (World.layout_mismatch)
         self.cell_size = float(cell_size)
@@ -318,7 +319,7 @@ class Broadphase:
         its loops run in parallel (unless serial), inside a World's many-steps loop in that
         loop's thread. Where no two bodies may touch (has_pairs) the pair passes are left out,
         and the cells too unless the wire contacts look nodes up in them (bins_cells)."""
-        S = self.spheres_in_use[None]
+        S = in_use(self.spheres_in_use, ti.static(self.sphere_room))
         z = self.loop_start[None]  # 0 (see __init__)
         if ti.static(self.has_pairs):
             # 1) keep the old rows: their springs are merged into the new ones (5)
@@ -369,7 +370,7 @@ class Broadphase:
     @ti.func
     def _fill_pair_rows(self):
         """relist's passes 3 (the rows' prefix sum) to 6 (the partner lists)."""
-        S = self.spheres_in_use[None]
+        S = in_use(self.spheres_in_use, ti.static(self.sphere_room))
         z = self.loop_start[None]  # 0 (see __init__)
         P = ti.static(self.pair_capacity)
         self.scan.run(self.pair_tally, self.pair_start, S)

@@ -151,7 +151,7 @@ class Snapshot:
     @ti.func
     def _offsets(self):
         """(o_energy, o_scalars, o_wires, o_anchors) of a sample of the bodies in use."""
-        o_energy = self.world.bodies_in_use[None] * BODY_COLUMNS
+        o_energy = self.world._bodies() * BODY_COLUMNS
         o_scalars = o_energy + ENERGY_TERMS
         o_wires = o_scalars + SCALARS
         return o_energy, o_scalars, o_wires, o_wires + ti.static(WIRE_COLUMNS * self.W if self.has_wires else 0)
@@ -168,12 +168,12 @@ class Snapshot:
         w = self.world
         o_energy, o_scalars, o_wires, o_anchors = self._offsets()
         ti.loop_config(serialize=w.serial)
-        for b in range(w.bodies_in_use[None]):
+        for b in range(w._bodies()):
             self.touching[b] = 0
         contacts = 0  # integer sums: the same in any order (parallel in a parallel World)
         grid = w.grid
         ti.loop_config(serialize=w.serial)
-        for i in range(w.spheres_in_use[None]):
+        for i in range(w._spheres()):
             contacts += w.contact_facet_count[i] + w.pair_contact_count[i]
             if ti.static(grid.has_pairs):  # (bodies that cannot touch list no pair)
                 if w.pair_contact_count[i] > 0:  # (writes of 1 only: no race that matters in parallel)
@@ -203,7 +203,7 @@ class Snapshot:
                             self.touching[w.wires.node[wire, 1]] = 1
             overflow += wc.overflow[None] * OVERFLOW_WIRE_CONTACTS
         ti.loop_config(serialize=w.serial)
-        for b in range(w.bodies_in_use[None]):
+        for b in range(w._bodies()):
             o = base + b * BODY_COLUMNS
             for k in ti.static(range(3)):
                 out[o + k] = w.body_pos[b][k]

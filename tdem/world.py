@@ -24,7 +24,7 @@ from tdem.model import Model, fields_with, first_difference
 from tdem.scan import fold_max
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.rooms import (BODY_FLOOR, EDGE_FLOOR, FACET_BIN_FLOOR, FACET_FLOOR, GROUP_FLOOR, SPHERE_FLOOR,
-                        VERTEX_FLOOR, HostCount, padded, room)
+                        VERTEX_FLOOR, HostCount, in_use, padded, room)
 from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
 from tdem.timestep import CriticalStep, chosen_step, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
@@ -668,6 +668,16 @@ class World:
 
     # ---------------------------------------------------------------- kernels
     @ti.func
+    def _bodies(self):
+        """The bodies in use (tdem.rooms.in_use)."""
+        return in_use(self.bodies_in_use, ti.static(self.body_room))
+
+    @ti.func
+    def _spheres(self):
+        """The spheres in use (tdem.rooms.in_use)."""
+        return in_use(self.spheres_in_use, ti.static(self.sphere_room))
+
+    @ti.func
     def _place_sphere(self, i):
         b = self.sphere_body[i]
         offset = self.sphere_offset[i]
@@ -678,7 +688,7 @@ class World:
 
     @ti.kernel
     def _place_spheres_kernel(self):
-        for i in range(self.spheres_in_use[None]):
+        for i in range(self._spheres()):
             self._place_sphere(i)
 
     def _place_spheres(self) -> None:
@@ -722,7 +732,7 @@ class World:
         World's loops end."""
         dt = self.dt_field[None]
         time = ti.cast(step, ti.f64) * dt
-        lo, hi = self._share(self.spheres_in_use[None], member)
+        lo, hi = self._share(self._spheres(), member)
         if ti.static(self.partner_sums):  # one thread: each sphere's pairs and facets in one pass
             for i in range(lo, hi):
                 self._sphere_contacts(i, old, new)
@@ -753,7 +763,7 @@ class World:
             for w in range(w0, w1):
                 self.wire_slope.contacts(w)
             self._team_barrier(member)
-        b0, b1 = self._share(self.bodies_in_use[None], member)
+        b0, b1 = self._share(self._bodies(), member)
         ti.loop_config(serialize=self.serial)
         for b in range(b0, b1):
             self._advance_body(b, step)
@@ -916,7 +926,7 @@ class World:
                 relist = (mode >> 1) & 1
                 intervals = ti.max(mode >> 5, 1)
                 if (mode >> 4) & 1 == 1:
-                    lo, hi = self._share(self.spheres_in_use[None], member)
+                    lo, hi = self._share(self._spheres(), member)
                     for i in range(lo, hi):
                         self._place_sphere(i)
                     self._team_barrier(member)
@@ -982,7 +992,7 @@ class World:
         work, work against the effects) [J], summed in blocks of ENERGY_BLOCK in a fixed order, so
         the numbers are the same every run, serial or parallel (and the same in World.energy and
         in a packed sample)."""
-        out = self._energy_in_blocks(self.bodies_in_use[None], 0) + self._energy_in_blocks(self.spheres_in_use[None], 1)
+        out = self._energy_in_blocks(self._bodies(), 0) + self._energy_in_blocks(self._spheres(), 1)
         if ti.static(self.has_wires or self.has_wire_slope):
             out += self._energy_in_blocks(self.W, 2)
         return out

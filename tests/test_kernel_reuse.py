@@ -222,8 +222,8 @@ def test_slots_and_partials_count_and_opaque_values_leave_taichis_key():
 
 def test_a_world_of_other_counts_in_its_layout_class_steps_as_one_that_traced_its_own():
     """tdem.rooms: a World's fields have room for a size class of bodies, spheres and facets, and
-    its kernels loop over the counts in use. Two balls on a floor of 32 facets, built after a
-    World of one ball on a floor of 2 is gone, take its fields and its compiled kernels, and step
+    its kernels loop over the counts in use. Three balls on a floor of 32 facets, built after a
+    World of two balls on a floor of 2 is gone, take its fields and its compiled kernels, and step
     exactly as a World of their Model that traced its own (on other fields, so that both are
     alive)."""
     import dataclasses
@@ -236,32 +236,35 @@ def test_a_world_of_other_counts_in_its_layout_class_steps_as_one_that_traced_it
         # (a contact capacity of its own: a layout class no other test leaves a gone World of)
         return World(compiled.model if model is None else model, safety=compiled.safety, contact_capacity=23)
 
+    def balls(model, n):  # the ball n times, each 0.5 m back along x and 0.4 m along -y, falling faster
+        return merge_models([dataclasses.replace(model, body_position=model.body_position + [-0.5 * k, -0.4 * k, 0.1 * k],
+                                                 body_velocity=model.body_velocity + [0.5 * k, 0.0, -1.0 * k])
+                             for k in range(n)])[0]
+
     scenario = Path(__file__).resolve().parents[1] / "scenarios" / "verification" / "normal_impact.yaml"
     gc.collect()
-    first = build_world(dsl.compile(dsl.load(scenario)))
+    floor = dsl.compile(dsl.load(scenario))
+    first = build_world(floor, balls(floor.model, 2))
     first.step(300)
     rooms = (first.body_room, first.sphere_room, first.facet_room)
-    one_ball = first.state()
+    two_balls = first.state()
     del first
     gc.collect()
     compiled = dsl.compile(dsl.load(scenario, overrides=["slope.generate.facet_size=0.5"]))
-    one = compiled.model
-    moved = dataclasses.replace(one, body_position=one.body_position + [0.6, -0.8, 0.2],
-                                body_velocity=one.body_velocity + [0.5, 0.0, -1.0])
-    two, _ = merge_models([one, moved])
-    assert (two.body_count, two.facet_count) == (2, 32)
+    three = balls(compiled.model, 3)
+    assert (three.body_count, three.facet_count) == (3, 32)
     before, pooled = dict(kernel_reuse.stats), dict(fieldpool.stats)
-    handed = build_world(compiled, model=two)
+    handed = build_world(compiled, model=three)
     handed.step(10)  # the stepping kernels' first calls
     assert (handed.body_room, handed.sphere_room, handed.facet_room) == rooms
     assert fieldpool.stats["reused"] == pooled["reused"] + 1  # every field the gone World's
     assert kernel_reuse.stats["reused"] - before["reused"] >= 3
     import pytest
     with pytest.raises(ValueError, match="does not fit this World"):  # (the arrays would: the same rooms)
-        handed.load_state(one_ball)
+        handed.load_state(two_balls)
     kernel_reuse.enabled = False
     try:
-        own = build_world(compiled, model=two)
+        own = build_world(compiled, model=three)
         own.step(10)
     finally:
         kernel_reuse.enabled = True
@@ -271,10 +274,10 @@ def test_a_world_of_other_counts_in_its_layout_class_steps_as_one_that_traced_it
         handed.step(200)
         own.step(200)
         a, b = handed.body_state(), own.body_state()
-        assert a["position"].shape == (2, 3)
+        assert a["position"].shape == (3, 3)
         assert all(np.array_equal(a[k], b[k]) for k in a), f"the World of other counts stepped otherwise at {handed.time} s"
         bounced = max(bounced, int(np.sum(a["velocity"][:, 2] > 0)))
-    assert bounced == 2 and handed.energy() == own.energy()
+    assert bounced == 3 and handed.energy() == own.energy()
 
 
 def test_a_kernel_cannot_read_a_host_count():
@@ -299,5 +302,5 @@ def test_a_kernel_cannot_read_a_host_count():
 
     with pytest.raises(Exception, match="host count"):
         reads_it()
-    # rooms: powers of two from the floor up to 4096, then multiples of 4096
-    assert [room(n, 64) for n in (0, 1, 64, 65, 4096, 4097, 10000)] == [64, 64, 64, 128, 4096, 8192, 12288]
+    # rooms: one for one item, else powers of two from the floor up to 4096, then multiples of 4096
+    assert [room(n, 64) for n in (0, 1, 2, 64, 65, 4096, 4097, 10000)] == [1, 1, 64, 64, 128, 4096, 8192, 12288]
