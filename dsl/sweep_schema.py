@@ -144,9 +144,11 @@ What the output folder holds:
 How runs are simulated: runs whose scenarios differ only in their releases are put `batch` at a
 time into one world (the blocks of different runs never touch; each run ends on its own stop
 rule, and its blocks are then held still). Each process (this one, or each Dask worker) keeps the
-worlds it compiled and resets one to the next batch when the layout matches (same body, sphere,
-facet and wire counts and slope; masses, poses, sphere radii, block sizes, contact laws, dt and
-wire rest lengths may differ: the contact grid's cell size and skin follow the spheres), so the
+worlds it compiled and resets one to the next batch when the layout matches (the same slope,
+wire count and groups, and bodies and spheres of the same size class, `tdem/rooms.py`: a batch of
+2 to 64 one-sphere blocks resets the world of a batch of any other such size, a single block has
+a class of its own; masses, poses, sphere radii, block sizes, contact laws, dt and wire rest
+lengths may differ: the contact grid's cell size and skin follow the spheres), so the
 Taichi compilation (some 3–5 s) is paid once per process and layout, not once per batch or per
 block size; a reset world gives the records of a new one bit for bit.
 Drapery runs are never merged into one world (each needs its own mesh over its own blocks), but

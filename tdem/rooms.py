@@ -31,11 +31,12 @@ FACET_BIN_FLOOR = 8192  # entries of the facet bins (a facet in each cell its bo
 
 
 def room(count: int, floor: int = 1) -> int:
-    """Entries a field holds for ``count`` items: one for one item (or none: see in_use), else a
-    power of two >= max(count, floor) up to LARGE, above it the next multiple of LARGE."""
-    if count <= 1:
+    """Entries a field holds for ``count`` items: one for exactly one item (see in_use), else a
+    power of two >= max(count, floor, 2) up to LARGE, above it the next multiple of LARGE (none
+    is a count the kernels read like any other, not a room of one)."""
+    if count == 1:
         return 1
-    n = max(int(count), int(floor))
+    n = max(int(count), int(floor), 2)
     if n > LARGE:
         return -(-n // LARGE) * LARGE
     p = 1

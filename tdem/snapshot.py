@@ -45,7 +45,7 @@ class Snapshot:
 
     def __init__(self, world):
         self.world = world
-        B, W = world.B, world.W
+        W = world.W
         self.anchors = None  # (the first set_anchors writes the fields: pooled ones hold another World's)
         self._anchor_source = None
         self.anchor = fieldpool.field(ti.i32, shape=world.body_room)  # bodies whose load is read [N]
@@ -53,13 +53,19 @@ class Snapshot:
         # 1 where a body touches another at the last step (scratch of pack: a sample carries it, so
         # a trial's phases need no read of the pair forces at the samples where bodies meet)
         self.touching = fieldpool.field(ti.i32, shape=world.body_room)
-        self.B, self.W, self.has_wires = B, W, world.has_wires
+        self.W, self.has_wires = W, world.has_wires
+        self.count_bodies()
+        self.set_anchors(world.anchor_bodies)
+        self.launch_pack = QuickLaunch(self._pack)  # a parallel World's sample (tdem.launch)
+
+    def count_bodies(self) -> None:
+        """The offsets in a sample of the World's bodies as it has them now (World.reset to a
+        Model of other counts)."""
+        self.B = B = self.world.B
         self.o_energy = B * BODY_COLUMNS
         self.o_scalars = self.o_energy + ENERGY_TERMS
         self.o_wires = self.o_scalars + SCALARS
-        self.o_anchors = self.o_wires + (WIRE_COLUMNS * W if world.has_wires else 0)
-        self.set_anchors(world.anchor_bodies)
-        self.launch_pack = QuickLaunch(self._pack)  # a parallel World's sample (tdem.launch)
+        self.o_anchors = self.o_wires + (WIRE_COLUMNS * self.W if self.has_wires else 0)
 
     def set_anchors(self, anchors) -> None:
         """The bodies whose load (World.body_load) a sample reads (the drapery's anchors)."""

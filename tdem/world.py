@@ -144,21 +144,21 @@ class World:
             self.step_count = 0
             self._parity = 0
 
-            B, S, F, G = model.body_count, model.sphere_count, model.facet_count, model.group_count
-            self.B, self.S, self.F, self.G = B, S, F, G  # the Model's counts (the host's: kernels read *_in_use)
+            S = model.sphere_count
+            self.F, self.G = model.facet_count, model.group_count
             self.body_room, self.sphere_room, self.group_room = rooms[:3]
             # the counts in use, read by the kernels at run time (their loops' bounds)
             self.bodies_in_use = fieldpool.field(ti.i32, shape=())
             self.spheres_in_use = fieldpool.field(ti.i32, shape=())
-            self.bodies_in_use[None] = B
-            self.spheres_in_use[None] = S
+            self._count(model)
             self._skin_given = skin
             self.contact_capacity = int(contact_capacity)
             # Thread-pool dispatch costs tens of microseconds per parallel loop on CPU: small worlds
             # (a few blocks, a drapery of a few thousand nodes) run every loop on one thread.
             if parallel_threshold is None:
                 parallel_threshold = backend.parallel_threshold()
-            self.serial = S < int(parallel_threshold)
+            self._parallel_threshold = int(parallel_threshold)
+            self.serial = S < self._parallel_threshold
             # threads sharing each many-steps launch; above the threshold a CPU World steps as a team
             team = backend.cpu_team_size() if cpu_team and not self.serial else 1
             if team > 1:
@@ -248,6 +248,18 @@ class World:
             else:
                 self._place_spheres()
                 self._rebuild_lists()
+
+    def _count(self, m: Model) -> None:
+        """Take the Model's body and sphere counts: the host's (B, S) and the fields the kernels
+        loop over (a World runs Models of other counts in its layout class, layout_mismatch)."""
+        self.B, self.S = m.body_count, m.sphere_count
+        self.bodies_in_use[None] = m.body_count
+        self.spheres_in_use[None] = m.sphere_count
+        d = self.__dict__
+        if "grid" in d:
+            d["grid"].n_spheres = m.sphere_count
+        if "_snapshot" in d:
+            d["_snapshot"].count_bodies()
 
     @property
     def skin(self) -> float:
@@ -1244,16 +1256,25 @@ class World:
 
     def layout_mismatch(self, model: Model) -> str | None:
         """Why this World's compiled kernels cannot run ``model`` (None: they can, see reset):
-        the sizes, the slope, the wire graph and curves must be the same; masses, poses, spheres
-        (their radii too: the grid's cell size and skin are fields, set from the spheres, so long
-        as the slope's facets binned for them fit the grid's room), laws and rest lengths may
-        differ."""
+        the slope, the group and wire counts, the wire graph and curves must be the same, and the
+        bodies and spheres of its layout class (tdem.rooms: 2 to 64 bodies share one); masses,
+        poses, spheres (their radii too: the grid's cell size and skin are fields, set from the
+        spheres, so long as the slope's facets binned for them fit the grid's room), laws and rest
+        lengths may differ."""
         a, b = self.model, model
         if a is b:
             return None
-        checks = [("body count", a.body_count, b.body_count), ("sphere count", a.sphere_count, b.sphere_count),
-                  ("group count", a.group_count, b.group_count), ("wire count", a.wire_count, b.wire_count)]
-        for what, x, y in checks:
+        # other body and sphere counts of the World's layout class are run (the kernels loop over
+        # the counts in use, tdem.rooms), but not across a room of one, whose kernels loop over
+        # one item, nor across the threshold between a serial and a parallel World
+        for what, x, y, floor, have in (("body count", a.body_count, b.body_count, BODY_FLOOR, self.body_room),
+                                        ("sphere count", a.sphere_count, b.sphere_count, SPHERE_FLOOR, self.sphere_room)):
+            if y != x and (min(x, y) <= 1 or room(y, floor) != have):
+                return f"{what} {y} != {x} (and not of this World's layout class: room for {have}, tdem.rooms)"
+        if (b.sphere_count < self._parallel_threshold) != (a.sphere_count < self._parallel_threshold):
+            return (f"sphere count {b.sphere_count} != {a.sphere_count}, on the other side of the parallel threshold "
+                    f"({self._parallel_threshold} spheres)")
+        for what, x, y in (("group count", a.group_count, b.group_count), ("wire count", a.wire_count, b.wire_count)):
             if x != y:
                 return f"{what} {y} != {x}"
         if not self.grid.has_pairs and bodies_may_touch(b):
@@ -1283,6 +1304,7 @@ class World:
         if why is not None:
             raise ValueError(f"this World cannot run that Model: {why}")
         self.model = m
+        self._count(m)
         self.critical = critical_timestep(m, node_wire_stiffness(m))
         self.grid.load_geometry(m, *self._grid_geometry(m))
         load_pairs(self.wire_contacts.reach_layout(m) + self.wire_slope.geometry_layout(m))

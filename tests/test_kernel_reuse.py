@@ -278,6 +278,24 @@ def test_a_world_of_other_counts_in_its_layout_class_steps_as_one_that_traced_it
         assert all(np.array_equal(a[k], b[k]) for k in a), f"the World of other counts stepped otherwise at {handed.time} s"
         bounced = max(bounced, int(np.sum(a["velocity"][:, 2] > 0)))
     assert bounced == 3 and handed.energy() == own.energy()
+    # reset to a Model of other counts in the class (a sweep's smaller last batch), the World
+    # runs it as a fresh World of it (here on own's fields and kernels once own is gone)
+    two = balls(compiled.model, 2)
+    assert handed.layout_mismatch(two) is None
+    assert "body count" in handed.layout_mismatch(balls(compiled.model, 1))  # a room of one
+    handed.reset(two)
+    del own
+    gc.collect()
+    fresh = build_world(compiled, model=two)
+    assert fresh._pool_set is not handed._pool_set and (fresh.B, handed.B, handed.S) == (2, 2, 2)
+    while fresh.time < 0.6:
+        handed.step(200)
+        fresh.step(200)
+        a, b = handed.take_snapshot(), fresh.take_snapshot()
+        assert a["bodies"].shape == (2, a["bodies"].shape[1])
+        assert np.array_equal(a["bodies"], b["bodies"]) and a["energy"] == b["energy"], handed.time
+    a, b = handed.body_state(), fresh.body_state()
+    assert all(np.array_equal(a[k], b[k]) for k in a) and handed.grid.stats() == fresh.grid.stats()
 
 
 def test_a_kernel_cannot_read_a_host_count():
@@ -303,4 +321,22 @@ def test_a_kernel_cannot_read_a_host_count():
     with pytest.raises(Exception, match="host count"):
         reads_it()
     # rooms: one for one item, else powers of two from the floor up to 4096, then multiples of 4096
-    assert [room(n, 64) for n in (0, 1, 2, 64, 65, 4096, 4097, 10000)] == [1, 1, 64, 64, 128, 4096, 8192, 12288]
+    assert [room(n, 64) for n in (0, 1, 2, 64, 65, 4096, 4097, 10000)] == [64, 1, 64, 64, 128, 4096, 8192, 12288]
+
+
+def test_a_world_without_bodies_steps_and_samples_nothing():
+    """No body is a count the kernels read like any other (tdem.rooms), not a room of one: a
+    World of a slope alone steps, and its samples hold no body and no energy (with a room of one
+    its loops ran over one body of zeros: a NaN sample and a corrupted heap)."""
+    import dsl
+    from tdem import World
+
+    b = dsl.ModelBuilder()
+    b.set_contact("block", "slope", kn=1e8, friction_deg=30, restitution=0.4)
+    b.add_facets(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]), group="slope")
+    w = World(b.finalize(), dt=1e-4)
+    assert (w.B, w.body_room) == (0, 64)
+    w.step(10)
+    sample = w.take_snapshot()
+    assert sample["bodies"].shape[0] == 0 and sample["finite"] and sample["contacts"] == 0
+    assert set(w.energy().values()) == {0.0} and w.body_state()["position"].shape == (0, 3)

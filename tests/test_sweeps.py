@@ -109,6 +109,12 @@ def test_batched_runs_give_the_same_results_as_one_by_one(batched, tmp_path):
     assert set(single["batch_size"]) == {1}
     assert single["toe.crossed"].any() and not single["toe.crossed"].all()  # the gauge matters
     _same(df, single)
+    # a batch of two resets the world of the batch of three (one layout class, tdem.rooms: no
+    # compile for a sweep's smaller last batch) and gives the runs' results all the same
+    pairs = sweeps.run(SWEEP, tmp_path / "pairs", workers=0, batch=2)
+    recs = sweeps.load_records(tmp_path / "pairs")
+    assert sorted((r["batch_size"], r["world_reused"]) for r in recs.values()) == [(1, True), (2, True), (2, True)]
+    _same(pairs, single)
     for name in ("results.parquet", "results.csv", "hazard.json", "plots/gauge_toe.png",
                  "plots/run_out.png", "plots/final_positions.png"):
         assert (out / name).is_file(), name

@@ -3,8 +3,9 @@ share a world into one (tdem.batch.merge_models), step it once for all, and hand
 per run as each run ends.
 
 Each process keeps the Worlds it built (a few, most recently used first) and resets one to the
-next batch's merged Model when the layout matches (World.layout_mismatch: same sizes, slope and
-smallest/largest sphere radius), so a worker compiles its kernels once, not once per batch. A
+next batch's merged Model when the layout matches (World.layout_mismatch: the same slope, bodies
+and spheres of the same size class, a batch of fewer blocks too), so a worker compiles its kernels
+once, not once per batch. A
 drapery run has a world to itself (its blocks would load every run's mesh), reset and with the
 settled mesh loaded from the installation cache (a temporary one of the process when the scenario
 says ``install.cache: false``).
