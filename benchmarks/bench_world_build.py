@@ -18,9 +18,11 @@ kernels' first calls took another World's compiled instance instead of tracing
 (tdem.kernel_reuse). Worlds 1 and 2 leave two sets of fields, which Worlds 3 and 4 take; each of
 those also compiles, once per set, the kernels of the World's reset (tdem.World.reset, which a
 World on a gone World's fields runs to start fresh, and a World on new fields does not); World 5
-finds everything compiled. For a scenario without wires, World 6 is of another Model in the same
-layout class (tdem.rooms): the scenario's bodies twice, the copy 2 m aside along y (the fields
-have room for more bodies than the Model has). tdem only: YADE has no compile step.
+finds everything compiled. For a scenario without wires, World 6 holds the scenario's bodies
+twice, the copy 2 m aside along y: a layout class of its own when the scenario has one body (a
+room of one, tdem.rooms), so it compiles; World 7, built after it was dropped, holds them three
+times, a Model of other counts in World 6's class (the fields have room for more bodies than
+the Model has), and takes its fields and kernels. tdem only: YADE has no compile step.
 """
 
 from __future__ import annotations
@@ -70,27 +72,30 @@ def measure(scenarios: list[str], kernel_reuse: bool = True) -> list[dict]:
             one.clear()
         if compiled.model.wire_count == 0:
             one = []
-            build("6 (2x bodies)", one, model=twice(compiled.model))
-            one.clear()
+            for label, n in (("6 (2x bodies)", 2), ("7 (3x, after 6)", 3)):
+                one = []
+                build(label, one, model=copies(compiled.model, n))
+                one.clear()
     return rows
 
 
-def twice(model):
-    """The Model's bodies twice, the copy 2 m aside along y (tdem.batch.merge_models)."""
+def copies(model, n: int):
+    """The Model's bodies n times, each copy 2 m aside along y from the last (tdem.batch.merge_models)."""
     import dataclasses
 
     import numpy as np
     from tdem.batch import merge_models
 
-    aside = dataclasses.replace(model, body_position=model.body_position + np.array([0.0, 2.0, 0.0]))
-    return merge_models([model, aside], ["a", "b"])[0]
+    aside = [dataclasses.replace(model, body_position=model.body_position + np.array([0.0, 2.0 * k, 0.0]))
+             for k in range(n)]
+    return merge_models(aside, [f"c{k}" for k in range(n)])[0]
 
 
 def table(rows: list[dict]) -> str:
-    lines = [f"{'scenario':<44} {'World':<12} {'wall s':>7} {'CPU s':>7}  pool  kernels handed on",
-             "-" * 96]
+    lines = [f"{'scenario':<44} {'World':<15} {'wall s':>7} {'CPU s':>7}  pool  kernels handed on",
+             "-" * 99]
     for r in rows:
-        lines.append(f"{r['scenario']:<44} {r['world']:<12} {r['wall_s']:7.2f} {r['cpu_s']:7.2f}  "
+        lines.append(f"{r['scenario']:<44} {r['world']:<15} {r['wall_s']:7.2f} {r['cpu_s']:7.2f}  "
                      f"{'yes' if r['pooled'] else 'no ':<4}  {r['kernels_handed_on']}")
     return "\n".join(lines)
 
