@@ -1265,11 +1265,11 @@ class World:
         if a is b:
             return None
         # other body and sphere counts of the World's layout class are run (the kernels loop over
-        # the counts in use, tdem.rooms), but not across a room of one, whose kernels loop over
-        # one item, nor across the threshold between a serial and a parallel World
+        # the counts in use, tdem.rooms; a room of one holds one item only), but not across the
+        # threshold between a serial and a parallel World
         for what, x, y, floor, have in (("body count", a.body_count, b.body_count, BODY_FLOOR, self.body_room),
                                         ("sphere count", a.sphere_count, b.sphere_count, SPHERE_FLOOR, self.sphere_room)):
-            if y != x and (min(x, y) <= 1 or room(y, floor) != have):
+            if y != x and room(y, floor) != have:
                 return f"{what} {y} != {x} (and not of this World's layout class: room for {have}, tdem.rooms)"
         if (b.sphere_count < self._parallel_threshold) != (a.sphere_count < self._parallel_threshold):
             return (f"sphere count {b.sphere_count} != {a.sphere_count}, on the other side of the parallel threshold "

@@ -296,6 +296,22 @@ def test_a_world_of_other_counts_in_its_layout_class_steps_as_one_that_traced_it
         assert np.array_equal(a["bodies"], b["bodies"]) and a["energy"] == b["energy"], handed.time
     a, b = handed.body_state(), fresh.body_state()
     assert all(np.array_equal(a[k], b[k]) for k in a) and handed.grid.stats() == fresh.grid.stats()
+    # no body is a count like any other, not a room of one (whose loops run over one body: a
+    # World of none stepped one of zeros, a NaN sample and a corrupted heap): a World of the
+    # slope alone is of this class, and steps and samples nothing
+    from tdem.model import fields_with
+
+    empty = dataclasses.replace(two, **{n: getattr(two, n)[:0] for n in fields_with(per=("body", "sphere"))})
+    del fresh
+    gc.collect()
+    none = World(empty, dt=handed.dt, contact_capacity=23)  # (no contact: no automatic step)
+    assert (none.B, none.body_room, none.sphere_room) == (0,) + rooms[:2]
+    none.step(10)
+    sample = none.take_snapshot()
+    assert sample["bodies"].shape[0] == 0 and sample["finite"] and sample["contacts"] == 0
+    assert set(none.energy().values()) == {0.0} and none.body_state()["position"].shape == (0, 3)
+    handed.reset(empty)
+    assert handed.take_snapshot()["bodies"].shape[0] == 0
 
 
 def test_a_kernel_cannot_read_a_host_count():
@@ -323,20 +339,3 @@ def test_a_kernel_cannot_read_a_host_count():
     # rooms: one for one item, else powers of two from the floor up to 4096, then multiples of 4096
     assert [room(n, 64) for n in (0, 1, 2, 64, 65, 4096, 4097, 10000)] == [64, 1, 64, 64, 128, 4096, 8192, 12288]
 
-
-def test_a_world_without_bodies_steps_and_samples_nothing():
-    """No body is a count the kernels read like any other (tdem.rooms), not a room of one: a
-    World of a slope alone steps, and its samples hold no body and no energy (with a room of one
-    its loops ran over one body of zeros: a NaN sample and a corrupted heap)."""
-    import dsl
-    from tdem import World
-
-    b = dsl.ModelBuilder()
-    b.set_contact("block", "slope", kn=1e8, friction_deg=30, restitution=0.4)
-    b.add_facets(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]), group="slope")
-    w = World(b.finalize(), dt=1e-4)
-    assert (w.B, w.body_room) == (0, 64)
-    w.step(10)
-    sample = w.take_snapshot()
-    assert sample["bodies"].shape[0] == 0 and sample["finite"] and sample["contacts"] == 0
-    assert set(w.energy().values()) == {0.0} and w.body_state()["position"].shape == (0, 3)
