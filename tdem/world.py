@@ -1290,8 +1290,10 @@ class World:
             clients = wire_contact_clients(b)
             if not np.array_equal(clients, wire_contact_clients(a)):
                 return "the spheres touching the wires differ"
-        if self.effects and first_difference(a, b, BODY_GEOMETRY) is not None:
-            return "a World with effects resets only to Models with the same spheres (effects hold per-body data)"
+        fixed = [e.name for e in self.effects if not e.reloads_bodies]
+        if fixed and first_difference(a, b, BODY_GEOMETRY) is not None:
+            return (f"effect {', '.join(fixed)} fills per-body data in its setup and has no load "
+                    "(tdem.effects.base.Effect.load): a World with it resets only to Models with the same spheres")
         # (the cell size and the skin follow the spheres; the facets and the convex edges binned
         # for them must fit)
         cell_size, skin = self._grid_geometry(b)
@@ -1316,6 +1318,8 @@ class World:
             self.wires.rest_length.from_numpy(m.wire_rest_length)
         self.drapery_nodes = np.unique(m.wire_nodes)
         self.anchor_bodies = self.drapery_nodes[m.body_fixed[self.drapery_nodes] != 0]
+        for e in self.effects:  # their per-body data (an air drag's areas) for m's bodies
+            e.load(self)
 
     def _state_fields(self) -> tuple[list[str], FieldGroup, FieldGroup]:
         """Every part's declared state fields (tdem.state) as one FieldGroup, so reset, state()

@@ -148,6 +148,36 @@ def test_reset_run_equals_fresh_world():
     bad = dsl.compile(dsl.load(SCENARIO, overrides=["blocks.0.shape.radius=0.3"]))
     with pytest.raises(ValueError, match="sphere_radius"):
         load_parameters(w, bad.model, bad.timestep, bad.safety)
+    # but a sweep's next run may be a larger block: reset loads it, and the drag's area with it
+    # (Effect.load), so that no World is compiled for it
+    area = w.effect("air_drag").area
+    assert area[0] == pytest.approx(np.pi * 0.2 ** 2)
+    w.reset(bad.model)
+    assert area[0] == pytest.approx(np.pi * 0.3 ** 2)
+    w.reset(c.model)
+    w.step(1500)
+    assert np.array_equal(w.body_state()["position"], a[0]) and w.energy() == a[1]
+    # an effect that fills per-body data in its setup and has no load keeps its World to Models
+    # of the same bodies (its data would be the old Model's)
+    import taichi as ti
+
+    from tdem import fieldpool
+    from tdem.effects.base import Effect
+    from tdem.math3d import vec3
+
+    @ti.data_oriented
+    class FilledInSetup(Effect):
+        name = "filled_in_setup"
+
+        def setup(self, world):
+            self.mark = fieldpool.field(ti.f64, shape=world.body_room)
+            self.mark.fill(1.0)
+
+        @ti.func
+        def body_force(self, b, time):
+            return vec3(0.0, 0.0, 0.0), vec3(0.0, 0.0, 0.0)
+
+    assert w.effect("air_drag").reloads_bodies and not FilledInSetup().reloads_bodies
 
 
 def test_compare_gauges_arrival_speed_energy(setup):

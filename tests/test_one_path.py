@@ -117,7 +117,8 @@ def test_run_applies_a_plugin(tmp_path):
 
 def test_sweep_varying_an_effect_parameter(tmp_path):
     """Each run of a sweep over effects.air_drag.cd gets its own value: the run-outs differ and
-    grow shorter with cd, and results.parquet carries the value."""
+    grow shorter with cd, and results.parquet carries the value. The runs of the larger ball
+    reset the one World too (the drag's areas follow the block: Effect.load)."""
     import pandas as pd
 
     from tdem.app import sweeps
@@ -128,15 +129,17 @@ def test_sweep_varying_an_effect_parameter(tmp_path):
     sweep = tmp_path / "sw.yaml"
     sweep.write_text(f"sweep: drag\nscenario: {scen}\nmethod: grid\n"
                      "vary:\n  - {key: effects.air_drag.cd, name: cd, values: [0.0, 2.5, 5.0]}\n"
-                     "  - {key: materials.rock.density, name: rho, values: [300.0]}\n")
+                     "  - {key: materials.rock.density, name: rho, values: [300.0]}\n"
+                     "  - {key: blocks.0.shape.radius, name: r, values: [0.1, 0.15]}\n")
     df = sweeps.run(sweep, tmp_path / "out", workers=0, plots=False, quiet=True)
-    df = df.sort_values("cd")
-    assert list(df["cd"]) == [0.0, 2.5, 5.0]
-    x = [b["final_position"][0] for b in
-         (json.loads(p.read_text())["bodies"][0] for p in sorted((tmp_path / "out" / "runs").glob("*.json")))]
-    assert len(set(np.round(x, 9))) == 3, x
+    df = df.sort_values(["r", "cd"])
+    assert list(df["cd"]) == [0.0, 2.5, 5.0] * 2
+    records = [json.loads(p.read_text()) for p in sorted((tmp_path / "out" / "runs").glob("*.json"))]
+    x = [r["bodies"][0]["final_position"][0] for r in records]
+    assert len(set(np.round(x, 9))) == 5, x  # (without drag the ball's size does not matter)
+    assert sum(r["world_reused"] for r in records) == 5  # one World for all six
     table = pd.read_parquet(tmp_path / "out" / "results.parquet")
-    assert sorted(table["cd"]) == [0.0, 2.5, 5.0]
+    assert sorted(table["cd"]) == [0.0, 0.0, 2.5, 2.5, 5.0, 5.0]
 
 
 def test_calibrated_scenario_runs_with_its_effect(tmp_path, capsys):

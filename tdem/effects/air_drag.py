@@ -14,9 +14,10 @@ from tdem.rooms import padded
 @ti.data_oriented
 class AirDrag(Effect, builtin="air_drag"):
     def setup(self, world) -> None:
-        self.area = fieldpool.field(ti.f64, shape=world.body_room)  # (tdem.rooms)
-        if world.B:
-            self.area.from_numpy(padded(math.pi * body_bounding_radius(world.model) ** 2, world.body_room))
+        self.area = fieldpool.field(ti.f64, shape=world.body_room)  # [m^2] (tdem.rooms)
+
+    def load(self, world) -> None:
+        self.area.from_numpy(padded(math.pi * body_bounding_radius(world.model) ** 2, world.body_room))
 
     @ti.func
     def body_force(self, b, time):

@@ -18,7 +18,10 @@ compiles into its step kernel only when the effect is in the World's list:
 Inside a hook, ``self.world`` is the World (its fields: ``body_pos``, ``body_vel``,
 ``body_angvel``, ``body_mass``, ``body_inv_inertia``, ``body_fixed``...), each parameter is a 0-d
 Taichi field (``self.cd[None]``) and ``self.active[None]`` is 1 while the effect is on (the World
-checks it; a hook need not). ``setup(self, world)`` may allocate per-body fields.
+checks it; a hook need not). ``setup(self, world)`` may allocate per-body fields (shape
+``world.body_room``, tdem.rooms) and ``load(self, world)`` fill them from ``world.model``: the
+World calls load after setup and again whenever ``World.reset(model)`` loads a Model of other
+bodies (a sweep's next batch, other block sizes), so that it need not compile a World for them.
 """
 
 from __future__ import annotations
@@ -93,9 +96,22 @@ class Effect:
     def bind(self, world) -> None:
         self.world = world
         self.setup(world)
+        self.load(world)
 
     def setup(self, world) -> None:
-        """Allocate and fill per-body fields (called once by the World)."""
+        """Allocate per-body fields (called once by the World; fill them in load)."""
+
+    def load(self, world) -> None:
+        """Fill per-body fields from ``world.model`` (after setup, and whenever World.reset loads
+        another Model)."""
+
+    @property
+    def reloads_bodies(self) -> bool:
+        """Whether a World with this effect may reset to a Model of other bodies: its class fills
+        its per-body data in load, or has no setup of its own (a setup that fills fields from
+        the Model without a load would keep the old Model's values)."""
+        cls = type(self)
+        return cls.setup is Effect.setup or cls.load is not Effect.load
 
     def state_fields(self) -> dict:
         """Fields this effect changes while the World steps (name -> Taichi field; tdem.state):
