@@ -3,7 +3,7 @@ several batch sizes (one process, tdem.sweep with workers=0) against one run per
 (`tdem run --no-recording`, a fresh Python and Taichi each time).
 
     python benchmarks/bench_sweep.py [--runs 16] [--batches 1,4,16] [--per-process 3] [--duration 8] [--cold]
-                                     [--size-scale 0.7,1.4]
+                                     [--size-scale 0.7,1.4] [--effect air_drag.cd=0.5 ...]
 
 Every release is drawn along the crest (y uniform in [-8, 8] m, push-off speed uniform in
 [0.5, 2] m/s, Latin hypercube); the scenario is otherwise unchanged. Wall time includes planning,
@@ -11,7 +11,8 @@ world compilation and writing the results; runs per hour = runs / wall time * 36
 size runs all --runs releases in one fresh process of its own, so a process compiles a world once
 and then reuses it (tdem.app.sweeps.runner.world_for); --no-reuse builds a new world per batch, as
 before worlds were reused; --cold gives every process an empty Taichi kernel cache (what a first
-run on a fresh machine pays). The checkout this file belongs to is the one measured.
+run on a fresh machine pays); --effect NAME.PARAM=VALUE switches an effect on in the scenario (a
+calibrated scenario's, say). The checkout this file belongs to is the one measured.
 """
 
 from __future__ import annotations
@@ -29,15 +30,30 @@ sys.path.insert(0, str(ROOT))  # measure this checkout, not an installed tdem
 SCENARIO = ROOT / "scenarios" / "highwall_rockfall.yaml"
 
 
-def sweep_file(folder: Path, runs: int, duration: float, size_scale: str | None = None) -> Path:
+def sweep_file(folder: Path, runs: int, duration: float, size_scale: str | None = None,
+               effects: list[str] = ()) -> Path:
     """The Monte Carlo sweep: a Latin hypercube of release y and speed, or with ``size_scale``
     ("MIN,MAX") each run a replicate of the scenario whose block is drawn by its own seed (a
     monte_carlo release of one body: y and speed from the same ranges, the block's size scaled
-    by a factor uniform in [MIN, MAX])."""
+    by a factor uniform in [MIN, MAX]); ``effects`` ("NAME.PARAM=VALUE") switched on in the
+    scenario."""
+    import yaml
+
     f = folder / "highwall_mc.yaml"
+    scenario = yaml.safe_load(SCENARIO.read_text())
+    for e in effects:
+        key, value = e.split("=", 1)
+        name, param = key.split(".", 1)
+        if not scenario.get("effects"):
+            scenario["effects"] = {}
+        scenario["effects"].setdefault(name, {})[param] = yaml.safe_load(value)
+    base = SCENARIO
+    if effects:
+        base = folder / "highwall_effects.yaml"
+        base.write_text(yaml.safe_dump(scenario, sort_keys=False))
     if size_scale is None:
         f.write_text(f"""sweep: highwall-mc
-scenario: {SCENARIO}
+scenario: {base}
 set: ["duration={duration}"]
 method: latin_hypercube
 samples: {runs}
@@ -48,10 +64,7 @@ vary:
 outputs: {{plots: false}}
 """)
         return f
-    import yaml
-
     lo, hi = (float(x) for x in size_scale.split(","))
-    scenario = yaml.safe_load(SCENARIO.read_text())
     block = scenario["blocks"][0]
     z = block["release"]["position"][2]
     block.pop("release")
@@ -82,10 +95,12 @@ def main() -> int:
     ap.add_argument("--size-scale", metavar="MIN,MAX",
                     help="each release's block size scaled by a factor drawn in [MIN, MAX] (its own "
                          "seed per run: a monte_carlo release of one block), e.g. 0.7,1.4")
+    ap.add_argument("--effect", action="append", default=[], metavar="NAME.PARAM=VALUE",
+                    help="switch an effect on in the scenario, e.g. air_drag.cd=0.5 (repeatable)")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: "BATCH OUT" timed in this process
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="tdem-bench-sweep-"))
-    f = sweep_file(tmp, args.runs, args.duration, args.size_scale)
+    f = sweep_file(tmp, args.runs, args.duration, args.size_scale, args.effect)
     if args.one:
         return _one_batch_size(f, args)
     import pandas as pd
@@ -97,7 +112,8 @@ def main() -> int:
         # a fresh process per batch size: the worlds an earlier batch size built are not reused
         cmd = [sys.executable, __file__, "--runs", str(args.runs), "--duration", str(args.duration),
                "--one", f"{b} {out}"] + (["--no-reuse"] if args.no_reuse else []) + \
-            (["--size-scale", args.size_scale] if args.size_scale else [])
+            (["--size-scale", args.size_scale] if args.size_scale else []) + \
+            sum((["--effect", e] for e in args.effect), [])
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, cwd=ROOT, env=_env(args, tmp, f"batch{b}"))
         wall = float((out / "bench_wall.txt").read_text())
@@ -114,7 +130,7 @@ def main() -> int:
     sw = load_sweep(f)
     n = args.per_process
     t0 = time.perf_counter()
-    scenario = sw.scenario_path if args.size_scale else SCENARIO
+    scenario = sw.scenario_path  # (the scenario the sweep file names: with its effects, its sizes)
     for r in sw.runs[:n]:
         cmd = [sys.executable, "-m", "tdem.app.cli", "run", str(scenario), "--out", str(tmp / "proc" / r.run_id),
                "--no-recording"] + sum((["--set", o] for o in r.overrides), [])  # (a replicate's seed too)
