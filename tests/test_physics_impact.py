@@ -30,26 +30,33 @@ PULLING = (0.3, 0.3)  # (e, mu) of the impact with friction_while_pulling
 V_N, V_T = 1.0, 4.0
 
 
-@pytest.fixture(scope="module")
-def impacts():
+def _floor_and_laws() -> ModelBuilder:
+    """The floor and the contact laws of the impacts (one group per case), without spheres: the
+    impacts' World runs the coarse-step test too (World.reset to its Model: one compile)."""
     b = ModelBuilder()
     b.set_gravity([0, 0, 0])
     verts, tris = flat_square(half=8.0, n=4)
     b.add_facets(verts, tris, group="floor")
     for k, e in enumerate(RESTITUTIONS):
-        g = f"normal{k}"
-        b.set_contact(g, "floor", kn=KN, kt_over_kn=0.3, friction_deg=30, restitution=e)
-        b.add_sphere(f"n{k}", radius=R, density=RHO, position=[-6.0 + 1.3 * k, -3.0, R + 1e-3],
-                     velocity=[0, 0, -V_N], group=g)
+        b.set_contact(f"normal{k}", "floor", kn=KN, kt_over_kn=0.3, friction_deg=30, restitution=e)
     for k, (e, mu) in enumerate(OBLIQUE):
-        g = f"oblique{k}"
-        b.set_contact(g, "floor", kn=KN, kt_over_kn=0.3, friction_deg=math.degrees(math.atan(mu)),
+        b.set_contact(f"oblique{k}", "floor", kn=KN, kt_over_kn=0.3, friction_deg=math.degrees(math.atan(mu)),
                       restitution=e)
-        b.add_sphere(f"o{k}", radius=R, density=RHO, position=[-6.0, 2.0 + 2.0 * k, R + 1e-3],
-                     velocity=[V_T, 0, -V_N], group=g)
     e, mu = PULLING
     b.set_contact("pulling", "floor", kn=KN, kt_over_kn=1.0, friction_deg=math.degrees(math.atan(mu)),
                   restitution=e, friction_while_pulling=True)
+    return b
+
+
+@pytest.fixture(scope="module")
+def impacts():
+    b = _floor_and_laws()
+    for k, e in enumerate(RESTITUTIONS):
+        b.add_sphere(f"n{k}", radius=R, density=RHO, position=[-6.0 + 1.3 * k, -3.0, R + 1e-3],
+                     velocity=[0, 0, -V_N], group=f"normal{k}")
+    for k, (e, mu) in enumerate(OBLIQUE):
+        b.add_sphere(f"o{k}", radius=R, density=RHO, position=[-6.0, 2.0 + 2.0 * k, R + 1e-3],
+                     velocity=[V_T, 0, -V_N], group=f"oblique{k}")
     b.add_sphere("p", radius=R, density=RHO, position=[-6.0, 6.0, R + 1e-3], velocity=[V_T, 0, -V_N],
                  group="pulling")
     m = sphere_mass(R, RHO)
@@ -123,7 +130,7 @@ def test_friction_while_the_dashpot_pulls(impacts):
     assert abs(tangential_impulse / (mu * j_abs) - 1) < 0.02
 
 
-def test_restitution_at_coarse_steps_does_not_jump_with_the_impact_time():
+def test_restitution_at_coarse_steps_does_not_jump_with_the_impact_time(impacts):
     """At a coarse step (dt = sqrt(m/k)/4, about 13 steps per contact) the same impact begun at
     different fractions of a step rebounds alike: the dashpot is capped by the overlap rate in the
     contact's first and last step (without it the rebound speeds here spread by 17 %) and
@@ -131,17 +138,15 @@ def test_restitution_at_coarse_steps_does_not_jump_with_the_impact_time():
     rebound speeds over 12 onsets below 2 %, their mean within 5 % of e = 0.4."""
     e = 0.4
     onsets = 12
-    b = ModelBuilder()
-    b.set_gravity([0, 0, 0])
-    verts, tris = flat_square(half=8.0, n=4)
-    b.add_facets(verts, tris, group="floor")
-    b.set_contact("ball", "floor", kn=KN, kt_over_kn=0.3, friction_deg=30, restitution=e)
+    ball = f"normal{RESTITUTIONS.index(e)}"  # kn, kt = 0.3 kn, 30 degrees, e = 0.4
+    b = _floor_and_laws()
     m = sphere_mass(R, RHO)
     dt = math.sqrt(m / KN) / 4.0
     for k in range(onsets):  # start heights a twelfth of a step's travel apart
         b.add_sphere(f"s{k}", radius=R, density=RHO, position=[-6.0 + 1.0 * k, 0.0, R + 1e-3 + k * V_N * dt / onsets],
-                     velocity=[0, 0, -V_N], group="ball")
-    w = World(b.finalize(), dt=dt)
+                     velocity=[0, 0, -V_N], group=ball)
+    w = impacts["world"]  # (12 balls in its layout class: no compile)
+    w.reset(b.finalize(), dt=dt)
     w.step(int(round((2e-3 + 2 * dt) / V_N / dt)) + 60)
     rebound = w.body_state()["velocity"][:, 2]
     assert np.all(w.body_state()["position"][:, 2] > R)  # all have left the floor
