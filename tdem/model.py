@@ -253,21 +253,22 @@ FIELD_ROLES: dict[str, tuple[str, str]] = {
     "gravity": ("parameter", "global"),
     "wire_nodes": ("layout", "wire"),
     "wire_rest_length": ("geometry", "wire"),
-    "wire_curve": ("layout", "wire"),
-    "wire_stiffness_factor": ("layout", "wire"),
-    "curve_strain": ("layout", "curve"),
-    "curve_force": ("layout", "curve"),
-    "curve_points": ("layout", "curve"),
-    "curve_unload_slope": ("layout", "curve"),
+    "wire_curve": ("geometry", "wire"),
+    "wire_stiffness_factor": ("geometry", "wire"),
+    "curve_strain": ("geometry", "curve"),
+    "curve_force": ("geometry", "curve"),
+    "curve_points": ("geometry", "curve"),
+    "curve_unload_slope": ("geometry", "curve"),
     "wire_contact": ("layout", "global"),
 }
 """The role of every Model field, from which everything that asks "can this World run that
 Model?" is derived:
 
-- ``layout``: built into the World's fields and kernels once (the slope, the wire graph and its
-  curves): a World runs only Models equal in these (World.layout_mismatch);
-- ``geometry``: what the bodies are made of and which are held (reloaded by World.reset, but a
-  trial that changes them is another experiment: tdem.reparam refuses it);
+- ``layout``: built into the World's fields and kernels once (the slope, the wire graph): a World
+  runs only Models equal in these (World.layout_mismatch);
+- ``geometry``: what the bodies and wires are made of (spheres, rest lengths, the wires' curves)
+  and which bodies are held (reloaded by World.reset, but a trial that changes them is another
+  experiment: tdem.reparam refuses it);
 - ``parameter``: materials, contact laws, damping, gravity (trials change them freely);
 - ``initial``: the release state (poses and velocities), the start of every run;
 - ``label``: names, for output only.

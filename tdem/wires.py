@@ -95,15 +95,6 @@ class Wires:
         start = np.zeros(B + 1, np.int32)
         layout = []  # (field, array): loaded in one kernel (a from_numpy each compiles one each)
         if W:
-            cs = np.zeros((C, P))
-            cf = np.zeros((C, P))
-            c, p = model.curve_strain.shape
-            cs[:c, :p] = model.curve_strain
-            cf[:c, :p] = model.curve_force
-            points = np.zeros(C, np.int32)
-            points[:c] = model.curve_points
-            slope = np.zeros(C)
-            slope[:c] = curve_elastic_slope(model)
             ends = model.wire_nodes.reshape(-1)
             wires = np.repeat(np.arange(W, dtype=np.int32), 2)
             signs = np.tile(np.array([1.0, -1.0]), W)
@@ -111,13 +102,41 @@ class Wires:
             counts = np.bincount(ends, minlength=model.body_count)
             np.cumsum(counts, out=start[1:model.body_count + 1])
             start[model.body_count + 1:] = start[model.body_count]
-            layout += [(self.node, model.wire_nodes), (self.rest_length, model.wire_rest_length),
-                       (self.curve, model.wire_curve), (self.stiffness_factor, model.wire_stiffness_factor),
-                       (self.curve_strain, cs), (self.curve_force, cf),
-                       (self.curve_points, points), (self.curve_slope, slope),
-                       (self.node_wire, wires[order]), (self.node_wire_sign, signs[order])]
+            layout += [(self.node, model.wire_nodes), (self.node_wire, wires[order]),
+                       (self.node_wire_sign, signs[order])] + self._material(model)
         layout.append((self.node_wire_start, start))
         load_pairs(layout)
+
+    def _material(self, model: Model) -> list[tuple]:
+        """(field, array) of what the wires are made of: rest lengths, curves (padded to the
+        table) and stiffness factors."""
+        C, P = self.curve_strain.shape
+        cs = np.zeros((C, P))
+        cf = np.zeros((C, P))
+        c, p = model.curve_strain.shape
+        cs[:c, :p] = model.curve_strain
+        cf[:c, :p] = model.curve_force
+        points = np.zeros(C, np.int32)
+        points[:c] = model.curve_points
+        slope = np.zeros(C)
+        slope[:c] = curve_elastic_slope(model)
+        return [(self.rest_length, model.wire_rest_length), (self.curve, model.wire_curve),
+                (self.stiffness_factor, model.wire_stiffness_factor), (self.curve_strain, cs),
+                (self.curve_force, cf), (self.curve_points, points), (self.curve_slope, slope)]
+
+    def curve_misfit(self, model: Model) -> str | None:
+        """Why ``model``'s curves do not fit this table (None: they do, and load_material takes them)."""
+        C, P = self.curve_strain.shape
+        c, p = model.curve_strain.shape
+        if c > C or p > P:
+            return f"its wire curves ({c} of up to {p} points) do not fit the table of {C} curves of {P} points"
+        return None
+
+    def load_material(self, model: Model) -> None:
+        """Take ``model``'s rest lengths, curves and stiffness factors (World.reset to a Model of
+        another wire product; the wire graph stays)."""
+        if self.count:
+            load_pairs(self._material(model))
 
     @ti.func
     def _envelope(self, c, eps, k0):

@@ -1256,11 +1256,11 @@ class World:
 
     def layout_mismatch(self, model: Model) -> str | None:
         """Why this World's compiled kernels cannot run ``model`` (None: they can, see reset):
-        the slope, the group and wire counts, the wire graph and curves must be the same, and the
-        bodies and spheres of its layout class (tdem.rooms: 2 to 64 bodies share one); masses,
-        poses, spheres (their radii too: the grid's cell size and skin are fields, set from the
-        spheres, so long as the slope's facets binned for them fit the grid's room), laws and rest
-        lengths may differ."""
+        the slope, the group and wire counts and the wire graph must be the same, and the bodies
+        and spheres of its layout class (tdem.rooms: 2 to 64 bodies share one); masses, poses,
+        spheres (their radii too: the grid's cell size and skin are fields, set from the spheres,
+        so long as the slope's facets binned for them fit the grid's room), laws, rest lengths and
+        wire curves (that fit the World's curve table) may differ."""
         a, b = self.model, model
         if a is b:
             return None
@@ -1297,7 +1297,8 @@ class World:
         # (the cell size and the skin follow the spheres; the facets and the convex edges binned
         # for them must fit)
         cell_size, skin = self._grid_geometry(b)
-        return self.grid.geometry_misfit(b, cell_size, skin) or self.wire_slope.misfit(b, cell_size, skin)
+        return (self.grid.geometry_misfit(b, cell_size, skin) or self.wire_slope.misfit(b, cell_size, skin)
+                or self.wires.curve_misfit(b))
 
     def _load_model(self, m: Model) -> None:
         """Make ``m`` this World's Model: its per-body, per-sphere and per-group arrays, contact
@@ -1314,8 +1315,7 @@ class World:
         self._load_spheres(m)
         self._load_laws(m)
         self.gravity[None] = m.gravity.tolist()
-        if m.wire_count:
-            self.wires.rest_length.from_numpy(m.wire_rest_length)
+        self.wires.load_material(m)
         self.drapery_nodes = np.unique(m.wire_nodes)
         self.anchor_bodies = self.drapery_nodes[m.body_fixed[self.drapery_nodes] != 0]
         for e in self.effects:  # their per-body data (an air drag's areas) for m's bodies

@@ -45,6 +45,7 @@ def runs(tmp_path_factory):
            "steel": run_scenario(SCEN, tmp / "steel", recording=False, quiet=True, cache=cache,
                                  overrides=STEEL_WIRE + ["duration=0.8",
                                                          "drapery.install.max_time=0.3"])}
+    assert len(cache) == 2  # (another wire curve is not another layout: World.reset loads it)
     return {k: v.summary for k, v in out.items()}, tmp
 
 

@@ -64,13 +64,16 @@ def test_wire_follows_curve_unloads_elastically_and_breaks(clamp):
     assert pull(0.1) == 0.0
 
 
-def test_stiffening_curve_is_followed_and_unloads_along_its_steepest_slope():
+def test_stiffening_curve_is_followed_and_unloads_along_its_steepest_slope(clamp):
+    """On the clamp's World reset to a wire of another curve (World.reset loads the curves:
+    another wire product is not another layout, and compiles nothing)."""
     curve = np.array([[0.1, 765.0], [0.15, 5587.5], [0.25, 8812.5], [0.387, 11700.0]])  # strain, N
     b = ModelBuilder()
     b.set_gravity([0, 0, 0])
     nodes = b.add_nodes("n", [[0, 0, 0], [L0, 0, 0]], radius=0.005, masses=1e-3, fixed=[True, True])
     b.add_wires([nodes], curve=b.add_curve(curve[:, 0], curve[:, 1]))
-    w = World(b.finalize(), dt=1e-6)
+    w = clamp[0]
+    w.reset(b.finalize())
 
     def pull(strain):
         w.set_body_position(1, [L0 * (1 + strain), 0, 0])
