@@ -12,7 +12,8 @@ layout class, and larger ones a class per doubling; above LARGE entries, a multi
 (at most LARGE entries more than the count, not twice as many). The kernels loop over the
 counts in use, which they read from fields at run time (World.bodies_in_use and its siblings),
 and never over the room; entries past the counts are never read. Worlds of one class take a gone
-one's fields and compiled kernels (tdem.fieldpool, tdem.kernel_reuse) whatever their counts.
+one's fields and compiled kernels (tdem.fieldpool, tdem.kernel_reuse) whatever their counts, and
+World.reset loads a Model of other counts of the World's class.
 """
 
 
