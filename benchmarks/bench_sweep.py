@@ -36,25 +36,17 @@ def sweep_file(folder: Path, runs: int, duration: float, size_scale: str | None 
     ("MIN,MAX") each run a replicate of the scenario whose block is drawn by its own seed (a
     monte_carlo release of one body: y and speed from the same ranges, the block's size scaled
     by a factor uniform in [MIN, MAX]); ``effects`` ("NAME.PARAM=VALUE") switched on in the
-    scenario."""
+    scenario by the sweep's overrides (``set:``, which every run, alone or batched, takes)."""
+    import json
+
     import yaml
 
     f = folder / "highwall_mc.yaml"
-    scenario = yaml.safe_load(SCENARIO.read_text())
-    for e in effects:
-        key, value = e.split("=", 1)
-        name, param = key.split(".", 1)
-        if not scenario.get("effects"):
-            scenario["effects"] = {}
-        scenario["effects"].setdefault(name, {})[param] = yaml.safe_load(value)
-    base = SCENARIO
-    if effects:
-        base = folder / "highwall_effects.yaml"
-        base.write_text(yaml.safe_dump(scenario, sort_keys=False))
+    sets = json.dumps([f"duration={duration}"] + [f"effects.{e}" for e in effects])
     if size_scale is None:
         f.write_text(f"""sweep: highwall-mc
-scenario: {base}
-set: ["duration={duration}"]
+scenario: {SCENARIO}
+set: {sets}
 method: latin_hypercube
 samples: {runs}
 seed: 3
@@ -65,6 +57,7 @@ outputs: {{plots: false}}
 """)
         return f
     lo, hi = (float(x) for x in size_scale.split(","))
+    scenario = yaml.safe_load(SCENARIO.read_text())
     block = scenario["blocks"][0]
     z = block["release"]["position"][2]
     block.pop("release")
@@ -75,7 +68,7 @@ outputs: {{plots: false}}
     sized.write_text(yaml.safe_dump(scenario, sort_keys=False))
     f.write_text(f"""sweep: highwall-mc-sizes
 scenario: {sized}
-set: ["duration={duration}"]
+set: {sets}
 method: grid
 replicates: {runs}
 outputs: {{plots: false}}
@@ -130,7 +123,7 @@ def main() -> int:
     sw = load_sweep(f)
     n = args.per_process
     t0 = time.perf_counter()
-    scenario = sw.scenario_path  # (the scenario the sweep file names: with its effects, its sizes)
+    scenario = sw.scenario_path  # (the sweep's scenario; its `set:` is in each run's overrides)
     for r in sw.runs[:n]:
         cmd = [sys.executable, "-m", "tdem.app.cli", "run", str(scenario), "--out", str(tmp / "proc" / r.run_id),
                "--no-recording"] + sum((["--set", o] for o in r.overrides), [])  # (a replicate's seed too)
