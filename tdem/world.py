@@ -255,11 +255,6 @@ class World:
         self.B, self.S = m.body_count, m.sphere_count
         self.bodies_in_use[None] = m.body_count
         self.spheres_in_use[None] = m.sphere_count
-        d = self.__dict__
-        if "grid" in d:
-            d["grid"].n_spheres = m.sphere_count
-        if "_snapshot" in d:
-            d["_snapshot"].count_bodies()
 
     @property
     def skin(self) -> float:
@@ -1308,6 +1303,8 @@ class World:
             raise ValueError(f"this World cannot run that Model: {why}")
         self.model = m
         self._count(m)
+        self.grid.n_spheres = m.sphere_count
+        self._snapshot.count_bodies()
         self.critical = critical_timestep(m, node_wire_stiffness(m))
         self.grid.load_geometry(m, *self._grid_geometry(m))
         load_pairs(self.wire_contacts.reach_layout(m) + self.wire_slope.geometry_layout(m))
