@@ -3,7 +3,7 @@ several batch sizes (one process, tdem.sweep with workers=0) against one run per
 (`tdem run --no-recording`, a fresh Python and Taichi each time).
 
     python benchmarks/bench_sweep.py [--runs 16] [--batches 1,4,16] [--per-process 3] [--duration 8] [--cold]
-                                     [--size-scale 0.7,1.4] [--effect air_drag.cd=0.5 ...]
+                                     [--size-scale 0.7,1.4] [--effect air_drag.cd=0.5 ...] [--contacts]
 
 Every release is drawn along the crest (y uniform in [-8, 8] m, push-off speed uniform in
 [0.5, 2] m/s, Latin hypercube); the scenario is otherwise unchanged. Wall time includes planning,
@@ -12,7 +12,8 @@ size runs all --runs releases in one fresh process of its own, so a process comp
 and then reuses it (tdem.app.sweeps.runner.world_for); --no-reuse builds a new world per batch, as
 before worlds were reused; --cold gives every process an empty Taichi kernel cache (what a first
 run on a fresh machine pays); --effect NAME.PARAM=VALUE switches an effect on in the scenario (a
-calibrated scenario's, say). The checkout this file belongs to is the one measured.
+calibrated scenario's, say); --contacts draws each run's friction angle and restitution too.
+The checkout this file belongs to is the one measured.
 """
 
 from __future__ import annotations
@@ -31,12 +32,14 @@ SCENARIO = ROOT / "scenarios" / "highwall_rockfall.yaml"
 
 
 def sweep_file(folder: Path, runs: int, duration: float, size_scale: str | None = None,
-               effects: list[str] = ()) -> Path:
+               effects: list[str] = (), contacts: bool = False) -> Path:
     """The Monte Carlo sweep: a Latin hypercube of release y and speed, or with ``size_scale``
     ("MIN,MAX") each run a replicate of the scenario whose block is drawn by its own seed (a
     monte_carlo release of one body: y and speed from the same ranges, the block's size scaled
     by a factor uniform in [MIN, MAX]); ``effects`` ("NAME.PARAM=VALUE") switched on in the
-    scenario by the sweep's overrides (``set:``, which every run, alone or batched, takes)."""
+    scenario by the sweep's overrides (``set:``, which every run, alone or batched, takes); with
+    ``contacts`` the hypercube draws the block-slope friction angle and restitution of each run
+    too (uniform in [25, 40] deg and [0.2, 0.6])."""
     import json
 
     import yaml
@@ -53,7 +56,7 @@ seed: 3
 vary:
   - {{key: blocks.0.release.position.1, name: y0, distribution: {{kind: uniform, min: -8, max: 8}}}}
   - {{key: blocks.0.release.velocity.0, name: vx, distribution: {{kind: uniform, min: 0.5, max: 2.0}}}}
-outputs: {{plots: false}}
+{CONTACTS if contacts else ""}outputs: {{plots: false}}
 """)
         return f
     lo, hi = (float(x) for x in size_scale.split(","))
@@ -76,6 +79,11 @@ outputs: {{plots: false}}
     return f
 
 
+CONTACTS = """  - {key: contacts.block-slope.friction_deg, name: phi, distribution: {kind: uniform, min: 25, max: 40}}
+  - {key: contacts.block-slope.damping.restitution, name: e, distribution: {kind: uniform, min: 0.2, max: 0.6}}
+"""
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=16)
@@ -90,10 +98,15 @@ def main() -> int:
                          "seed per run: a monte_carlo release of one block), e.g. 0.7,1.4")
     ap.add_argument("--effect", action="append", default=[], metavar="NAME.PARAM=VALUE",
                     help="switch an effect on in the scenario, e.g. air_drag.cd=0.5 (repeatable)")
+    ap.add_argument("--contacts", action="store_true",
+                    help="each run's block-slope friction angle and restitution drawn too (uniform in "
+                         "[25, 40] deg and [0.2, 0.6]; not with --size-scale)")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: "BATCH OUT" timed in this process
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="tdem-bench-sweep-"))
-    f = sweep_file(tmp, args.runs, args.duration, args.size_scale, args.effect)
+    if args.contacts and args.size_scale:
+        ap.error("--contacts draws within the Latin hypercube, --size-scale replicates: one or the other")
+    f = sweep_file(tmp, args.runs, args.duration, args.size_scale, args.effect, args.contacts)
     if args.one:
         return _one_batch_size(f, args)
     import pandas as pd
@@ -106,7 +119,7 @@ def main() -> int:
         cmd = [sys.executable, __file__, "--runs", str(args.runs), "--duration", str(args.duration),
                "--one", f"{b} {out}"] + (["--no-reuse"] if args.no_reuse else []) + \
             (["--size-scale", args.size_scale] if args.size_scale else []) + \
-            sum((["--effect", e] for e in args.effect), [])
+            sum((["--effect", e] for e in args.effect), []) + (["--contacts"] if args.contacts else [])
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, cwd=ROOT, env=_env(args, tmp, f"batch{b}"))
         wall = float((out / "bench_wall.txt").read_text())

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from tdem.laws.params import OUTSIDE_THE_STEP
+
 from .errors import ScenarioError
 from .scenario import Scenario, load
 from .sweep_schema import SWEEP
@@ -288,11 +290,19 @@ def _digest(obj: Any) -> str:
 
 def world_signature(scenario: Scenario) -> str:
     """Runs with the same signature differ only in their releases (positions, velocities,
-    orientations, Monte Carlo draws and seed), gauges and stop rules: their blocks can be put in
-    one world over the same slope, contact laws, time and sampling."""
+    orientations, Monte Carlo draws and seed), gauges, stop rules, friction angles, dashpots and
+    groups' local damping: their blocks can be put in one world over the same slope, time step
+    and sampling (each run's blocks with groups and contact laws of their own where these differ,
+    tdem.batch.merge_models). The contacts' stiffnesses, which set the time step, are part of it."""
     t = copy.deepcopy(scenario.tree)
     for key in ("scenario", "description", "seed", "gauges", "stop"):
         t.pop(key, None)
+    for law in (t.get("contacts") or {}).values():
+        for key in OUTSIDE_THE_STEP:
+            law.pop(key, None)
+    for group in (t.get("groups") or {}).values():
+        if isinstance(group, dict):
+            group.pop("local_damping", None)
     for b in t.get("blocks", []):
         for key in ("release", "tests"):
             b.pop(key, None)
@@ -314,13 +324,6 @@ def mass_signature(scenario: Scenario) -> str:
 
 def batchable(scenario: Scenario) -> bool:
     """Whether runs of this scenario may share a world: no drapery (its mesh would be loaded by
-    every run's blocks) and no contact law between two block groups."""
-    t = scenario.tree
-    if "drapery" in t:
-        return False
-    groups = {b["group"] for b in t.get("blocks", [])}
-    for key in t.get("contacts", {}):
-        a, b = key.split("-")
-        if a in groups and b in groups:
-            return False
-    return True
+    every run's blocks). Blocks that may touch each other (a contact law between block groups)
+    are batched too, each run's in groups of its own (tdem.batch.merge_models)."""
+    return "drapery" not in scenario.tree

@@ -94,8 +94,8 @@ SWEEP = Section(
                        unit="-", shape=(None,), minimum=0),
         "batch": Value("integer", "Runs simulated together in one world (they share the slope "
                        "and cannot touch each other); 1 = one world per run. Scenarios with a "
-                       "drapery or a block-block contact law always run one per world (each "
-                       "drapery run needs its own mesh), in a world reused from run to run.",
+                       "drapery always run one per world (each drapery run needs its own mesh), in "
+                       "a world reused from run to run.",
                        unit="-", default=16, minimum=1, maximum=100000),
         "points": ListOf("Points of interest for the probability of reaching them.", _POINT),
         "outputs": Section("What the sweep writes besides results.parquet and hazard.json.", {
@@ -141,11 +141,17 @@ outputs: {csv: true}
 
 What the output folder holds:
 
-How runs are simulated: runs whose scenarios differ only in their releases are put `batch` at a
-time into one world (the blocks of different runs never touch; each run ends on its own stop
-rule, and its blocks are then held still). Each process (this one, or each Dask worker) keeps the
+How runs are simulated: runs whose scenarios differ only in their releases, their contacts'
+friction angles and dashpots (`friction_deg`, `friction_while_pulling`, `damping`) and their
+groups' `local_damping` are put `batch` at a time into one world (each ends on its own stop rule,
+and its blocks are then held still). The blocks of different runs never touch: where the runs'
+contact values differ, or where a run's blocks may touch each other (a block-block contact law),
+each run's blocks get copies of their groups, with that run's laws against the slope and against
+each other and none towards another run's blocks (`tdem/batch.py`). Runs of other stiffnesses
+(`kn`, `kt`, a Young's modulus: another time step) are other world groups. Each process (this one, or each Dask worker) keeps the
 worlds it compiled and resets one to the next batch when the layout matches (the same slope,
-wire count and groups, and bodies and spheres of the same size class, `tdem/rooms.py`: a batch of
+wire count, groups that the world's per-group fields have room for, and bodies and spheres of
+the same size class, `tdem/rooms.py`: a batch of
 2 to 64 one-sphere blocks resets the world of a batch of any other such size, a single block has
 a class of its own; masses, poses, sphere radii, block sizes, contact laws, dt and wire rest
 lengths may differ: the contact grid's cell size and skin follow the spheres), so the

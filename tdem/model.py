@@ -230,7 +230,7 @@ class Model:
 # ------------------------------------------------------------------------------ field roles
 FIELD_ROLES: dict[str, tuple[str, str]] = {
     # name: (role, what it is indexed by)
-    "group_names": ("layout", "group"),
+    "group_names": ("geometry", "group"),  # (per-group fields have room for more: tdem.rooms)
     "group_local_damping": ("parameter", "group"),
     "contact_laws": ("parameter", "group"),
     "body_names": ("label", "body"),

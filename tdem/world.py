@@ -251,8 +251,9 @@ class World:
 
     def _count(self, m: Model) -> None:
         """Take the Model's body and sphere counts: the host's (B, S) and the fields the kernels
-        loop over (a World runs Models of other counts in its layout class, layout_mismatch)."""
-        self.B, self.S = m.body_count, m.sphere_count
+        loop over (a World runs Models of other counts in its layout class, layout_mismatch), and
+        its group count (the kernels look groups up, they never loop over them)."""
+        self.B, self.S, self.G = m.body_count, m.sphere_count, m.group_count
         self.bodies_in_use[None] = m.body_count
         self.spheres_in_use[None] = m.sphere_count
 
@@ -1251,8 +1252,10 @@ class World:
 
     def layout_mismatch(self, model: Model) -> str | None:
         """Why this World's compiled kernels cannot run ``model`` (None: they can, see reset):
-        the slope, the group and wire counts and the wire graph must be the same, and the bodies
-        and spheres of its layout class (tdem.rooms: 2 to 64 bodies share one); masses, poses,
+        the slope, the wire count and the wire graph must be the same, the bodies and spheres of
+        its layout class (tdem.rooms: 2 to 64 bodies share one) and the groups as many as its
+        per-group fields have room for (a sweep's batches of runs with groups of their own,
+        tdem.batch); masses, poses,
         spheres (their radii too: the grid's cell size and skin are fields, set from the spheres,
         so long as the slope's facets binned for them fit the grid's room), laws, rest lengths and
         wire curves (that fit the World's curve table) may differ."""
@@ -1269,9 +1272,10 @@ class World:
         if (b.sphere_count < self._parallel_threshold) != (a.sphere_count < self._parallel_threshold):
             return (f"sphere count {b.sphere_count} != {a.sphere_count}, on the other side of the parallel threshold "
                     f"({self._parallel_threshold} spheres)")
-        for what, x, y in (("group count", a.group_count, b.group_count), ("wire count", a.wire_count, b.wire_count)):
-            if x != y:
-                return f"{what} {y} != {x}"
+        if b.group_count > self.group_room:  # (per-group fields: any count they have room for)
+            return f"group count {b.group_count} != {a.group_count} (room for {self.group_room}, tdem.rooms)"
+        if a.wire_count != b.wire_count:
+            return f"wire count {b.wire_count} != {a.wire_count}"
         if not self.grid.has_pairs and bodies_may_touch(b):
             return "its bodies may touch (a contact law between their groups): this World compiled without sphere pairs"
         if law_names(a) != law_names(b):

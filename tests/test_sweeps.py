@@ -104,6 +104,10 @@ def test_sweep_file_errors_name_file_line_and_key(tmp_path):
 def test_batched_runs_give_the_same_results_as_one_by_one(batched, tmp_path):
     out, df = batched
     assert (df["status"] == "ok").all() and len(df) == 3
+    # the runs differ in friction and restitution too: one world group, each run's block in a
+    # group of its own with its own contact law (tdem.batch)
+    assert len(json.loads((out / "plan.json").read_text())["groups"]) == 1
+    assert df["phi"].nunique() == 3 and df["e"].nunique() == 3
     assert set(df["batch_size"]) == {3}
     single = sweeps.run(SWEEP, tmp_path / "single", workers=0, batch=1)
     assert set(single["batch_size"]) == {1}
@@ -118,6 +122,24 @@ def test_batched_runs_give_the_same_results_as_one_by_one(batched, tmp_path):
     for name in ("results.parquet", "results.csv", "hazard.json", "plots/gauge_toe.png",
                  "plots/run_out.png", "plots/final_positions.png"):
         assert (out / name).is_file(), name
+
+
+def test_blocks_that_touch_each_other_are_batched_each_run_apart(tmp_path):
+    """Two balls with a block-block contact law, the back one rolling into the front one: three
+    runs in one world, each run's balls in groups of their own (tdem.batch), give what each run
+    gives alone (the runs start from the same place: in shared groups they would overlap)."""
+    sweep = DATA / "two_balls_sweep.yaml"
+    df = sweeps.run(sweep, tmp_path / "batched", workers=0, batch=3)
+    single = sweeps.run(sweep, tmp_path / "single", workers=0, batch=1)
+    assert set(df["batch_size"]) == {3} and set(single["batch_size"]) == {1}
+    recs = sweeps.load_records(tmp_path / "single")
+    assert all(r["world_reused"] for r in recs.values())  # the batch's World, reset to one run
+    a, b = df.sort_values(["run_id", "body"]), single.sort_values(["run_id", "body"])
+    assert a["body"].tolist() == ["back", "front"] * 3
+    for col in ("run_out", "final_x", "final_y", "final_z", "peak_speed", "peak_kinetic_energy", "impacts"):
+        np.testing.assert_array_equal(a[col].to_numpy(dtype=float), b[col].to_numpy(dtype=float), err_msg=col)
+    # the back ball hits the front one: it ends up further down the faster the back one comes
+    assert a.loc[a["body"] == "front", "final_x"].nunique() == 3
 
 
 def test_statistics_match_numpy_on_the_results_table(batched):

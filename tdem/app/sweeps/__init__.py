@@ -14,7 +14,9 @@ Output folder (see docs/sweep-reference.md):
 - ``results.parquet`` (and ``results.csv`` on request): one row per release, ``hazard.json`` and
   ``plots/*.png``.
 
-Runs whose scenarios differ only in their releases share a world (``batch`` of them at a time);
+Runs whose scenarios differ only in their releases, friction angles, dashpots and groups' local
+damping share a world (``batch`` of them at a time; each run's blocks in groups of their own where
+needed, tdem.batch);
 every run of a world group is stepped with the same dt, safety × the smallest critical step over
 the group (or the scenario's fixed dt), whatever the batch size, so a run gives the same results
 batched or alone. Batches go to a Dask cluster (a LocalCluster of ``workers`` processes by
