@@ -217,13 +217,13 @@ class HertzMindlinLaw:
 
 
 LAWS = {"linear": LinearLaw, "hertz_mindlin": HertzMindlinLaw}
+"""The Model's law classes by name."""
 
 OUTSIDE_THE_STEP = ("friction_deg", "friction_while_pulling", "damping")
 """The keys of a scenario's ``contacts:`` entry that no law's critical_stiffness reads (the
 Coulomb cap and the normal dashpot): runs that differ only in them step with the same automatic
 time step, so a sweep puts them in one world group (dsl.sweep.world_signature; checked for every
-law in tests/test_sweeps.py)."""
-"""The Model's law classes by name."""
+law in tests/test_batch.py)."""
 
 
 def damping_ratio_from_restitution(restitution: float) -> float:
