@@ -2,7 +2,6 @@
 documents too large or that expand without bound, and numbers no run can use. Each is a
 ScenarioError naming the file, line and key, raised quickly."""
 
-import time
 import tracemalloc
 
 import pytest
@@ -50,20 +49,18 @@ BILLION_LAUGHS = "\n".join(
     + [f"l{k}: &a{k} [" + ", ".join([f"*a{k - 1}"] * 9) + "]" for k in range(1, 9)]) + "\n"
 
 
-def test_billion_laughs_is_refused_fast_with_bounded_memory():
+def test_billion_laughs_is_refused_with_bounded_memory():
     assert len(BILLION_LAUGHS) < 600  # the 0.5 kB bomb: 9^9 = 387 million strings expanded
     tracemalloc.start()
-    t0 = time.perf_counter()
     with pytest.raises(ScenarioError) as info:
         parse_yaml(BASE + BILLION_LAUGHS, "bomb.yaml")
-    elapsed = time.perf_counter() - t0
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     e = info.value
     assert e.file == "bomb.yaml" and e.line is not None and e.key.startswith("l")
     assert f"repeat more than {MAX_ALIAS_VALUES} values" in e.message
+    # the work is bounded by the values built, not by a clock (without the bound it never ends)
     assert peak < 50e6, f"{peak / 1e6:.0f} MB to refuse a 0.5 kB file"
-    assert elapsed < 30  # generous: it takes milliseconds; without the bound it never ends
 
 
 def test_a_few_aliases_and_merge_keys_still_work():
@@ -73,7 +70,7 @@ def test_a_few_aliases_and_merge_keys_still_work():
     assert data["contacts"]["ball-floor"] == {"kn": 1.0e6, "friction_deg": 30}
 
 
-def test_a_document_over_the_size_limit_is_refused_before_parsing(tmp_path):
+def test_a_document_over_the_size_limit_is_refused_before_parsing(tmp_path, monkeypatch):
     line = "  - {name: g%d, plane: {point: [0, 0, 1.0], normal: [0, 0, -1]}}\n"
     big = tmp_path / "gauges.yaml"
     with open(big, "w") as fh:
@@ -82,13 +79,22 @@ def test_a_document_over_the_size_limit_is_refused_before_parsing(tmp_path):
         while fh.tell() <= MAX_DOCUMENT_BYTES:
             fh.write("".join(line % (k + i) for i in range(1000)))
             k += 1000
-    t0 = time.perf_counter()
-    with pytest.raises(ScenarioError) as info:
-        load_yaml_file(big)
-    assert time.perf_counter() - t0 < 5  # a stat, not a parse
+    text = big.read_text()
+    import dsl.yamlsource as ys
+
+    def never(*args, **kwargs):
+        raise AssertionError("the file was read or parsed")
+
+    with monkeypatch.context() as m:  # a stat, not a read or a parse
+        m.setattr(ys, "parse_yaml", never)
+        m.setattr(type(big), "read_text", never)
+        with pytest.raises(ScenarioError) as info:
+            load_yaml_file(big)
     assert info.value.file == str(big) and "MB" in info.value.message and "mesh" in info.value.message
-    with pytest.raises(ScenarioError):  # the same text given as a string
-        parse_yaml(big.read_text(), "big.yaml")
+    with monkeypatch.context() as m:  # the same text given as a string: refused before YAML parses it
+        m.setattr(ys, "ScenarioLoader", never)
+        with pytest.raises(ScenarioError):
+            parse_yaml(text, "big.yaml")
 
 
 @pytest.mark.parametrize("value, what", [
@@ -173,13 +179,17 @@ def test_the_largest_accepted_values_are_accepted():
     assert s.tree["contacts"]["ball-floor"]["kn"] == LARGEST_MAGNITUDE["N/m"]
 
 
-def test_a_generated_slope_of_too_many_facets_is_refused_before_it_is_made():
-    t0 = time.perf_counter()
+def test_a_generated_slope_of_too_many_facets_is_refused_before_it_is_made(monkeypatch):
+    from dsl.geometry import slopes
+
+    def never(*args, **kwargs):
+        raise AssertionError("the slope's arrays were being made")
+
+    monkeypatch.setattr(slopes, "_subdivide_profile", never)  # the first array after the count
     e = error_of(overrides=["slope.generate.facet_size=1e-5"])
     assert e.key == "slope.generate.facet_size" and "facets" in e.message
     e = error_of(overrides=["slope.generate.length=1e7"])
     assert e.key == "slope.generate.facet_size" and e.line == 9
-    assert time.perf_counter() - t0 < 10
 
 
 def test_a_drapery_of_too_many_nodes_is_refused_before_it_is_made():
