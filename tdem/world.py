@@ -33,6 +33,10 @@ from tdem.wire_contacts import cell_reach as wire_cell_reach
 from tdem.wire_slope_contacts import WireSlopeContacts
 from tdem.wires import Wires, node_wire_stiffness
 
+SphereFrame = ti.types.struct(body=ti.i32, position=vec3, radius=ti.f64, group=ti.i32, centre=vec3,
+                              velocity=vec3, angular_velocity=vec3, mass=ti.f64)
+"""A sphere and its body as its contact passes read them (World._sphere_of)."""
+
 
 LAYOUT = fields_with("layout")
 """Model fields built into a World once (tdem.model roles): it runs only Models equal in them."""
@@ -462,7 +466,7 @@ class World:
         """The pairs sphere i owns, its books stored for the facet pass (_facet_contacts): a loop
         of its own, before the facet contacts and the gather, where threads share the spheres
         (one function each in a parallel World; the dense pile steps a few percent faster so)."""
-        books = self._pair_books(i)
+        books = self._pair_books(i, self._sphere_of(i))
         self.sphere_force[i] = books.force
         self.sphere_torque[i] = books.torque
         self.sphere_elastic[i] = books.elastic
@@ -476,23 +480,27 @@ class World:
         its sums already): its books stay in registers and its sphere and body are read once;
         the two passes' arithmetic in the same order, so the same bits (the main job's mesh steps
         ~7 % faster so, the pile ~2 %)."""
-        self._facets_then_gather(i, old, new, self._pair_books(i))
+        sphere = self._sphere_of(i)
+        self._facets_then_gather(i, old, new, self._pair_books(i, sphere), sphere)
 
     @ti.func
-    def _pair_books(self, i):
+    def _sphere_of(self, i) -> SphereFrame:
+        """Sphere i as its contacts see it: its body, centre, radius and group, and the body's
+        centre of mass, velocity, angular velocity and mass (read once for both of its passes)."""
+        b = self.sphere_body[i]
+        return SphereFrame(body=b, position=self.sphere_pos[i], radius=self.sphere_radius[i],
+                           group=self.body_group[b], centre=self.body_pos[b], velocity=self.body_vel[b],
+                           angular_velocity=self.body_angvel[b], mass=self.body_mass[b])
+
+    @ti.func
+    def _pair_books(self, i, sphere):
         """The pairs sphere i owns (tdem.broadphase: i is the lower-numbered sphere): each pair's
         force computed once, its spring kept in the pair record and its force and contact point
         stored there for the partner (_gather_pair_forces, no atomics), or added to the partner's
         sums (one thread). Returns the Books of their sum on sphere i (its pair count and worst
         overlap stored)."""
-        b = self.sphere_body[i]
-        xi = self.sphere_pos[i]
-        ri = self.sphere_radius[i]
-        gi = self.body_group[b]
-        cb = self.body_pos[b]
-        vb = self.body_vel[b]
-        wb = self.body_angvel[b]
-        mb = self.body_mass[b]
+        b, xi, ri, gi = sphere.body, sphere.position, sphere.radius, sphere.group
+        cb, vb, wb, mb = sphere.centre, sphere.velocity, sphere.angular_velocity, sphere.mass
         dt = self.dt_field[None]
         books = no_books()
         pairs = 0
@@ -553,21 +561,15 @@ class World:
         then the forces of the pairs in which it is the partner."""
         self._facets_then_gather(i, old, new, Books(
             force=self.sphere_force[i], torque=self.sphere_torque[i], elastic=self.sphere_elastic[i],
-            friction_work=0.0, damping_work=0.0, worst=0.0))
+            friction_work=0.0, damping_work=0.0, worst=0.0), self._sphere_of(i))
 
     @ti.func
-    def _facets_then_gather(self, i, old, new, pair_books):
+    def _facets_then_gather(self, i, old, new, pair_books, sphere):
         """Sphere i's slope-facet contacts added to the Books ``pair_books`` of its pairs (their works
         not stored yet; zero where _pair_contacts stored them: a work sum is never -0, so adding
         +0 changes no bit), then the forces of the pairs in which it is the partner."""
-        b = self.sphere_body[i]
-        xi = self.sphere_pos[i]
-        ri = self.sphere_radius[i]
-        gi = self.body_group[b]
-        cb = self.body_pos[b]
-        vb = self.body_vel[b]
-        wb = self.body_angvel[b]
-        mb = self.body_mass[b]
+        b, xi, ri, gi = sphere.body, sphere.position, sphere.radius, sphere.group
+        cb, vb, wb, mb = sphere.centre, sphere.velocity, sphere.angular_velocity, sphere.mass
         dt = self.dt_field[None]
         books = Books(force=pair_books.force, torque=pair_books.torque, elastic=pair_books.elastic,
                       friction_work=0.0, damping_work=0.0, worst=0.0)
