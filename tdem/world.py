@@ -149,7 +149,7 @@ class World:
             self._parity = 0
 
             S = model.sphere_count
-            self.F, self.G = model.facet_count, model.group_count
+            self.F = model.facet_count  # (the body, sphere and group counts: _count)
             self.body_room, self.sphere_room, self.group_room = rooms[:3]
             # the counts in use, read by the kernels at run time (their loops' bounds)
             self.bodies_in_use = fieldpool.field(ti.i32, shape=())
@@ -1257,10 +1257,9 @@ class World:
         the slope, the wire count and the wire graph must be the same, the bodies and spheres of
         its layout class (tdem.rooms: 2 to 64 bodies share one) and the groups as many as its
         per-group fields have room for (a sweep's batches of runs with groups of their own,
-        tdem.batch); masses, poses,
-        spheres (their radii too: the grid's cell size and skin are fields, set from the spheres,
-        so long as the slope's facets binned for them fit the grid's room), laws, rest lengths and
-        wire curves (that fit the World's curve table) may differ."""
+        tdem.batch); masses, poses, spheres (their radii too: the grid's cell size and skin are
+        fields, set from the spheres, so long as the slope's facets binned for them fit the grid's
+        room), laws, rest lengths and wire curves (that fit the World's curve table) may differ."""
         a, b = self.model, model
         if a is b:
             return None

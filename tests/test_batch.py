@@ -4,8 +4,6 @@ touch; a sweep puts runs that differ in friction and dashpots in one world group
 other stiffnesses (another time step). The bit-for-bit check of such a batch against its runs one
 by one is tests/test_sweeps.py's (its sweep varies friction and restitution)."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -121,4 +119,6 @@ def test_a_sweep_batches_friction_and_dashpots_but_not_stiffness():
     two = dsl.loads(_scenario({"kn": 1e7, "friction_deg": 30}).replace(
         "block-slope:", "block-block: {kn: 1.0e7, friction_deg: 30}\n  block-slope:"))
     assert batchable(two)  # blocks that touch are batched too, each run's in its own groups
-    assert dataclasses.is_dataclass(dsl.compile(two).model)
+    m = dsl.compile(two).model
+    block = m.group_names.index("block")
+    assert m.law(block, block) is not None
