@@ -5,6 +5,7 @@
     python benchmarks/bench_pile.py --sizes 1000,10000 --steps 2000 --threads 2
     python benchmarks/bench_pile.py --engine yade    # YADE only (no Taichi needed)
     python benchmarks/bench_pile.py --sizes 100000 --yade-start tdem   # YADE from tdem's settled pile
+    python benchmarks/bench_pile.py --sizes 10000 --yade-start tdem --bare   # and the bare kernel
 
 The case (benchmarks/pile_common.py) is the same for both codes: equal spheres r = 1 cm, 2650 kg/m^3,
 from a loose jittered cubic lattice into an open box of 10 facets, linear k_n = 1e5 N/m,
@@ -245,6 +246,28 @@ def print_table(rows: list[dict]) -> None:
         ]))
 
 
+def print_bare_table(rows: list[dict]) -> None:
+    """tdem against the bare kernel (pile_bare.py) on the same pile, and both against YADE."""
+    head = ("spheres", "bare sph-steps/s", "bare contacts", "bare listed pairs", "bare rebuilds/step",
+            "tdem / bare", "bare / YADE", "tdem / YADE")
+    print(" | ".join(head))
+    print(" | ".join("-" * len(h) for h in head))
+    for r in rows:
+        t, b, y = r.get("tdem"), r.get("bare"), r.get("yade")
+        if not b:
+            continue
+        print(" | ".join([
+            f"{r['spheres']}",
+            f"{b['sphere_steps_per_s']:.3e}",
+            f"{b['contacts_end']}",
+            f"{b['listed_pairs_per_sphere']:.2f}",
+            f"{b['rebuilds_per_step']:.4f}",
+            f"{t['sphere_steps_per_s'] / b['sphere_steps_per_s']:.2f}",
+            _fmt(y and b["sphere_steps_per_s"] / y["sphere_steps_per_s"], ".2f"),
+            _fmt(y and t["sphere_steps_per_s"] / y["sphere_steps_per_s"], ".2f"),
+        ]))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="1000,10000,100000", help="comma-separated sphere counts")
@@ -271,7 +294,13 @@ def main(argv=None) -> int:
     ap.add_argument("--yade-settle", type=int, default=300,
                     help="YADE's steps from tdem's state before the timing (--yade-start tdem), in "
                          "which its contacts and their tangential springs form")
+    ap.add_argument("--bare", action="store_true",
+                    help="also time the pile's bare physics in one serial Taichi kernel (pile_bare.py: "
+                         "not tdem, the floor of what one thread can give) on tdem's pile after its "
+                         "warm-up (needs tdem, --threads 1, --arch cpu)")
     args = ap.parse_args(argv)
+    if args.bare and (args.engine == "yade" or args.threads != 1 or args.arch != "cpu"):
+        ap.error("--bare needs tdem's run on one CPU thread (--engine both or tdem, --threads 1, --arch cpu)")
     if args.yade_start == "tdem" and args.engine != "both":
         ap.error("--yade-start tdem needs --engine both (YADE starts from tdem's pile)")
 
@@ -285,12 +314,18 @@ def main(argv=None) -> int:
         warmup = args.warmup if args.warmup is not None else pc.warmup_steps(case)
         row: dict = {"spheres": n}
         with tempfile.TemporaryDirectory(prefix="tdem_pile_") as scratch:  # tdem's state for YADE
-            start = Path(scratch) / "tdem_state.npz" if args.yade_start == "tdem" and have_yade else None
+            saved = Path(scratch) / "tdem_state.npz"
+            start = saved if args.yade_start == "tdem" and have_yade else None
             if args.engine in ("both", "tdem"):
                 row["tdem"] = run_tdem(case, args.steps, warmup, args.repeat, args.arch, args.threads or None,
-                                       save_state=start)
+                                       save_state=saved if (start or args.bare) else None)
                 row["tdem"]["order"] = args.order
                 print(f"# tdem {n}: {json.dumps(row['tdem'])}", flush=True)
+                if args.bare:  # the bare kernel on the same pile, in this process (Taichi as tdem set it)
+                    from pile_bare import run_bare
+
+                    row["bare"] = run_bare(case, dict(np.load(saved)), args.steps, args.repeat)
+                    print(f"# bare {n}: {json.dumps(row['bare'])}", flush=True)
             if args.engine in ("both", "yade"):
                 if have_yade:
                     row["yade"] = run_yade(n, args.steps, args.yade_settle if start else warmup, args.repeat,
@@ -312,6 +347,9 @@ def main(argv=None) -> int:
                 t["bandwidth_fraction"] = t["sphere_steps_per_s"] / t["bandwidth_limit_sphere_steps_per_s"]
     print()
     print_table(rows)
+    if any("bare" in r for r in rows):
+        print()
+        print_bare_table(rows)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
     return 0
