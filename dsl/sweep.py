@@ -290,8 +290,8 @@ def _digest(obj: Any) -> str:
 
 def world_signature(scenario: Scenario) -> str:
     """Runs with the same signature differ only in their releases (positions, velocities,
-    orientations, Monte Carlo draws and seed), gauges, stop rules, friction angles, dashpots and
-    groups' local damping: their blocks can be put in one world over the same slope, time step
+    orientations, Monte Carlo draws and seed), gauges, stop rules, friction angles, dashpots,
+    groups' local damping and effect parameters: their blocks can be put in one world over the same slope, time step
     and sampling (each run's blocks with groups and contact laws of their own where these differ,
     tdem.batch.merge_models). The contacts' stiffnesses, which set the time step, are part of it."""
     t = copy.deepcopy(scenario.tree)
@@ -303,6 +303,14 @@ def world_signature(scenario: Scenario) -> str:
     for group in (t.get("groups") or {}).values():
         if isinstance(group, dict):
             group.pop("local_damping", None)
+    effects = t.get("effects") or {}
+    for name, spec in effects.items():  # effect values are per body: which effects, not their values
+        if name == "plugins":
+            for plug in spec or []:
+                if isinstance(plug, dict):
+                    plug.pop("params", None)
+        else:
+            effects[name] = {}
     for b in t.get("blocks", []):
         for key in ("release", "tests"):
             b.pop(key, None)

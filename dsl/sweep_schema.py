@@ -142,9 +142,11 @@ outputs: {csv: true}
 What the output folder holds:
 
 How runs are simulated: runs whose scenarios differ only in their releases, their contacts'
-friction angles and dashpots (`friction_deg`, `friction_while_pulling`, `damping`) and their
-groups' `local_damping` are put `batch` at a time into one world (each ends on its own stop rule,
-and its blocks are then held still). The blocks of different runs never touch: where the runs'
+friction angles and dashpots (`friction_deg`, `friction_while_pulling`, `damping`), their
+groups' `local_damping` and the parameters of their `effects` (the same effects listed; each
+run's bodies get its own values, an effect's parameters being per body) are put `batch` at a
+time into one world (each ends on its own stop rule, and its blocks are then held still). The
+blocks of different runs never touch: where the runs'
 contact values differ, or where a run's blocks may touch each other (a block-block contact law),
 each run's blocks get copies of their groups, with that run's laws against the slope and against
 each other and none towards another run's blocks (`tdem/batch.py`). Runs of other stiffnesses

@@ -626,7 +626,7 @@ class World:
                 zeta = self.laws.damping_ratio(gi, gf)
                 if ti.static(len(self._damping_effects) > 0):
                     for e in ti.static(self._damping_effects):
-                        if e.active[None] == 1:
+                        if e.active[b] == 1:
                             zeta = e.contact_damping(i, b, normal, vb, zeta)
                 contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi, spin=spin, shear=ft_old,
                                   effective_mass=mb, effective_radius=ri)  # a facet is flat
@@ -636,7 +636,7 @@ class World:
                 if ti.static(len(self._torque_effects) > 0):
                     fn = -f.dot(normal)
                     for e in ti.static(self._torque_effects):
-                        if e.active[None] == 1:
+                        if e.active[b] == 1:
                             extra = e.contact_torque(i, b, normal, fn, ri, dt)
                             books.torque += extra
                             effect_work -= extra.dot(wb) * dt
@@ -826,7 +826,7 @@ class World:
                 extra_f = vec3(0.0, 0.0, 0.0)
                 extra_t = vec3(0.0, 0.0, 0.0)
                 for e in ti.static(self._body_effects):
-                    if e.active[None] == 1:
+                    if e.active[b] == 1:
                         fe, te = e.body_force(b, time)
                         extra_f += fe
                         extra_t += te
@@ -1320,7 +1320,8 @@ class World:
         self.wires.load_material(m)
         self.drapery_nodes = np.unique(m.wire_nodes)
         self.anchor_bodies = self.drapery_nodes[m.body_fixed[self.drapery_nodes] != 0]
-        for e in self.effects:  # their per-body data (an air drag's areas) for m's bodies
+        for e in self.effects:  # their per-body data (an air drag's areas) for m's bodies, and
+            e.reset_bodies()   # every body's parameters those set for all (set_for's are gone)
             e.load(self)
 
     def _state_fields(self) -> tuple[list[str], FieldGroup, FieldGroup]:
@@ -1343,7 +1344,8 @@ class World:
     def reset(self, model: Model | None = None, dt: float | None = None) -> None:
         """Back to the Model's initial state, exactly as a fresh World of the same Model and effects
         starts: body poses and velocities, contact histories, neighbour lists, energy books, the
-        impact log and the wires. Effect parameters are kept (set them for the next trial).
+        impact log and the wires. Effect parameters are kept (set them for the next trial); with
+        ``model``, every body takes the values ``set`` and ``enable`` gave all (tdem.effects.base).
 
         model: start from this Model instead (one of the same layout, see layout_mismatch), and
         keep it; dt: new time step [s]. The World then runs exactly as a fresh

@@ -107,7 +107,8 @@ def test_a_world_on_a_gone_worlds_fields_is_a_fresh_world():
     gc.collect()
     handed_on = kernel_reuse.stats["reused"]
     again = world([])
-    assert fieldpool.stats["reused"] >= before["reused"] + 2 + 2  # the Worlds' and the effects' fields
+    # the Worlds' fields (with their effects' parameters, per body: allocated when bound)
+    assert fieldpool.stats["reused"] >= before["reused"] + 2
     # and its compiled kernels, traced for the other Model (tdem.kernel_reuse): what follows checks
     # that nothing of a Model is compiled into them
     assert kernel_reuse.stats["reused"] > handed_on

@@ -180,6 +180,71 @@ def test_reset_run_equals_fresh_world():
     assert w.effect("air_drag").reloads_bodies and not FilledInSetup().reloads_bodies
 
 
+def test_effect_values_per_body_in_one_world():
+    """Effect parameters are per body (each run of a batch has its own, tdem.app.sweeps): a
+    body's value set with set_for steps as the same value set for all with set, bit for bit, and
+    enable_for(False) as the effect off; set gives every body its value again, and so does a
+    reset to another Model. (The runs of a batch with values of their own give what each run
+    gives alone: tests/test_sweeps.py, tests/test_one_path.py.) A plugin hook that reads a
+    parameter as a 0-d field is refused by name."""
+    import dsl
+    import taichi as ti
+
+    import tdem.effects as fx
+    from tdem.effects.base import Effect
+    from tdem.math3d import vec3
+    from tdem.world import World
+
+    c = dsl.compile(dsl.load(SCENARIO, overrides=["duration=0.8", "contacts.block-slope.friction_deg=25"]))
+    drag = fx.builtin_class("air_drag")({"cd": 0.7})
+    w = World(c.model, dt=c.timestep, safety=c.safety, effects=[drag])  # (test_reset_run_...'s layout)
+
+    def run() -> np.ndarray:
+        w.reset()
+        w.step(1500)
+        return w.body_state()["position"][0].copy()
+
+    alone = {}
+    for cd in (0.7, 3.0, 0.0):
+        drag.set(cd=cd)
+        alone[cd] = run()
+    assert len({tuple(x) for x in alone.values()}) == 3  # the drag matters over these steps
+    drag.set(cd=0.7)
+    drag.set_for([0], cd=3.0)
+    assert np.array_equal(run(), alone[3.0])
+    assert drag.values["cd"] == 0.7 and drag.body_values(0) == {
+        "active": True, "cd": 3.0, "air_density": 1.225, "wind": (0.0, 0.0, 0.0)}
+    drag.set(cd=0.7)
+    drag.enable_for([0], False)
+    assert not drag.enabled and not drag.body_values(0)["active"]
+    assert np.array_equal(run(), alone[0.0])
+    drag.set(cd=3.0)  # every body; the on/off stays as enable_for left it
+    assert not drag.body_values(0)["active"]
+    drag.enable(True)
+    drag.set_for([0], cd=0.0)
+    bad = dsl.compile(dsl.load(SCENARIO, overrides=["blocks.0.shape.radius=0.3"]))
+    w.reset(bad.model)  # another Model: every body as set and enable left them
+    assert drag.body_values(0) == {"active": True, "cd": 3.0, "air_density": 1.225, "wind": (0.0, 0.0, 0.0)}
+    w.reset(c.model)
+    assert np.array_equal(run(), alone[3.0])
+    with pytest.raises(ValueError, match="outside its bounds"):
+        drag.set_for([0], cd=-1.0)
+    with pytest.raises(ValueError, match="out of range"):
+        drag.set_for([5], cd=1.0)
+
+    @ti.data_oriented
+    class OldStyle(Effect):
+        name = "old_style"
+        params = {"k": fx.Param("1/s", 0.0, 0.0, 2.0, "Resistance per unit mass.")}
+
+        @ti.func
+        def body_force(self, b, time):
+            return -self.k[None] * self.world.body_vel[b], vec3(0.0, 0.0, 0.0)
+
+    with pytest.raises(ValueError, match=r"body_force reads self.k\[None\].*read self.k\[b\]"):
+        fx.register(OldStyle)
+
+
 def test_compare_gauges_arrival_speed_energy(setup):
     """At the gauges the measured crossing time and speed come from the noisy 50 Hz positions
     (smoothing fits) and must match the hidden model's own crossings: time within 3 ms, speed

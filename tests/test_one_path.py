@@ -116,9 +116,10 @@ def test_run_applies_a_plugin(tmp_path):
 
 
 def test_sweep_varying_an_effect_parameter(tmp_path):
-    """Each run of a sweep over effects.air_drag.cd gets its own value: the run-outs differ and
-    grow shorter with cd, and results.parquet carries the value. The runs of the larger ball
-    reset the one World too (the drag's areas follow the block: Effect.load)."""
+    """Each run of a sweep over effects.air_drag.cd gets its own value, batched in one World:
+    the run-outs differ and grow shorter with cd, and results.parquet carries the value. The
+    runs of the larger ball reset the one World too (the drag's areas follow the block:
+    Effect.load)."""
     import pandas as pd
 
     from tdem.app import sweeps
@@ -137,7 +138,9 @@ def test_sweep_varying_an_effect_parameter(tmp_path):
     records = [json.loads(p.read_text()) for p in sorted((tmp_path / "out" / "runs").glob("*.json"))]
     x = [r["bodies"][0]["final_position"][0] for r in records]
     assert len(set(np.round(x, 9))) == 5, x  # (without drag the ball's size does not matter)
-    assert sum(r["world_reused"] for r in records) == 5  # one World for all six
+    # each size's three runs in one batch, one World for both batches (the second resets it),
+    # each run with its own cd (Effect.set_for)
+    assert sorted((r["batch_size"], r["world_reused"]) for r in records) == [(3, False)] * 3 + [(3, True)] * 3
     table = pd.read_parquet(tmp_path / "out" / "results.parquet")
     assert sorted(table["cd"]) == [0.0, 0.0, 2.5, 2.5, 5.0, 5.0]
 

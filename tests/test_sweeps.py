@@ -105,9 +105,11 @@ def test_batched_runs_give_the_same_results_as_one_by_one(batched, tmp_path):
     out, df = batched
     assert (df["status"] == "ok").all() and len(df) == 3
     # the runs differ in friction and restitution too: one world group, each run's block in a
-    # group of its own with its own contact law (tdem.batch)
+    # group of its own with its own contact law (tdem.batch), and with its own effect values
     assert len(json.loads((out / "plan.json").read_text())["groups"]) == 1
     assert df["phi"].nunique() == 3 and df["e"].nunique() == 3
+    # and in the values of three effects, one per hook: each run's block with its own
+    assert df["cd"].nunique() == 3 and df["mu_r"].nunique() == 3 and df["ev"].nunique() == 3
     assert set(df["batch_size"]) == {3}
     single = sweeps.run(SWEEP, tmp_path / "single", workers=0, batch=1)
     assert set(single["batch_size"]) == {1}

@@ -21,6 +21,6 @@ class AirDrag(Effect, builtin="air_drag"):
 
     @ti.func
     def body_force(self, b, time):
-        rel = self.world.body_vel[b] - self.wind[None]
-        k = 0.5 * self.air_density[None] * self.cd[None] * self.area[b]
+        rel = self.world.body_vel[b] - self.wind[b]
+        k = 0.5 * self.air_density[b] * self.cd[b] * self.area[b]
         return -k * rel.norm() * rel, vec3(0.0, 0.0, 0.0)

@@ -16,17 +16,23 @@ compiles into its step kernel only when the effect is in the World's list:
     an extra torque on sphere i's body from a slope contact (e.g. rolling resistance).
 
 Inside a hook, ``self.world`` is the World (its fields: ``body_pos``, ``body_vel``,
-``body_angvel``, ``body_mass``, ``body_inv_inertia``, ``body_fixed``...), each parameter is a 0-d
-Taichi field (``self.cd[None]``) and ``self.active[None]`` is 1 while the effect is on (the World
-checks it; a hook need not). ``setup(self, world)`` may allocate per-body fields (shape
-``world.body_room``, tdem.rooms) and ``load(self, world)`` fill them from ``world.model``: the
-World calls load after setup and again whenever ``World.reset(model)`` loads a Model of other
-bodies (a sweep's next batch, other block sizes), so that it need not compile a World for them.
+``body_angvel``, ``body_mass``, ``body_inv_inertia``, ``body_fixed``...), and each parameter is a
+Taichi field over the bodies: ``self.cd[b]`` is its value for body b, the body the hook is called
+for. Values are per body so that the runs of a batch in one World (a sweep's, tdem.batch) each
+have their own: ``set`` gives every body a value, ``set_for(bodies, ...)`` some of them.
+``self.active[b]`` is 1 while the effect is on for body b (the World checks it; a hook need not).
+``setup(self, world)`` may allocate per-body fields (shape ``world.body_room``, tdem.rooms) and
+``load(self, world)`` fill them from ``world.model``: the World calls load after setup and again
+whenever ``World.reset(model)`` loads a Model of other bodies (a sweep's next batch, other block
+sizes), so that it need not compile a World for them; the parameters then go back to the values
+``set`` gave every body.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import inspect
+import re
 import sys
 from pathlib import Path
 
@@ -68,17 +74,14 @@ class Effect:
         for p in self.params:
             if p in RESERVED or not p.isidentifier():
                 raise ValueError(f"effect {self.name!r}: parameter name {p!r} is not allowed")
-        with fieldpool.owned_by(self):  # an effect of this class that is gone hands its fields on
-            self.active = fieldpool.field(ti.i32, shape=())
-            for p, spec in self.params.items():
-                field = (fieldpool.field(ti.f64, shape=()) if spec.size is None
-                         else fieldpool.vector_field(spec.size, ti.f64, shape=()))
-                setattr(self, p, field)
+        self.world = None
+        self._fields = None  # (the parameter fields come with the World's, bind)
         self.values: dict = {}
+        """the values ``set`` gave every body (``set_for`` may have changed some since)"""
+        self._on = bool(active)
         self.set(**{p: spec.default for p, spec in self.params.items()})
         self.set(**(values or {}))
         self.enable(active)
-        self.world = None
 
     # flags the World reads (a hook is compiled in only when the class defines it)
     @property
@@ -94,9 +97,37 @@ class Effect:
         return type(self).contact_torque is not Effect.contact_torque
 
     def bind(self, world) -> None:
+        """Allocate the per-body parameter fields (among the World's, in its field scope), fill
+        them with every body's value, then setup and load."""
+        from tdem.fieldio import FieldGroup
+
         self.world = world
+        n = world.body_room
+        self.active = fieldpool.field(ti.i32, shape=n)
+        for p, spec in self.params.items():
+            setattr(self, p, fieldpool.field(ti.f64, shape=n) if spec.size is None
+                    else fieldpool.vector_field(spec.size, ti.f64, shape=n))
+        self._fields = FieldGroup([self.active] + [getattr(self, p) for p in self.params])
+        self.reset_bodies()
         self.setup(world)
         self.load(world)
+
+    def reset_bodies(self) -> None:
+        """Every body back to the values of ``set`` and ``enable`` (a World of new bodies)."""
+        n = self.world.body_room
+        self._body_values = {p: np.tile(np.asarray(v, np.float64), (n, 1)).reshape((n,) + np.shape(v))
+                             for p, v in self.values.items()}
+        self._body_on = np.full(n, int(self._on), np.int32)
+        self._upload()
+
+    def _upload(self) -> None:
+        self._fields.load([self._body_on] + [self._body_values[p] for p in self.params])
+
+    def _bodies(self, bodies) -> np.ndarray:
+        idx = np.asarray(bodies, dtype=np.int64).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.world.B):
+            raise ValueError(f"effect {self.name!r}: body index out of range [0, {self.world.B})")
+        return idx
 
     def setup(self, world) -> None:
         """Allocate per-body fields (called once by the World; fill them in load)."""
@@ -120,22 +151,60 @@ class Effect:
         reloads carry it."""
         return {}
 
-    def set(self, **values) -> None:
-        """Set parameters (checked against their bounds); takes effect at the next step."""
+    def _checked(self, values: dict) -> dict:
+        out = {}
         for p, v in values.items():
             if p not in self.params:
                 raise ValueError(f"effect {self.name!r} has no parameter {p!r}; it has "
                                  f"{', '.join(self.params) or 'none'}")
-            v = self.params[p].check(p, v)
-            self.values[p] = v
-            getattr(self, p)[None] = list(v) if isinstance(v, tuple) else v
+            out[p] = self.params[p].check(p, v)
+        return out
+
+    def set(self, **values) -> None:
+        """Set parameters for every body (checked against their bounds); takes effect at the
+        next step."""
+        values = self._checked(values)
+        self.values.update(values)
+        if self._fields is not None and values:
+            for p, v in values.items():
+                self._body_values[p][:] = v
+            self._upload()
+
+    def set_for(self, bodies, **values) -> None:
+        """Set parameters for the bodies of index ``bodies`` only (one run of a batch); the
+        others keep theirs, and ``values`` still says what ``set`` gave every body."""
+        values = self._checked(values)
+        idx = self._bodies(bodies)
+        for p, v in values.items():
+            self._body_values[p][idx] = v
+        self._upload()
 
     def enable(self, on: bool = True) -> None:
-        self.active[None] = int(bool(on))
+        """Switch the effect on or off for every body."""
+        self._on = bool(on)
+        if self._fields is not None:
+            self._body_on[:] = int(self._on)
+            self._upload()
+
+    def enable_for(self, bodies, on: bool = True) -> None:
+        """Switch the effect on or off for the bodies of index ``bodies`` only."""
+        self._body_on[self._bodies(bodies)] = int(bool(on))
+        self._upload()
 
     @property
     def enabled(self) -> bool:
-        return bool(self.active[None])
+        """On for every body (``enable``), or for some of a World's bodies (``enable_for``)."""
+        if self._fields is None:
+            return self._on
+        return bool(self._body_on[:self.world.B].any()) if self.world.B else self._on
+
+    def body_values(self, body: int) -> dict:
+        """The parameter values body ``body`` has (tuples for vectors) and whether the effect
+        is on for it."""
+        b = int(self._bodies([body])[0])
+        out = {p: (tuple(float(x) for x in a[b]) if a.ndim > 1 else float(a[b]))
+               for p, a in self._body_values.items()}
+        return {"active": bool(self._body_on[b]), **out}
 
     def body_force(self, b, time):  # pragma: no cover - placeholder, never compiled
         raise NotImplementedError
@@ -167,8 +236,29 @@ def register(cls):
     if not any(getattr(cls, h) is not getattr(Effect, h)
                for h in ("body_force", "contact_damping", "contact_torque")):
         raise ValueError(f"effect {cls.name!r} defines none of body_force, contact_damping, contact_torque")
+    _check_per_body_reads(cls)
     _REGISTRY[cls.name] = cls
     return cls
+
+
+def _check_per_body_reads(cls) -> None:
+    """A hook that reads a parameter or ``active`` as a 0-d field (``self.k[None]``, as effects
+    did before parameters were per body) would fail deep in Taichi's compiler: say so here."""
+    names = set(cls.params) | {"active"}
+    for h in ("body_force", "contact_damping", "contact_torque"):
+        fn = getattr(cls, h)
+        if fn is getattr(Effect, h):
+            continue
+        try:
+            src = inspect.getsource(getattr(fn, "__wrapped__", fn))
+        except (OSError, TypeError):  # no source to read (built at run time): Taichi will say
+            continue
+        for m in re.finditer(r"self\.(\w+)\s*\[\s*None\s*\]", src):
+            if m.group(1) in names:
+                raise ValueError(
+                    f"effect {cls.name!r}: {h} reads self.{m.group(1)}[None], but effect parameters "
+                    f"are fields over the bodies (each run of a batch has its own values): read "
+                    f"self.{m.group(1)}[b], b the body the hook is called for")
 
 
 _LOADED: dict[str, dict[str, type]] = {}

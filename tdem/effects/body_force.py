@@ -10,4 +10,4 @@ from tdem.math3d import vec3
 class BodyForce(Effect, builtin="body_force"):
     @ti.func
     def body_force(self, b, time):
-        return self.world.body_mass[b] * self.acceleration[None], vec3(0.0, 0.0, 0.0)
+        return self.world.body_mass[b] * self.acceleration[b], vec3(0.0, 0.0, 0.0)

@@ -17,7 +17,7 @@ class RollingResistance(Effect, builtin="rolling_resistance"):
         speed = w_roll.norm()
         torque = vec3(0.0, 0.0, 0.0)
         if speed > 0.0 and normal_force > 0.0:
-            magnitude = self.coefficient[None] * normal_force * radius
+            magnitude = self.coefficient[b] * normal_force * radius
             inv_i = self.world.body_inv_inertia[b]
             i_min = 1.0 / ti.max(inv_i[0], ti.max(inv_i[1], inv_i[2]))
             magnitude = ti.min(magnitude, speed * i_min / dt)

@@ -19,9 +19,9 @@ class VelocityRestitution(Effect, builtin="velocity_restitution"):
             v_in = log.incoming_velocity[b]
         speed = ti.abs(v_in.dot(normal))
         out = zeta
-        if self.exponent[None] > 0.0 and speed > self.reference_speed[None]:
+        if self.exponent[b] > 0.0 and speed > self.reference_speed[b]:
             z = ti.min(zeta, 0.999999)
             ln_e0 = -z * math.pi / ti.sqrt(1.0 - z * z)
-            ln_e = ln_e0 - self.exponent[None] * ti.log(speed / self.reference_speed[None])
+            ln_e = ln_e0 - self.exponent[b] * ti.log(speed / self.reference_speed[b])
             out = -ln_e / ti.sqrt(math.pi * math.pi + ln_e * ln_e)
         return out

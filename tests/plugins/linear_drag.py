@@ -19,4 +19,4 @@ class LinearDrag(Effect):
 
     @ti.func
     def body_force(self, b, time):
-        return -self.k[None] * self.world.body_mass[b] * self.world.body_vel[b], vec3(0.0, 0.0, 0.0)
+        return -self.k[b] * self.world.body_mass[b] * self.world.body_vel[b], vec3(0.0, 0.0, 0.0)
