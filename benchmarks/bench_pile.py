@@ -6,6 +6,7 @@
     python benchmarks/bench_pile.py --engine yade    # YADE only (no Taichi needed)
     python benchmarks/bench_pile.py --sizes 100000 --yade-start tdem   # YADE from tdem's settled pile
     python benchmarks/bench_pile.py --sizes 10000 --yade-start tdem --bare   # and the bare kernel
+    python benchmarks/bench_pile.py --sizes 10000 --engine tdem --bare --bare-features law,books+law
 
 The case (benchmarks/pile_common.py) is the same for both codes: equal spheres r = 1 cm, 2650 kg/m^3,
 from a loose jittered cubic lattice into an open box of 10 facets, linear k_n = 1e5 N/m,
@@ -248,24 +249,24 @@ def print_table(rows: list[dict]) -> None:
 
 def print_bare_table(rows: list[dict]) -> None:
     """tdem against the bare kernel (pile_bare.py) on the same pile, and both against YADE."""
-    head = ("spheres", "bare sph-steps/s", "bare contacts", "bare listed pairs", "bare rebuilds/step",
-            "tdem / bare", "bare / YADE", "tdem / YADE")
+    head = ("spheres", "bare kernel with", "sphere-steps/s", "contacts", "listed pairs", "rebuilds/step",
+            "tdem / it", "it / YADE", "tdem / YADE")
     print(" | ".join(head))
     print(" | ".join("-" * len(h) for h in head))
     for r in rows:
-        t, b, y = r.get("tdem"), r.get("bare"), r.get("yade")
-        if not b:
-            continue
-        print(" | ".join([
-            f"{r['spheres']}",
-            f"{b['sphere_steps_per_s']:.3e}",
-            f"{b['contacts_end']}",
-            f"{b['listed_pairs_per_sphere']:.2f}",
-            f"{b['rebuilds_per_step']:.4f}",
-            f"{t['sphere_steps_per_s'] / b['sphere_steps_per_s']:.2f}",
-            _fmt(y and b["sphere_steps_per_s"] / y["sphere_steps_per_s"], ".2f"),
-            _fmt(y and t["sphere_steps_per_s"] / y["sphere_steps_per_s"], ".2f"),
-        ]))
+        t, y = r.get("tdem"), r.get("yade")
+        for b in r.get("bare", []):
+            print(" | ".join([
+                f"{r['spheres']}",
+                "+".join(b["features"]) or "(nothing)",
+                f"{b['sphere_steps_per_s']:.3e}",
+                f"{b['contacts_end']}",
+                f"{b['listed_pairs_per_sphere']:.2f}",
+                f"{b['rebuilds_per_step']:.4f}",
+                f"{t['sphere_steps_per_s'] / b['sphere_steps_per_s']:.2f}",
+                _fmt(y and b["sphere_steps_per_s"] / y["sphere_steps_per_s"], ".2f"),
+                _fmt(y and t["sphere_steps_per_s"] / y["sphere_steps_per_s"], ".2f"),
+            ]))
 
 
 def main(argv=None) -> int:
@@ -298,7 +299,13 @@ def main(argv=None) -> int:
                     help="also time the pile's bare physics in one serial Taichi kernel (pile_bare.py: "
                          "not tdem, the floor of what one thread can give) on tdem's pile after its "
                          "warm-up (needs tdem, --threads 1, --arch cpu)")
+    ap.add_argument("--bare-features", default=None,
+                    help="with --bare, also the bare kernel with tdem's features added (pile_bare.FEATURES): "
+                         "comma-separated sets, each a +-joined list, e.g. law,books,law+books+bodies+loops")
     args = ap.parse_args(argv)
+    args.bare_features = [x for x in (args.bare_features or "").split(",") if x]
+    if args.bare_features and not args.bare:
+        ap.error("--bare-features needs --bare")
     if args.bare and (args.engine == "yade" or args.threads != 1 or args.arch != "cpu"):
         ap.error("--bare needs tdem's run on one CPU thread (--engine both or tdem, --threads 1, --arch cpu)")
     if args.yade_start == "tdem" and args.engine != "both":
@@ -324,7 +331,9 @@ def main(argv=None) -> int:
                 if args.bare:  # the bare kernel on the same pile, in this process (Taichi as tdem set it)
                     from pile_bare import run_bare
 
-                    row["bare"] = run_bare(case, dict(np.load(saved)), args.steps, args.repeat)
+                    state = dict(np.load(saved))
+                    row["bare"] = [run_bare(case, state, args.steps, args.repeat, f)
+                                   for f in [()] + [tuple(x.split("+")) for x in args.bare_features]]
                     print(f"# bare {n}: {json.dumps(row['bare'])}", flush=True)
             if args.engine in ("both", "yade"):
                 if have_yade:

@@ -4,6 +4,7 @@ several batch sizes (one process, tdem.sweep with workers=0) against one run per
 
     python benchmarks/bench_sweep.py [--runs 16] [--batches 1,4,16] [--per-process 3] [--duration 8] [--cold]
                                      [--size-scale 0.7,1.4] [--effect air_drag.cd=0.5 ...] [--contacts]
+                                     [--effects-drawn]
 
 Every release is drawn along the crest (y uniform in [-8, 8] m, push-off speed uniform in
 [0.5, 2] m/s, Latin hypercube); the scenario is otherwise unchanged. Wall time includes planning,
@@ -12,7 +13,8 @@ size runs all --runs releases in one fresh process of its own, so a process comp
 and then reuses it (tdem.app.sweeps.runner.world_for); --no-reuse builds a new world per batch, as
 before worlds were reused; --cold gives every process an empty Taichi kernel cache (what a first
 run on a fresh machine pays); --effect NAME.PARAM=VALUE switches an effect on in the scenario (a
-calibrated scenario's, say); --contacts draws each run's friction angle and restitution too.
+calibrated scenario's, say); --contacts draws each run's friction angle and restitution too;
+--effects-drawn switches air drag and rolling resistance on and draws each run's cd and mu_r.
 The checkout this file belongs to is the one measured.
 """
 
@@ -32,19 +34,23 @@ SCENARIO = ROOT / "scenarios" / "highwall_rockfall.yaml"
 
 
 def sweep_file(folder: Path, runs: int, duration: float, size_scale: str | None = None,
-               effects: list[str] = (), contacts: bool = False) -> Path:
+               effects: list[str] = (), contacts: bool = False, effects_drawn: bool = False) -> Path:
     """The Monte Carlo sweep: a Latin hypercube of release y and speed, or with ``size_scale``
     ("MIN,MAX") each run a replicate of the scenario whose block is drawn by its own seed (a
     monte_carlo release of one body: y and speed from the same ranges, the block's size scaled
     by a factor uniform in [MIN, MAX]); ``effects`` ("NAME.PARAM=VALUE") switched on in the
     scenario by the sweep's overrides (``set:``, which every run, alone or batched, takes); with
     ``contacts`` the hypercube draws the block-slope friction angle and restitution of each run
-    too (uniform in [25, 40] deg and [0.2, 0.6])."""
+    too (uniform in [25, 40] deg and [0.2, 0.6]); with ``effects_drawn`` air drag and rolling
+    resistance are on and the hypercube draws each run's cd and mu_r (uniform in [0, 2] and
+    [0, 0.1])."""
     import json
 
     import yaml
 
     f = folder / "highwall_mc.yaml"
+    if effects_drawn:
+        effects = list(effects) + ["air_drag.cd=0.5", "rolling_resistance.coefficient=0.05"]
     sets = json.dumps([f"duration={duration}"] + [f"effects.{e}" for e in effects])
     if size_scale is None:
         f.write_text(f"""sweep: highwall-mc
@@ -56,7 +62,7 @@ seed: 3
 vary:
   - {{key: blocks.0.release.position.1, name: y0, distribution: {{kind: uniform, min: -8, max: 8}}}}
   - {{key: blocks.0.release.velocity.0, name: vx, distribution: {{kind: uniform, min: 0.5, max: 2.0}}}}
-{CONTACTS if contacts else ""}outputs: {{plots: false}}
+{CONTACTS if contacts else ""}{EFFECTS if effects_drawn else ""}outputs: {{plots: false}}
 """)
         return f
     lo, hi = (float(x) for x in size_scale.split(","))
@@ -82,6 +88,9 @@ outputs: {{plots: false}}
 CONTACTS = """  - {key: contacts.block-slope.friction_deg, name: phi, distribution: {kind: uniform, min: 25, max: 40}}
   - {key: contacts.block-slope.damping.restitution, name: e, distribution: {kind: uniform, min: 0.2, max: 0.6}}
 """
+EFFECTS = """  - {key: effects.air_drag.cd, name: cd, distribution: {kind: uniform, min: 0.0, max: 2.0}}
+  - {key: effects.rolling_resistance.coefficient, name: mu_r, distribution: {kind: uniform, min: 0.0, max: 0.1}}
+"""
 
 
 def main() -> int:
@@ -101,12 +110,16 @@ def main() -> int:
     ap.add_argument("--contacts", action="store_true",
                     help="each run's block-slope friction angle and restitution drawn too (uniform in "
                          "[25, 40] deg and [0.2, 0.6]; not with --size-scale)")
+    ap.add_argument("--effects-drawn", action="store_true",
+                    help="air drag and rolling resistance on, each run's cd and mu_r drawn (uniform in "
+                         "[0, 2] and [0, 0.1]; not with --size-scale)")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: "BATCH OUT" timed in this process
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="tdem-bench-sweep-"))
-    if args.contacts and args.size_scale:
-        ap.error("--contacts draws within the Latin hypercube, --size-scale replicates: one or the other")
-    f = sweep_file(tmp, args.runs, args.duration, args.size_scale, args.effect, args.contacts)
+    if (args.contacts or args.effects_drawn) and args.size_scale:
+        ap.error("--contacts and --effects-drawn draw within the Latin hypercube, --size-scale replicates: "
+                 "not both")
+    f = sweep_file(tmp, args.runs, args.duration, args.size_scale, args.effect, args.contacts, args.effects_drawn)
     if args.one:
         return _one_batch_size(f, args)
     import pandas as pd
@@ -119,7 +132,8 @@ def main() -> int:
         cmd = [sys.executable, __file__, "--runs", str(args.runs), "--duration", str(args.duration),
                "--one", f"{b} {out}"] + (["--no-reuse"] if args.no_reuse else []) + \
             (["--size-scale", args.size_scale] if args.size_scale else []) + \
-            sum((["--effect", e] for e in args.effect), []) + (["--contacts"] if args.contacts else [])
+            sum((["--effect", e] for e in args.effect), []) + (["--contacts"] if args.contacts else []) + \
+            (["--effects-drawn"] if args.effects_drawn else [])
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, cwd=ROOT, env=_env(args, tmp, f"batch{b}"))
         wall = float((out / "bench_wall.txt").read_text())
@@ -145,6 +159,12 @@ def main() -> int:
     wall = time.perf_counter() - t0
     rows.append(("one run per process", n, wall))
     print(f"one run per process: {n} runs in {wall:7.1f} s -> {n / wall * 3600:8.0f} runs/hour", flush=True)
+    # every batch size gives the same results, bit for bit
+    cols = ["final_x", "final_y", "final_z", "peak_speed", "simulated_time"]
+    first = tables[min(tables)].set_index("run_id").sort_index()[cols]
+    same = all(t.set_index("run_id").sort_index()[cols].equals(first) for t in tables.values())
+    print(f"results of batch sizes {sorted(tables)} the same bit for bit ({', '.join(cols)}): "
+          f"{'yes' if same else 'NO'}", flush=True)
     # the batched runs give what the single runs give (same dt in both: the group's)
     big = max(tables)
     ref = tables[big].set_index("run_id")

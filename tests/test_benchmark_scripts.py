@@ -1,8 +1,9 @@
 """The pile benchmarks run (a script that imports fine can still fail inside a kernel: the team's
 new argument of World._advance broke profile_pile.py unnoticed). A 64-sphere pile, settled for
-600 steps, through bench_pile.py and profile_pile.py as a user runs them; what they print and
-write is checked for sense, not for speed (bench_pile.py with --bare, the bare kernel beside). (bench_team.py is not run here: its team World would
-compile for ~7 s of the suite, and the team's steps are tests/test_stepping.py's.)"""
+600 steps, through bench_pile.py (with the bare kernel beside, pile_bare.py) and profile_pile.py as
+a user runs them; what they print and write is checked for sense, not for speed. (bench_team.py
+is not run here: its team World would compile for ~7 s of the suite, and the team's steps are
+tests/test_stepping.py's.)"""
 
 import json
 import math
@@ -25,7 +26,8 @@ def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
     yade = ["--engine", "both", "--yade-start", "tdem", "--yade-settle", "50"] if shutil.which("yade") else [
         "--engine", "tdem"]
     assert _import("bench_pile").main(["--sizes", "64", *yade, "--steps", "50", "--repeat", "1",
-                                       "--warmup", "6000", "--bare", "--json", str(out)]) == 0
+                                       "--warmup", "6000", "--bare", "--bare-features",
+                                       "law+books+bodies+loops+orientation+watch", "--json", str(out)]) == 0
     result = json.loads(out.read_text())[0]
     row = result["tdem"]
     if shutil.which("yade"):
@@ -36,10 +38,11 @@ def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
     assert math.isfinite(row["sphere_steps_per_s"]) and row["sphere_steps_per_s"] > 0
     assert 0 < row["bandwidth_fraction"] and row["bytes_per_sphere_step"] > 100
     # the bare kernel (pile_bare.py, a code of its own) on tdem's settled pile: about as many
-    # contacts (its walls are planes, its law leaner), a finite rate
-    bare = result["bare"]
-    assert abs(bare["contacts_end"] - row["contacts_end"]) <= 0.1 * row["contacts_end"], (bare, row)
-    assert math.isfinite(bare["sphere_steps_per_s"]) and bare["sphere_steps_per_s"] > 0
+    # contacts (its walls are planes, its law leaner), a finite rate; and so with tdem's features
+    assert [b["features"] for b in result["bare"]] == [[], ["law", "books", "bodies", "loops", "orientation", "watch"]]
+    for bare in result["bare"]:
+        assert abs(bare["contacts_end"] - row["contacts_end"]) <= 0.1 * row["contacts_end"], (bare, row)
+        assert math.isfinite(bare["sphere_steps_per_s"]) and bare["sphere_steps_per_s"] > 0
     capsys.readouterr()
     assert _import("profile_pile").main(["--spheres", "64", "--warmup", "600", "--repeat", "2"]) == 0
     printed = capsys.readouterr().out
