@@ -1,5 +1,6 @@
 """Effect plugins under `tdem run` and `tdem sweep`: a missing plugin, a syntax error, one that
-registers nothing or raises on import, an unknown or out-of-bounds parameter - each is bad input
+registers nothing or raises on import, a hook that reads a parameter as a 0-d field, an unknown or
+out-of-bounds parameter - each is bad input
 (exit 2, one paragraph naming the scenario file, line and key), refused before anything is
 written; a good plugin runs."""
 
@@ -23,6 +24,8 @@ BROKEN = {
                "SyntaxError"),
     "nothing": (GOOD.replace("@fx.register\n", ""), "registers no effect"),
     "raises": (GOOD + "\nraise RuntimeError('no licence server')\n", "no licence server"),
+    # a hook written for one value per World: parameters are per body now
+    "zero_d": (GOOD.replace("self.k[b]", "self.k[None]"), "reads self.k[None]"),
 }
 
 

@@ -231,6 +231,8 @@ def test_effect_values_per_body_in_one_world():
         drag.set_for([0], cd=-1.0)
     with pytest.raises(ValueError, match="out of range"):
         drag.set_for([5], cd=1.0)
+    with pytest.raises(ValueError, match="bound to a World"):
+        fx.builtin_class("air_drag")().set_for([0], cd=1.0)
 
     @ti.data_oriented
     class OldStyle(Effect):

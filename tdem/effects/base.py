@@ -124,6 +124,9 @@ class Effect:
         self._fields.load([self._body_on] + [self._body_values[p] for p in self.params])
 
     def _bodies(self, bodies) -> np.ndarray:
+        if self._fields is None:
+            raise ValueError(f"effect {self.name!r} has no bodies yet: per-body values need the "
+                             f"effect bound to a World (tdem.World(..., effects=[...]))")
         idx = np.asarray(bodies, dtype=np.int64).reshape(-1)
         if idx.size and (idx.min() < 0 or idx.max() >= self.world.B):
             raise ValueError(f"effect {self.name!r}: body index out of range [0, {self.world.B})")
@@ -173,8 +176,8 @@ class Effect:
     def set_for(self, bodies, **values) -> None:
         """Set parameters for the bodies of index ``bodies`` only (one run of a batch); the
         others keep theirs, and ``values`` still says what ``set`` gave every body."""
-        values = self._checked(values)
         idx = self._bodies(bodies)
+        values = self._checked(values)
         for p, v in values.items():
             self._body_values[p][idx] = v
         self._upload()
