@@ -291,9 +291,11 @@ def _digest(obj: Any) -> str:
 def world_signature(scenario: Scenario) -> str:
     """Runs with the same signature differ only in their releases (positions, velocities,
     orientations, Monte Carlo draws and seed), gauges, stop rules, friction angles, dashpots,
-    groups' local damping and effect parameters: their blocks can be put in one world over the same slope, time step
-    and sampling (each run's blocks with groups and contact laws of their own where these differ,
-    tdem.batch.merge_models). The contacts' stiffnesses, which set the time step, are part of it."""
+    groups' local damping and effect parameters: their blocks can be put in one world over the
+    same slope, time step and sampling (each run's blocks with groups and contact laws of their
+    own where these differ, tdem.batch.merge_models, and with their own effect values, per body:
+    tdem.effects.base.Effect.set_for). The contacts' stiffnesses, which set the time step, and
+    the effects listed are part of it."""
     t = copy.deepcopy(scenario.tree)
     for key in ("scenario", "description", "seed", "gauges", "stop"):
         t.pop(key, None)
