@@ -7,7 +7,8 @@ command runs it (parameter-misfit rival, forward selection), in one process; and
 
 Prints the time to prepare (load, compile the World), the diagnosis itself, the model runs it
 made, the time per run and the verdict; `--case all` diagnoses every case of the corpus on the
-same World and prints, per case, the truth beside what was selected. Then runs
+same World and prints, per case, the truth beside what was selected; then five trials of a scan
+as one population (Trials.run_population, as diagnose's scans run) against one by one. Then runs
 `tdem calibrate ... --params effects.air_drag.cd --no-recording` twice in a fresh process (the
 first may compile the kernels, the second finds them in Taichi's cache) and prints both wall
 times. Targets (issue 14): under 2 minutes on 2 cores for one diagnosis, under 20 s for one
@@ -95,6 +96,35 @@ def bench_diagnose(a) -> None:
         print(f"  ranks first: {first['effect']} {first['fitted']} (RMSE cut {first['rmse_cut']:.0%}); "
               f"parameter misfit reaches {d['parameter_misfit']['rmse_cut']:.0%}")
         print("  verdict:", d["verdict"])
+    population(setup)
+
+
+def population(setup, size: int = 5, repeat: int = 3) -> None:
+    """A scan's trials (air drag at `size` values no diagnosis tries) as one population
+    (Trials.run_population, what diagnose's scans use) and one by one, alternating, fastest of
+    `repeat`; the tracks compared bit for bit."""
+    import numpy as np
+
+    trials = setup.trials
+    off = {c: None for c in setup.candidates}
+    walls = {"population": [], "one by one": []}
+    same = True
+    for k in range(repeat):
+        sets = [{**off, "air_drag": {"cd": 0.1 + 0.37 * j + 0.01 * k}} for j in range(size)]
+        t0 = time.perf_counter()
+        trials.run_population(sets)
+        walls["population"].append(time.perf_counter() - t0)
+        together = [trials.run(s) for s in sets]  # (kept: no run)
+        for s in sets:
+            trials._kept.pop(trials._resolve(s)[1])
+        t0 = time.perf_counter()
+        alone = [trials.run(s) for s in sets]
+        walls["one by one"].append(time.perf_counter() - t0)
+        same = same and all(np.array_equal(a.position, b.position) and np.array_equal(a.impacts, b.impacts)
+                            for a, b in zip(together, alone))
+    print(f"\n{size} trials of a scan: as one population {min(walls['population']):.3f} s, one by one "
+          f"{min(walls['one by one']):.3f} s (fastest of {repeat}); the same tracks bit for bit: "
+          f"{'yes' if same else 'NO'}")
 
 
 if __name__ == "__main__":

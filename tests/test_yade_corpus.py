@@ -174,3 +174,31 @@ def test_report_names_range_phase_and_rival(setup, tmp_path):
     line = next(ln for ln in text.splitlines() if "parameter misfit" in ln)
     assert "±" in line and "(was " in line
     assert "structural floor" in text
+
+
+def test_a_population_of_trials_gives_each_trials_run(setup):
+    """Trials.run_population steps the trials of a scan as copies of the World's Model in one
+    World, each copy's bodies with its own effect values; each copy's track is what run gives
+    for its settings alone, bit for bit (samples, pair contacts, slope contacts, impacts), and
+    run of those settings then costs no run. (diagnose's scans use it: Objective.prefetch.)"""
+    import numpy as np
+
+    trials = setup.trials
+    off = {c: None for c in setup.candidates}
+    # values no diagnosis here tries, so that the kept runs do not answer for them
+    sets = [{**off, "air_drag": {"cd": cd}, "rolling_resistance": {"coefficient": mu}}
+            for cd, mu in ((0.13, 0.011), (1.7, 0.0), (3.1, 0.047))] + [{**off, "air_drag": {"cd": 0.13}}]
+    count = trials.count
+    assert trials.run_population(sets) == 4 and trials.count == count + 4
+    assert trials.world.B == setup.compiled.model.body_count  # back to one trial's Model
+    together = [trials._kept[trials._resolve(s)[1]] for s in sets]
+    assert trials.run_population(sets) == 0  # all kept
+    for s in sets:
+        trials._kept.pop(trials._resolve(s)[1])
+    for s, a in zip(sets, together):
+        b = trials.run(s)
+        assert a is not b
+        for name in ("t", "position", "velocity", "pair_contact", "impacts"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert a.contacts == b.contacts and a.status == b.status == "completed"
+    assert len({a.position[-1].tobytes() for a in together}) == 4  # the values matter

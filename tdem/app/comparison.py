@@ -3,7 +3,9 @@ model fails, effect fitting (diagnose) and calibration.
 
 One :class:`Trials` holds ONE World built with every effect that may be tried (the scenario's own
 plus the candidates, switched off), and runs a trial by setting effect parameters (Taichi fields),
-``World.reset()`` and a run, so hundreds of trials cost no recompilation.
+``World.reset()`` and a run, so hundreds of trials cost no recompilation. Trials known ahead (a
+scan) can run as one population: copies of the Model in the same World, each copy's bodies with
+its own effect values (``Trials.run_population``).
 """
 
 from __future__ import annotations
@@ -93,65 +95,137 @@ class Trials:
         self._unnamed = getattr(self, "_unnamed", 0) + 1
         self._model_version = tag if tag is not None else ("model", self._unnamed)
 
+    def _resolve(self, settings: dict | None) -> tuple[dict, tuple]:
+        """Each effect's (on, values) for ``settings`` (on top of the scenario's own state), and
+        the key the run is kept under."""
+        state = {}
+        for e in self.world.effects:
+            on, vals = self.baseline[e.name]
+            state[e.name] = (on, dict(vals))
+        for name, params in (settings or {}).items():
+            on, vals = state[self.world.effect(name).name]
+            state[name] = (False, vals) if params is None else (True, {**vals, **params})
+        for e in self.world.effects:  # (checked and normalised as Effect.set keeps them)
+            on, vals = state[e.name]
+            state[e.name] = (on, {**vals, **e._checked(vals)})
+        key = (self._model_version, self.duration) + tuple(
+            (e.name, state[e.name][0], tuple(sorted(state[e.name][1].items()))) for e in self.world.effects)
+        return state, key
+
     def run(self, settings: dict | None = None, observers=()) -> ModelTrack:
         """settings: effect name -> params dict (enabled with them) or None (disabled); effects not
         named keep the scenario's own state. Do not modify the returned track (it may be kept)."""
         from tdem.gauges import GaugeMonitor
-        from tdem.simulation import Diverged, run
 
         w = self.world
+        state, key = self._resolve(settings)
         for e in w.effects:
-            on, vals = self.baseline[e.name]
+            on, vals = state[e.name]
             e.set(**vals)
             e.enable(on)
-        for name, params in (settings or {}).items():
-            e = w.effect(name)
-            if params is None:
-                e.enable(False)
-            else:
-                e.set(**params)
-                e.enable(True)
-        key = (self._model_version, self.duration) + tuple((e.name, e.enabled, tuple(sorted(e.values.items())))
-                                                           for e in w.effects)
         if not observers and key in self._kept:
             self.reused += 1
             return self._kept[key]
         w.reset()
         if self.after_reset is not None:
             self.after_reset(w)
-        col = _Collector()
-        observers = [col, *observers]
         monitor = None
         if self.gauges and self.watch:
             m = w.model
             monitor = GaugeMonitor(self.gauges, m.body_mass, m.body_principal_inertia, self.watch,
                                    m.vertices, m.facets)
-            observers.append(monitor)
+        col, status, lost = self._simulate([*observers] + ([monitor] if monitor is not None else []))
+        self.count += 1
+        track = self._track(col, status, lost, np.arange(w.B), monitor.crossings if monitor is not None else [])
+        self._keep(key, track)
+        return track
+
+    def run_population(self, settings_list) -> int:
+        """Run the trials of ``settings_list`` not kept yet as one population: copies of the
+        World's Model in it (tdem.batch.merge_models), each copy's bodies with its own effect
+        values (Effect.set_for), stepped together; each copy's track is what ``run`` gives for
+        its settings, bit for bit (the copies never touch), and is kept, so that ``run`` of
+        those settings costs no run. Returns how many were run: none where the World has no room
+        for the copies (tdem.rooms), re-installs a drapery after resets, or a copy diverged or
+        lost impacts, or the trials record gauge crossings (then ``run`` runs them one by
+        one)."""
+        from tdem.batch import merge_models
+
+        w = self.world
+        todo, keys = [], set()
+        for settings in settings_list:
+            state, key = self._resolve(settings)
+            if key not in self._kept and key not in keys:
+                todo.append((state, key))
+                keys.add(key)
+        if len(todo) < 2 or self.after_reset is not None or (self.gauges and self.watch) or len(todo) > self.keep:
+            return 0
+        single = w.model
+        merged, copies = merge_models([single] * len(todo), [f"trial{k}" for k in range(len(todo))])
+        if w.layout_mismatch(merged) is not None:
+            return 0
+        w.reset(merged)
+        try:
+            for (state, _), bodies in zip(todo, copies):
+                for e in w.effects:
+                    on, vals = state[e.name]
+                    e.set_for(bodies, **vals)
+                    e.enable_for(bodies, on)
+            col, status, lost = self._simulate([])
+            if status != "completed" or lost:
+                self.impacts_lost -= lost  # (run counts them, one by one)
+                return 0
+            tracks = [self._track(col, status, 0, bodies, []) for bodies in copies]
+        finally:
+            w.reset(single)  # (every body as set and enable gave all: run sets them again)
+        self.count += len(todo)
+        for (_, key), track in zip(todo, tracks):
+            self._keep(key, track)
+        return len(todo)
+
+    def _simulate(self, observers) -> tuple["_Collector", str, int]:
+        """Run the reset World for the duration: (samples, status, impacts lost)."""
+        from tdem.simulation import Diverged, run
+
+        w = self.world
+        col = _Collector()
         status = "completed"
         try:
-            run(w, self.duration, self.output_every, observers)
+            run(w, self.duration, self.output_every, [col, *observers])
         except Diverged:
             status = "diverged"
-        self.count += 1
         lost = int(w.impacts.lost[None])  # (a reset World starts at 0)
         self.impacts_lost += lost
+        return col, status, lost
+
+    def _track(self, col, status: str, lost: int, bodies: np.ndarray, crossings) -> ModelTrack:
+        """The ModelTrack of ``bodies`` (the World's indices, in order: a trial's bodies, or one
+        copy's of a population) from the samples, their bodies numbered from 0."""
+        w = self.world
+        bodies = np.asarray(bodies)
         imp = np.concatenate(col.imp) if col.imp else np.zeros((0, 18))
-        B = w.B
-        contacts = [[] for _ in range(B)]
+        local = np.full(w.B, -1)
+        local[bodies] = np.arange(bodies.size)
+        imp = imp[local[imp[:, 0].astype(np.int64)] >= 0] if len(imp) else imp
+        if len(imp):
+            imp = imp.copy()
+            imp[:, 0] = local[imp[:, 0].astype(np.int64)]
+        contacts = [[] for _ in range(bodies.size)]
         for row in imp:
             contacts[int(row[0])].append((float(row[1]), float(row[2])))
-        open_now = w.impacts.open_contacts()[:B]
-        starts = w.impacts.start_time.to_numpy()[:B]
-        for b in range(B):
-            if open_now[b]:
-                contacts[b].append((float(starts[b]), math.inf))
-        track = ModelTrack(np.array(col.t), np.array(col.p), np.array(col.v), np.array(col.pc),
-                           contacts, imp, status, monitor.crossings if monitor is not None else [], lost)
+        open_now = w.impacts.open_contacts()[:w.B][bodies]
+        starts = w.impacts.start_time.to_numpy()[:w.B][bodies]
+        for k in range(bodies.size):
+            if open_now[k]:
+                contacts[k].append((float(starts[k]), math.inf))
+        return ModelTrack(np.array(col.t), np.array(col.p)[:, bodies], np.array(col.v)[:, bodies],
+                          np.array(col.pc)[:, bodies], contacts, imp, status, crossings, lost)
+
+    def _keep(self, key, track: ModelTrack) -> None:
         self._kept[key] = track
         size = track.position.nbytes + track.velocity.nbytes + track.pair_contact.nbytes
         while self._kept and (len(self._kept) > self.keep or len(self._kept) * size > self.keep_bytes):
             self._kept.pop(next(iter(self._kept)))
-        return track
 
 
 # ------------------------------------------------------------------ interpolation and errors

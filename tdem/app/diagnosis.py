@@ -164,6 +164,19 @@ class Objective:
                             options={"xatol": 1e-4})
         return float(r.x) if r.fun <= costs[k] else float(grid[k])
 
+    def prefetch(self, runs) -> int:
+        """Run the (settings, params) of ``runs`` ahead as one population where they share their
+        base parameters (Trials.run_population); their evaluations then cost no run. Returns
+        how many were run so."""
+        runs = list(runs)
+        if len(runs) < 2 or any(p != runs[0][1] for _, p in runs):
+            return 0
+        params = runs[0][1]
+        if self.use_parameters is not None and params != self._params:
+            self.use_parameters(params)
+            self._params = dict(params) if params else None
+        return self.trials.run_population([s for s, _ in runs])
+
     def __call__(self, settings: dict, params: dict | None = None) -> Evaluation:
         if self.use_parameters is not None and params != self._params:
             self.use_parameters(params)
@@ -277,12 +290,17 @@ def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | N
         i = us.index(min(us, key=lambda u: abs(u - best)))
         return best_v, best, us, i, us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
 
-    f(to_u(knob.null))
     lo, hi = to_u(knob.search[0]), to_u(knob.search[1])
     if center is not None:
         w = 0.25 * (hi - lo)
         lo, hi = max(lo, to_u(center) - w), min(hi, to_u(center) + w)
-    for u in np.linspace(lo, hi, scan + (0 if center is not None else 1)):
+    grid = np.linspace(lo, hi, scan + (0 if center is not None else 1))
+    # the null and the scan are known ahead: one population run (Objective.prefetch), then
+    # evaluated in order as before
+    ahead = [float(min(max(to_v(float(u)), knob.bounds[0]), knob.bounds[1])) for u in [to_u(knob.null), *grid]]
+    objective.prefetch([make(v) for v in dict.fromkeys(ahead) if v not in evals])
+    f(to_u(knob.null))
+    for u in grid:
         f(u)
     ulo, uhi = to_u(knob.bounds[0]), to_u(knob.bounds[1])
     extended = False
