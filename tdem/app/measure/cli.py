@@ -447,6 +447,8 @@ def cmd_calibrate(args) -> int:
             # Brent alone over the whole range stopped at a local minimum (cd 36.7 where the data
             # of the YADE corpus need 9.9, benchmarks/bench_diagnose.py)
             grid = np.linspace(lo[0], hi[0], 5)
+            if keys[0].kind == "effect":  # the scan's five trials as one population (Trials.run_population)
+                setup.trials.run_population([cal.settings([v]) for v in grid])
             scanned = [cost([v]) for v in grid]
             k = int(np.argmin(scanned))
             a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
