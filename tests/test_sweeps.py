@@ -105,11 +105,9 @@ def test_batched_runs_give_the_same_results_as_one_by_one(batched, tmp_path):
     out, df = batched
     assert (df["status"] == "ok").all() and len(df) == 3
     # the runs differ in friction and restitution too: one world group, each run's block in a
-    # group of its own with its own contact law (tdem.batch), and with its own effect values
+    # group of its own with its own contact law (tdem.batch)
     assert len(json.loads((out / "plan.json").read_text())["groups"]) == 1
     assert df["phi"].nunique() == 3 and df["e"].nunique() == 3
-    # and in the values of three effects, one per hook: each run's block with its own
-    assert df["cd"].nunique() == 3 and df["mu_r"].nunique() == 3 and df["ev"].nunique() == 3
     assert set(df["batch_size"]) == {3}
     single = sweeps.run(SWEEP, tmp_path / "single", workers=0, batch=1)
     assert set(single["batch_size"]) == {1}
@@ -124,6 +122,22 @@ def test_batched_runs_give_the_same_results_as_one_by_one(batched, tmp_path):
     for name in ("results.parquet", "results.csv", "hazard.json", "plots/gauge_toe.png",
                  "plots/run_out.png", "plots/final_positions.png"):
         assert (out / name).is_file(), name
+
+
+def test_runs_with_effect_values_of_their_own_are_batched_bit_for_bit(tmp_path):
+    """A sweep over the values of three effects, one per hook (air drag's body force, rolling
+    resistance's contact torque, velocity-dependent restitution's contact damping): one world
+    group, the three runs in one World, each run's block with its own values (effect
+    parameters are per body, tdem.effects.base.Effect.set_for), the same results bit for bit as
+    one by one."""
+    sweep = DATA / "incline_effects_sweep.yaml"
+    df = sweeps.run(sweep, tmp_path / "batched", workers=0, batch=3)
+    assert len(json.loads((tmp_path / "batched" / "plan.json").read_text())["groups"]) == 1
+    assert df["cd"].nunique() == 3 and df["mu_r"].nunique() == 3 and df["ev"].nunique() == 3
+    single = sweeps.run(sweep, tmp_path / "single", workers=0, batch=1)
+    assert set(df["batch_size"]) == {3} and set(single["batch_size"]) == {1}
+    assert (df["status"] == "ok").all() and df["final_x"].nunique() == 3
+    _same(df, single)
 
 
 def test_blocks_that_touch_each_other_are_batched_each_run_apart(tmp_path):

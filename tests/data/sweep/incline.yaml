@@ -16,9 +16,5 @@ blocks:
 gauges:
   - name: toe
     plane: {point: [0.0, 0, 0], normal: [1, 0, 0]}
-effects:   # one effect per hook (body force, contact torque, contact damping); the sweep varies each
-  air_drag: {cd: 0.5}
-  rolling_resistance: {coefficient: 0.05}
-  velocity_restitution: {exponent: 0.2}
 output: {every: 0.01}
 stop: {when: [past_gauge, at_rest], gauge: toe}   # runs end at different times within a batch

@@ -17,16 +17,6 @@ vary:
   - key: contacts.block-slope.damping.restitution
     name: e
     values: [0.3, 0.5, 0.7]
-  # and effect values: each run's bodies with their own (tdem.effects.base.Effect.set_for)
-  - key: effects.air_drag.cd
-    name: cd
-    values: [0.0, 1.5, 3.0]
-  - key: effects.rolling_resistance.coefficient
-    name: mu_r
-    values: [0.0, 0.05, 0.15]
-  - key: effects.velocity_restitution.exponent
-    name: ev
-    values: [0.0, 0.3, 0.6]
 points:
   - {name: toe_centre, position: [0.5, 0.0], radius: 0.6}
 batch: 3
