@@ -1320,8 +1320,8 @@ class World:
         self.wires.load_material(m)
         self.drapery_nodes = np.unique(m.wire_nodes)
         self.anchor_bodies = self.drapery_nodes[m.body_fixed[self.drapery_nodes] != 0]
-        for e in self.effects:  # their per-body data (an air drag's areas) for m's bodies, and
-            e.reset_bodies()   # every body's parameters those set for all (set_for's are gone)
+        for e in self.effects:  # every body's parameters as set for all (set_for's are gone), and
+            e.reset_bodies()    # their per-body data (an air drag's areas) for m's bodies
             e.load(self)
 
     def _state_fields(self) -> tuple[list[str], FieldGroup, FieldGroup]:

@@ -129,13 +129,18 @@ def build_world(compiled, effects=(), dt: float | None = None, model=None):
         raise compiled.error(("timestep",), str(exc)) from None
 
 
-def configure_effects(world, classes) -> None:
-    """Set a World's effects (same classes, see effect_signature) to the specs' values and on/off."""
+def configure_effects(world, classes, bodies=None) -> None:
+    """Set a World's effects (same classes, see effect_signature) to the specs' values and on/off:
+    for every body, or for the bodies of index ``bodies`` only (one run of a merged batch)."""
     for e, (_, spec) in zip(world.effects, classes):
         params = world_defaults(e)
         params.update(spec.get("params", {}))
-        e.set(**params)
-        e.enable(spec.get("active", True))
+        if bodies is None:
+            e.set(**params)
+            e.enable(spec.get("active", True))
+        else:
+            e.set_for(bodies, **params)
+            e.enable_for(bodies, spec.get("active", True))
 
 
 def world_defaults(effect) -> dict:

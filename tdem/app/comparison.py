@@ -105,9 +105,9 @@ class Trials:
         for name, params in (settings or {}).items():
             on, vals = state[self.world.effect(name).name]
             state[name] = (False, vals) if params is None else (True, {**vals, **params})
-        for e in self.world.effects:  # (checked and normalised as Effect.set keeps them)
+        for e in self.world.effects:  # (normalised as Effect.set keeps them)
             on, vals = state[e.name]
-            state[e.name] = (on, {**vals, **e._checked(vals)})
+            state[e.name] = (on, e.checked(vals))
         key = (self._model_version, self.duration) + tuple(
             (e.name, state[e.name][0], tuple(sorted(state[e.name][1].items()))) for e in self.world.effects)
         return state, key
@@ -206,10 +206,10 @@ class Trials:
         imp = np.concatenate(col.imp) if col.imp else np.zeros((0, 18))
         local = np.full(w.B, -1)
         local[bodies] = np.arange(bodies.size)
-        imp = imp[local[imp[:, 0].astype(np.int64)] >= 0] if len(imp) else imp
         if len(imp):
-            imp = imp.copy()
-            imp[:, 0] = local[imp[:, 0].astype(np.int64)]
+            own = local[imp[:, 0].astype(np.int64)]
+            imp = imp[own >= 0]  # (a copy: the body column renumbered in it)
+            imp[:, 0] = own[own >= 0]
         contacts = [[] for _ in range(bodies.size)]
         for row in imp:
             contacts[int(row[0])].append((float(row[1]), float(row[2])))

@@ -164,6 +164,12 @@ class Objective:
                             options={"xatol": 1e-4})
         return float(r.x) if r.fun <= costs[k] else float(grid[k])
 
+    def _use(self, params: dict | None) -> None:
+        """Give the trials the base-parameter values ``params`` (when they changed)."""
+        if self.use_parameters is not None and params != self._params:
+            self.use_parameters(params)
+            self._params = dict(params) if params else None
+
     def prefetch(self, runs) -> int:
         """Run the (settings, params) of ``runs`` ahead as one population where they share their
         base parameters (Trials.run_population); their evaluations then cost no run. Returns
@@ -171,16 +177,11 @@ class Objective:
         runs = list(runs)
         if len(runs) < 2 or any(p != runs[0][1] for _, p in runs):
             return 0
-        params = runs[0][1]
-        if self.use_parameters is not None and params != self._params:
-            self.use_parameters(params)
-            self._params = dict(params) if params else None
+        self._use(runs[0][1])
         return self.trials.run_population([s for s, _ in runs])
 
     def __call__(self, settings: dict, params: dict | None = None) -> Evaluation:
-        if self.use_parameters is not None and params != self._params:
-            self.use_parameters(params)
-            self._params = dict(params) if params else None
+        self._use(params)
         track = self.trials.run(settings)
         ok = track.status == "completed"
         tau = self.offset(track) if ok else 0.0
@@ -276,8 +277,12 @@ def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | N
     if null_eval is not None:
         evals[float(knob.null)] = null_eval
 
+    def value(u) -> float:
+        """The knob's value at u, within its bounds."""
+        return float(min(max(to_v(float(u)), knob.bounds[0]), knob.bounds[1]))
+
     def f(u):
-        v = float(min(max(to_v(float(u)), knob.bounds[0]), knob.bounds[1]))
+        v = value(u)
         if v not in evals:
             evals[v] = objective(*make(v))
         return float(evals[v].sse.sum())
@@ -297,7 +302,7 @@ def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | N
     grid = np.linspace(lo, hi, scan + (0 if center is not None else 1))
     # the null and the scan are known ahead: one population run (Objective.prefetch), then
     # evaluated in order as before
-    ahead = [float(min(max(to_v(float(u)), knob.bounds[0]), knob.bounds[1])) for u in [to_u(knob.null), *grid]]
+    ahead = [value(u) for u in [to_u(knob.null), *grid]]
     objective.prefetch([make(v) for v in dict.fromkeys(ahead) if v not in evals])
     f(to_u(knob.null))
     for u in grid:

@@ -115,7 +115,7 @@ class Effect:
     def reset_bodies(self) -> None:
         """Every body back to the values of ``set`` and ``enable`` (a World of new bodies)."""
         n = self.world.body_room
-        self._body_values = {p: np.tile(np.asarray(v, np.float64), (n, 1)).reshape((n,) + np.shape(v))
+        self._body_values = {p: np.broadcast_to(np.asarray(v, np.float64), (n,) + np.shape(v)).copy()
                              for p, v in self.values.items()}
         self._body_on = np.full(n, int(self._on), np.int32)
         self._upload()
@@ -154,7 +154,9 @@ class Effect:
         reloads carry it."""
         return {}
 
-    def _checked(self, values: dict) -> dict:
+    def checked(self, values: dict) -> dict:
+        """``values`` checked against the parameters' bounds, as ``set`` keeps them (floats, tuples
+        of floats); ValueError naming the parameter otherwise."""
         out = {}
         for p, v in values.items():
             if p not in self.params:
@@ -166,7 +168,7 @@ class Effect:
     def set(self, **values) -> None:
         """Set parameters for every body (checked against their bounds); takes effect at the
         next step."""
-        values = self._checked(values)
+        values = self.checked(values)
         self.values.update(values)
         if self._fields is not None and values:
             for p, v in values.items():
@@ -177,7 +179,7 @@ class Effect:
         """Set parameters for the bodies of index ``bodies`` only (one run of a batch); the
         others keep theirs, and ``values`` still says what ``set`` gave every body."""
         idx = self._bodies(bodies)
-        values = self._checked(values)
+        values = self.checked(values)
         for p, v in values.items():
             self._body_values[p][idx] = v
         self._upload()

@@ -157,7 +157,7 @@ def _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id, thre
 
         base = compiled[0][1].model
         # runs share a world with the same effect classes, each run with its own values and
-        # on/off (the parameters are per body, _set_run_effects)
+        # on/off (the parameters are per body, _simulate)
         sig = effect_signature(compiled[0][2])
         if any(c.drapery is not None or c.model.wire_count for _, c, _ in compiled) or \
                 not all(same_world(base, c.model) for _, c, _ in compiled) or \
@@ -180,19 +180,6 @@ def _run_batch(scenario_path, items, dt, arch, points, on_result, batch_id, thre
     return [records[it["run_id"]] for it in items]
 
 
-def _set_run_effects(world, group, indices) -> None:
-    """Each run's effect values and on/off on its own bodies of a merged batch (the World's
-    effects are the runs' classes, in their order: the group was formed so)."""
-    from tdem.app.assembly import world_defaults
-
-    for (_, _, classes), idx in zip(group, indices):
-        for e, (_, spec) in zip(world.effects, classes):
-            values = world_defaults(e)
-            values.update(spec.get("params", {}))
-            e.set_for(idx, **values)
-            e.enable_for(idx, spec.get("active", True))
-
-
 def _simulate(group, dt: float, points, emit, batch_id: str) -> None:
     from tdem import simulation
     from tdem.batch import merge_models
@@ -206,8 +193,12 @@ def _simulate(group, dt: float, points, emit, batch_id: str) -> None:
     else:
         model, indices = merge_models(models, [it["run_id"] for it, _, _ in group])
     world, reused = world_for(group[0][1], group[0][2], model, dt)
-    if len(group) > 1:
-        _set_run_effects(world, group, indices)
+    if len(group) > 1:  # each run's effect values and on/off on its own bodies (the runs' classes
+        # are the World's, in their order: the group was formed so)
+        from tdem.app.assembly import configure_effects
+
+        for (_, _, classes), idx in zip(group, indices):
+            configure_effects(world, classes, bodies=idx)
     compile_wall = time.perf_counter() - wall0
     runs = []
     for (it, c, classes), idx in zip(group, indices):
