@@ -7,8 +7,10 @@ command runs it (parameter-misfit rival, forward selection), in one process; and
 
 Prints the time to prepare (load, compile the World), the diagnosis itself, the model runs it
 made, the time per run and the verdict; `--case all` diagnoses every case of the corpus on the
-same World and prints, per case, the truth beside what was selected; then five trials of a scan
-as one population (Trials.run_population, as diagnose's scans run) against one by one. Then runs
+same World and prints, per case, the truth beside what was selected, and how many of the runs
+ran in populations; then five trials of a scan as one population (Trials.run_population, as
+diagnose's scans run) against one by one: an effect's scan (copies of one Model) and a
+restitution's (each copy on a Model of its own). Then runs
 `tdem calibrate ... --params effects.air_drag.cd --no-recording` twice in a fresh process (the
 first may compile the kernels, the second finds them in Taichi's cache) and prints both wall
 times. Targets (issue 14): under 2 minutes on 2 cores for one diagnosis, under 20 s for one
@@ -81,50 +83,64 @@ def bench_diagnose(a) -> None:
           f"({', '.join(setup.candidates)}); prepare + compile {t1 - t0:.1f} s")
     for case in cases:
         setup.meas = load(CORPUS / f"{case}.csv", bodies=list(setup.compiled.block_names))
-        count0 = setup.trials.count
+        count0, pop0 = setup.trials.count, setup.trials.population_runs
         t1 = time.perf_counter()
         d = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
                      setup.compiled.model.gravity, parameters=params, use_parameters=use,
                      max_evaluations=a.max_evaluations)
         t2 = time.perf_counter()
         runs = setup.trials.count - count0
+        pops = setup.trials.population_runs - pop0
         truth = meta["cases"][case]
         print(f"\n{case}: hidden {truth['hidden'] or 'nothing'}, clock offset {truth['time_offset']:+.4f} s; "
               f"found {d['time_offset']:+.4f} s ({d['time_offset_source']})")
-        print(f"  diagnose {t2 - t1:.1f} s ({runs} model runs, {(t2 - t1) / max(runs, 1):.2f} s per run)")
+        print(f"  diagnose {t2 - t1:.1f} s ({runs} model runs, {(t2 - t1) / max(runs, 1):.2f} s per run; "
+              f"{pops} of them in populations)")
         first = d["ranking"][0]
         print(f"  ranks first: {first['effect']} {first['fitted']} (RMSE cut {first['rmse_cut']:.0%}); "
               f"parameter misfit reaches {d['parameter_misfit']['rmse_cut']:.0%}")
         print("  verdict:", d["verdict"])
-    population(setup)
+    population(setup, use)
 
 
-def population(setup, size: int = 5, repeat: int = 3) -> None:
-    """A scan's trials (air drag at `size` values no diagnosis tries) as one population
-    (Trials.run_population, what diagnose's scans use) and one by one, alternating, fastest of
-    `repeat`; the tracks compared bit for bit."""
+def population(setup, use, size: int = 5, repeat: int = 3) -> None:
+    """A scan's trials as one population (Trials.run_population, what diagnose's scans use) and
+    one by one, alternating, fastest of `repeat`, the tracks compared bit for bit: air drag at
+    `size` values no diagnosis tries (copies of one Model), then the restitution of the
+    block-slope law (each copy on its own Model: use.model_for, as the parameter-misfit rival's
+    scans)."""
     import numpy as np
 
     trials = setup.trials
     off = {c: None for c in setup.candidates}
-    walls = {"population": [], "one by one": []}
-    same = True
-    for k in range(repeat):
-        sets = [{**off, "air_drag": {"cd": 0.1 + 0.37 * j + 0.01 * k}} for j in range(size)]
-        t0 = time.perf_counter()
-        trials.run_population(sets)
-        walls["population"].append(time.perf_counter() - t0)
-        together = [trials.run(s) for s in sets]  # (kept: no run)
-        for s in sets:
-            trials._kept.pop(trials._resolve(s)[1])
-        t0 = time.perf_counter()
-        alone = [trials.run(s) for s in sets]
-        walls["one by one"].append(time.perf_counter() - t0)
-        same = same and all(np.array_equal(a.position, b.position) and np.array_equal(a.impacts, b.impacts)
-                            for a, b in zip(together, alone))
-    print(f"\n{size} trials of a scan: as one population {min(walls['population']):.3f} s, one by one "
-          f"{min(walls['one by one']):.3f} s (fastest of {repeat}); the same tracks bit for bit: "
-          f"{'yes' if same else 'NO'}")
+    key = "contacts.block-slope.damping.restitution"
+    scans = {"air drag": lambda k: [({**off, "air_drag": {"cd": 0.1 + 0.37 * j + 0.01 * k}}, None)
+                                    for j in range(size)],
+             "restitution": lambda k: [(off, {key: 0.2 + 0.07 * j + 0.003 * k}) for j in range(size)]}
+    for what, scan in scans.items():
+        walls = {"population": [], "one by one": []}
+        same = True
+        for k in range(repeat):
+            runs = scan(k)
+            models = [use.model_for(p) if p else None for _, p in runs]  # (compiled before the clock)
+            t0 = time.perf_counter()
+            trials.run_population([s for s, _ in runs], models)
+            walls["population"].append(time.perf_counter() - t0)
+            keys = [trials._resolve(s, None if m is None else m.tag)[1] for (s, _), m in zip(runs, models)]
+            together = [trials._kept.pop(key) for key in keys]
+            t0 = time.perf_counter()
+            alone = []
+            for s, p in runs:
+                if p:
+                    use(p)
+                alone.append(trials.run(s))
+            use(None)
+            walls["one by one"].append(time.perf_counter() - t0)
+            same = same and all(np.array_equal(a.position, b.position) and np.array_equal(a.impacts, b.impacts)
+                                for a, b in zip(together, alone))
+        print(f"\n{size} trials of a scan of {what}: as one population {min(walls['population']):.3f} s, one by "
+              f"one {min(walls['one by one']):.3f} s (fastest of {repeat}); the same tracks bit for bit: "
+              f"{'yes' if same else 'NO'}")
 
 
 if __name__ == "__main__":

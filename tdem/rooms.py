@@ -27,7 +27,7 @@ SPHERE_FLOOR = 64
 FACET_FLOOR = 256
 VERTEX_FLOOR = 256
 EDGE_FLOOR = 512
-GROUP_FLOOR = 4
+GROUP_FLOOR = 16  # (room for the group copies of a population of trials on their own Models)
 FACET_BIN_FLOOR = 8192  # entries of the facet bins (a facet in each cell its box overlaps)
 
 

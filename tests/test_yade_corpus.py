@@ -202,3 +202,41 @@ def test_a_population_of_trials_gives_each_trials_run(setup):
             assert np.array_equal(getattr(a, name), getattr(b, name)), name
         assert a.contacts == b.contacts and a.status == b.status == "completed"
     assert len({a.position[-1].tobytes() for a in together}) == 4  # the values matter
+
+
+def test_a_population_of_trials_on_their_own_models_gives_each_trials_run(setup):
+    """Trials whose base parameters differ (diagnose's parameter-misfit scans, calibrate of a
+    scenario key) run as one population too: each copy brings its own Model's contact laws
+    (copies of the body groups, tdem.batch.merge_models). Each copy's track is what run gives
+    on that Model alone, bit for bit, and the World is back on the Model in use afterwards."""
+    import numpy as np
+
+    trials = setup.trials
+    _, use = setup.misfit
+    off = {c: None for c in setup.candidates}
+    key = "contacts.block-slope."
+    # values no diagnosis here tries; one trial on the Model in use (None), one with an effect on
+    runs = [({**off}, {key + "damping.restitution": 0.23}), ({**off}, {key + "friction_deg": 37.5}),
+            ({**off, "air_drag": {"cd": 2.9}}, {key + "damping.restitution": 0.61, key + "kn": 3.1e8}),
+            ({**off, "rolling_resistance": {"coefficient": 0.021}}, None)]
+    model, dt, count = trials.world.model, trials.world.dt, trials.count
+    choices = [use.model_for(p) if p else None for _, p in runs]
+    assert trials.run_population([s for s, _ in runs], choices) == 4 and trials.count == count + 4
+    assert trials.world.model is model and trials.world.dt == dt
+    together = [trials._kept[trials._resolve(s, None if c is None else c.tag)[1]] for (s, _), c in zip(runs, choices)]
+    for (s, p), c, a in zip(runs, choices, together):
+        trials._kept.pop(trials._resolve(s, None if c is None else c.tag)[1])
+        if p:
+            use(p)
+        b = trials.run(s)
+        use(None)
+        for name in ("t", "position", "velocity", "pair_contact", "impacts"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert a.contacts == b.contacts and a.status == b.status == "completed"
+    assert len({a.position[-1].tobytes() for a in together}) == 4  # the values matter
+    # a Model of another time step does not share the World: one by one
+    from tdem.app.comparison import TrialModel
+
+    half = TrialModel(model, 0.5 * dt, None, "half the step")
+    assert trials.run_population([off, {**off, "air_drag": {"cd": 2.9}}], [half, None]) == 0
+    assert trials.count == count + 8 and trials.world.model is model and trials.world.dt == dt  # (+4 one by one)

@@ -5,7 +5,8 @@ One :class:`Trials` holds ONE World built with every effect that may be tried (t
 plus the candidates, switched off), and runs a trial by setting effect parameters (Taichi fields),
 ``World.reset()`` and a run, so hundreds of trials cost no recompilation. Trials known ahead (a
 scan) can run as one population: copies of the Model in the same World, each copy's bodies with
-its own effect values (``Trials.run_population``).
+its own effect values and, where the trials differ in base parameters (a restitution, a friction
+angle), its own Model's contact laws and bodies (``Trials.run_population``, ``TrialModel``).
 """
 
 from __future__ import annotations
@@ -43,6 +44,18 @@ class ModelTrack:
     contacts are missing from ``contacts`` and ``impacts``, and so from the phases compared."""
 
 
+@dataclass(frozen=True)
+class TrialModel:
+    """A Model trials may run on the Trials' World (``Trials.use_model``'s arguments): the
+    scenario compiled with other base-parameter values. tag: what identifies it among kept runs
+    (the values that made it)."""
+
+    model: object
+    timestep: float | None
+    safety: float | None
+    tag: object
+
+
 class _Collector:
     """The samples a trial keeps: time, positions, velocities, pair contacts (packed with each
     sample: tdem.snapshot) and the impacts."""
@@ -78,6 +91,8 @@ class Trials:
         self.after_reset = after_reset
         self.gauges, self.watch = list(gauges), list(watch)
         self.count = 0
+        self.population_runs = 0
+        """how many of the ``count`` runs ran in populations (run_population)"""
         self.reused = 0
         self.impacts_lost = 0
         """impacts lost by all the runs so far (ModelTrack.impacts_lost), for the commands' reports"""
@@ -95,9 +110,9 @@ class Trials:
         self._unnamed = getattr(self, "_unnamed", 0) + 1
         self._model_version = tag if tag is not None else ("model", self._unnamed)
 
-    def _resolve(self, settings: dict | None) -> tuple[dict, tuple]:
+    def _resolve(self, settings: dict | None, version=None) -> tuple[dict, tuple]:
         """Each effect's (on, values) for ``settings`` (on top of the scenario's own state), and
-        the key the run is kept under."""
+        the key the run is kept under (on the Model of tag ``version``; None: the one in use)."""
         state = {}
         for e in self.world.effects:
             on, vals = self.baseline[e.name]
@@ -108,7 +123,7 @@ class Trials:
         for e in self.world.effects:  # (normalised as Effect.set keeps them)
             on, vals = state[e.name]
             state[e.name] = (on, e.checked(vals))
-        key = (self._model_version, self.duration) + tuple(
+        key = (self._model_version if version is None else version, self.duration) + tuple(
             (e.name, state[e.name][0], tuple(sorted(state[e.name][1].items()))) for e in self.world.effects)
         return state, key
 
@@ -140,33 +155,48 @@ class Trials:
         self._keep(key, track)
         return track
 
-    def run_population(self, settings_list) -> int:
+    def run_population(self, settings_list, models=None) -> int:
         """Run the trials of ``settings_list`` not kept yet as one population: copies of the
         World's Model in it (tdem.batch.merge_models), each copy's bodies with its own effect
         values (Effect.set_for), stepped together; each copy's track is what ``run`` gives for
         its settings, bit for bit (the copies never touch), and is kept, so that ``run`` of
-        those settings costs no run. Returns how many were run: none where the World has no room
-        for the copies (tdem.rooms), re-installs a drapery after resets, or a copy diverged or
+        those settings costs no run. models: per settings the TrialModel it runs on (after
+        ``use_model`` of it), or None for the Model in use: copies of other Models bring their
+        own contact laws (copies of the body groups), masses and releases. Returns how many were
+        run: none where the World has no room for the copies or their groups (tdem.rooms), the
+        Models' time steps differ, a drapery is re-installed after resets, a copy diverged or
         lost impacts, or the trials record gauge crossings (then ``run`` runs them one by
         one)."""
         from tdem.batch import merge_models
+        from tdem.reparam import geometry_difference
+        from tdem.timestep import chosen_step
 
         w = self.world
+        models = [None] * len(settings_list) if models is None else list(models)
         todo, keys = [], set()
-        for settings in settings_list:
-            state, key = self._resolve(settings)
+        for settings, choice in zip(settings_list, models):
+            state, key = self._resolve(settings, None if choice is None else choice.tag)
             if key not in self._kept and key not in keys:
-                todo.append((state, key))
+                todo.append((state, key, choice))
                 keys.add(key)
         if len(todo) < 2 or self.after_reset is not None or (self.gauges and self.watch) or len(todo) > self.keep:
             return 0
-        single = w.model
-        merged, copies = merge_models([single] * len(todo), [f"trial{k}" for k in range(len(todo))])
+        single, dt = w.model, w.dt
+        if any(c is not None and geometry_difference(single, c.model) is not None for _, _, c in todo):
+            return 0  # (run refuses it: use_model's ValueError)
+        steps = {dt if c is None else chosen_step(c.model, c.timestep, c.safety)[0] for _, _, c in todo}
+        if len(steps) != 1:
+            return 0
+        try:
+            merged, copies = merge_models([single if c is None else c.model for _, _, c in todo],
+                                          [f"trial{k}" for k in range(len(todo))])
+        except ValueError:  # (Models that cannot share a World: run one by one)
+            return 0
         if w.layout_mismatch(merged) is not None:
             return 0
-        w.reset(merged)
+        w.reset(merged, steps.pop())
         try:
-            for (state, _), bodies in zip(todo, copies):
+            for (state, _, _), bodies in zip(todo, copies):
                 for e in w.effects:
                     on, vals = state[e.name]
                     e.set_for(bodies, **vals)
@@ -177,9 +207,10 @@ class Trials:
                 return 0
             tracks = [self._track(col, status, 0, bodies, []) for bodies in copies]
         finally:
-            w.reset(single)  # (every body as set and enable gave all: run sets them again)
+            w.reset(single, dt)  # (every body as set and enable gave all: run sets them again)
         self.count += len(todo)
-        for (_, key), track in zip(todo, tracks):
+        self.population_runs += len(todo)
+        for (_, key, _), track in zip(todo, tracks):
             self._keep(key, track)
         return len(todo)
 

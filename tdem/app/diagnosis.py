@@ -171,14 +171,21 @@ class Objective:
             self._params = dict(params) if params else None
 
     def prefetch(self, runs) -> int:
-        """Run the (settings, params) of ``runs`` ahead as one population where they share their
-        base parameters (Trials.run_population); their evaluations then cost no run. Returns
-        how many were run so."""
+        """Run the (settings, params) of ``runs`` ahead as one population (Trials.run_population);
+        their evaluations then cost no run. Runs of other base parameters join it as copies of
+        their own Models where ``use_parameters`` tells them (its ``model_for(params)``, a
+        TrialModel); else only runs that share their base parameters do. Returns how many were
+        run so."""
         runs = list(runs)
-        if len(runs) < 2 or any(p != runs[0][1] for _, p in runs):
+        if len(runs) < 2:
             return 0
-        self._use(runs[0][1])
-        return self.trials.run_population([s for s, _ in runs])
+        if all(p == runs[0][1] for _, p in runs):
+            self._use(runs[0][1])
+            return self.trials.run_population([s for s, _ in runs])
+        model_for = getattr(self.use_parameters, "model_for", None)
+        if model_for is None:
+            return 0
+        return self.trials.run_population([s for s, _ in runs], [model_for(p) for _, p in runs])
 
     def __call__(self, settings: dict, params: dict | None = None) -> Evaluation:
         self._use(params)

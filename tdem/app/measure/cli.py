@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from tdem.app.cli import EXIT_OK, add_threads_option, warn_impacts_lost
+from tdem.app.measure.models import BaseParameters, ScenarioModels
 
 
 class BadInput(Exception):
@@ -247,8 +248,8 @@ def misfit_parameters(setup: Setup, overrides=()):
     contact law of a block with the slope (not the drapery), its restitution (or damping ratio),
     friction angle and normal stiffness, with search ranges about the scenario's values; and
     use_parameters(values), which recompiles the scenario with them and gives its parameters to
-    the trials' World (None: the scenario's own)."""
-    import dsl
+    the trials' World (None: the scenario's own), and whose model_for(values) gives that Model
+    for a population of trials (tdem.app.measure.models)."""
     from tdem.app.diagnosis import BaseParameter
 
     out = []
@@ -271,17 +272,7 @@ def misfit_parameters(setup: Setup, overrides=()):
         if "kn" in law:
             k = float(law["kn"])
             out.append(BaseParameter(f"{key}.kn", k, k / 4.0, k * 4.0, None, "N/m", log=True))
-    base = list(overrides)
-
-    def use_parameters(values):
-        if not values:
-            c = setup.compiled
-            setup.trials.use_model(c.model, c.timestep, c.safety, tag=0)
-            return
-        extra = [f"{k}={float(v)!r}" for k, v in sorted(values.items())]
-        c = dsl.compile(dsl.load(setup.scenario.file, overrides=base + extra))
-        setup.trials.use_model(c.model, c.timestep, c.safety, tag=tuple(extra))
-
+    use_parameters = BaseParameters(ScenarioModels(setup, overrides))
     return out, use_parameters
 
 
@@ -359,6 +350,7 @@ class Calibration:
         self.setup, self.keys, self.overrides = setup, keys, list(overrides)
         self.base = {c: None for c in setup.candidates}
         self.start = {k.effect: dict(setup.trials.baseline[k.effect][1]) for k in keys if k.kind == "effect"}
+        self.models = ScenarioModels(setup, self.overrides)
         self._model_for = None
 
     def settings(self, x) -> dict:
@@ -379,16 +371,19 @@ class Calibration:
     def scenario_overrides(self, x) -> list[str]:
         return [f"{k.override}={float(v)!r}" for k, v in zip(self.keys, x) if k.kind == "scenario"]
 
+    def model_for(self, x):
+        """The TrialModel of the scenario keys' values x (None: no scenario key, the Model in
+        use); dsl.ScenarioError where the scenario refuses a value."""
+        extra = self.scenario_overrides(x)
+        return self.models.model_for(extra) if extra else None
+
     def use(self, x) -> None:
         """Give the World the model of the scenario keys' values x (nothing for effect keys)."""
-        import dsl
-
         extra = self.scenario_overrides(x)
         if not extra or extra == self._model_for:
             return
-        compiled = dsl.compile(dsl.load(self.setup.scenario.file, overrides=self.overrides + extra))
         try:
-            self.setup.trials.use_model(compiled.model, compiled.timestep, compiled.safety, tag=tuple(extra))
+            self.models.use(extra)
         except ValueError as exc:
             raise BadInput(f"--params: {exc}") from None
         self._model_for = extra
@@ -447,8 +442,14 @@ def cmd_calibrate(args) -> int:
             # Brent alone over the whole range stopped at a local minimum (cd 36.7 where the data
             # of the YADE corpus need 9.9, benchmarks/bench_diagnose.py)
             grid = np.linspace(lo[0], hi[0], 5)
-            if keys[0].kind == "effect":  # the scan's five trials as one population (Trials.run_population)
-                setup.trials.run_population([cal.settings([v]) for v in grid])
+            # the scan's five trials as one population (Trials.run_population), a scenario key's
+            # each on its own Model
+            try:
+                models = [cal.model_for([v]) for v in grid]
+            except dsl.ScenarioError:  # (a value refused: cost reports it, one by one)
+                models = None
+            if models is not None:
+                setup.trials.run_population([cal.settings([v]) for v in grid], models)
             scanned = [cost([v]) for v in grid]
             k = int(np.argmin(scanned))
             a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
