@@ -240,3 +240,27 @@ def test_a_population_of_trials_on_their_own_models_gives_each_trials_run(setup)
     half = TrialModel(model, 0.5 * dt, None, "half the step")
     assert trials.run_population([off, {**off, "air_drag": {"cd": 2.9}}], [half, None]) == 0
     assert trials.count == count + 8 and trials.world.model is model and trials.world.dt == dt  # (+4 one by one)
+
+
+def test_a_scan_of_a_scenario_key_run_ahead_is_what_calibrate_and_diagnose_then_run(setup):
+    """calibrate's scan of a scenario key and the rival's scans run ahead as a population under
+    the keys their trials are later asked for (the Models' tags), so that those trials cost no
+    run: a mismatch would only cost time, silently."""
+    from tdem.app.measure.cli import Calibration, parse_params
+
+    trials = setup.trials
+    _, use = setup.misfit
+    cal = Calibration(setup, parse_params("contacts.block-slope.friction_deg", setup))
+    grid = [21.5, 24.5, 27.5]
+    count, reused = trials.count, trials.reused
+    assert trials.run_population([cal.settings([v]) for v in grid], [cal.model_for([v]) for v in grid]) == 3
+    try:
+        for v in grid:
+            cal.run([v])
+        assert trials.count == count + 3 and trials.reused == reused + 3  # no run of their own
+        p = {"contacts.block-slope.friction_deg": 21.5}
+        use(p)
+        assert trials._model_version == use.model_for(p).tag == cal.model_for([21.5]).tag
+    finally:
+        use(None)
+    assert trials._model_version == use.model_for(None).tag == 0
