@@ -184,7 +184,10 @@ class Trials:
         single, dt = w.model, w.dt
         if any(c is not None and geometry_difference(single, c.model) is not None for _, _, c in todo):
             return 0  # (run refuses it: use_model's ValueError)
-        steps = {dt if c is None else chosen_step(c.model, c.timestep, c.safety)[0] for _, _, c in todo}
+        try:
+            steps = {dt if c is None else chosen_step(c.model, c.timestep, c.safety)[0] for _, _, c in todo}
+        except ValueError:  # (run reports it, as use_model does)
+            return 0
         if len(steps) != 1:
             return 0
         try:
