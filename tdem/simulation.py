@@ -53,9 +53,42 @@ class Sample:
 
 class Observer(Protocol):
     """Called with every good sample, in order. It reads the Sample, not the World: where a run
-    packs many samples in one launch, the World is already at the launch's last one."""
+    packs many samples in one launch, the World is already at the launch's last one. An
+    observer may also have ``on_samples(SampleArrays)``: where every observer of a run without
+    a stop rule has it, the samples of each such launch come to it together as arrays (the
+    first sample still comes to on_sample)."""
 
     def on_sample(self, sample: Sample) -> None: ...
+
+
+@dataclass
+class SampleArrays:
+    """Consecutive good samples as arrays over them (Observer.on_samples): the same numbers as
+    their Samples, views of the launch's packed read-back (do not modify them)."""
+
+    time: np.ndarray
+    """(n,) [s]"""
+    step: np.ndarray
+    position: np.ndarray
+    """(n, B, 3) [m], and so orientation (n, B, 4) wxyz, velocity (n, B, 3) [m/s],
+    angular_velocity (n, B, 3) [rad/s]"""
+    orientation: np.ndarray
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+    pair_contact: np.ndarray
+    """(n, B) bool"""
+    impacts: np.ndarray
+    """the impact rows of every sample in turn, as each Sample's ``impacts``"""
+    impact_end: np.ndarray
+    """(n,) where each sample's rows end in ``impacts``"""
+
+    @classmethod
+    def of(cls, arrays: dict, time: np.ndarray, n: int) -> "SampleArrays":
+        """The first n samples of World.step_and_sample_arrays' ``arrays``."""
+        b = arrays["bodies"][:n]
+        end = arrays["impact_end"][:n]
+        return cls(time[:n], arrays["step"][:n], b[:, :, 0:3], b[:, :, 3:7], b[:, :, 7:10], b[:, :, 10:13],
+                   arrays["pair_contact"][:n], arrays["impacts"][:int(end[-1]) if n else 0], end)
 
 
 class Diverged(RuntimeError):
@@ -139,10 +172,28 @@ def _check_sample(sample: Sample, ratio: float, first: Sample, lowest_potential:
     e0, e = first.energy, sample.energy
     released = e0["kinetic"] + e0["elastic"] + max(0.0, e0["potential"] - lowest_potential)
     gain = e["total"] - e0["total"]
-    if not math.isfinite(gain) or gain > ENERGY_GAIN_LIMIT * released + 1e-9:
+    if not math.isfinite(gain) or gain > _energy_allowance(released):
         return (f"the total energy grew by {gain:.4g} J, more than {ENERGY_GAIN_LIMIT:.0%} of the "
                 f"{released:.4g} J released so far")
     return None
+
+
+def _energy_allowance(released):
+    """The energy gain [J] a run may show for ``released`` [J] released so far (float or array)."""
+    return ENERGY_GAIN_LIMIT * released + 1e-9
+
+
+def _suspects(arrays: dict, total, first: Sample, lowest) -> np.ndarray:
+    """(n,) bool: the samples of a launch's arrays (World.step_and_sample_arrays) that
+    _check_sample may find bad (every one it finds bad is among them; lowest: the lowest
+    potential up to each, total: each one's total energy)."""
+    e0 = first.energy
+    released = e0["kinetic"] + e0["elastic"] + np.maximum(0.0, e0["potential"] - lowest)
+    gain = total - e0["total"]
+    ratio = arrays["max_overlap_ratio"]
+    with np.errstate(invalid="ignore"):
+        return (~arrays["finite"] | ~np.isfinite(ratio) | (ratio > 1.0) | ~np.isfinite(gain)
+                | (gain > _energy_allowance(released)))
 
 
 MAX_STEPS = 1_000_000_000
@@ -224,7 +275,7 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
     e0 = first.energy
     lowest_potential = e0["potential"]
     drift = 0.0
-    last = first
+    last_energy = first.energy
     samples = 1
     status = "completed"
     d = world.__dict__  # attribute reads on a data-oriented World cost a microsecond each
@@ -241,10 +292,22 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
         if world not in _RAN_WITH_STOP:
             per_launch = 1
         _RAN_WITH_STOP.add(world)
+    # observers that take a launch's samples as arrays get them so (no Sample per sample)
+    together = (stop is None and per_launch > 1 and bool(observers)
+                and all(hasattr(obs, "on_samples") for obs in observers))
     while d["step_count"] < steps_total:
         # a serial world runs the whole interval in one launch; it stops early only at a
         # non-finite state, which the check below then reports
         left = steps_total - d["step_count"]
+        if together and left >= 2 * per_sample:
+            for arrays in world.step_and_sample_arrays(per_sample, min(left // per_sample, per_launch)):
+                n, lowest_potential, drift, energy = _take_arrays(world, arrays, observers, first, lowest_potential,
+                                                                  drift)
+                samples += n
+                last_energy = energy
+                if progress is not None:
+                    progress(float(arrays["step"][-1] * d["dt"]), duration)
+            continue
         before = None
         if per_launch > 1 and left >= 2 * per_sample:  # (one launch's samples at a time)
             if stop is not None:
@@ -265,7 +328,7 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
             for obs in observers:
                 obs.on_sample(sample)
             samples += 1
-            last = sample
+            last_energy = sample.energy
             if progress is not None:
                 progress(sample.time, duration)
             if stop is not None and stop(sample):
@@ -275,4 +338,50 @@ def run(world, duration: float, output_every: float, observers: list[Observer] =
         if stopped:
             break
     return RunResult(world.step_count, world.time, time.perf_counter() - wall0, samples, status,
-                     e0, last.energy, drift, int(world.impacts.lost[None]))
+                     e0, last_energy, drift, int(world.impacts.lost[None]))
+
+
+def _take_arrays(world, arrays: dict, observers, first: Sample, lowest_potential: float, drift: float):
+    """A launch's samples (World.step_and_sample_arrays) checked as the run loop checks each
+    and given to the observers' on_samples: the good ones before the first that overflowed a
+    list (CapacityError) or is bad (Diverged, raised after the observers had them). Returns
+    (samples, lowest potential, energy drift, the last one's energy dict)."""
+    d = world.__dict__
+    n = len(arrays["step"])
+    times = arrays["step"] * d["dt"]
+    energy = world.energy_from_terms(arrays["energy_terms"].T)  # (each entry an array over the samples)
+    lowest = np.fmin.accumulate(np.fmin(energy["potential"], lowest_potential))  # (min() of each in turn)
+    stop, problem = n, None
+    overflow = np.flatnonzero(arrays["overflow"])
+    if len(overflow):
+        stop = int(overflow[0])
+    for j in np.flatnonzero(_suspects(arrays, energy["total"], first, lowest)[:stop]):
+        j = int(j)
+        sample = _sample_at(world, arrays, times, energy, j)
+        problem = _check_sample(sample, float(arrays["max_overlap_ratio"][j]), first, float(lowest[j]),
+                                bool(arrays["finite"][j]))
+        if problem is not None:
+            stop = j
+            break
+    if stop:
+        batch = SampleArrays.of(arrays, times, stop)
+        for obs in observers:
+            obs.on_samples(batch)
+    if problem is not None:
+        raise Diverged(float(times[stop]), int(arrays["step"][stop]), world.dt, world.critical.dt, problem)
+    if stop < n:
+        world.raise_overflow(int(arrays["overflow"][stop]))
+    drift = float(np.fmax.reduce(np.abs(energy["total"] - first.energy["total"]), initial=drift))
+    last = {k: float(v[-1]) for k, v in energy.items()}
+    return n, float(lowest[-1]), drift, last
+
+
+def _sample_at(world, arrays: dict, times, energy: dict, j: int) -> Sample:
+    """Sample j of a launch's arrays (for _check_sample's verdict)."""
+    b = arrays["bodies"][j]
+    end = arrays["impact_end"]
+    impacts = arrays["impacts"][int(end[j - 1]) if j else 0:int(end[j])]
+    return Sample(float(times[j]), int(arrays["step"][j]), b[:, 0:3], b[:, 3:7], b[:, 7:10], b[:, 10:13],
+                  {k: float(v[j]) for k, v in energy.items()}, int(arrays["contacts"][j]), impacts,
+                  peak_speed=b[:, 13], peak_speed_time=b[:, 14], peak_kinetic=b[:, 15],
+                  pair_contact=arrays["pair_contact"][j])

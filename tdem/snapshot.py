@@ -26,6 +26,7 @@ where it touched another body (a block or the drapery) at the last step, else 0.
 ENERGY_TERMS = 8
 SCALARS = 7  # facet + pair contacts, wire contacts, impacts, ruptures, overflow bits, max overlap, step
 TOUCHING_COLUMN = 16  # of BODY_COLUMNS
+IMPACT_SCALAR = 2  # of SCALARS
 STEP_SCALAR = 6  # of SCALARS
 WIRE_COLUMNS = 5  # tension [N], strain, plastic strain, broken, peak tension [N]
 
@@ -98,13 +99,38 @@ class Snapshot:
     def unpack_packed(self, out: np.ndarray) -> list[dict]:
         """unpack of each sample a launch packed into ``buffers`` (the first ones, in order), the
         numbers of all of them read in a few numpy calls (a per-sample cost of a diagnosis)."""
-        d = self.__dict__
+        rows = self.packed_rows(out)
+        return self._unpack_rows(rows) if len(rows) else []
+
+    def packed_rows(self, out: np.ndarray) -> np.ndarray:
+        """The samples a launch packed into ``buffers`` (the first ones, in order): (packed,
+        size()) rows."""
         size = self.size()
-        packed = int(np.count_nonzero(out[d["o_scalars"] + STEP_SCALAR::size] >= 0.0))
-        if packed == 0:
-            return []
-        rows = out[:packed * size].reshape(packed, size)
-        return self._unpack_rows(rows)
+        packed = int(np.count_nonzero(out[self.__dict__["o_scalars"] + STEP_SCALAR::size] >= 0.0))
+        return out[:packed * size].reshape(packed, size)
+
+    def unpack_arrays(self, rows: np.ndarray) -> dict:
+        """The samples of ``rows`` (packed_rows) as arrays over them, for a World without wires:
+        ``bodies`` (n, B, BODY_COLUMNS), ``pair_contact`` (n, B) bool, ``energy_terms`` (n, 8)
+        (World.energy_from_terms' sums), ``contacts``, ``impact_count``, ``rupture_count``,
+        ``overflow``, ``step`` (n,) int, ``max_overlap_ratio`` (n,) and ``finite`` (n,) bool: what
+        unpack gives each sample."""
+        if self.__dict__["has_wires"]:
+            raise ValueError("unpack_arrays is for a World without wires (its samples carry them: unpack)")
+        return self._columns(rows)
+
+    def _columns(self, rows: np.ndarray) -> dict:
+        d = self.__dict__
+        o_energy, o_scalars, o_wires = d["o_energy"], d["o_scalars"], d["o_wires"]
+        n = rows.shape[0]
+        scalars = rows[:, o_scalars:o_wires]
+        bodies = rows[:, :o_energy].reshape(n, d["_B"], BODY_COLUMNS)
+        count = scalars[:, :5].astype(np.int64)
+        return {"bodies": bodies, "pair_contact": bodies[:, :, TOUCHING_COLUMN] != 0.0,
+                "energy_terms": rows[:, o_energy:o_scalars], "contacts": count[:, 0] + count[:, 1],
+                "impact_count": count[:, IMPACT_SCALAR], "rupture_count": count[:, 3], "overflow": count[:, 4],
+                "max_overlap_ratio": scalars[:, 5], "step": scalars[:, STEP_SCALAR].astype(np.int64),
+                "finite": np.isfinite(rows[:, :o_energy]).all(axis=1)}
 
     def unpack(self, out: np.ndarray) -> dict:
         """Views of a packed sample (World.take_snapshot): ``bodies`` (B, BODY_COLUMNS) as
@@ -120,27 +146,26 @@ class Snapshot:
     def _unpack_rows(self, rows: np.ndarray) -> list[dict]:
         """unpack of each row of ``rows`` (samples, size())."""
         d = self.__dict__
-        o_energy, o_scalars, o_wires, o_anchors = d["o_energy"], d["o_scalars"], d["o_wires"], d["o_anchors"]
-        n = rows.shape[0]
-        scalars = rows[:, o_scalars:o_wires].tolist()
-        energies = rows[:, o_energy:o_scalars].tolist()
-        bodies = rows[:, :o_energy].reshape(n, d["_B"], BODY_COLUMNS)
-        touching = bodies[:, :, TOUCHING_COLUMN] != 0.0
-        finite = np.isfinite(rows[:, :o_energy]).all(axis=1).tolist()
+        o_wires, o_anchors = d["o_wires"], d["o_anchors"]
+        a = self._columns(rows)
+        bodies, touching = a["bodies"], a["pair_contact"]
+        energies = a["energy_terms"].tolist()
+        contacts, impacts, ruptures, overflow, ratio, step, finite = (
+            a[k].tolist() for k in ("contacts", "impact_count", "rupture_count", "overflow", "max_overlap_ratio",
+                                    "step", "finite"))
         energy_from_terms = d["world"].energy_from_terms
         snaps = []
-        for j in range(n):
-            s = scalars[j]
+        for j in range(rows.shape[0]):
             snap = {
                 "bodies": bodies[j],
                 "pair_contact": touching[j],
                 "energy": energy_from_terms(energies[j]),
-                "contacts": int(s[0]) + int(s[1]),
-                "impact_count": int(s[2]),
-                "rupture_count": int(s[3]),
-                "overflow": int(s[4]),
-                "max_overlap_ratio": s[5],
-                "step": int(s[STEP_SCALAR]),
+                "contacts": contacts[j],
+                "impact_count": impacts[j],
+                "rupture_count": ruptures[j],
+                "overflow": overflow[j],
+                "max_overlap_ratio": ratio[j],
+                "step": step[j],
                 "finite": finite[j],
             }
             if d["has_wires"]:

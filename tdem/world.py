@@ -25,7 +25,7 @@ from tdem.scan import fold_max
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.rooms import (BODY_FLOOR, EDGE_FLOOR, FACET_BIN_FLOOR, FACET_FLOOR, GROUP_FLOOR, SPHERE_FLOOR,
                         VERTEX_FLOOR, HostCount, in_use, padded, room)
-from tdem.snapshot import OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
+from tdem.snapshot import IMPACT_SCALAR, OVERFLOW_CONTACTS, OVERFLOW_GRID, OVERFLOW_WIRE_CONTACTS, Snapshot
 from tdem.timestep import CriticalStep, chosen_step, critical_timestep
 from tdem.topology import facet_topology, weld_vertices
 from tdem.wire_contacts import WireContacts, wire_contact_clients
@@ -1092,42 +1092,74 @@ class World:
         one launch each. Stops at a sample whose interval left a body's state non-finite (that
         sample is the last; ``blew_up`` is set when the steps stopped there)."""
         d = self.__dict__
-        per_launch = self.intervals_per_launch(n)
         snaps: list[dict] = []
-        if per_launch == 1:
+        if self.intervals_per_launch(n) == 1:
             while len(snaps) < intervals:
                 done, snap = self.step_and_snapshot(n)
                 snaps.append(snap)
                 if done < n:
                     break
             return snaps
+        for rows, impacts in self._packed_launches(n, intervals):
+            batch = d["_snapshot"]._unpack_rows(rows)
+            for snap, rows_of_sample in zip(batch, impacts):
+                snap["impacts"] = rows_of_sample
+            snaps += batch
+        return snaps
+
+    def step_and_sample_arrays(self, n: int, intervals: int) -> list[dict]:
+        """step_and_snapshots(n, intervals) for a World that packs many samples per launch
+        (intervals_per_launch > 1; it has no wires), each launch's samples as arrays over them
+        (Snapshot.unpack_arrays) with ``"impacts"``, the rows of every sample in turn as
+        step_and_snapshots gives each, and ``"impact_end"`` (n,), where each sample's rows end:
+        the same numbers, without a dict per sample (a diagnosis's trials read hundreds)."""
+        if self.intervals_per_launch(n) == 1:
+            raise ValueError("this World packs one sample per launch: step_and_snapshots")
+        snapshot = self.__dict__["_snapshot"]
+        out = []
+        for rows, impacts in self._packed_launches(n, intervals):
+            arrays = snapshot.unpack_arrays(rows)
+            arrays["impacts"] = np.concatenate(impacts) if impacts else _NO_IMPACTS.copy()
+            arrays["impact_end"] = np.cumsum([len(r) for r in impacts], dtype=np.int64)
+            out.append(arrays)
+        return out
+
+    def _packed_launches(self, n: int, intervals: int):
+        """Launches of up to intervals_per_launch(n) intervals of n steps, each sample packed,
+        until ``intervals`` samples are: yields each launch's rows (Snapshot.packed_rows) and per
+        sample the impacts that ended in its interval (as the run loop drains them). Stops after
+        a sample whose interval left a body's state non-finite (``blew_up`` set)."""
+        d = self.__dict__
+        per_launch = self.intervals_per_launch(n)
         snapshot = d["_snapshot"]
         log = d["impacts"]
-        while len(snaps) < intervals:
-            k = min(per_launch, intervals - len(snaps))
+        done = 0
+        while done < intervals:
+            k = min(per_launch, intervals - done)
             buf = snapshot.buffers(k)
             did = int(d["_launch_steps"](n, d["step_count"], d["_parity"] + 4 + 32 * k, buf))
             d["step_count"] += did
             d["_parity"] = (d["_parity"] + did) % 2
             d["time"] = d["step_count"] * d["dt"]
-            batch = snapshot.unpack_packed(buf)
-            packed = len(batch)
+            rows = snapshot.packed_rows(buf)
+            packed = len(rows)
             # the impacts logged over the launch, in log order: each sample's share is what a
             # drain at that sample would have given
-            counts = [snap["impact_count"] for snap in batch]
-            rows = log.drain(counts[-1], sort=False) if counts and counts[-1] else None
-            start = 0
-            for snap, count in zip(batch, counts):
-                snap["impacts"] = by_end_time(rows[start:count]) if count > start else _NO_IMPACTS.copy()
+            counts = rows[:, snapshot.o_scalars + IMPACT_SCALAR].astype(np.int64).tolist()
+            logged = log.drain(counts[-1], sort=False) if counts and counts[-1] else None
+            impacts, start = [], 0
+            for count in counts:
+                impacts.append(by_end_time(logged[start:count]) if count > start else _NO_IMPACTS.copy())
                 start = count
-            snaps += batch
+            done += packed
+            if packed:
+                yield rows, impacts
             if packed < k or did < packed * n:
                 # a non-finite state (the steps stopped), or the impact log half full (the
                 # launch stopped at a sample: the next one drains it)
                 if did < packed * n or int(self.nonfinite[None]):
                     d["blew_up"] = True
-                    break
-        return snaps
+                    return
 
     def _advance_host(self, n: int, sample) -> tuple[int, bool]:
         """Steps done, and whether the last launch packed ``sample`` (serial worlds)."""

@@ -260,6 +260,84 @@ def test_samples_packed_many_per_launch_are_those_of_one_launch_each(serial_worl
         assert sum(len(s.impacts) for s in samples) >= 3 and any(s.pair_contact.any() for s in samples)
 
 
+class _Together:
+    """An observer that takes a launch's samples as arrays (Observer.on_samples), kept as the
+    Samples they stand for."""
+
+    def __init__(self):
+        self.samples, self.launches = [], 0
+
+    def on_sample(self, s):
+        self.samples.append(s)
+
+    def on_samples(self, a):
+        from tdem.simulation import Sample
+
+        self.launches += 1
+        start = 0
+        for j in range(len(a.time)):
+            end = int(a.impact_end[j])
+            self.samples.append(Sample(float(a.time[j]), int(a.step[j]), a.position[j], a.orientation[j],
+                                       a.velocity[j], a.angular_velocity[j], {}, 0, a.impacts[start:end],
+                                       pair_contact=a.pair_contact[j]))
+            start = end
+
+
+def _same_arrays(together, samples):
+    assert len(together) == len(samples)
+    for x, y in zip(together, samples):
+        assert (x.time, x.step) == (y.time, y.step)
+        for name in ("position", "orientation", "velocity", "angular_velocity", "impacts", "pair_contact"):
+            assert np.array_equal(getattr(x, name), getattr(y, name)), name
+
+
+def test_samples_taken_as_arrays_are_the_samples_bit_for_bit(serial_world):
+    """Where every observer takes a launch's samples as arrays (on_samples: a diagnosis's
+    trials), they are the numbers of the Samples one by one, bit for bit (clock, state, pair
+    contacts, each sample's impacts), the run's result is the same (samples, final energy,
+    drift), and so is the World after it; a run that diverges gives the arrays observer the
+    good samples the others get and the same Diverged."""
+    from tdem import simulation
+
+    w = serial_world
+    if not w.serial:
+        pytest.skip("one launch per step (a GPU's path, --gpu-path): one sample per launch")
+    together = _Together()
+    runs = {}
+    for name, obs in (("one by one", _Keep()), ("together", together)):
+        w.reset()
+        runs[name] = (simulation.run(w, 0.25, 0.002, [obs]), obs, _state(w))
+    (r1, keep, s1), (r2, _, s2) = runs["one by one"], runs["together"]
+    assert together.launches >= 2
+    _same_arrays(together.samples, keep.samples)
+    assert (r1.samples, r1.steps, r1.energy_final, r1.max_energy_drift) == \
+        (r2.samples, r2.steps, r2.energy_final, r2.max_energy_drift)
+    assert np.array_equal(s1, s2) and sum(len(s.impacts) for s in keep.samples) >= 3
+    # twice the critical time step: the same good samples (20 or so, inside the first launch),
+    # the same verdict
+    dt = w.dt
+    errors = {}
+    try:
+        for name, obs in (("one by one", _Keep()), ("together", _Together())):
+            w.reset(None, 2.0 * w.critical.dt)
+            with pytest.raises(simulation.Diverged) as info:
+                simulation.run(w, 1.0, 0.01, [obs])
+            errors[name] = (str(info.value), obs.samples)
+    finally:
+        w.reset(None, dt)
+    assert errors["one by one"][0] == errors["together"][0]
+    _same_arrays(errors["together"][1], errors["one by one"][1])
+    assert len(errors["one by one"][1]) >= 2
+
+
+class _Keep:
+    def __init__(self):
+        self.samples = []
+
+    def on_sample(self, s):
+        self.samples.append(s)
+
+
 def test_a_launch_ends_at_a_half_full_impact_log(serial_world, monkeypatch):
     """A launch of many samples stops at the sample where the impact log holds half its room
     (ImpactLog.drain_at; here one impact, so that a launch stops at each), the host drains the

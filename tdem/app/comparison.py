@@ -58,18 +58,27 @@ class TrialModel:
 
 class _Collector:
     """The samples a trial keeps: time, positions, velocities, pair contacts (packed with each
-    sample: tdem.snapshot) and the impacts."""
+    sample: tdem.snapshot) and the impacts; a launch's samples come as arrays (on_samples)."""
 
     def __init__(self):
         self.t, self.p, self.v, self.pc, self.imp = [], [], [], [], []
 
     def on_sample(self, s):
-        self.t.append(s.time)
-        self.p.append(s.position.copy())
-        self.v.append(s.velocity.copy())
-        self.pc.append(s.pair_contact.copy())
+        self.t.append(np.array([s.time]))
+        self.p.append(s.position[None].copy())
+        self.v.append(s.velocity[None].copy())
+        self.pc.append(s.pair_contact[None].copy())
         if len(s.impacts):
             self.imp.append(s.impacts)
+
+    def on_samples(self, a):
+        # (views of the launch's own read-back, which nothing else keeps or writes)
+        self.t.append(a.time)
+        self.p.append(a.position)
+        self.v.append(a.velocity)
+        self.pc.append(a.pair_contact)
+        if len(a.impacts):
+            self.imp.append(a.impacts)
 
 
 class Trials:
@@ -252,8 +261,8 @@ class Trials:
         for k in range(bodies.size):
             if open_now[k]:
                 contacts[k].append((float(starts[k]), math.inf))
-        return ModelTrack(np.array(col.t), np.array(col.p)[:, bodies], np.array(col.v)[:, bodies],
-                          np.array(col.pc)[:, bodies], contacts, imp, status, crossings, lost)
+        t, p, v, pc = (np.concatenate(x) for x in (col.t, col.p, col.v, col.pc))
+        return ModelTrack(t, p[:, bodies], v[:, bodies], pc[:, bodies], contacts, imp, status, crossings, lost)
 
     def _keep(self, key, track: ModelTrack) -> None:
         self._kept[key] = track
