@@ -330,6 +330,36 @@ def test_samples_taken_as_arrays_are_the_samples_bit_for_bit(serial_world):
     assert len(errors["one by one"][1]) >= 2
 
 
+def test_a_list_that_overflowed_stops_samples_taken_as_arrays_where_it_stops_the_others(serial_world,
+                                                                                        monkeypatch):
+    """A launch whose 11th sample says a contact list overflowed (its packed overflow bits, set
+    here in the read-back): the arrays observer gets the samples before it that the others get
+    (the run's first and the launch's 10), and the run raises CapacityError as for them."""
+    from tdem import simulation
+    from tdem.snapshot import OVERFLOW_CONTACTS
+    from tdem.world import CapacityError
+
+    w = serial_world
+    if not w.serial:
+        pytest.skip("one launch per step (a GPU's path, --gpu-path): one sample per launch")
+    launches = w._packed_launches
+
+    def overflowing(n, intervals):
+        for rows, impacts in launches(n, intervals):
+            rows[10:, w._snapshot.o_scalars + 4] = OVERFLOW_CONTACTS
+            yield rows, impacts
+
+    monkeypatch.setattr(w, "_packed_launches", overflowing)
+    seen = {}
+    for name, obs in (("one by one", _Keep()), ("together", _Together())):
+        w.reset()
+        with pytest.raises(CapacityError):
+            simulation.run(w, 0.25, 0.002, [obs])
+        seen[name] = obs.samples
+    _same_arrays(seen["together"], seen["one by one"])
+    assert len(seen["one by one"]) == 11
+
+
 class _Keep:
     def __init__(self):
         self.samples = []
