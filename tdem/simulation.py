@@ -351,32 +351,31 @@ def _take_arrays(world, arrays: dict, observers, first: Sample, lowest_potential
     times = arrays["step"] * d["dt"]
     energy = world.energy_from_terms(arrays["energy_terms"].T)  # (each entry an array over the samples)
     lowest = np.fmin.accumulate(np.fmin(energy["potential"], lowest_potential))  # (min() of each in turn)
-    stop, problem = n, None
+    good, problem = n, None  # the samples before the first that overflowed or is bad
     overflow = np.flatnonzero(arrays["overflow"])
     if len(overflow):
-        stop = int(overflow[0])
-    for j in np.flatnonzero(_suspects(arrays, energy["total"], first, lowest)[:stop]):
+        good = int(overflow[0])
+    for j in np.flatnonzero(_suspects(arrays, energy["total"], first, lowest)[:good]):
         j = int(j)
-        sample = _sample_at(world, arrays, times, energy, j)
-        problem = _check_sample(sample, float(arrays["max_overlap_ratio"][j]), first, float(lowest[j]),
-                                bool(arrays["finite"][j]))
+        problem = _check_sample(_sample_at(arrays, times, energy, j), float(arrays["max_overlap_ratio"][j]), first,
+                                float(lowest[j]), bool(arrays["finite"][j]))
         if problem is not None:
-            stop = j
+            good = j
             break
-    if stop:
-        batch = SampleArrays.of(arrays, times, stop)
+    if good:
+        batch = SampleArrays.of(arrays, times, good)
         for obs in observers:
             obs.on_samples(batch)
     if problem is not None:
-        raise Diverged(float(times[stop]), int(arrays["step"][stop]), world.dt, world.critical.dt, problem)
-    if stop < n:
-        world.raise_overflow(int(arrays["overflow"][stop]))
+        raise Diverged(float(times[good]), int(arrays["step"][good]), world.dt, world.critical.dt, problem)
+    if good < n:
+        world.raise_overflow(int(arrays["overflow"][good]))
     drift = float(np.fmax.reduce(np.abs(energy["total"] - first.energy["total"]), initial=drift))
     last = {k: float(v[-1]) for k, v in energy.items()}
     return n, float(lowest[-1]), drift, last
 
 
-def _sample_at(world, arrays: dict, times, energy: dict, j: int) -> Sample:
+def _sample_at(arrays: dict, times, energy: dict, j: int) -> Sample:
     """Sample j of a launch's arrays (for _check_sample's verdict)."""
     b = arrays["bodies"][j]
     end = arrays["impact_end"]
