@@ -90,17 +90,11 @@ class Snapshot:
 
     def buffers(self, count: int) -> np.ndarray:
         """An array to pack ``count`` samples into, one after the other (World.step_and_snapshots),
-        each marked unpacked until a sample is packed there (unpack_packed)."""
+        each marked unpacked until a sample is packed there (packed_rows)."""
         size = self.size()
         out = np.empty(count * size)
         out[self.o_scalars + STEP_SCALAR::size] = -1.0  # a packed sample's step is >= 0
         return out
-
-    def unpack_packed(self, out: np.ndarray) -> list[dict]:
-        """unpack of each sample a launch packed into ``buffers`` (the first ones, in order), the
-        numbers of all of them read in a few numpy calls (a per-sample cost of a diagnosis)."""
-        rows = self.packed_rows(out)
-        return self._unpack_rows(rows) if len(rows) else []
 
     def packed_rows(self, out: np.ndarray) -> np.ndarray:
         """The samples a launch packed into ``buffers`` (the first ones, in order): (packed,
@@ -141,10 +135,11 @@ class Snapshot:
         resets), ``step`` (the World's step count when it was packed), ``finite`` (whether every
         body's entry is a finite number) and, with wires, ``wires`` (W, 5) as WIRE_COLUMNS and
         ``anchor_forces`` (A, 3) [N]."""
-        return self._unpack_rows(out[:self.size()].reshape(1, -1))[0]
+        return self.unpack_rows(out[:self.size()].reshape(1, -1))[0]
 
-    def _unpack_rows(self, rows: np.ndarray) -> list[dict]:
-        """unpack of each row of ``rows`` (samples, size())."""
+    def unpack_rows(self, rows: np.ndarray) -> list[dict]:
+        """unpack of each row of ``rows`` (samples, size(): packed_rows), the numbers of all of
+        them read in a few numpy calls (a per-sample cost of a diagnosis)."""
         d = self.__dict__
         o_wires, o_anchors = d["o_wires"], d["o_anchors"]
         a = self._columns(rows)

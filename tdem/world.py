@@ -1101,7 +1101,7 @@ class World:
                     break
             return snaps
         for rows, impacts in self._packed_launches(n, intervals):
-            batch = d["_snapshot"]._unpack_rows(rows)
+            batch = d["_snapshot"].unpack_rows(rows)
             for snap, rows_of_sample in zip(batch, impacts):
                 snap["impacts"] = rows_of_sample
             snaps += batch
