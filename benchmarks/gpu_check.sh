@@ -14,7 +14,8 @@
 # the same, the device figures then CPU ones). The time limits of each part (seconds) can be set:
 # GPU_CHECK_TESTS_S (default 240), GPU_CHECK_PILE_S (120), GPU_CHECK_SMALL_S (45),
 # GPU_CHECK_CPU_S (75): at most 8 minutes, inside one call's 10 and a session's 15 of device time.
-# GPU_CHECK_QUICK=1 shrinks every run to a rehearsal's size.
+# GPU_CHECK_QUICK=1 shrinks every run to a rehearsal's size; with GPU_CHECK_ARCH=cpu,
+# GPU_CHECK_GPU_PATH=1 runs the tests on the GPU's code path (tests/conftest.py --gpu-path).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 ARCH="${GPU_CHECK_ARCH:-cuda}"
@@ -67,14 +68,16 @@ MODULES=(
     tests/test_drapery_contact.py
 )
 [ -n "$QUICK" ] && MODULES=(tests/test_physics_flight.py tests/test_physics_impact.py)
-TIMEOUT_OPT=()
-python3 -c "import pytest_timeout" 2>/dev/null && TIMEOUT_OPT=(--timeout 120)
+PYTEST_OPTS=()
+python3 -c "import pytest_timeout" 2>/dev/null && PYTEST_OPTS=(--timeout 120)
+# a rehearsal of the GPU's code path on the CPU (parallel loops, one launch per step, no team)
+[ "$ARCH" = cpu ] && [ -n "${GPU_CHECK_GPU_PATH:-}" ] && PYTEST_OPTS+=(--gpu-path)
 WORKERS=$(( $(nproc) >= 8 ? 4 : 2 ))
 say "--- tests on $ARCH (${#MODULES[@]} modules, $WORKERS workers)"
 start=$SECONDS
 # (pyproject.toml's addopts replaced: an older pytest-xdist there may not know all of them)
 timeout "${GPU_CHECK_TESTS_S:-240}" python3 -m pytest -o addopts="" -q -ra -p no:cacheprovider -p no:benchmark \
-    -n "$WORKERS" --dist loadfile --arch "$ARCH" "${TIMEOUT_OPT[@]}" "${MODULES[@]}" >"$OUT/tests_$ARCH.log" 2>&1
+    -n "$WORKERS" --dist loadfile --arch "$ARCH" "${PYTEST_OPTS[@]}" "${MODULES[@]}" >"$OUT/tests_$ARCH.log" 2>&1
 rc=$?
 say "tests: exit $rc in $((SECONDS - start)) s; $(grep -E '^(=+ )?[0-9]+ (passed|failed)|passed|failed' "$OUT/tests_$ARCH.log" | tail -1)"
 grep -E "^(FAILED|ERROR)" "$OUT/tests_$ARCH.log" | head -20 | tee -a "$SUMMARY"
