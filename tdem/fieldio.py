@@ -6,8 +6,8 @@ some sixty fields, so loading a Model and resetting compiled well over a hundred
 than the stepping kernel itself. A FieldGroup does the same for a fixed list of fields with one
 kernel per operation.
 
-Each field's entries are one loop over a flat index whose start the kernel takes as an
-argument (always 0): LLVM then keeps the loops rolled. With loop bounds it can see, it unrolled
+On a CPU the fields of one shape share one loop over their flat index, whose start the kernel
+takes as an argument (always 0): LLVM then keeps the loops rolled. With loop bounds it can see, it unrolled
 the short ones whole and vectorised the stores of every field together (the superword pass
 grows faster than linearly with a block's stores): a World's two reset fills took 1.3 s of CPU to
 compile against 0.6 s so, and run in microseconds either way.
@@ -62,6 +62,13 @@ class FieldGroup:
         self.size = offset
         # the fields in runs of at most 32 (Taichi warns when one static loop unrolls more)
         self.runs = tuple(tuple(range(a, min(a + 32, len(self.fields)))) for a in range(0, len(self.fields), 32))
+        # the serial form's loops: one per shape, over the entries of all its fields (in runs
+        # of 32), each field's entry written inline (see _shape_entries)
+        by_shape: dict = {}
+        for k, shape in enumerate(self.shapes):
+            by_shape.setdefault(shape, []).append(k)
+        self.shape_runs = tuple((shape, tuple(ks[a:a + 32])) for shape, ks in by_shape.items()
+                                for a in range(0, len(ks), 32))
 
     @ti.func
     def _index(self, e, k: ti.template()):
@@ -103,9 +110,32 @@ class FieldGroup:
         else:
             ti.loop_config(serialize=True)
             for _ in range(1):
-                for run in ti.static(self.runs):
-                    for k in ti.static(run):
-                        self._field_entries(k, buf, op, first)
+                for shape, run in ti.static(self.shape_runs):
+                    self._shape_entries(shape, run, buf, op, first)
+
+    @ti.func
+    def _shape_entries(self, shape: ti.template(), run: ti.template(), buf: ti.template(), op: ti.template(),
+                       first):
+        """The entries of the fields ``run`` (all of shape ``shape``) in one loop over their flat
+        index from ``first``: one loop per shape instead of one per field, and a 1-d field's index
+        is the flat one (no index vector), so a group compiles in less time; the same values go
+        where they went."""
+        if ti.static(len(shape) == 0):
+            for k in ti.static(run):
+                self._entry(ti.static(self.fields[k]), None, buf, ti.static(self.offsets[k]), k, op)
+        elif ti.static(len(shape) == 1):  # a 1-d field's index is the flat one
+            for e in range(first, ti.static(shape[0])):
+                self._entries_at(e, e, run, buf, op)
+        else:
+            for e in range(first, ti.static(math.prod(shape))):
+                self._entries_at(self._index(e, run[0]), e, run, buf, op)
+
+    @ti.func
+    def _entries_at(self, I, e, run: ti.template(), buf: ti.template(), op: ti.template()):
+        """Entry I (flat number e) of each field of ``run``."""
+        for k in ti.static(run):
+            self._entry(ti.static(self.fields[k]), I, buf, ti.static(self.offsets[k]) + e * ti.static(self.comps[k]),
+                        k, op)
 
     @ti.func
     def _field_entries(self, k: ti.template(), buf: ti.template(), op: ti.template(), first):

@@ -125,25 +125,33 @@ def test_drapery_state_round_trip(small_drapery):
 
 @pytest.mark.parametrize("parallel", [False, True])
 def test_field_group_loads_reads_and_fills_every_entry(parallel):
-    """The one-launch field copies, in their CPU form (one serial task) and in their GPU form (a
-    parallel loop per field, run here on the CPU's threads): every entry of a 0-d, a 1-d, a 2-d and
-    a vector field, integers and floats, goes in and comes back where it belongs."""
+    """The one-launch field copies, in their CPU form (one serial task, a loop per shape over
+    the entries of all its fields) and in their GPU form (a parallel loop per field, run here on
+    the CPU's threads): every entry of 0-d, 1-d, 2-d and vector fields, integers and floats,
+    several of one shape (one of them in 35 fields: two runs of a shape's loop), goes in and
+    comes back where it belongs."""
     import taichi as ti
 
     from tdem.fieldio import FieldGroup
 
     fields = [ti.field(ti.f64, shape=()), ti.field(ti.i32, shape=7), ti.field(ti.f64, shape=(3, 5)),
-              ti.Vector.field(3, ti.f64, shape=(4, 2)), ti.Vector.field(3, ti.f64, shape=())]
-    group = FieldGroup(fields, fill=[1.5, -1, 2.0, 0.25, 3.0], parallel=parallel)
+              ti.Vector.field(3, ti.f64, shape=(4, 2)), ti.Vector.field(3, ti.f64, shape=()),
+              ti.field(ti.f64, shape=7), ti.Vector.field(2, ti.i32, shape=(3, 5)), ti.field(ti.i32, shape=(4, 2))]
+    fields += [ti.field(ti.f64, shape=4) for _ in range(35)]
+    fill = [1.5, -1, 2.0, 0.25, 3.0, -2.5, 4, 6] + [0.5 * k for k in range(35)]
+    group = FieldGroup(fields, fill=fill, parallel=parallel)
     assert group.parallel is parallel
+    assert parallel or len(group.shape_runs) == 6  # 0-d, (7,), (3, 5), (4, 2) and (4,) twice
     rng = np.random.default_rng(7)
     arrays = [np.array(rng.normal()), rng.integers(-50, 50, 7), rng.normal(size=(3, 5)),
-              rng.normal(size=(4, 2, 3)), rng.normal(size=3)]
+              rng.normal(size=(4, 2, 3)), rng.normal(size=3), rng.normal(size=7),
+              rng.integers(-50, 50, (3, 5, 2)), rng.integers(-50, 50, (4, 2))]
+    arrays += [rng.normal(size=4) for _ in range(35)]
     group.load(arrays)
-    for f, a in zip(fields, arrays):
+    for f, a in zip(fields[:8], arrays):
         assert np.array_equal(f.to_numpy(), a)
     for got, a in zip(group.read(), arrays):
         assert np.array_equal(got, a)
     group.fill()
-    for got, value in zip(group.read(), [1.5, -1, 2.0, 0.25, 3.0]):
+    for got, value in zip(group.read(), fill):
         assert np.all(got == value)
