@@ -140,9 +140,10 @@ class Broadphase:
         # spheres_in_use: the World's 0-d field of the spheres in use (the fields have room for
         # sphere_room, tdem.rooms); without it (a grid of its own) exactly the Model's
         self.n_spheres = model.sphere_count
+        self._own_count = None  # (a grid of its own counts its spheres itself: scalar_layout)
         if spheres_in_use is None:
             spheres_in_use = fieldpool.field(ti.i32, shape=())
-            spheres_in_use[None] = self.n_spheres
+            self._own_count = spheres_in_use
         self.spheres_in_use = spheres_in_use
         self.serial = bool(serial)
         S = sphere_room if sphere_room is not None else max(self.n_spheres, 1)
@@ -195,8 +196,7 @@ class Broadphase:
         # and cells), LLVM unrolled the loops whole, the cells' sorts among them, into the
         # stepping kernel (the small drapery's stepping and rebuild kernels compiled in 6.2-6.7 s
         # of CPU against 7.6-7.8 s, five alternating cold runs each)
-        self.loop_start = fieldpool.field(ti.i32, shape=())
-        self.loop_start[None] = 0
+        self.loop_start = fieldpool.field(ti.i32, shape=())  # (0: scalar_layout)
         self.rebuild_count = fieldpool.field(ti.i32, shape=())
 
         self._binned = None
@@ -234,9 +234,16 @@ class Broadphase:
             raise ValueError(why)
         self.cell_size, self.skin = float(cell_size), float(skin)
         # (the scan's layout is the same every time: loaded with the rest, one kernel)
-        load_pairs(self.facet_bins.layout(bins) + self.scan.layout()
+        load_pairs(self.facet_bins.layout(bins) + self.scan.layout() + self.scalar_layout()
                    + [(self.cell_size_field, np.array(self.cell_size)), (self.skin_field, np.array(self.skin))])
         self._binned = key
+
+    def scalar_layout(self) -> list:
+        """(0-d field, value) of the grid's constants, loaded with its geometry (a Python-scope
+        write compiles a kernel per field): the loops' start, and the sphere count of a grid
+        that counts its own."""
+        own = [] if self._own_count is None else [(self._own_count, np.array(self.n_spheres))]
+        return [(self.loop_start, np.array(0))] + own
 
     @ti.func
     def _cell_of(self, x):

@@ -37,12 +37,15 @@ class ImpactLog:
         self.lost = fieldpool.field(ti.i32, shape=())
         # a launch of many samples ends at a sample once this many impacts wait in the log (half
         # of it: one interval's impacts then still fit; World.step_and_snapshots drains it)
-        self.drain_at = fieldpool.field(ti.i32, shape=())
-        self.drain_at[None] = self.capacity // 2
+        self.drain_at = fieldpool.field(ti.i32, shape=())  # (capacity // 2: scalar_layout)
         self.record = fieldpool.field(ti.f64, shape=(self.capacity, len(IMPACT_COLUMNS)))
         # the logged rows only, read in a launch of their own: record.to_numpy() copied the whole
         # buffer (4096 rows, 0.9 ms) at every sample with an impact, a tenth of a diagnosis
         self._launch_take_rows = QuickLaunch(self._take_rows)
+
+    def scalar_layout(self) -> list:
+        """(0-d field, value) of the log's constants, for its World's one load of scalars."""
+        return [(self.drain_at, np.array(self.capacity // 2))]
 
     @ti.func
     def track(self, b, facet_contacts, time, position: vec3, velocity: vec3, angular_velocity: vec3):

@@ -16,6 +16,7 @@ import numpy as np
 import taichi as ti
 
 from tdem import fieldpool
+from tdem.fieldio import FieldGroup, load_pairs
 from tdem.launch import QuickLaunch
 from tdem.rooms import HostCount
 
@@ -51,6 +52,8 @@ class Snapshot:
         self._anchor_source = None
         self.anchor = fieldpool.field(ti.i32, shape=world.body_room)  # bodies whose load is read [N]
         self.anchor_count = fieldpool.field(ti.i32, shape=())
+        # both in one kernel (a from_numpy and a Python-scope write compile one each)
+        self._anchor_group = FieldGroup([self.anchor, self.anchor_count])
         # 1 where a body touches another at the last step (scratch of pack: a sample carries it, so
         # a trial's phases need no read of the pair forces at the samples where bodies meet)
         self.touching = fieldpool.field(ti.i32, shape=world.body_room)
@@ -78,11 +81,9 @@ class Snapshot:
         if d["anchors"] is not None and np.array_equal(anchors, d["anchors"]):
             return
         self.anchors = anchors
-        if len(anchors):
-            full = np.zeros(self.world.body_room, np.int32)
-            full[:len(anchors)] = anchors
-            self.anchor.from_numpy(full)
-        self.anchor_count[None] = len(anchors)
+        full = np.zeros(self.world.body_room, np.int32)
+        full[:len(anchors)] = anchors
+        load_pairs([(self.anchor, full), (self.anchor_count, np.array(len(anchors)))], d["_anchor_group"])
 
     def buffer(self) -> np.ndarray:
         """An array to pack one sample into."""

@@ -237,9 +237,8 @@ class World:
             self.body_peak_kinetic = fieldpool.field(ti.f64, shape=n)  # translation + rotation [J]
             self.contact_overflow = fieldpool.field(ti.i32, shape=())
             self.dt_field = fieldpool.field(ti.f64, shape=())
-            self.dt_field[None] = self.dt
             self.gravity = fieldpool.vector_field(3, ti.f64, shape=())
-            self.gravity[None] = model.gravity.tolist()
+            self._scalar_group = load_pairs(self._scalar_layout())
             self._bind_effects(effects)
             self._snapshot = Snapshot(self)  # packed sample read-back
             self._reset_fields = self._state_fields()
@@ -256,10 +255,19 @@ class World:
     def _count(self, m: Model) -> None:
         """Take the Model's body and sphere counts: the host's (B, S) and the fields the kernels
         loop over (a World runs Models of other counts in its layout class, layout_mismatch), and
-        its group count (the kernels look groups up, they never loop over them)."""
+        its group count (the kernels look groups up, they never loop over them); the fields take
+        them with the World's other scalars (_scalar_layout)."""
         self.B, self.S, self.G = m.body_count, m.sphere_count, m.group_count
-        self.bodies_in_use[None] = m.body_count
-        self.spheres_in_use[None] = m.sphere_count
+
+    def _scalar_layout(self) -> list:
+        """(0-d field, value) of the World's scalars the kernels read: the time step [s], gravity
+        [m/s^2], the bodies and spheres in use and the impact log's constant (the grid loads its own
+        with its geometry, Broadphase.scalar_layout). One
+        FieldGroup load for them all: a Python-scope write (``field[None] = v``) compiles an
+        accessor kernel per field, ~50 ms each (seven of them were ~0.4 s of a World's build)."""
+        return ([(self.dt_field, np.array(self.dt)), (self.gravity, np.asarray(self.model.gravity, float)),
+                 (self.bodies_in_use, np.array(self.B)), (self.spheres_in_use, np.array(self.S))]
+                + self.impacts.scalar_layout())
 
     @property
     def skin(self) -> float:
@@ -1348,7 +1356,7 @@ class World:
         self._load_bodies(m)
         self._load_spheres(m)
         self._load_laws(m)
-        self.gravity[None] = m.gravity.tolist()
+        load_pairs(self._scalar_layout(), self._scalar_group)  # its counts and gravity
         self.wires.load_material(m)
         self.drapery_nodes = np.unique(m.wire_nodes)
         self.anchor_bodies = self.drapery_nodes[m.body_fixed[self.drapery_nodes] != 0]
@@ -1388,7 +1396,7 @@ class World:
             if not dt > 0:
                 raise ValueError(f"time step must be positive, got {dt}")
             self.dt = float(dt)
-            self.dt_field[None] = self.dt
+            load_pairs(self._scalar_layout(), self._scalar_group)
         m = self.model
         self.time = 0.0
         self.step_count = 0
