@@ -120,7 +120,8 @@ class WireContacts:
         self.node_radius_max_field = fieldpool.field(ti.f64, shape=())  # [m]
         self.half_reach = self.node_radius_max = self.client_radius_max = 0.0
         layout = [(self.key, np.full(self.key.shape, -1, np.int32))]
-        if self.active:
+        reach = self.reach_layout(m)  # (the host copies too)
+        if self.active:  # (else no kernel reads these fields: they stay as allocated, zero)
             node_of_sphere = np.full(world.sphere_room, -1, np.int32)
             nodes = np.unique(m.wire_nodes)
             first = m.body_sphere_start[nodes]
@@ -128,7 +129,7 @@ class WireContacts:
                 raise ValueError("wire nodes must be single-sphere bodies centred on their sphere")
             node_of_sphere[first] = nodes
             layout += [(self.client_sphere, clients.astype(np.int32)), (self.sphere_node, node_of_sphere)]
-        load_pairs(layout + self.reverse_scan.layout() + self.reach_layout(m))
+            load_pairs(layout + self.reverse_scan.layout() + reach)
 
     def reach_layout(self, m) -> list[tuple]:
         """(field, array) pairs of the wires' capsule radii and reaches and of how far a block
@@ -141,6 +142,8 @@ class WireContacts:
             layout = [(self.wire_radius, ends.min(axis=1)), (self.wire_reach, ends.max(axis=1))]
             self.node_radius_max = float(ends.max())
             self.client_radius_max = float(m.sphere_radius[wire_contact_clients(m)].max())
+        if not self.active:  # (read by the contacts' kernels only)
+            return []
         return layout + [(self.half_reach_field, np.array(self.half_reach)),
                          (self.node_radius_max_field, np.array(self.node_radius_max))]
 

@@ -131,8 +131,9 @@ class WireSlopeContacts:
                       (self.edge_group, m.facet_group[owner].astype(np.int32))]
             bins = self._bin_edges(m, world.grid.cell_size, world.grid.skin)
         self.edge_bins = CellBins(bins)
-        layout.append((self.candidate, np.full(self.candidate.shape, -1, np.int32)))
-        load_pairs(layout + self.geometry_layout(m, bins))
+        if self.active:  # (else no kernel reads the fields: they stay as allocated, zero)
+            layout.append((self.candidate, np.full(self.candidate.shape, -1, np.int32)))
+            load_pairs(layout + self.geometry_layout(m, bins))
 
     # host copies of what the kernels read from fields (tdem.kernel_reuse: not traced)
     _host_state = ("_binned",)

@@ -105,7 +105,8 @@ class Wires:
             layout += [(self.node, model.wire_nodes), (self.node_wire, wires[order]),
                        (self.node_wire_sign, signs[order])] + self._material(model)
         layout.append((self.node_wire_start, start))
-        load_pairs(layout)
+        if W:  # (without wires the fields stay as allocated, zero, and no kernel reads them)
+            load_pairs(layout)
 
     def _material(self, model: Model) -> list[tuple]:
         """(field, array) of what the wires are made of: rest lengths, curves (padded to the

@@ -1352,7 +1352,9 @@ class World:
         self._snapshot.count_bodies()
         self.critical = critical_timestep(m, node_wire_stiffness(m))
         self.grid.load_geometry(m, *self._grid_geometry(m))
-        load_pairs(self.wire_contacts.reach_layout(m) + self.wire_slope.geometry_layout(m))
+        wire_layout = self.wire_contacts.reach_layout(m) + self.wire_slope.geometry_layout(m)
+        if wire_layout:  # (none without wires)
+            load_pairs(wire_layout)
         self._load_bodies(m)
         self._load_spheres(m)
         self._load_laws(m)
@@ -1379,7 +1381,7 @@ class World:
         if not self.wire_contacts.active:
             wc = self.wire_contacts
             extra = [wc.key, wc.shear, wc.slots, wc.force, wc.lever, wc.history, wc.overflow]
-        return names, FieldGroup(fields, fill), FieldGroup(extra, [-1, 0, 0, 0, 0, 0, 0][:len(extra)])
+        return names, FieldGroup(fields, fill), FieldGroup(extra)  # (zero: as allocated, never loaded)
 
     def reset(self, model: Model | None = None, dt: float | None = None) -> None:
         """Back to the Model's initial state, exactly as a fresh World of the same Model and effects
