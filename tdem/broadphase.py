@@ -22,7 +22,7 @@ import numpy as np
 import taichi as ti
 
 from tdem import fieldpool
-from tdem.fieldio import load_pairs
+from tdem.fieldio import FieldGroup, load_pairs
 from tdem.math3d import closest_point_on_triangle
 from tdem.model import Model
 from tdem.rooms import HostCount, in_use
@@ -198,6 +198,8 @@ class Broadphase:
         # of CPU against 7.6-7.8 s, five alternating cold runs each)
         self.loop_start = fieldpool.field(ti.i32, shape=())  # (0: scalar_layout)
         self.rebuild_count = fieldpool.field(ti.i32, shape=())
+        # what stats() reads, in one launch (two Python-scope reads and a to_numpy compiled three)
+        self._stats_fields = FieldGroup([self.rebuild_count, self.pair_start, self.facet_neighbour_count])
 
         self._binned = None
         self._last_bins = None
@@ -456,11 +458,13 @@ class Broadphase:
         return owner, self.pair_partner.to_numpy()[:start[-1] if S else 0]
 
     def stats(self) -> dict[str, float]:
+        """Rebuilds so far, listed pairs, and the mean pairs and facets a sphere lists."""
         S = self.n_spheres
-        pairs = int(self.pair_start[S]) if S else 0
+        rebuilds, start, facets = self._stats_fields.read()
+        pairs = int(start[S]) if S else 0
         return {
-            "rebuilds": int(self.rebuild_count[None]),
+            "rebuilds": int(rebuilds),
             "pairs": pairs,
             "mean_neighbours": 2.0 * pairs / S if S else 0.0,
-            "mean_facets": float(np.mean(self.facet_neighbour_count.to_numpy()[:S])) if S else 0.0,
+            "mean_facets": float(np.mean(facets[:S])) if S else 0.0,
         }
