@@ -139,9 +139,9 @@ class FieldGroup:
 
     @ti.func
     def _field_entries(self, k: ti.template(), buf: ti.template(), op: ti.template(), first):
-        """Every entry of field k in a loop over its flat index from ``first`` (0, a value LLVM
-        cannot see: the loop stays a loop, see the module's docstring): parallel at the top level
-        of a kernel, serial inside another loop."""
+        """Every entry of field k in a parallel loop over its flat index from ``first`` (0, a
+        value LLVM cannot see: the loop stays a loop, see the module's docstring); the parallel
+        form's, at the top level of its kernel (the serial form goes by shape: _shape_entries)."""
         f = ti.static(self.fields[k])
         if ti.static(len(self.shapes[k]) == 0):
             self._entry(f, None, buf, ti.static(self.offsets[k]), k, op)

@@ -119,9 +119,9 @@ class WireContacts:
         self.half_reach_field = fieldpool.field(ti.f64, shape=())  # [m]
         self.node_radius_max_field = fieldpool.field(ti.f64, shape=())  # [m]
         self.half_reach = self.node_radius_max = self.client_radius_max = 0.0
-        layout = [(self.key, np.full(self.key.shape, -1, np.int32))]
         reach = self.reach_layout(m)  # (the host copies too)
         if self.active:  # (else no kernel reads these fields: they stay as allocated, zero)
+            layout = [(self.key, np.full(self.key.shape, -1, np.int32))]
             node_of_sphere = np.full(world.sphere_room, -1, np.int32)
             nodes = np.unique(m.wire_nodes)
             first = m.body_sphere_start[nodes]

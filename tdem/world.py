@@ -261,10 +261,11 @@ class World:
 
     def _scalar_layout(self) -> list:
         """(0-d field, value) of the World's scalars the kernels read: the time step [s], gravity
-        [m/s^2], the bodies and spheres in use and the impact log's constant (the grid loads its own
-        with its geometry, Broadphase.scalar_layout). One
-        FieldGroup load for them all: a Python-scope write (``field[None] = v``) compiles an
-        accessor kernel per field, ~50 ms each (seven of them were ~0.4 s of a World's build)."""
+        [m/s^2], the bodies and spheres in use and the impact log's constant (the grid loads its
+        own with its geometry, Broadphase.scalar_layout). One FieldGroup load for them all (at
+        construction, and in reset for another Model or time step): a Python-scope write
+        (``field[None] = v``) compiles an accessor kernel per field, ~50 ms each (seven of them
+        were ~0.4 s of a World's build)."""
         return ([(self.dt_field, np.array(self.dt)), (self.gravity, np.asarray(self.model.gravity, float)),
                  (self.bodies_in_use, np.array(self.B)), (self.spheres_in_use, np.array(self.S))]
                 + self.impacts.scalar_layout())
@@ -1358,7 +1359,6 @@ class World:
         self._load_bodies(m)
         self._load_spheres(m)
         self._load_laws(m)
-        load_pairs(self._scalar_layout(), self._scalar_group)  # its counts and gravity
         self.wires.load_material(m)
         self.drapery_nodes = np.unique(m.wire_nodes)
         self.anchor_bodies = self.drapery_nodes[m.body_fixed[self.drapery_nodes] != 0]
@@ -1398,6 +1398,7 @@ class World:
             if not dt > 0:
                 raise ValueError(f"time step must be positive, got {dt}")
             self.dt = float(dt)
+        if model is not None or dt is not None:  # its counts, gravity and time step
             load_pairs(self._scalar_layout(), self._scalar_group)
         m = self.model
         self.time = 0.0
