@@ -14,7 +14,9 @@ restitution's (each copy on a Model of its own). Then runs
 `tdem calibrate ... --params effects.air_drag.cd --no-recording` twice in a fresh process (the
 first may compile the kernels, the second finds them in Taichi's cache) and prints both wall
 times. Targets (issue 14): under 2 minutes on 2 cores for one diagnosis, under 20 s for one
-calibration. The checkout this file belongs to is the one measured.
+calibration. `--cold-cache` gives both calibrate runs one empty Taichi kernel cache of their own
+(the first then compiles, as on a fresh machine); `--json FILE` writes the figures printed
+(benchmarks/scorecard.py reads them). The checkout this file belongs to is the one measured.
 """
 
 from __future__ import annotations
@@ -29,27 +31,41 @@ sys.path.insert(0, str(ROOT))  # measure this checkout, not an installed tdem
 CORPUS = ROOT / "tests" / "data" / "yade_corpus"
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="drag_rolling", help="a case of the YADE corpus")
     ap.add_argument("--max-evaluations", type=int, default=6)
     ap.add_argument("--no-calibrate", action="store_true", help="only the diagnosis")
     ap.add_argument("--no-diagnose", action="store_true", help="only the calibration")
-    a = ap.parse_args()
+    ap.add_argument("--cold-cache", action="store_true",
+                    help="the calibrate runs with an empty Taichi kernel cache of their own (the first compiles)")
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    a = ap.parse_args(argv)
+    result = {}
     if not a.no_diagnose:
-        bench_diagnose(a)
+        result["diagnose"] = bench_diagnose(a)
     if not a.no_calibrate:
-        bench_calibrate()
+        result["calibrate"] = bench_calibrate(a.cold_cache)
+    if a.json:
+        import json
+
+        a.json.write_text(json.dumps(result, indent=2))
 
 
-def bench_calibrate() -> None:
+def bench_calibrate(cold_cache: bool = False) -> list[dict]:
+    """Two runs of `tdem calibrate` as a fresh command; their wall times and fits."""
     import json
     import os
     import subprocess
     import tempfile
 
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    print("\ntdem calibrate of one parameter (effects.air_drag.cd) on three 8 s tracks (air_drag.csv):")
+    cache = tempfile.TemporaryDirectory(prefix="tdem-calibrate-cache-") if cold_cache else None
+    if cache is not None:
+        env["TI_OFFLINE_CACHE_FILE_PATH"] = cache.name
+    print("\ntdem calibrate of one parameter (effects.air_drag.cd) on three 8 s tracks (air_drag.csv)"
+          + (", an empty Taichi cache of its own:" if cold_cache else ":"))
+    runs = []
     for attempt in ("first run", "second run"):
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
@@ -63,9 +79,16 @@ def bench_calibrate() -> None:
         print(f"  {attempt}: {wall:.1f} s wall (whole command: start, compile or cache, "
               f"{len(rep['iterations'])} runs), cd = {rep['fitted']['effects.air_drag.cd']:.3f}, RMSE "
               f"{rep['rmse_before']:.3f} -> {rep['rmse_after']:.3f} m")
+        runs.append(dict(attempt=attempt, wall_s=wall, runs=len(rep["iterations"]),
+                         cd=rep["fitted"]["effects.air_drag.cd"], rmse_before=rep["rmse_before"],
+                         rmse_after=rep["rmse_after"], cold_cache=cold_cache and attempt == "first run"))
+    if cache is not None:
+        cache.cleanup()
+    return runs
 
 
-def bench_diagnose(a) -> None:
+def bench_diagnose(a) -> list[dict]:
+    """Each case's diagnosis timed on one prepared World; the figures printed, per case."""
     import json
 
     t0 = time.perf_counter()
@@ -79,6 +102,8 @@ def bench_diagnose(a) -> None:
     params, use = misfit_parameters(setup)
     setup.trials.run({c: None for c in setup.candidates})  # compiles the step kernel
     t1 = time.perf_counter()
+    prepare_s = t1 - t0
+    rows = []
     print(f"{len(setup.meas.tracks)} tracks of {setup.meas.t_max:.1f} s, {len(setup.candidates)} candidates "
           f"({', '.join(setup.candidates)}); prepare + compile {t1 - t0:.1f} s")
     for case in cases:
@@ -100,7 +125,12 @@ def bench_diagnose(a) -> None:
         print(f"  ranks first: {first['effect']} {first['fitted']} (RMSE cut {first['rmse_cut']:.0%}); "
               f"parameter misfit reaches {d['parameter_misfit']['rmse_cut']:.0%}")
         print("  verdict:", d["verdict"])
+        rows.append(dict(case=case, tracks=len(setup.meas.tracks), track_s=setup.meas.t_max,
+                         candidates=list(setup.candidates), prepare_s=prepare_s, diagnose_s=t2 - t1,
+                         runs=runs, population_runs=pops, ranks_first=first["effect"],
+                         hidden=truth["hidden"]))
     population(setup, use)
+    return rows
 
 
 def population(setup, use, size: int = 5, repeat: int = 3) -> None:

@@ -113,6 +113,8 @@ def main() -> int:
     ap.add_argument("--effects-drawn", action="store_true",
                     help="air drag and rolling resistance on, each run's cd and mu_r drawn (uniform in "
                          "[0, 2] and [0, 0.1]; not with --size-scale)")
+    ap.add_argument("--json", type=Path, default=None,
+                    help="also write the table's rows here (benchmarks/scorecard.py reads them)")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: "BATCH OUT" timed in this process
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="tdem-bench-sweep-"))
@@ -177,6 +179,10 @@ def main() -> int:
         print(f"  {r.run_id}: final x batched {batched:.3f} m ({ref.loc[r.run_id, 'state']}), alone "
               f"(tdem run, own dt {s['dt']:.4g} s) {alone:.3f} m ({b['state']}), difference "
               f"{abs(batched - alone):.3g} m")
+    if args.json:
+        args.json.write_text(json.dumps(dict(
+            rows=[dict(mode=mode, runs=n, wall_s=wall, runs_per_hour=n / wall * 3600) for mode, n, wall in rows],
+            same_bit_for_bit=same, duration_s=args.duration, cold=args.cold), indent=2))
     print("\n| mode | runs | wall [s] | runs/hour |\n|---|---|---|---|")
     for mode, n, wall in rows:
         print(f"| {mode} | {n} | {wall:.1f} | {n / wall * 3600:.0f} |")

@@ -77,3 +77,81 @@ def test_gpu_check_names_what_exists():
             re.findall(r"add_argument\(\s*\"(--[\w-]+)\"", (BENCH / "bench_pile.py").read_text()))
     pinned = re.search(r'"taichi==([\d.]+)"', (root / "pyproject.toml").read_text()).group(1)
     assert f'"taichi=={pinned}"' in (BENCH / "gpu_wheels.sh").read_text()
+
+
+def _scorecard_results(small_ratio=12.0, steps=160000, diagnose_s=17.0, calibrate_s=(12.0, 8.0),
+                       pile_ratio_1=(4.0, 6.0), pile_ratio_2=(3.0, 11.0), yade=True, same=True):
+    """Figures as the benchmarks write them (their --json), made up: what scorecard.score judges."""
+    def pile(ratios):
+        rows = []
+        for n, r in zip((1000, 10000), ratios):
+            row = {"spheres": n, "tdem": {"sphere_steps_per_s": r * 1e6, "bandwidth_fraction": 0.3,
+                                           "bytes_per_sphere_step": 1900.0, "team": 1}}
+            if yade:
+                row["yade"] = {"sphere_steps_per_s": 1e6}
+            rows.append(row)
+        return {"command": "python benchmarks/bench_pile.py", "rc": 0, "data": rows}
+
+    small = {"tdem": {"sampled_wall_s": 0.1, "steps_wall_s": 0.08, "steps": steps, "samples": 800},
+             "yade": {"sampled_wall_s": 0.1 * small_ratio} if yade else None}
+    return {
+        "small_world": {"command": "python benchmarks/bench_small_world.py", "rc": 0, "data": small},
+        "diagnose": {"command": "python benchmarks/bench_diagnose.py", "rc": 0, "data": {
+            "diagnose": [{"case": "drag_rolling", "tracks": 3, "track_s": 8.0, "candidates": list("abcd"),
+                          "prepare_s": 7.0, "diagnose_s": diagnose_s, "runs": 220, "ranks_first": "air_drag"}],
+            "calibrate": [{"wall_s": calibrate_s[0], "runs": 15, "cd": 10.0},
+                          {"wall_s": calibrate_s[1], "runs": 15, "cd": 10.0}]}},
+        "pile_1_thread": pile(pile_ratio_1),
+        "pile_2_threads": pile(pile_ratio_2),
+        "sweep": {"command": "python benchmarks/bench_sweep.py", "rc": 0, "data": {
+            "rows": [{"mode": "batched, batch 1", "runs": 16, "wall_s": 6.0, "runs_per_hour": 9600.0}],
+            "same_bit_for_bit": same}},
+    }
+
+
+def test_scorecard_judges_each_target_by_its_threshold():
+    """benchmarks/scorecard.py's verdicts, on made-up figures either side of each threshold: a
+    ratio of 10 or more is met, under it not; a time under its limit is met, over it not; a
+    figure without its YADE reference, a short small world or a part not run gets no verdict."""
+    sc = _import("scorecard")
+
+    def verdicts(**kw):
+        results = _scorecard_results(**kw)
+        return {r["target"].split(":")[0]: r["verdict"] for r in sc.score(results)}
+
+    v = verdicts()
+    assert v["small world, sampled"] == "met"
+    assert v["tdem diagnose, three 8 s tracks, four candidates"] == "met"
+    assert v["tdem calibrate of one parameter, cold Taichi cache"] == "met"
+    assert v["pile 10k, one thread"] == "NOT MET" and v["pile 10k, two threads"] == "met"
+    assert v["pile 1k, one thread"] == "reported" and v["pile 100k, one thread"] == "no verdict"
+    assert v["Monte Carlo runs per hour of highwall_rockfall.yaml against batch size"] == "reported"
+    v = verdicts(small_ratio=9.9, diagnose_s=121.0, calibrate_s=(21.0, 5.0), pile_ratio_1=(4.0, 10.0),
+                 pile_ratio_2=(3.0, 9.99), same=False)
+    assert v["small world, sampled"] == "NOT MET"
+    assert v["tdem diagnose, three 8 s tracks, four candidates"] == "NOT MET"
+    assert v["tdem calibrate of one parameter, cold Taichi cache"] == "NOT MET"  # judged on the cold run
+    assert v["pile 10k, one thread"] == "met" and v["pile 10k, two threads"] == "NOT MET"
+    assert v["Monte Carlo runs per hour of highwall_rockfall.yaml against batch size"].startswith("NOT MET")
+    v = verdicts(yade=False, steps=40000)
+    assert v["small world, sampled"] == "no verdict" and v["pile 10k, one thread"] == "no verdict"
+    v = verdicts(small_ratio=30.0, steps=40000)
+    assert v["small world, sampled"].startswith("no verdict")  # not the target's 160 000 steps
+    results = _scorecard_results()
+    del results["pile_2_threads"]
+    rows = {r["target"]: r for r in sc.score(results)}
+    assert rows["pile 10k, two threads: tdem / YADE -j2"]["measured"] == "not run"
+
+
+def test_scorecard_passes_only_options_its_benchmarks_take():
+    """Every option benchmarks/scorecard.py passes a benchmark is one that benchmark's argparse
+    takes, in each mode (default, --quick, --full, on a GPU)."""
+    import re
+
+    sc = _import("scorecard")
+    for quick, full in ((False, False), (True, False), (False, True)):
+        for part in sc.parts(quick, full, "cuda"):
+            accepted = set(re.findall(r"add_argument\(\s*\"(--[\w-]+)\"", (BENCH / part["script"]).read_text()))
+            passed = {a for a in part["args"] if a.startswith("--")}
+            assert passed <= accepted, (part["script"], passed - accepted)
+            assert "--json" in passed and "{json}" in part["args"]
