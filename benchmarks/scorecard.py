@@ -173,6 +173,9 @@ def score(results: dict[str, dict], quick: bool = False) -> list[dict]:
         add("tdem calibrate of one parameter, cold Taichi cache", "<= 20 s",
             f"{first['wall_s']:.1f} s cold ({first['runs']} runs, cd {first['cd']:.3f}); warm "
             f"{second['wall_s']:.1f} s", _verdict(first["wall_s"], 20, above=False), "diagnose")
+    else:
+        add("tdem calibrate of one parameter, cold Taichi cache", "<= 20 s", missing("diagnose"), "no verdict",
+            "diagnose")
 
     one, two = _pile_rows(results.get("pile_1_thread")), _pile_rows(results.get("pile_2_threads"))
     hundred = _pile_rows(results.get("pile_100k"))

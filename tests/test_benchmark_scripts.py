@@ -155,3 +155,20 @@ def test_scorecard_passes_only_options_its_benchmarks_take():
             passed = {a for a in part["args"] if a.startswith("--")}
             assert passed <= accepted, (part["script"], passed - accepted)
             assert "--json" in passed and "{json}" in part["args"]
+
+
+def test_scorecard_table_in_the_docs_lists_the_scorecards_targets():
+    """benchmarks/README.md shows a run of scorecard.py: its first table (the whole run) has the
+    targets the script judges now, in its order (a target added, dropped or renamed needs the run
+    shown again)."""
+    import re
+
+    sc = _import("scorecard")
+    targets = [r["target"] for r in sc.score(_scorecard_results())]
+    text = (BENCH / "README.md").read_text()
+    start = text.index("## `scorecard.py`")
+    section = text[start:text.index("\n## ", start + 1)]
+    table = section[section.index("| target | needs |"):]
+    table = table[:table.index("\n\n")]  # the first table: the whole scorecard's run
+    shown = re.findall(r"^\| ([^|]+?) \| (?:>= 10|<= \d+ s|reported) \|", table, re.M)
+    assert shown == targets
