@@ -19,7 +19,8 @@ The targets (issue 13, "Done means"):
   about 1.4x faster than its own settling, so the ratio is a conservative one): tdem / YADE `-j1`
   at least 10 at 10k and 100k spheres on one thread, and tdem on two threads / YADE `-j2` at least
   10 at 10k; 1k is reported, with every pile row's fraction of the bandwidth limit;
-- Monte Carlo runs per hour of `scenarios/highwall_rockfall.yaml` against batch size: reported.
+- Monte Carlo runs per hour of `scenarios/highwall_rockfall.yaml` against batch size (64 runs at
+  batch sizes 1, 4, 16 and 64, and three runs one per process): reported.
 
 A target whose reference is missing (no `yade` on PATH) or that was not run (`--quick`, the 100k
 pile without `--full`) says so instead of a verdict. Every figure is this run's; nothing is read
@@ -63,8 +64,9 @@ def parts(quick: bool, full: bool, arch: str) -> list[dict]:
              args=["--sizes", pile_sizes, "--threads", "2", *pile, "--json", "{json}"],
              env={"OMP_WAIT_POLICY": "PASSIVE"}, limit=1800),
         dict(name="sweep", script="bench_sweep.py",
-             args=(["--runs", "4", "--batches", "1,4", "--per-process", "1"] if quick else [])
-             + ["--json", "{json}"], env={}, limit=1800),
+             # 64 runs: the World's compile (3-5 s per batch size) no longer dominates the runs per hour
+             args=(["--runs", "4", "--batches", "1,4", "--per-process", "1"] if quick else
+                   ["--runs", "64", "--batches", "1,4,16,64"]) + ["--json", "{json}"], env={}, limit=1800),
     ]
     if full:
         out.append(dict(name="pile_100k", script="bench_pile.py",
