@@ -7,6 +7,8 @@ kernels) to the next World of the same layout, and tdem.kernel_reuse its compile
     python benchmarks/bench_world_build.py --scenarios scenarios/highwall_rockfall.yaml
     python benchmarks/bench_world_build.py --json out.json
     python benchmarks/bench_world_build.py --no-kernel-reuse    # every World traces its kernels
+    python benchmarks/bench_world_build.py --disk-cache --scenarios scenarios/highwall_rockfall.yaml \
+        scenarios/verification/free_flight.yaml                 # what Taichi's disk cache gives a new process
 
 For each scenario, in one process with an empty Taichi compile cache of its own (a temporary
 folder, so the first World compiles everything, as on a fresh machine): World 1 is built; World 2
@@ -31,6 +33,7 @@ import argparse
 import gc
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -40,7 +43,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ["scenarios/highwall_rockfall.yaml", "scenarios/verification/drapery_small.yaml"]
 
 
-def measure(scenarios: list[str], kernel_reuse: bool = True) -> list[dict]:
+def measure(scenarios: list[str], kernel_reuse: bool = True, first_only: bool = False) -> list[dict]:
     import dsl
     from tdem import backend, fieldpool
     from tdem import kernel_reuse as handing_on
@@ -64,6 +67,8 @@ def measure(scenarios: list[str], kernel_reuse: bool = True) -> list[dict]:
 
         alive: list = []
         build("1 (first)", alive)
+        if first_only:
+            continue
         build("2 (1 alive)", alive)
         alive.clear()
         for label in ("3 (after 2)", "4 (after 3)", "5 (after 4)"):
@@ -91,11 +96,31 @@ def copies(model, n: int):
     return merge_models(aside, [f"c{k}" for k in range(n)])[0]
 
 
+def disk_cache(first: str, other: str) -> list[dict]:
+    """`first`'s World built in three fresh processes that share one empty Taichi offline cache:
+    (a) alone, compiling; (b) alone again, the same fields in the same order as (a); (c) after a
+    World of `other`. Taichi keys a compiled kernel by its fields' SNode and tree ids among the
+    rest, so (b) finds (a)'s kernels on disk and (c), whose fields got other ids, compiles again."""
+    rows = []
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as scratch:
+        env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
+        env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+        for label, names in (("a: cold cache", [first]), ("b: the same again", [first]),
+                             (f"c: after {Path(other).name}", [other, first])):
+            out = Path(scratch) / "rows.json"
+            subprocess.run([sys.executable, __file__, "--scenarios", *names, "--first-only", "--json", str(out)],
+                           check=True, env=env, capture_output=True, text=True)
+            row = [r for r in json.loads(out.read_text()) if r["scenario"] == first][-1]
+            rows.append(dict(row, world=label))
+    return rows
+
+
 def table(rows: list[dict]) -> str:
-    lines = [f"{'scenario':<44} {'World':<15} {'wall s':>7} {'CPU s':>7}  pool  kernels handed on",
-             "-" * 99]
+    width = max([15] + [len(r["world"]) for r in rows])
+    lines = [f"{'scenario':<44} {'World':<{width}} {'wall s':>7} {'CPU s':>7}  pool  kernels handed on",
+             "-" * (84 + width)]
     for r in rows:
-        lines.append(f"{r['scenario']:<44} {r['world']:<15} {r['wall_s']:7.2f} {r['cpu_s']:7.2f}  "
+        lines.append(f"{r['scenario']:<44} {r['world']:<{width}} {r['wall_s']:7.2f} {r['cpu_s']:7.2f}  "
                      f"{'yes' if r['pooled'] else 'no ':<4}  {r['kernels_handed_on']}")
     return "\n".join(lines)
 
@@ -106,11 +131,23 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write the rows here")
     ap.add_argument("--no-kernel-reuse", action="store_true",
                     help="every World traces its kernels (tdem.kernel_reuse off), as before it")
+    ap.add_argument("--disk-cache", action="store_true",
+                    help="the first scenario's World in three fresh processes sharing one Taichi cache: "
+                         "alone, alone again, after the second scenario's World")
+    ap.add_argument("--first-only", action="store_true", help=argparse.SUPPRESS)  # (--disk-cache's processes)
     args = ap.parse_args(argv)
+    if args.disk_cache:
+        if len(args.scenarios) != 2:
+            ap.error("--disk-cache takes two scenarios: the one measured, and the one built before it in (c)")
+        rows = disk_cache(*args.scenarios)
+        print(table(rows))
+        if args.json:
+            Path(args.json).write_text(json.dumps(rows, indent=1))
+        return 0
     with tempfile.TemporaryDirectory() as cache:
         if "TI_OFFLINE_CACHE_FILE_PATH" not in os.environ:  # cold, unless the caller chose a cache
             os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = cache
-        rows = measure(args.scenarios, kernel_reuse=not args.no_kernel_reuse)
+        rows = measure(args.scenarios, kernel_reuse=not args.no_kernel_reuse, first_only=args.first_only)
     print(table(rows))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
