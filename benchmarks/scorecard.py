@@ -227,8 +227,11 @@ def machine() -> dict:
     model = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
                   if line.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() \
         else platform.processor()
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                            text=True).stdout.strip() or "?"
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                                text=True).stdout.strip() or "?"
+    except OSError:  # (no git: a copy of the tree, not a clone)
+        commit = "?"
     return dict(cpu=model, cores=os.cpu_count(), commit=commit, python=platform.python_version(),
                 yade=shutil.which("yade"), utc=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M"),
                 load=os.getloadavg())
