@@ -3,8 +3,8 @@ process of its own (`bench_small_world.py`, `bench_diagnose.py`, `bench_pile.py`
 with `--json`), and one table says, per target, what it needs, what was measured and whether it
 is met.
 
-    python benchmarks/scorecard.py                 # ~10 min on 2 cores with YADE installed
-    python benchmarks/scorecard.py --full          # and the 100k pile (~30 min more)
+    python benchmarks/scorecard.py                 # ~6-10 min on 2 cores with YADE installed
+    python benchmarks/scorecard.py --full          # and the 100k pile (~20 min more)
     python benchmarks/scorecard.py --quick         # smaller runs: a rehearsal, no verdict on the pile
     python benchmarks/scorecard.py --arch cuda     # tdem's pile and small world on a GPU
     python benchmarks/scorecard.py --json out.json --logs logs/   # the figures, and each part's output
@@ -253,7 +253,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="smaller runs (a rehearsal): no verdict on the pile")
-    ap.add_argument("--full", action="store_true", help="also the 100k pile on one thread (~30 min more)")
+    ap.add_argument("--full", action="store_true", help="also the 100k pile on one thread (~20 min more)")
     ap.add_argument("--arch", default="cpu", help="tdem's arch for the pile and the small world")
     ap.add_argument("--only", default=None, help="comma-separated parts to run (small_world, diagnose, "
                                                  "pile_1_thread, pile_2_threads, sweep, pile_100k)")
