@@ -29,6 +29,12 @@ def _components(f) -> int:
     return 1
 
 
+def _runs(indices, most: int = 32) -> tuple:
+    """``indices`` cut into consecutive tuples of at most ``most``."""
+    indices = tuple(indices)
+    return tuple(indices[a:a + most] for a in range(0, len(indices), most))
+
+
 @ti.data_oriented
 class FieldGroup:
     """A fixed list of scalar or vector fields; fill values per field (default 0)."""
@@ -61,14 +67,13 @@ class FieldGroup:
             offset += math.prod(shape) * comps
         self.size = offset
         # the fields in runs of at most 32 (Taichi warns when one static loop unrolls more)
-        self.runs = tuple(tuple(range(a, min(a + 32, len(self.fields)))) for a in range(0, len(self.fields), 32))
+        self.runs = _runs(range(len(self.fields)))
         # the serial form's loops: one per shape, over the entries of all its fields (in runs
         # of 32), each field's entry written inline (see _shape_entries)
         by_shape: dict = {}
         for k, shape in enumerate(self.shapes):
             by_shape.setdefault(shape, []).append(k)
-        self.shape_runs = tuple((shape, tuple(ks[a:a + 32])) for shape, ks in by_shape.items()
-                                for a in range(0, len(ks), 32))
+        self.shape_runs = tuple((shape, run) for shape, ks in by_shape.items() for run in _runs(ks))
 
     @ti.func
     def _index(self, e, k: ti.template()):

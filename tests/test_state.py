@@ -148,8 +148,9 @@ def test_field_group_loads_reads_and_fills_every_entry(parallel):
               rng.integers(-50, 50, (3, 5, 2)), rng.integers(-50, 50, (4, 2))]
     arrays += [rng.normal(size=4) for _ in range(35)]
     group.load(arrays)
-    for f, a in zip(fields[:8], arrays):
-        assert np.array_equal(f.to_numpy(), a)
+    # every field of other shapes, and of the 35 the ends of both runs of their loop, by Taichi's own read
+    for k in list(range(8)) + [8, 8 + 31, 8 + 32, len(fields) - 1]:
+        assert np.array_equal(fields[k].to_numpy(), arrays[k]), k
     for got, a in zip(group.read(), arrays):
         assert np.array_equal(got, a)
     group.fill()
