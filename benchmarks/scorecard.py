@@ -52,32 +52,31 @@ def parts(quick: bool, full: bool, arch: str) -> list[dict]:
     pile_sizes = "1000" if quick else "1000,10000"
     pile = ["--engine", "both", "--yade-start", "tdem", "--arch", arch] if shutil.which("yade") else \
         ["--engine", "tdem", "--arch", arch]
+    def pile_part(name, sizes, threads, *more, limit=1800):
+        return dict(name=name, script="bench_pile.py",
+                    args=["--sizes", sizes, "--threads", str(threads), *more, *pile, "--json", "{json}"],
+                    env={"OMP_WAIT_POLICY": "PASSIVE"}, limit=limit)
+
     out = [
         dict(name="small_world", script="bench_small_world.py",
              args=small + ["--arch", arch, "--json", "{json}"], env={}, limit=900),
         dict(name="diagnose", script="bench_diagnose.py", args=["--cold-cache", "--json", "{json}"],
              env={}, limit=1200),
-        dict(name="pile_1_thread", script="bench_pile.py",
-             args=["--sizes", pile_sizes, "--threads", "1", *pile, "--json", "{json}"],
-             env={"OMP_WAIT_POLICY": "PASSIVE"}, limit=1800),
-        dict(name="pile_2_threads", script="bench_pile.py",
-             args=["--sizes", pile_sizes, "--threads", "2", *pile, "--json", "{json}"],
-             env={"OMP_WAIT_POLICY": "PASSIVE"}, limit=1800),
+        pile_part("pile_1_thread", pile_sizes, 1),
+        pile_part("pile_2_threads", pile_sizes, 2),
         dict(name="sweep", script="bench_sweep.py",
              # 64 runs: the World's compile (3-5 s per batch size) no longer dominates the runs per hour
              args=(["--runs", "4", "--batches", "1,4", "--per-process", "1"] if quick else
                    ["--runs", "64", "--batches", "1,4,16,64"]) + ["--json", "{json}"], env={}, limit=1800),
     ]
     if full:
-        out.append(dict(name="pile_100k", script="bench_pile.py",
-                        args=["--sizes", "100000", "--threads", "1", "--steps", "500", "--repeat", "2", *pile,
-                              "--json", "{json}"], env={"OMP_WAIT_POLICY": "PASSIVE"}, limit=5400))
+        out.append(pile_part("pile_100k", "100000", 1, "--steps", "500", "--repeat", "2", limit=5400))
     return out
 
 
 def command_line(part: dict) -> str:
     """The part as a user would type it (without its JSON file)."""
-    args = [a for a in part["args"]]
+    args = list(part["args"])
     if "--json" in args:
         k = args.index("--json")
         del args[k:k + 2]
@@ -147,12 +146,13 @@ def score(results: dict[str, dict], quick: bool = False) -> list[dict]:
 
     sw = results.get("small_world", {}).get("data")
     if sw and sw.get("tdem") and sw.get("yade"):
+        from bench_small_world import costs  # (per step and per sample, as that benchmark prints them)
+
         t, y = sw["tdem"], sw["yade"]
         ratio = y["sampled_wall_s"] / t["sampled_wall_s"]
-        per_step = t["steps_wall_s"] / t["steps"] * 1e6
-        per_sample = (t["sampled_wall_s"] - t["steps_wall_s"]) / t["samples"] * 1e6
+        c = costs(t, "wall")
         text = (f"{ratio:.1f}x (tdem {t['sampled_wall_s']:.3f} s, YADE {y['sampled_wall_s']:.2f} s; "
-                f"tdem {per_step:.2f} us/step, {per_sample:.0f} us/sample; {t['steps']} steps)")
+                f"tdem {c['per_step_us']:.2f} us/step, {c['per_sample_us']:.0f} us/sample; {t['steps']} steps)")
         add("small world, sampled: YADE -j1 / tdem", ">= 10", text,
             _verdict(ratio, 10) if t["steps"] == 160000 else "no verdict (not 160 000 steps)", "small_world")
     else:
