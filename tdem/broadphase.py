@@ -12,7 +12,9 @@ Every pass of the rebuild runs in parallel (one loop per sphere, cell or block; 
 offsets of a prefix sum, some sqrt(n) of them, are summed by one thread). Where threads fill a list
 in an order that depends on the scheduling (the spheres of a cell, the partner lists), the list is
 sorted afterwards, so lists, and therefore force sums, come out in the same order every run, serial
-or parallel. A pair's spring is carried over a rebuild by merging the sphere's old and new rows (both
+or parallel. On one thread (a serial grid) those lists are filled in order and left unsorted, and a
+prefix sum is one pass: the same lists, and less code in the stepping kernel that holds the rebuild
+(a World with sphere pairs compiled in about a quarter less CPU time). A pair's spring is carried over a rebuild by merging the sphere's old and new rows (both
 sorted by partner), without a search. Pairs inside one clump and group pairs without a contact law are
 never listed.
 """
@@ -359,9 +361,9 @@ class Broadphase:
             for i in range(z, S):
                 h = self.sphere_hash[i]
                 self.sorted_sphere[self.cell_start[h] + ti.atomic_add(self.cell_fill[h], 1)] = i
-            ti.loop_config(serialize=self.serial)
-            for h in range(z, self.table_size):
-                sort_range(self.sorted_sphere, self.cell_start[h], self.cell_start[h + 1])
+            if ti.static(not self.serial):  # (one thread scatters each cell's spheres in order)
+                for h in range(z, self.table_size):
+                    sort_range(self.sorted_sphere, self.cell_start[h], self.cell_start[h + 1])
         # 3) count each sphere's partners (and list its facets), prefix sum into rows
         ti.loop_config(serialize=self.serial)
         for i in range(z, S):
@@ -422,9 +424,9 @@ class Broadphase:
             for p in range(self.pair_start[i], self.pair_start[i + 1]):
                 j = self.pair_partner[p]
                 self.partner_pair[self.partner_start[j] + ti.atomic_add(self.pair_tally[j], 1)] = p
-        ti.loop_config(serialize=self.serial)
-        for j in range(z, S):
-            sort_range(self.partner_pair, self.partner_start[j], self.partner_start[j + 1])
+        if ti.static(not self.serial):  # (one thread fills each list in owner order)
+            for j in range(z, S):
+                sort_range(self.partner_pair, self.partner_start[j], self.partner_start[j + 1])
 
     @ti.func
     def track_displacement(self, i):

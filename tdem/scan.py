@@ -61,12 +61,27 @@ class ExclusiveScan:
         """start[k] = count[0] + ... + count[k-1] for k in [0, n] (start[n] is the total; n at most
         ``longest``), in three passes: the blocks' sums (in parallel), their offsets (one thread),
         each block's entries (in parallel). Up to one block long (``longest`` at most the block),
-        the block length stays the constant it is, and LLVM folds the one block's passes small."""
+        the block length stays the constant it is, and LLVM folds the one block's passes small.
+        serial: one pass on one thread (the blocks pay only where threads share them; the same
+        integers, and a third of the code to compile at each of a rebuild's scans)."""
+        if ti.static(self.serial):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                running = 0
+                for k in range(n):
+                    start[k] = running
+                    running += count[k]
+                start[n] = running
+        else:
+            self._run_in_blocks(count, start, n)
+
+    @ti.func
+    def _run_in_blocks(self, count: ti.template(), start: ti.template(), n):
+        """run's three passes over blocks (threads share the first and the last)."""
         B = self.block
         if ti.static(not self.one_block):
             B = self.block_length[None]
         blocks = (n + B - 1) // B
-        ti.loop_config(serialize=self.serial)
         for b in range(blocks):
             total = 0
             for k in range(b * B, ti.min(b * B + B, n)):
@@ -80,7 +95,6 @@ class ExclusiveScan:
                 self.offset[b] = running
                 running += block_sum
             start[n] = running
-        ti.loop_config(serialize=self.serial)
         for b in range(blocks):
             running = self.offset[b]
             for k in range(b * B, ti.min(b * B + B, n)):

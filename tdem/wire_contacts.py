@@ -227,9 +227,9 @@ class WireContacts:
                 w = self.candidate[c, k]
                 slot = ti.atomic_add(self.reverse_fill[w], 1)
                 self.reverse_entry[self.reverse_start[w] + slot] = c * self.capacity + k
-        ti.loop_config(serialize=serial)
-        for w in range(W):
-            sort_range(self.reverse_entry, self.reverse_start[w], self.reverse_start[w + 1])
+        if ti.static(not serial):  # (one thread fills each list in (c, k) order)
+            for w in range(W):
+                sort_range(self.reverse_entry, self.reverse_start[w], self.reverse_start[w + 1])
 
     # ------------------------------------------------------------------ contacts
     @ti.func
