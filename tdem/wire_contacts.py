@@ -299,6 +299,7 @@ class WireContacts:
                     if self.key[old, c, o] == self.key[new, c, k]:
                         self.history[c, k] = o
                         claimed |= ti.i64(1) << o
+                        break  # (a key is in the old slots once: one wire, or a node's one owner)
         for k in range(K):
             if self.key[new, c, k] >= 0 and self.history[c, k] == -1:
                 for o in range(self.slots[old, c]):
@@ -307,9 +308,11 @@ class WireContacts:
                         for s in range(K):
                             if self.key[new, c, s] == self.key[old, c, o]:
                                 gone = 0
+                                break
                         if gone == 1:
                             self.history[c, k] = o
                             claimed |= ti.i64(1) << o
+                            break  # (this contact has its spring; the loop would do no more)
         # 3) the law
         books = no_books()
         for k in range(K):

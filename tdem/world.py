@@ -434,30 +434,40 @@ class World:
         tessellated plane, and still two forces in a concave corner touched on both faces.
         """
         keep = 1
-        if region >= REGION_VERTEX0:
-            v = self.facet_vertex[f, region - REGION_VERTEX0]
-            for s in range(self.vertex_facet_start[v], self.vertex_facet_start[v + 1]):
-                g = self.vertex_facets[s]
+        if region >= REGION_EDGE0:
+            # a vertex's facets or an edge's, in one loop: the closest-point walk is inlined once
+            # here (each copy is a good part of the stepping kernel's compile)
+            on_vertex = region >= REGION_VERTEX0
+            feature = 0
+            lo, hi = 0, 0
+            if on_vertex:
+                feature = self.facet_vertex[f, region - REGION_VERTEX0]
+                lo, hi = self.vertex_facet_start[feature], self.vertex_facet_start[feature + 1]
+            else:
+                feature = self.facet_edge[f, region - REGION_EDGE0]
+                lo, hi = self.edge_facet_start[feature], self.edge_facet_start[feature + 1]
+            for s in range(lo, hi):
+                g = 0
+                if on_vertex:
+                    g = self.vertex_facets[s]
+                else:
+                    g = self.edge_facets[s]
                 if g != f and self.law_active[group, self.facet_group[g]] == 1:
                     q, r2 = self._facet_region(x, g)
-                    if r2 < REGION_VERTEX0:
-                        keep = 0
-                    elif self.facet_vertex[g, r2 - REGION_VERTEX0] != v:
-                        keep = 0
-                    elif g < f:
-                        keep = 0
-        elif region >= REGION_EDGE0:
-            e = self.facet_edge[f, region - REGION_EDGE0]
-            for s in range(self.edge_facet_start[e], self.edge_facet_start[e + 1]):
-                g = self.edge_facets[s]
-                if g != f and self.law_active[group, self.facet_group[g]] == 1:
-                    q, r2 = self._facet_region(x, g)
-                    if r2 < REGION_EDGE0 or r2 >= REGION_VERTEX0:
-                        keep = 0
-                    elif self.facet_edge[g, r2 - REGION_EDGE0] != e:
-                        keep = 0
-                    elif g < f:
-                        keep = 0
+                    if on_vertex:
+                        if r2 < REGION_VERTEX0:
+                            keep = 0
+                        elif self.facet_vertex[g, r2 - REGION_VERTEX0] != feature:
+                            keep = 0
+                        elif g < f:
+                            keep = 0
+                    else:
+                        if r2 < REGION_EDGE0 or r2 >= REGION_VERTEX0:
+                            keep = 0
+                        elif self.facet_edge[g, r2 - REGION_EDGE0] != feature:
+                            keep = 0
+                        elif g < f:
+                            keep = 0
         return keep
 
     @ti.func
@@ -602,6 +612,9 @@ class World:
                             n_new += 1
                         else:
                             self.contact_overflow[None] = 1
+            # (each loop stops at its match: a feature has one contact (_is_distance_minimum), so
+            # a key is in the old slots once; searches that run on would be vectorised by LLVM
+            # for a few slots, a fifth of a facet World's stepping kernel)
             claimed = ti.i64(0)
             for s in range(n_new):
                 self.contact_history[i, s] = -1
@@ -609,6 +622,7 @@ class World:
                     if self.contact_key[old, i, o] == self.contact_key[new, i, s]:
                         self.contact_history[i, s] = o
                         claimed |= ti.i64(1) << o
+                        break
             for s in range(n_new):
                 if self.contact_history[i, s] == -1:
                     for o in range(self.contact_slots[old, i]):
@@ -616,6 +630,7 @@ class World:
                             if (claimed >> o) & 1 == 0:
                                 self.contact_history[i, s] = o
                                 claimed |= ti.i64(1) << o
+                                break
             for s in range(n_new):
                 f_id = self.contact_facet[i, s]
                 d = self.contact_point[i, s] - xi
