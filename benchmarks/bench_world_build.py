@@ -9,6 +9,8 @@ kernels) to the next World of the same layout, and tdem.kernel_reuse its compile
     python benchmarks/bench_world_build.py --no-kernel-reuse    # every World traces its kernels
     python benchmarks/bench_world_build.py --disk-cache --scenarios scenarios/highwall_rockfall.yaml \
         scenarios/verification/free_flight.yaml                 # what Taichi's disk cache gives a new process
+    python benchmarks/bench_world_build.py --cold 3 --scenarios scenarios/highwall_rockfall.yaml pile:1000
+                                                                # a first World's compile, and its size
 
 For each scenario, in one process with an empty Taichi compile cache of its own (a temporary
 folder, so the first World compiles everything, as on a fresh machine): World 1 is built; World 2
@@ -25,6 +27,14 @@ twice, the copy 2 m aside along y: a layout class of its own when the scenario h
 room of one, tdem.rooms), so it compiles; World 7, built after it was dropped, holds them three
 times, a Model of other counts in World 6's class (the fields have room for more bodies than
 the Model has), and takes its fields and kernels. tdem only: YADE has no compile step.
+
+``--cold N``: each scenario's first World in N fresh processes, each with an empty Taichi cache
+of its own, as a fresh machine builds it: the CPU seconds of ``World(model)`` (the least and the
+median of the N), and the size of what Taichi compiled, read from the cache the process left:
+the largest module (the stepping kernel, which holds the whole step and, without wires, the
+Verlet rebuild) and all of them. A module's size does not depend on the machine's pace, so two
+checkouts compare by it where their seconds swing with the load. ``pile:N`` names the settling
+pile of benchmarks/bench_pile.py with N spheres (no scenario has bodies that touch each other).
 """
 
 from __future__ import annotations
@@ -53,7 +63,7 @@ def measure(scenarios: list[str], kernel_reuse: bool = True, first_only: bool = 
     handing_on.enabled = kernel_reuse
     rows = []
     for name in scenarios:
-        compiled = dsl.compile(dsl.load(ROOT / name if not Path(name).is_absolute() else name))
+        compiled = _compiled(name)
 
         def build(label, keep, model=None):
             gc.collect()
@@ -82,6 +92,23 @@ def measure(scenarios: list[str], kernel_reuse: bool = True, first_only: bool = 
                 build(label, one, model=copies(compiled.model, n))
                 one.clear()
     return rows
+
+
+def _compiled(name: str):
+    """The compiled scenario of path ``name``, or for ``pile:N`` the settling pile of N spheres
+    (bench_pile.py) as a compiled scenario's stand-in: its Model and time step."""
+    import types
+
+    import dsl
+
+    if name.startswith("pile:"):
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import pile_common
+        from bench_pile import build_model
+
+        case = pile_common.pile(int(name.split(":", 1)[1]))
+        return types.SimpleNamespace(model=build_model(case), timestep=pile_common.time_step(), safety=None)
+    return dsl.compile(dsl.load(ROOT / name if not Path(name).is_absolute() else name))
 
 
 def copies(model, n: int):
@@ -115,6 +142,39 @@ def disk_cache(first: str, other: str) -> list[dict]:
     return rows
 
 
+def cold_builds(scenarios: list[str], repeat: int) -> list[dict]:
+    """Each scenario's first World in ``repeat`` fresh processes, each with an empty Taichi cache:
+    the CPU seconds of World() (least, median) and the compiled modules' sizes left in the cache
+    (the largest, all; the same in every process, so read from the first)."""
+    rows = []
+    for name in scenarios:
+        cpu, sizes = [], None
+        for _ in range(repeat):
+            with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as scratch:
+                env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
+                env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+                out = Path(scratch) / "rows.json"
+                subprocess.run([sys.executable, __file__, "--scenarios", name, "--first-only", "--json", str(out)],
+                               check=True, env=env, capture_output=True, text=True)
+                cpu.append(json.loads(out.read_text())[0]["cpu_s"])
+                if sizes is None:  # (Taichi writes its cache as the process ends)
+                    sizes = sorted(p.stat().st_size for p in Path(cache).glob("*.tic"))
+        cpu.sort()
+        rows.append({"scenario": name, "processes": repeat, "cpu_s_least": cpu[0], "cpu_s_median": cpu[len(cpu) // 2],
+                     "cpu_s": cpu, "largest_module_bytes": sizes[-1] if sizes else 0,
+                     "modules_bytes": sum(sizes), "modules": len(sizes)})
+    return rows
+
+
+def cold_table(rows: list[dict]) -> str:
+    lines = [f"{'scenario':<44} {'processes':>9} {'CPU s least':>11} {'median':>7} {'largest module KB':>18} "
+             f"{'all KB':>7} {'modules':>7}", "-" * 110]
+    for r in rows:
+        lines.append(f"{r['scenario']:<44} {r['processes']:>9} {r['cpu_s_least']:11.2f} {r['cpu_s_median']:7.2f} "
+                     f"{r['largest_module_bytes'] / 1000:18.1f} {r['modules_bytes'] / 1000:7.1f} {r['modules']:>7}")
+    return "\n".join(lines)
+
+
 def table(rows: list[dict]) -> str:
     width = max([15] + [len(r["world"]) for r in rows])
     lines = [f"{'scenario':<44} {'World':<{width}} {'wall s':>7} {'CPU s':>7}  pool  kernels handed on",
@@ -135,7 +195,16 @@ def main(argv=None) -> int:
                     help="the first scenario's World in three fresh processes sharing one Taichi cache: "
                          "alone, alone again, after the second scenario's World")
     ap.add_argument("--first-only", action="store_true", help=argparse.SUPPRESS)  # (--disk-cache's processes)
+    ap.add_argument("--cold", type=int, metavar="N",
+                    help="each scenario's first World in N fresh processes with empty caches: CPU seconds "
+                         "and the size of the compiled modules")
     args = ap.parse_args(argv)
+    if args.cold:
+        rows = cold_builds(args.scenarios, args.cold)
+        print(cold_table(rows))
+        if args.json:
+            Path(args.json).write_text(json.dumps(rows, indent=1))
+        return 0
     if args.disk_cache:
         if len(args.scenarios) != 2:
             ap.error("--disk-cache takes two scenarios: the one measured, and the one built before it in (c)")

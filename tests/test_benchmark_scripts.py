@@ -3,7 +3,8 @@ new argument of World._advance broke profile_pile.py unnoticed). A 64-sphere pil
 600 steps, through bench_pile.py (with the bare kernel beside, pile_bare.py) and profile_pile.py as
 a user runs them; what they print and write is checked for sense, not for speed. (bench_team.py
 is not run here: its team World would compile for ~7 s of the suite, and the team's steps are
-tests/test_stepping.py's.)"""
+tests/test_stepping.py's.) bench_world_build.py's --cold reads the compiled modules a fresh process
+leaves in its Taichi cache: run once on the smallest World."""
 
 import json
 import math
@@ -49,6 +50,19 @@ def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
     for phase in ("step", "pair pass", "facets + gather", "place spheres", "rebuild"):
         line = next(l for l in printed.splitlines() if l.startswith(phase + " "))
         assert float(line.split()[-4]) > 0, line
+
+
+def test_bench_world_build_cold_reads_what_a_fresh_process_compiled(tmp_path, capsys):
+    """--cold builds the World in fresh processes, each with an empty Taichi cache, and reads the
+    compiled modules from the cache each process left: the free flight (one sphere, nothing to
+    touch: the smallest World)."""
+    out = tmp_path / "cold.json"
+    assert _import("bench_world_build").main(["--cold", "1", "--scenarios", "scenarios/verification/free_flight.yaml",
+                                              "--json", str(out)]) == 0
+    (row,) = json.loads(out.read_text())
+    assert row["processes"] == 1 and len(row["cpu_s"]) == 1 and 0 < row["cpu_s_least"] == row["cpu_s_median"]
+    assert row["modules"] >= 2 and 0 < row["largest_module_bytes"] < row["modules_bytes"]
+    assert "free_flight.yaml" in capsys.readouterr().out
 
 
 def test_gpu_check_names_what_exists():
