@@ -14,9 +14,9 @@ in an order that depends on the scheduling (the spheres of a cell, the partner l
 sorted afterwards, so lists, and therefore force sums, come out in the same order every run, serial
 or parallel. On one thread (a serial grid) those lists are filled in order and left unsorted, and a
 prefix sum is one pass: the same lists, and less code in the stepping kernel that holds the rebuild
-(a World with sphere pairs compiled in about a quarter less CPU time). A pair's spring is carried over a rebuild by merging the sphere's old and new rows (both
-sorted by partner), without a search. Pairs inside one clump and group pairs without a contact law are
-never listed.
+(a World with sphere pairs compiled in about a quarter less CPU time). A pair's spring is carried
+over a rebuild by merging the sphere's old and new rows (both sorted by partner), without a search.
+Pairs inside one clump and group pairs without a contact law are never listed.
 """
 
 
