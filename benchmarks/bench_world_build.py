@@ -123,21 +123,28 @@ def copies(model, n: int):
     return merge_models(aside, [f"c{k}" for k in range(n)])[0]
 
 
+def _first_worlds(names: list[str], cache: str) -> list[dict]:
+    """The rows of the first World of each of ``names``, built in that order in one fresh process
+    of this script whose Taichi offline cache is the folder ``cache``."""
+    env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    with tempfile.TemporaryDirectory() as scratch:
+        out = Path(scratch) / "rows.json"
+        subprocess.run([sys.executable, __file__, "--scenarios", *names, "--first-only", "--json", str(out)],
+                       check=True, env=env, capture_output=True, text=True)
+        return json.loads(out.read_text())
+
+
 def disk_cache(first: str, other: str) -> list[dict]:
     """`first`'s World built in three fresh processes that share one empty Taichi offline cache:
     (a) alone, compiling; (b) alone again, the same fields in the same order as (a); (c) after a
     World of `other`. Taichi keys a compiled kernel by its fields' SNode and tree ids among the
     rest, so (b) finds (a)'s kernels on disk and (c), whose fields got other ids, compiles again."""
     rows = []
-    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as scratch:
-        env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
-        env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    with tempfile.TemporaryDirectory() as cache:
         for label, names in (("a: cold cache", [first]), ("b: the same again", [first]),
                              (f"c: after {Path(other).name}", [other, first])):
-            out = Path(scratch) / "rows.json"
-            subprocess.run([sys.executable, __file__, "--scenarios", *names, "--first-only", "--json", str(out)],
-                           check=True, env=env, capture_output=True, text=True)
-            row = [r for r in json.loads(out.read_text()) if r["scenario"] == first][-1]
+            row = [r for r in _first_worlds(names, cache) if r["scenario"] == first][-1]
             rows.append(dict(row, world=label))
     return rows
 
@@ -150,13 +157,8 @@ def cold_builds(scenarios: list[str], repeat: int) -> list[dict]:
     for name in scenarios:
         cpu, sizes = [], None
         for _ in range(repeat):
-            with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as scratch:
-                env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
-                env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-                out = Path(scratch) / "rows.json"
-                subprocess.run([sys.executable, __file__, "--scenarios", name, "--first-only", "--json", str(out)],
-                               check=True, env=env, capture_output=True, text=True)
-                cpu.append(json.loads(out.read_text())[0]["cpu_s"])
+            with tempfile.TemporaryDirectory() as cache:
+                cpu.append(_first_worlds([name], cache)[0]["cpu_s"])
                 if sizes is None:  # (Taichi writes its cache as the process ends)
                     sizes = sorted(p.stat().st_size for p in Path(cache).glob("*.tic"))
         cpu.sort()
@@ -194,30 +196,24 @@ def main(argv=None) -> int:
     ap.add_argument("--disk-cache", action="store_true",
                     help="the first scenario's World in three fresh processes sharing one Taichi cache: "
                          "alone, alone again, after the second scenario's World")
-    ap.add_argument("--first-only", action="store_true", help=argparse.SUPPRESS)  # (--disk-cache's processes)
+    ap.add_argument("--first-only", action="store_true", help=argparse.SUPPRESS)  # (_first_worlds' processes)
     ap.add_argument("--cold", type=int, metavar="N",
                     help="each scenario's first World in N fresh processes with empty caches: CPU seconds "
                          "and the size of the compiled modules")
     args = ap.parse_args(argv)
+    shown = table
     if args.cold:
-        rows = cold_builds(args.scenarios, args.cold)
-        print(cold_table(rows))
-        if args.json:
-            Path(args.json).write_text(json.dumps(rows, indent=1))
-        return 0
-    if args.disk_cache:
+        rows, shown = cold_builds(args.scenarios, args.cold), cold_table
+    elif args.disk_cache:
         if len(args.scenarios) != 2:
             ap.error("--disk-cache takes two scenarios: the one measured, and the one built before it in (c)")
         rows = disk_cache(*args.scenarios)
-        print(table(rows))
-        if args.json:
-            Path(args.json).write_text(json.dumps(rows, indent=1))
-        return 0
-    with tempfile.TemporaryDirectory() as cache:
-        if "TI_OFFLINE_CACHE_FILE_PATH" not in os.environ:  # cold, unless the caller chose a cache
-            os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = cache
-        rows = measure(args.scenarios, kernel_reuse=not args.no_kernel_reuse, first_only=args.first_only)
-    print(table(rows))
+    else:
+        with tempfile.TemporaryDirectory() as cache:
+            if "TI_OFFLINE_CACHE_FILE_PATH" not in os.environ:  # cold, unless the caller chose a cache
+                os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = cache
+            rows = measure(args.scenarios, kernel_reuse=not args.no_kernel_reuse, first_only=args.first_only)
+    print(shown(rows))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     return 0
