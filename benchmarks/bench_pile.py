@@ -136,9 +136,11 @@ def copy_bandwidth(mbytes: int = 256, repeat: int = 5) -> float:
 
 
 def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, threads: int | None,
-             save_state: Path | None = None) -> dict:
+             save_state: Path | None = None, cell_sort: str | None = None) -> dict:
     """tdem's run; with `save_state`, the spheres' state after the warm-up is written there (.npz:
-    position, velocity, angular_velocity), for YADE to start from (--yade-start tdem)."""
+    position, velocity, angular_velocity), for YADE to start from (--yade-start tdem); with
+    `cell_sort` (a curve of tdem.cell_order.CURVES), the Model's bodies renumbered in that order of
+    their cells first (tdem.cell_order.sorted_by_cell; the sort's time is in setup_s)."""
     import taichi as ti
 
     import tdem
@@ -148,6 +150,10 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
     tdem.init(arch=arch, threads=None if backend.current_arch() else threads)
     t0 = time.perf_counter()
     model = build_model(case)
+    if cell_sort is not None:
+        from tdem.cell_order import sorted_by_cell
+
+        model = sorted_by_cell(model, curve=cell_sort).model
     world = tdem.World(model, dt=case["dt"])
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -284,9 +290,11 @@ def main(argv=None) -> int:
     ap.add_argument("--yade-law", choices=("viscel", "cundall"), default="viscel")
     ap.add_argument("--yade-timeout", type=float, default=None, help="seconds per YADE run")
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
-    ap.add_argument("--order", choices=("lattice", "random"), default="lattice",
-                    help="tdem's sphere order: the lattice's (neighbours near in memory) or a seeded "
-                         "random permutation of it (what an unsorted pile costs; YADE keeps its own)")
+    ap.add_argument("--order", choices=("lattice", "random", "sorted", "sorted-z"), default="lattice",
+                    help="tdem's sphere order: the lattice's (neighbours near in memory), a seeded "
+                         "random permutation of it (what an unsorted pile costs; YADE keeps its own), "
+                         "or that permutation renumbered by tdem.cell_order.sorted_by_cell (what the "
+                         "sort gives back): its cells row by row (sorted) or along the Z curve (sorted-z)")
     ap.add_argument("--yade-start", choices=("lattice", "tdem"), default="lattice",
                     help="YADE's start: the loose lattice, settled by its own warm-up (default), or "
                          "tdem's pile after tdem's warm-up (needs --engine both), then --yade-settle "
@@ -316,7 +324,7 @@ def main(argv=None) -> int:
     rows = []
     for n in sizes:
         case = pc.pile(n)
-        if args.order == "random":
+        if args.order != "lattice":
             case["centres"] = case["centres"][np.random.default_rng(3).permutation(n)]
         warmup = args.warmup if args.warmup is not None else pc.warmup_steps(case)
         row: dict = {"spheres": n}
@@ -325,7 +333,8 @@ def main(argv=None) -> int:
             start = saved if args.yade_start == "tdem" and have_yade else None
             if args.engine in ("both", "tdem"):
                 row["tdem"] = run_tdem(case, args.steps, warmup, args.repeat, args.arch, args.threads or None,
-                                       save_state=saved if (start or args.bare) else None)
+                                       save_state=saved if (start or args.bare) else None,
+                                       cell_sort={"sorted": "rows", "sorted-z": "z"}.get(args.order))
                 row["tdem"]["order"] = args.order
                 print(f"# tdem {n}: {json.dumps(row['tdem'])}", flush=True)
                 if args.bare:  # the bare kernel on the same pile, in this process (Taichi as tdem set it)

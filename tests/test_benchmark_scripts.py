@@ -26,7 +26,8 @@ def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
     # where YADE is installed, it runs beside, from tdem's pile once settled (6000 steps; --yade-start tdem)
     yade = ["--engine", "both", "--yade-start", "tdem", "--yade-settle", "50"] if shutil.which("yade") else [
         "--engine", "tdem"]
-    assert _import("bench_pile").main(["--sizes", "64", *yade, "--steps", "50", "--repeat", "1",
+    # the pile shuffled, then renumbered by tdem.cell_order (--order sorted): the sort's path runs too
+    assert _import("bench_pile").main(["--sizes", "64", *yade, "--steps", "50", "--repeat", "1", "--order", "sorted",
                                        "--warmup", "6000", "--bare", "--bare-features",
                                        "law+books+bodies+loops+orientation+watch", "--json", str(out)]) == 0
     result = json.loads(out.read_text())[0]
@@ -35,7 +36,7 @@ def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
         # the same dense pile in both codes: YADE's contact count within a tenth of tdem's
         assert result["yade"]["start"] == "tdem" and result["yade"]["warmup_steps"] == 50
         assert abs(result["yade"]["contacts_end"] - row["contacts_end"]) <= 0.1 * row["contacts_end"]
-    assert row["spheres"] == 64 and row["steps"] == 50 and row["contacts_end"] > 0
+    assert row["spheres"] == 64 and row["steps"] == 50 and row["contacts_end"] > 0 and row["order"] == "sorted"
     assert math.isfinite(row["sphere_steps_per_s"]) and row["sphere_steps_per_s"] > 0
     assert 0 < row["bandwidth_fraction"] and row["bytes_per_sphere_step"] > 100
     # the bare kernel (pile_bare.py, a code of its own) on tdem's settled pile: about as many

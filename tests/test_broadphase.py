@@ -144,3 +144,35 @@ def test_facet_bins_enter_each_facet_in_every_cell_its_inflated_box_overlaps():
     for b in np.unique(h):
         assert np.all(h[bins.bucket_start[b]:bins.bucket_start[b] + bins.bucket_count[b]] == b)
     assert bins.bucket_count.sum() == len(facets)
+
+
+def test_a_pile_renumbered_by_cell_is_the_same_pile_with_nearer_partners(piles):
+    """tdem.cell_order on the pile, its spheres first shuffled: the serial World reset to the
+    shuffled Model and to the cell-sorted one (the same layout: the module's compiled kernels)
+    steps the same pile, body for body by name, to round-off (forces are summed in another order);
+    and in the sorted numbering a listed pair's two spheres are much nearer in index, which is
+    what the sort is for. The World is left as the fixture made it."""
+    from tdem.cell_order import renumber_bodies, sorted_by_cell
+
+    w = piles[0]
+    model = w.model
+    shuffled = renumber_bodies(model, np.random.default_rng(5).permutation(model.body_count))
+    cells = sorted_by_cell(shuffled.model)
+    runs = {}
+    for name, m, to_original in (("shuffled", shuffled.model, shuffled.order),
+                                 ("sorted", cells.model, shuffled.order[cells.order])):
+        w.reset(m)
+        owner, partner = w.grid.pairs()
+        spread = float(np.median(partner - owner))
+        w.step(STEPS)
+        pos = np.empty((model.body_count, 3))
+        pos[to_original] = w.body_state()["position"]
+        assert [m.body_names[k] for k in range(m.body_count)] == [model.body_names[b] for b in to_original]
+        runs[name] = pos, spread, w.contact_count()
+    w.reset(model)
+    w.step(STEPS)
+    ref = w.body_state()["position"]
+    for pos, spread, contacts in runs.values():  # (the same positions to ~1e-16 m when written)
+        assert np.abs(pos - ref).max() < 1e-12 and contacts == w.contact_count()
+    # a listed pair's index distance, median: 67.5 shuffled, 6 sorted (when written)
+    assert runs["sorted"][1] < 0.2 * runs["shuffled"][1]
