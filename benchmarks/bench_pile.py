@@ -7,6 +7,7 @@
     python benchmarks/bench_pile.py --sizes 100000 --yade-start tdem   # YADE from tdem's settled pile
     python benchmarks/bench_pile.py --sizes 10000 --yade-start tdem --bare   # and the bare kernel
     python benchmarks/bench_pile.py --sizes 10000 --engine tdem --bare --bare-features law,books+law
+    python benchmarks/bench_pile.py --sizes 10000 --engine tdem --order random   # shuffled; sorted: then by cell
 
 The case (benchmarks/pile_common.py) is the same for both codes: equal spheres r = 1 cm, 2650 kg/m^3,
 from a loose jittered cubic lattice into an open box of 10 facets, linear k_n = 1e5 N/m,
