@@ -109,10 +109,10 @@ def renumber_bodies(model: Model, order) -> BodyOrder:
         raise ValueError(f"order must be a permutation of the model's {B} bodies")
     inverse = np.empty(B, np.int64)
     inverse[order] = np.arange(B)
-    count = model.body_sphere_count[order]
-    spheres = (np.concatenate([np.arange(s, s + n) for s, n in zip(model.body_sphere_start[order].tolist(),
-                                                                  count.tolist())])
-               if B else np.zeros(0, np.int64))
+    count = model.body_sphere_count[order].astype(np.int64)
+    start = np.cumsum(count) - count  # where each renumbered body's spheres start
+    # the old index of each new sphere: its body's old first sphere, plus its place in the body
+    spheres = np.repeat(model.body_sphere_start[order] - start, count) + np.arange(int(count.sum()))
     changed = {}
     for name in fields_with(per=("body",)):  # every per-body field (tdem.model.FIELD_ROLES)
         value = getattr(model, name)
@@ -121,7 +121,7 @@ def renumber_bodies(model: Model, order) -> BodyOrder:
         changed[name] = getattr(model, name)[spheres]
     # the fields that hold body indices: where each body's spheres start, whose each sphere is,
     # and the bodies each wire links
-    changed["body_sphere_start"] = (np.concatenate([[0], np.cumsum(count)[:-1]]) if B else count).astype(np.int32)
+    changed["body_sphere_start"] = start.astype(np.int32)
     changed["sphere_body"] = np.repeat(np.arange(B), count).astype(np.int32)
     changed["wire_nodes"] = inverse[model.wire_nodes].astype(np.int32).reshape(-1, 2)
     return BodyOrder(dataclasses.replace(model, **changed), order, inverse)

@@ -167,7 +167,7 @@ def test_a_pile_renumbered_by_cell_is_the_same_pile_with_nearer_partners(piles):
         w.step(STEPS)
         pos = np.empty((model.body_count, 3))
         pos[to_original] = w.body_state()["position"]
-        assert [m.body_names[k] for k in range(m.body_count)] == [model.body_names[b] for b in to_original]
+        assert m.body_names == [model.body_names[b] for b in to_original]
         runs[name] = pos, spread, w.contact_count()
     w.reset(model)
     w.step(STEPS)
