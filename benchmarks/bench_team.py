@@ -7,6 +7,7 @@ was given steps as a team).
     python benchmarks/bench_team.py --sizes 300,1000 --scenarios     # piles only
     python benchmarks/bench_team.py --sizes --scenarios scenarios/verification/drapery_small.yaml
     python benchmarks/bench_team.py --threads 4 --json out.json
+    python benchmarks/bench_team.py --sizes --meshes 2000            # the scenarios' meshes in one process
 
 Piles: one process started with ``--threads`` threads builds two Worlds of the pile, one that
 steps on one thread (parallel_threshold above its size) and one whose threads step it as a team
@@ -21,6 +22,14 @@ installed once, from the installation cache after the first run); the stepping t
 ``wall_time`` of summary.json (the run after the drapery's installation, compile excluded), and
 the blocks' final positions must be the same in both. tdem only (YADE has no team; bench_pile.py
 --threads 2 runs YADE -j2 beside).
+
+Meshes (``--meshes N``, instead of the scenarios' runs): in one process with ``--threads`` threads, each
+scenario's drapery installed as `tdem run` installs it (tdem.app.assembly), then, ``--repeat``
+times alternating from that state, N steps on one thread, by the team with its wires in index
+order, and by the team with its wires in the order of their nodes (tdem.wires team_order, what a
+team World takes). Both orders are the same compiled kernels (the order is a field); printed: the
+fastest and the median of each in microseconds per step, and whether the three end states are
+the same bit for bit.
 """
 
 from __future__ import annotations
@@ -115,6 +124,50 @@ def scenarios(paths: list[str], threads: int, duration: float, repeat: int) -> l
     return rows
 
 
+def meshes(paths: list[str], threads: int, steps: int, repeat: int) -> list[dict]:
+    import numpy as np
+    import taichi as ti
+
+    import tdem
+    from tdem import backend
+    from tdem.app.assembly import assemble
+
+    tdem.init("cpu", threads=None if backend.current_arch() else threads)
+    rows = []
+    for path in paths:
+        a = assemble(ROOT / path, arch=None)
+        if not a.has_drapery or a.world.effects:
+            print(f"{path}: no drapery or with effects, skipped", file=sys.stderr)
+            continue
+        a.install()  # (from the installation cache when it holds this mesh)
+        team = a.world
+        one = tdem.World(a.compiled.model, dt=team.dt, parallel_threshold=2 ** 31 - 1)
+        start = team.state()
+        one.load_state(start)
+        by_nodes = team.wires.team_order.to_numpy()
+        runs = {"one thread": (one, None), "team, wires by index": (team, np.arange(team.W, dtype=np.int32)),
+                "team, wires by node": (team, by_nodes)}
+        walls = {name: [] for name in runs}
+        ends = {}
+        for _ in range(repeat):
+            for name, (w, order) in runs.items():
+                if order is not None:
+                    w.wires.team_order.from_numpy(order)
+                w.load_state(start)
+                t0 = time.perf_counter()
+                w.step(steps)
+                ti.sync()
+                walls[name].append((time.perf_counter() - t0) / steps * 1e6)
+                ends[name] = _digest(w)
+        team.wires.team_order.from_numpy(by_nodes)
+        rows.append(dict(scenario=path, steps=steps, team=team.team, walls_us_per_step=walls,
+                         fastest={k: min(v) for k, v in walls.items()},
+                         median={k: float(np.median(v)) for k, v in walls.items()},
+                         same_state=len(set(ends.values())) == 1))
+        del a, team, one, runs
+    return rows
+
+
 def _sizes(text: str) -> list[int]:
     return [int(x) for x in text.split(",") if x.strip()]
 
@@ -128,13 +181,18 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=3000, help="pile steps per timing")
     ap.add_argument("--warmup", type=int, default=None, help="pile steps before (default: until dense)")
     ap.add_argument("--duration", type=float, default=2.0, help="simulated seconds of each scenario run")
+    ap.add_argument("--meshes", type=int, default=0, metavar="N",
+                    help="time N steps of the scenarios' installed meshes in one process instead of "
+                         "their runs (0: the runs)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args(argv)
     if args.threads < 2:
         ap.error("--threads must be 2 or more (a team against one thread)")
     pile_rows = piles(args.sizes, args.threads, args.steps, args.repeat, args.warmup) if args.sizes else []
-    scen_rows = scenarios(args.scenarios, args.threads, args.duration, args.repeat) if args.scenarios else []
+    runs = args.scenarios and not args.meshes
+    scen_rows = scenarios(args.scenarios, args.threads, args.duration, args.repeat) if runs else []
+    mesh_rows = meshes(args.scenarios, args.threads, args.meshes, args.repeat) if args.meshes else []
     if pile_rows:
         print(f"\npile, {args.threads} threads: one thread against a team, fastest of {args.repeat}")
         print("spheres | steps | one thread sph-steps/s | team sph-steps/s | team / one | same state")
@@ -150,9 +208,20 @@ def main(argv=None) -> int:
         for r in scen_rows:
             print(f"{r['scenario']} | {r['duration']:g} | {r['team']} | {r['one_thread_wall_s']:.2f} | "
                   f"{r['threads_wall_s']:.2f} | {r['ratio']:.2f} | {'yes' if r['same_end'] else 'NO'}")
+    if mesh_rows:
+        print(f"\ninstalled meshes, {args.threads} threads, {args.meshes} steps: us per step, fastest / median "
+              f"of {args.repeat}")
+        names = list(mesh_rows[0]["fastest"])
+        print("scenario | " + " | ".join(names) + " | same state")
+        print("-------- | " + " | ".join("-" * len(n) for n in names) + " | ----------")
+        for r in mesh_rows:
+            cells = " | ".join(f"{r['fastest'][n]:.1f} / {r['median'][n]:.1f}" for n in names)
+            print(f"{r['scenario']} | {cells} | {'yes' if r['same_state'] else 'NO'}")
     if args.json:
-        Path(args.json).write_text(json.dumps({"piles": pile_rows, "scenarios": scen_rows}, indent=1))
-    bad = [r for r in pile_rows if not r["same_state"]] + [r for r in scen_rows if not r["same_end"]]
+        Path(args.json).write_text(json.dumps({"piles": pile_rows, "scenarios": scen_rows, "meshes": mesh_rows},
+                                              indent=1))
+    bad = ([r for r in pile_rows if not r["same_state"]] + [r for r in scen_rows if not r["same_end"]]
+           + [r for r in mesh_rows if not r["same_state"]])
     return 1 if bad else 0
 
 

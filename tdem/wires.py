@@ -92,6 +92,12 @@ class Wires:
         self.node_wire_start = fieldpool.field(ti.i32, shape=B + 1)
         self.node_wire = fieldpool.field(ti.i32, shape=max(2 * W, 1))
         self.node_wire_sign = fieldpool.field(ti.f64, shape=max(2 * W, 1))
+        # the wires in the order of their lower-numbered node (stable): a team of threads
+        # (tdem.World cpu_team) takes contiguous shares of this order, so that a member updates
+        # the wires of the nodes it moves. Meshes number their wires by direction (all the wires
+        # of one direction, then the next), so shares of wire indices would give each member the
+        # wires of every node, half of them written on another core every step
+        self.team_order = fieldpool.field(ti.i32, shape=n)
         start = np.zeros(B + 1, np.int32)
         layout = []  # (field, array): loaded in one kernel (a from_numpy each compiles one each)
         if W:
@@ -103,7 +109,9 @@ class Wires:
             np.cumsum(counts, out=start[1:model.body_count + 1])
             start[model.body_count + 1:] = start[model.body_count]
             layout += [(self.node, model.wire_nodes), (self.node_wire, wires[order]),
-                       (self.node_wire_sign, signs[order])] + self._material(model)
+                       (self.node_wire_sign, signs[order]),
+                       (self.team_order, np.argsort(model.wire_nodes.min(axis=1), kind="stable").astype(np.int32))
+                       ] + self._material(model)
         layout.append((self.node_wire_start, start))
         if W:  # (without wires the fields stay as allocated, zero, and no kernel reads them)
             load_pairs(layout)

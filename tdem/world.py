@@ -745,6 +745,16 @@ class World:
         return lo, hi
 
     @ti.func
+    def _team_wire(self, j):
+        """The wire at place j of the loops over wires: j itself, or in a team the j-th in the
+        order of their nodes (tdem.wires team_order). Each wire's update and edge contacts are
+        its own, so the order changes no number."""
+        w = j
+        if ti.static(self.team > 1):
+            w = self.wires.team_order[j]
+        return w
+
+    @ti.func
     def _team_barrier(self, member):
         """Wait until every member of the team has arrived here (nothing with one thread). Each
         member counts the barriers it passed in a slot of its own and spins until every slot
@@ -789,14 +799,14 @@ class World:
         if ti.static(self.has_wires):
             w0, w1 = self._share(self.W, member)
             ti.loop_config(serialize=self.serial)
-            for w in range(w0, w1):
-                self.wires.update(w, self.body_pos, time)
+            for j in range(w0, w1):
+                self.wires.update(self._team_wire(j), self.body_pos, time)
             self._team_barrier(member)
         if ti.static(self.has_wire_slope):
             w0, w1 = self._share(self.W, member)
             ti.loop_config(serialize=self.serial)
-            for w in range(w0, w1):
-                self.wire_slope.contacts(w)
+            for j in range(w0, w1):
+                self.wire_slope.contacts(self._team_wire(j))
             self._team_barrier(member)
         b0, b1 = self._share(self._bodies(), member)
         ti.loop_config(serialize=self.serial)

@@ -148,6 +148,7 @@ def catch_runs():
     assert team.team == cpu_team_size() and team.serial == (team.team > 1)
     assert team.rebuild_apart == team.serial  # a team rebuilds in a launch of its own too
     out["wires by a team"] = run_team()
+    out["team"], out["serial"] = team, w
     nodes, run_nodes = _drop(False)
     assert nodes.grid.has_pairs  # the block against the nodes as spheres
     out["nodes"] = run_nodes()
@@ -162,6 +163,16 @@ def test_sphere_larger_than_opening_is_caught(catch_runs):
     # sorted, so parallel loops give the serial World's result bit for bit
     assert np.array_equal(catch_runs["wires in parallel"][0], pos)
     assert np.array_equal(catch_runs["wires by a team"][0], pos)
+    # the team takes its wires in the order of their nodes (the mesh numbers them by direction),
+    # not by index: the same mesh state all the same (the serial World ran the same drop last)
+    team, serial = catch_runs["team"], catch_runs["serial"]
+    order = team.wires.team_order.to_numpy()[:team.W]
+    assert sorted(order) == list(range(team.W)) and not np.array_equal(order, np.arange(team.W))
+    nodes = team.model.wire_nodes
+    assert np.all(np.diff(nodes[order].min(axis=1)) >= 0)
+    for name in ("tension", "strain", "plastic_strain", "broken"):
+        assert np.array_equal(team.wires.state()[name], serial.wires.state()[name]), name
+    assert np.array_equal(team.body_state()["position"], serial.body_state()["position"])
 
 
 def test_nodes_only_let_it_through(catch_runs):
