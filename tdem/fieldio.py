@@ -69,11 +69,13 @@ class FieldGroup:
         # the fields in runs of at most 32 (Taichi warns when one static loop unrolls more)
         self.runs = _runs(range(len(self.fields)))
         # the serial form's loops: one per shape, over the entries of all its fields (in runs
-        # of 32), each field's entry written inline (see _shape_entries)
+        # of 32), each field's entry written inline (see _shape_entries); the (shape, run) pairs
+        # in chunks of 32 too (a group of every field of a World has more than 32 of them)
         by_shape: dict = {}
         for k, shape in enumerate(self.shapes):
             by_shape.setdefault(shape, []).append(k)
         self.shape_runs = tuple((shape, run) for shape, ks in by_shape.items() for run in _runs(ks))
+        self._shape_run_chunks = _runs(self.shape_runs)
 
     @ti.func
     def _index(self, e, k: ti.template()):
@@ -115,8 +117,9 @@ class FieldGroup:
         else:
             ti.loop_config(serialize=True)
             for _ in range(1):
-                for shape, run in ti.static(self.shape_runs):
-                    self._shape_entries(shape, run, buf, op, first)
+                for chunk in ti.static(self._shape_run_chunks):
+                    for shape, run in ti.static(chunk):
+                        self._shape_entries(shape, run, buf, op, first)
 
     @ti.func
     def _shape_entries(self, shape: ti.template(), run: ti.template(), buf: ti.template(), op: ti.template(),
