@@ -141,6 +141,7 @@ def catch_runs():
     w.reset()
     out["wires again"] = run()
     out["world"] = w
+    out["state again"] = w.wires.state(), w.body_state()["position"]  # (later tests step w on)
     parallel, run_parallel = _drop(True, parallel_threshold=0, cpu_team=False)
     assert not parallel.serial
     out["wires in parallel"] = run_parallel()
@@ -148,7 +149,7 @@ def catch_runs():
     assert team.team == cpu_team_size() and team.serial == (team.team > 1)
     assert team.rebuild_apart == team.serial  # a team rebuilds in a launch of its own too
     out["wires by a team"] = run_team()
-    out["team"], out["serial"] = team, w
+    out["team"], out["team state"] = team, (team.wires.state(), team.body_state()["position"])
     nodes, run_nodes = _drop(False)
     assert nodes.grid.has_pairs  # the block against the nodes as spheres
     out["nodes"] = run_nodes()
@@ -164,15 +165,15 @@ def test_sphere_larger_than_opening_is_caught(catch_runs):
     assert np.array_equal(catch_runs["wires in parallel"][0], pos)
     assert np.array_equal(catch_runs["wires by a team"][0], pos)
     # the team takes its wires in the order of their nodes (the mesh numbers them by direction),
-    # not by index: the same mesh state all the same (the serial World ran the same drop last)
-    team, serial = catch_runs["team"], catch_runs["serial"]
+    # not by index: the same mesh state all the same
+    team = catch_runs["team"]
     order = team.wires.team_order.to_numpy()[:team.W]
     assert sorted(order) == list(range(team.W)) and not np.array_equal(order, np.arange(team.W))
-    nodes = team.model.wire_nodes
-    assert np.all(np.diff(nodes[order].min(axis=1)) >= 0)
+    assert np.all(np.diff(team.model.wire_nodes[order].min(axis=1)) >= 0)
+    (team_wires, team_bodies), (wires, bodies) = catch_runs["team state"], catch_runs["state again"]
     for name in ("tension", "strain", "plastic_strain", "broken"):
-        assert np.array_equal(team.wires.state()[name], serial.wires.state()[name]), name
-    assert np.array_equal(team.body_state()["position"], serial.body_state()["position"])
+        assert np.array_equal(team_wires[name], wires[name]), name
+    assert np.array_equal(team_bodies, bodies)
 
 
 def test_nodes_only_let_it_through(catch_runs):
