@@ -14,12 +14,13 @@ import taichi as ti
 
 from tdem import backend, fieldpool
 from tdem.broadphase import Broadphase, bodies_may_touch
+from tdem.facet_contacts import FacetContacts
 from tdem.fieldio import FieldGroup, load_pairs
 from tdem.impacts import IMPACT_COLUMNS, ImpactLog, by_end_time
 from tdem.integrator import integrate_body
 from tdem.launch import QuickLaunch
 from tdem.laws.base import Books, Contact, ContactLaws, book, law_names, no_books
-from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, quat_to_matrix, vec3
+from tdem.math3d import quat_to_matrix, vec3
 from tdem.model import Model, fields_with, first_difference
 from tdem.scan import fold_max
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
@@ -219,6 +220,7 @@ class World:
             self.has_wires = model.wire_count > 0
             self.wires = Wires(model, body_room=self.body_room)
             # wires against the slope's convex edges (tdem.wire_slope_contacts)
+            self.facet_contacts = FacetContacts(self)  # spheres against the slope's facets
             self.wire_slope = WireSlopeContacts(self)
             self.has_wire_slope = self.wire_slope.active
             self.drapery_nodes = np.unique(model.wire_nodes)  # bodies at the ends of wires
@@ -384,7 +386,7 @@ class World:
         self.topology = topo
         self.E = int(len(topo.edges))
         V, F, E, EF, VF = facets.rooms
-        self.facet_room, self.edge_room = F, E  # (the facet features' contact keys, _feature_key)
+        self.facet_room, self.edge_room = F, E  # (the facet features' contact keys, tdem.facet_contacts)
         self.vertex = fieldpool.vector_field(3, ti.f64, shape=V)
         self.facet_vertex = fieldpool.field(ti.i32, shape=(F, 3))
         self.facet_edge = fieldpool.field(ti.i32, shape=(F, 3))
@@ -416,70 +418,6 @@ class World:
         self._law_fields = load_pairs(pairs, self._law_fields)  # one kernel, not one per field
 
     # ---------------------------------------------------------------- contact physics
-    @ti.func
-    def _facet_region(self, x, f):
-        a = self.vertex[self.facet_vertex[f, 0]]
-        b = self.vertex[self.facet_vertex[f, 1]]
-        c = self.vertex[self.facet_vertex[f, 2]]
-        return closest_point_on_triangle(x, a, b, c)
-
-    @ti.func
-    def _is_distance_minimum(self, x, f, region, group) -> ti.i32:
-        """1 if the closest point of facet f (on an edge or vertex) is a local minimum of the distance
-        to the whole surface and f is the lowest-numbered facet owning that feature.
-
-        A point on an edge or vertex shared by several facets is the true contact only if every facet
-        owning that feature also finds it closest; otherwise a neighbour offers a nearer point and
-        that neighbour's contact stands. This gives one force on a ridge, a fan vertex or a
-        tessellated plane, and still two forces in a concave corner touched on both faces.
-        """
-        keep = 1
-        if region >= REGION_EDGE0:
-            # a vertex's facets or an edge's, in one loop: the closest-point walk is inlined once
-            # here (each copy is a good part of the stepping kernel's compile)
-            on_vertex = region >= REGION_VERTEX0
-            feature = 0
-            lo, hi = 0, 0
-            if on_vertex:
-                feature = self.facet_vertex[f, region - REGION_VERTEX0]
-                lo, hi = self.vertex_facet_start[feature], self.vertex_facet_start[feature + 1]
-            else:
-                feature = self.facet_edge[f, region - REGION_EDGE0]
-                lo, hi = self.edge_facet_start[feature], self.edge_facet_start[feature + 1]
-            for s in range(lo, hi):
-                g = 0
-                if on_vertex:
-                    g = self.vertex_facets[s]
-                else:
-                    g = self.edge_facets[s]
-                if g != f and self.law_active[group, self.facet_group[g]] == 1:
-                    q, r2 = self._facet_region(x, g)
-                    if on_vertex:
-                        if r2 < REGION_VERTEX0:
-                            keep = 0
-                        elif self.facet_vertex[g, r2 - REGION_VERTEX0] != feature:
-                            keep = 0
-                        elif g < f:
-                            keep = 0
-                    else:
-                        if r2 < REGION_EDGE0 or r2 >= REGION_VERTEX0:
-                            keep = 0
-                        elif self.facet_edge[g, r2 - REGION_EDGE0] != feature:
-                            keep = 0
-                        elif g < f:
-                            keep = 0
-        return keep
-
-    @ti.func
-    def _feature_key(self, f, region) -> ti.i32:
-        """Negative contact key of a facet feature (face, edge or vertex); spheres use keys >= 0."""
-        code = f
-        if region >= REGION_VERTEX0:
-            code = self.facet_room + self.edge_room + self.facet_vertex[f, region - REGION_VERTEX0]
-        elif region >= REGION_EDGE0:
-            code = self.facet_room + self.facet_edge[f, region - REGION_EDGE0]
-        return -1 - code
-
     @ti.func
     def _pair_contacts(self, i):
         """The pairs sphere i owns, its books stored for the facet pass (_facet_contacts): a loop
@@ -587,87 +525,15 @@ class World:
         """Sphere i's slope-facet contacts added to the Books ``pair_books`` of its pairs (their works
         not stored yet; zero where _pair_contacts stored them: a work sum is never -0, so adding
         +0 changes no bit), then the forces of the pairs in which it is the partner."""
-        b, xi, ri, gi = sphere.body, sphere.position, sphere.radius, sphere.group
-        cb, vb, wb, mb = sphere.centre, sphere.velocity, sphere.angular_velocity, sphere.mass
-        dt = self.dt_field[None]
         books = Books(force=pair_books.force, torque=pair_books.torque, elastic=pair_books.elastic,
                       friction_work=0.0, damping_work=0.0, worst=0.0)
         effect_work = 0.0
         n_new = 0
-        # Facet contacts, in three passes: find the kept features, pair them with their shear
-        # history, then apply the law. A contact whose feature changed (a sphere rolling from a face
-        # over an edge onto the next face) inherits the history of the facet contact that vanished,
-        # so the tangential spring and its energy are not lost at facet boundaries. The slots hold
-        # facet contacts only (sphere pairs keep their springs in their pair records).
         if ti.static(self.grid.has_facets):  # (a layout without facets: none of this)
-            for k in range(self.grid.facet_neighbour_count[i]):
-                f_id = self.grid.facet_neighbour[i, k]
-                q, region = self._facet_region(xi, f_id)
-                if (q - xi).norm() < ri:
-                    if self._is_distance_minimum(xi, f_id, region, gi) == 1:
-                        if n_new < self.contact_capacity:
-                            self.contact_key[new, i, n_new] = self._feature_key(f_id, region)
-                            self.contact_facet[i, n_new] = f_id
-                            self.contact_point[i, n_new] = q
-                            n_new += 1
-                        else:
-                            self.contact_overflow[None] = 1
-            # (each search stops at its match: a feature has one contact (_is_distance_minimum),
-            # so a key is in the old slots once. Searches that ran on were vectorised by LLVM for
-            # a few slots: these passes were a fifth of a facet World's stepping kernel, and the
-            # stops take about half of that away)
-            claimed = ti.i64(0)
-            for s in range(n_new):
-                self.contact_history[i, s] = -1
-                for o in range(self.contact_slots[old, i]):
-                    if self.contact_key[old, i, o] == self.contact_key[new, i, s]:
-                        self.contact_history[i, s] = o
-                        claimed |= ti.i64(1) << o
-                        break
-            for s in range(n_new):
-                if self.contact_history[i, s] == -1:
-                    for o in range(self.contact_slots[old, i]):
-                        if self.contact_history[i, s] == -1 and self.contact_key[old, i, o] < 0:
-                            if (claimed >> o) & 1 == 0:
-                                self.contact_history[i, s] = o
-                                claimed |= ti.i64(1) << o
-                                break
-            for s in range(n_new):
-                f_id = self.contact_facet[i, s]
-                d = self.contact_point[i, s] - xi
-                dist = d.norm()
-                overlap = ri - dist
-                gf = self.facet_group[f_id]
-                normal = -self.facet_normal[f_id]
-                if dist > 0.0:
-                    normal = d / dist
-                cp = xi + normal * (ri - 0.5 * overlap)
-                vi = vb + wb.cross(cp - cb)
-                spin = normal * (0.5 * wb.dot(normal))
-                ft_old = vec3(0.0, 0.0, 0.0)
-                o = self.contact_history[i, s]
-                if o >= 0:
-                    ft_old = self.contact_shear[old, i, o]
-                zeta = self.laws.damping_ratio(gi, gf)
-                if ti.static(len(self._damping_effects) > 0):
-                    for e in ti.static(self._damping_effects):
-                        if e.active[b] == 1:
-                            zeta = e.contact_damping(i, b, normal, vb, zeta)
-                contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi, spin=spin, shear=ft_old,
-                                  effective_mass=mb, effective_radius=ri)  # a facet is flat
-                f, ft, e_el, w_f, w_d = self.laws.force(gi, gf, contact, zeta, dt)
-                self.contact_shear[new, i, s] = ft
-                books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ri)
-                if ti.static(len(self._torque_effects) > 0):
-                    fn = -f.dot(normal)
-                    for e in ti.static(self._torque_effects):
-                        if e.active[b] == 1:
-                            extra = e.contact_torque(i, b, normal, fn, ri, dt)
-                            books.torque += extra
-                            effect_work -= extra.dot(wb) * dt
+            books, n_new, effect_work = self.facet_contacts.add(i, old, new, sphere, books)
         self.contact_slots[new, i] = n_new
         self.contact_facet_count[i] = n_new
-        gathered_force, gathered_torque = self._gather_pair_forces(i, cb)
+        gathered_force, gathered_torque = self._gather_pair_forces(i, sphere.centre)
         self.sphere_force[i] = books.force + gathered_force
         self.sphere_torque[i] = books.torque + gathered_torque
         self.sphere_elastic[i] = books.elastic
