@@ -20,7 +20,7 @@ lists; the per-sphere contact slots, double-buffered by step parity); this unit 
 
 import taichi as ti
 
-from tdem.laws.base import Books, Contact, book
+from tdem.laws.base import Contact, book
 from tdem.math3d import REGION_EDGE0, REGION_VERTEX0, closest_point_on_triangle, vec3
 
 

@@ -15,11 +15,12 @@ import taichi as ti
 from tdem import backend, fieldpool
 from tdem.broadphase import Broadphase, bodies_may_touch
 from tdem.facet_contacts import FacetContacts
+from tdem.pair_contacts import PairContacts
 from tdem.fieldio import FieldGroup, load_pairs
 from tdem.impacts import IMPACT_COLUMNS, ImpactLog, by_end_time
 from tdem.integrator import integrate_body
 from tdem.launch import QuickLaunch
-from tdem.laws.base import Books, Contact, ContactLaws, book, law_names, no_books
+from tdem.laws.base import Books, ContactLaws, law_names
 from tdem.math3d import quat_to_matrix, vec3
 from tdem.model import Model, fields_with, first_difference
 from tdem.scan import fold_max
@@ -203,7 +204,7 @@ class World:
                                    facet_bin_floor=FACET_BIN_FLOOR if model.facet_count else 0)
             # force of pair p (tdem.broadphase) on its owner, the lower-numbered sphere [N] (read back
             # by body_pair_contacts), and the contact point [m]: the partner gathers both in a parallel
-            # World (_gather_pair_forces); the points are written and read within a step (not state)
+            # World (PairContacts.gathered); the points are written and read within a step (not state)
             # and a serial World has no use for them
             self.pair_force = self.grid.pair_force
             self.pair_point = fieldpool.vector_field(3, ti.f64, shape=1 if self.partner_sums else self.grid.pair_capacity)
@@ -220,6 +221,7 @@ class World:
             self.has_wires = model.wire_count > 0
             self.wires = Wires(model, body_room=self.body_room)
             # wires against the slope's convex edges (tdem.wire_slope_contacts)
+            self.pair_contacts = PairContacts(self)  # spheres against spheres
             self.facet_contacts = FacetContacts(self)  # spheres against the slope's facets
             self.wire_slope = WireSlopeContacts(self)
             self.has_wire_slope = self.wire_slope.active
@@ -423,7 +425,7 @@ class World:
         """The pairs sphere i owns, its books stored for the facet pass (_facet_contacts): a loop
         of its own, before the facet contacts and the gather, where threads share the spheres
         (one function each in a parallel World; the dense pile steps a few percent faster so)."""
-        books = self._pair_books(i, self._sphere_of(i))
+        books = self.pair_contacts.owned(i, self._sphere_of(i))
         self.sphere_force[i] = books.force
         self.sphere_torque[i] = books.torque
         self.sphere_elastic[i] = books.elastic
@@ -438,7 +440,7 @@ class World:
         the two passes' arithmetic in the same order, so the same bits (the main job's mesh steps
         ~7 % faster so, the pile ~2 %)."""
         sphere = self._sphere_of(i)
-        self._facets_then_gather(i, old, new, self._pair_books(i, sphere), sphere)
+        self._facets_then_gather(i, old, new, self.pair_contacts.owned(i, sphere), sphere)
 
     @ti.func
     def _sphere_of(self, i) -> SphereFrame:
@@ -448,69 +450,6 @@ class World:
         return SphereFrame(body=b, position=self.sphere_pos[i], radius=self.sphere_radius[i],
                            group=self.body_group[b], centre=self.body_pos[b], velocity=self.body_vel[b],
                            angular_velocity=self.body_angvel[b], mass=self.body_mass[b])
-
-    @ti.func
-    def _pair_books(self, i, sphere):
-        """The pairs sphere i owns (tdem.broadphase: i is the lower-numbered sphere): each pair's
-        force computed once, its spring kept in the pair record and its force and contact point
-        stored there for the partner (_gather_pair_forces, no atomics), or added to the partner's
-        sums (one thread). Returns the Books of their sum on sphere i (its pair count and worst
-        overlap stored)."""
-        b, xi, ri, gi = sphere.body, sphere.position, sphere.radius, sphere.group
-        cb, vb, wb, mb = sphere.centre, sphere.velocity, sphere.angular_velocity, sphere.mass
-        dt = self.dt_field[None]
-        books = no_books()
-        pairs = 0
-        grid = self.grid
-        if ti.static(grid.has_pairs):  # (bodies that cannot touch list none: no loop, no law)
-            for p in range(grid.pair_start[i], grid.pair_start[i + 1]):
-                j = grid.pair_partner[p]
-                d = self.sphere_pos[j] - xi
-                d2 = d.dot(d)
-                rj = self.sphere_radius[j]
-                reach = ri + rj
-                dist = 0.0
-                overlap = 0.0
-                if d2 < reach * reach:  # a listed pair apart (a third of them in a pile) takes no root
-                    dist = ti.sqrt(d2)
-                    overlap = reach - dist
-                pair_force = vec3(0.0, 0.0, 0.0)
-                shear = vec3(0.0, 0.0, 0.0)
-                cp = xi
-                if overlap > 0.0 and dist > 0.0:
-                    bj = self.sphere_body[j]
-                    gj = self.body_group[bj]
-                    normal = d * (1.0 / dist)  # one division, not three
-                    cp = xi + normal * (ri - 0.5 * overlap)
-                    vi = vb + wb.cross(cp - cb)
-                    vj = self.body_vel[bj] + self.body_angvel[bj].cross(cp - self.body_pos[bj])
-                    mj = self.body_mass[bj]
-                    m_eff = mb * mj / (mb + mj)
-                    if self.body_fixed[bj] == 1:
-                        m_eff = mb
-                    elif self.body_fixed[b] == 1:
-                        m_eff = mj
-                    spin = normal * (0.5 * (wb + self.body_angvel[bj]).dot(normal))
-                    contact = Contact(overlap=overlap, normal=normal, relative_velocity=vi - vj, spin=spin,
-                                      shear=grid.pair_shear[p], effective_mass=m_eff,
-                                      effective_radius=ri * rj / (ri + rj))
-                    f, ft, e_el, w_f, w_d = self.laws.force(gi, gj, contact, self.laws.damping_ratio(gi, gj), dt)
-                    pair_force = f
-                    shear = ft
-                    books = book(books, f, cp - cb, e_el, w_f, w_d, overlap / ti.min(ri, rj))
-                    pairs += 1
-                    if ti.static(self.partner_sums):
-                        # the partner's gather in advance: its owners come in owner order, as its
-                        # list has them, and it has not read them yet (it comes later in the loop)
-                        self.partner_force[j] += -f
-                        self.partner_torque[j] += (cp - self.body_pos[bj]).cross(-f)
-                grid.pair_shear[p] = shear
-                self.pair_force[p] = pair_force
-                if ti.static(not self.partner_sums):
-                    self.pair_point[p] = cp
-        self.pair_contact_count[i] = pairs
-        fold_max(self.max_overlap_ratio, books.worst)
-        return books
 
     @ti.func
     def _facet_contacts(self, i, old, new):
@@ -533,7 +472,7 @@ class World:
             books, n_new, effect_work = self.facet_contacts.add(i, old, new, sphere, books)
         self.contact_slots[new, i] = n_new
         self.contact_facet_count[i] = n_new
-        gathered_force, gathered_torque = self._gather_pair_forces(i, sphere.centre)
+        gathered_force, gathered_torque = self.pair_contacts.gathered(i, sphere.centre)
         self.sphere_force[i] = books.force + gathered_force
         self.sphere_torque[i] = books.torque + gathered_torque
         self.sphere_elastic[i] = books.elastic
@@ -543,29 +482,6 @@ class World:
         if ti.static(len(self._torque_effects) > 0):
             self.sphere_effect_work[i] += effect_work
         fold_max(self.max_overlap_ratio, books.worst)
-
-    @ti.func
-    def _gather_pair_forces(self, i, cb):
-        """The force [N] and torque about its body's centre cb [N m] on sphere i of the pairs in
-        which it is the partner (computed by their owners, the lower-numbered spheres), in owner
-        order. A serial World's owners summed them already, in the same order, from +0 (pairs
-        not touching add a zero force and a zero torque in a parallel World: a sum that starts at
-        +0 is unchanged by adding a zero of either sign, so skipping them changes no bit)."""
-        force = vec3(0.0, 0.0, 0.0)
-        torque = vec3(0.0, 0.0, 0.0)
-        if ti.static(self.partner_sums):
-            force = self.partner_force[i]
-            torque = self.partner_torque[i]
-            self.partner_force[i] = vec3(0.0, 0.0, 0.0)
-            self.partner_torque[i] = vec3(0.0, 0.0, 0.0)
-        elif ti.static(self.grid.has_pairs):
-            grid = self.grid
-            for r in range(grid.partner_start[i], grid.partner_start[i + 1]):
-                p = grid.partner_pair[r]
-                f = -self.pair_force[p]
-                force += f
-                torque += (self.pair_point[p] - cb).cross(f)
-        return force, torque
 
     # ---------------------------------------------------------------- kernels
     @ti.func
