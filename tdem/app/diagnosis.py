@@ -25,16 +25,21 @@ each fitted value carries an uncertainty (the larger of the profile curvature an
 across tracks). Once an effect is accepted, the others are fitted again with it on (forward
 selection), so two effects at once are found too; a further effect is taken only when all of its
 evidence agrees (EXPLAINS_CUT_NEXT).
+
+The fits are in tdem.app.fitting, the evidence weighed beside them in tdem.app.evidence; this module
+chooses.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from tdem.app.comparison import PHASES, model_at, noise_floor, phases_at
+from tdem.app.comparison import PHASES, noise_floor
+from tdem.app.evidence import SIGNED, residual_evidence, signatures
+from tdem.app.fitting import (BaseParameter, Evaluation, Knob, Objective, ScalarFit, bic_delta, effect_knobs,
+                              fit_scalar, knob_settings, larger, profile_sigma, release_offset, track_optima)
 from tdem.app.measurement import Measurement
 
 EXPLAINS_CUT = 0.3
@@ -49,531 +54,9 @@ BIC_MIN = 10.0
 """a parameter, a vector component or an effect is kept only when it lowers the BIC by this much."""
 OFFSET_WINDOW = 1.0
 """[s] half-width of the time-offset search when the tracks do not start at their release."""
-REBOUND_PATH_ERROR = 0.1
-"""[m] the rebound-ratio signature uses the impacts where the data are within this of the model's
-path (farther, the data's impact is not the model's)."""
-
-
-# ------------------------------------------------------------------ what a fit can turn
-@dataclass(frozen=True)
-class Knob:
-    """One scalar a fit turns: an effect parameter (or one component of a vector parameter), or a
-    base-model parameter (effect None). Searched in u = log10(value) when `log`."""
-
-    label: str
-    effect: str | None
-    param: str
-    component: int | None
-    null: float
-    search: tuple[float, float]
-    bounds: tuple[float, float]
-    physical: tuple[float, float, str] | None = None
-    unit: str = ""
-    log: bool = False
-
-
-def effect_knobs(effect) -> list[Knob]:
-    """The knobs of an effect's fitted parameters (vector components as the Param says)."""
-    out = []
-    for p in effect.fit:
-        spec = effect.params[p]
-        search = spec.search or (spec.minimum, spec.maximum)
-        comps = [None] if spec.size is None else list(spec.components or range(spec.size))
-        for c in comps:
-            null = min(max(0.0, spec.minimum), spec.maximum)
-            label = p if c is None else f"{p}[{c}]"
-            out.append(Knob(label, effect.name, p, c, null, tuple(search), (spec.minimum, spec.maximum),
-                            spec.physical, spec.unit))
-    return out
-
-
-@dataclass(frozen=True)
-class BaseParameter:
-    """A base-model parameter the parameter-misfit rival may change (a scenario value, applied by
-    the caller's `use_parameters`): its nominal value, search range, physical range, log scale."""
-
-    name: str
-    nominal: float
-    lower: float
-    upper: float
-    physical: tuple[float, float, str] | None = None
-    unit: str = ""
-    log: bool = False
-
-    def knob(self) -> Knob:
-        return Knob(self.name, None, self.name, None, self.nominal, (self.lower, self.upper),
-                    (self.lower, self.upper), self.physical, self.unit, self.log)
-
 
 GRAVITY = ("body_force", "acceleration", 2)
 """the vertical body force, fitted as gravity among the base parameters"""
-
-
-SIGNED = ("air_drag", "body_force", "rolling_resistance", "velocity_restitution")
-"""the effects a signature (signatures()) can point to; body_force only by its sideways part."""
-
-
-# ------------------------------------------------------------------ the objective
-@dataclass
-class Evaluation:
-    rmse: float
-    sse: np.ndarray
-    """per measured track [m^2]"""
-    offset: float
-    track: object
-    ok: bool
-
-
-class Objective:
-    """Runs one setting (effects, base parameters) and scores it against the measurement with the
-    time offset fitted (model time = measured time + offset) in `window`, or a fixed offset."""
-
-    def __init__(self, trials, meas: Measurement, index: dict, window, use_parameters=None):
-        self.trials, self.meas, self.index = trials, meas, index
-        self.window = window
-        self.use_parameters = use_parameters
-        self.bodies = list(meas.tracks)
-        self.counts = np.array([3 * meas.tracks[b].t.size for b in self.bodies])
-        self._params = None
-
-    @property
-    def n(self) -> int:
-        return int(self.counts.sum())
-
-    def sse_at(self, track, tau: float) -> np.ndarray:
-        out = np.empty(len(self.bodies))
-        for k, body in enumerate(self.bodies):
-            tr = self.meas.tracks[body]
-            r = tr.position - model_at(track, self.index[body], tr.t + tau)
-            out[k] = float(np.sum(r * r))
-        return out
-
-    def offset(self, track) -> float:
-        if isinstance(self.window, (int, float)):
-            return float(self.window)
-        from scipy.optimize import minimize_scalar
-
-        lo, hi = self.window
-        grid = np.linspace(lo, hi, max(5, int(round((hi - lo) / 0.01)) + 1))
-        costs = np.array([self.sse_at(track, x).sum() for x in grid])
-        k = int(np.argmin(costs))
-        a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-        if b <= a:
-            return float(grid[k])
-        r = minimize_scalar(lambda x: self.sse_at(track, x).sum(), bounds=(a, b), method="bounded",
-                            options={"xatol": 1e-4})
-        return float(r.x) if r.fun <= costs[k] else float(grid[k])
-
-    def _use(self, params: dict | None) -> None:
-        """Give the trials the base-parameter values ``params`` (when they changed)."""
-        if self.use_parameters is not None and params != self._params:
-            self.use_parameters(params)
-            self._params = dict(params) if params else None
-
-    def prefetch(self, runs) -> int:
-        """Run the (settings, params) of ``runs`` ahead as one population (Trials.run_population);
-        their evaluations then cost no run. Runs of other base parameters join it as copies of
-        their own Models where ``use_parameters`` tells them (its ``model_for(params)``, a
-        TrialModel); else only runs that share their base parameters do. Returns how many were
-        run so."""
-        runs = list(runs)
-        if len(runs) < 2:
-            return 0
-        if all(p == runs[0][1] for _, p in runs):
-            self._use(runs[0][1])
-            return self.trials.run_population([s for s, _ in runs])
-        model_for = getattr(self.use_parameters, "model_for", None)
-        if model_for is None:
-            return 0
-        return self.trials.run_population([s for s, _ in runs], [model_for(p) for _, p in runs])
-
-    def __call__(self, settings: dict, params: dict | None = None) -> Evaluation:
-        self._use(params)
-        track = self.trials.run(settings)
-        ok = track.status == "completed"
-        tau = self.offset(track) if ok else 0.0
-        sse = self.sse_at(track, tau) if ok else np.full(len(self.bodies), np.inf)
-        ok = ok and bool(np.all(np.isfinite(sse)))
-        if not ok:
-            sse = np.full(len(self.bodies), 1e6 * self.n)
-        return Evaluation(float(math.sqrt(sse.sum() / (self.n / 3))), sse, tau, track, ok)
-
-
-def release_offset(track, meas: Measurement, index: dict, noise: float, span: float = 0.25) -> float | None:
-    """The time offset from the release, when every measured track starts at rest at its release
-    point: fitted (model time = measured time + offset) to the samples from just before each track
-    leaves its release point (the first sample farther than 5 noise) to `span` seconds after, where
-    the model is the release and a short free flight; None when a track does not start there."""
-    from scipy.optimize import minimize_scalar
-
-    thr = max(5.0 * noise, 0.02)
-    pieces, guesses = [], []
-    for body, tr in meas.tracks.items():
-        b = index[body]
-        p0 = track.position[0, b]
-        d = np.linalg.norm(tr.position - p0, axis=1)
-        if d.size < 3 or d[0] > thr or d[1] > thr or not (d > thr).any():
-            return None
-        k = int(np.argmax(d > thr))
-        dm = np.linalg.norm(track.position[:, b] - p0, axis=1)
-        if not (dm > thr).any():
-            return None
-        j = int(np.argmax(dm > thr))
-        guesses.append(float(track.t[j] - tr.t[k]))
-        sel = (tr.t >= tr.t[max(k - 3, 0)]) & (tr.t <= tr.t[k] + span)
-        pieces.append((b, tr.t[sel], tr.position[sel]))
-
-    def cost(tau):
-        return sum(float(np.sum((p - model_at(track, b, t + tau)) ** 2)) for b, t, p in pieces)
-
-    g = float(np.median(guesses))
-    grid = np.linspace(g - 0.06, g + 0.06, 25)
-    k = int(np.argmin([cost(x) for x in grid]))
-    a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-    return float(minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": 1e-5}).x)
-
-
-# ------------------------------------------------------------------ settings
-def _settings(base: dict, baseline: dict, values: dict[Knob, float]) -> tuple[dict, dict | None]:
-    """(effect settings, base-parameter values) for knob values on top of `base` (effect name ->
-    params or None). An effect whose knobs all sit at their null is switched off (the same run)."""
-    settings = {k: (dict(v) if v is not None else None) for k, v in base.items()}
-    params = {}
-    touched = {}
-    for knob, v in values.items():
-        if knob.effect is None:
-            if v != knob.null:
-                params[knob.param] = float(v)
-            continue
-        cur = settings.get(knob.effect) or dict(baseline[knob.effect][1])
-        if knob.component is None:
-            cur[knob.param] = float(v)
-        else:
-            vec = list(cur[knob.param])
-            vec[knob.component] = float(v)
-            cur[knob.param] = tuple(vec)
-        settings[knob.effect] = cur
-        touched.setdefault(knob.effect, []).append(v != knob.null)
-    for name, moved in touched.items():
-        if not any(moved) and base.get(name) is None:
-            settings[name] = None
-    return settings, (params or None)
-
-
-# ------------------------------------------------------------------ one-dimensional fit
-@dataclass
-class ScalarFit:
-    knob: Knob
-    value: float
-    best: Evaluation
-    evaluations: dict = field(default_factory=dict)
-    """value -> Evaluation (every run of this fit)"""
-    extended: bool = False
-
-
-def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | None = None,
-               scan: int = 4, max_evaluations: int = 6, center: float | None = None) -> ScalarFit:
-    """Fit one knob: make(value) -> (settings, params). The null is a trial (null_eval when the
-    caller has it); `scan` points over the search range (or around `center`) first; beyond its
-    end up to the bounds while the best sits there; then Brent in the bracket of the best."""
-    from scipy.optimize import minimize_scalar
-
-    to_u = (lambda v: math.log10(v)) if knob.log else (lambda v: v)
-    to_v = (lambda u: 10.0 ** u) if knob.log else (lambda u: u)
-    evals: dict[float, Evaluation] = {}
-    if null_eval is not None:
-        evals[float(knob.null)] = null_eval
-
-    def value(u) -> float:
-        """The knob's value at u, within its bounds."""
-        return float(min(max(to_v(float(u)), knob.bounds[0]), knob.bounds[1]))
-
-    def f(u):
-        v = value(u)
-        if v not in evals:
-            evals[v] = objective(*make(v))
-        return float(evals[v].sse.sum())
-
-    def bracket():
-        """The best value so far, its u, the sorted u's tried, its index and its neighbours."""
-        us = sorted(to_u(v) for v in evals)
-        best_v = min(evals, key=lambda v: evals[v].sse.sum())
-        best = to_u(best_v)
-        i = us.index(min(us, key=lambda u: abs(u - best)))
-        return best_v, best, us, i, us[max(i - 1, 0)], us[min(i + 1, len(us) - 1)]
-
-    lo, hi = to_u(knob.search[0]), to_u(knob.search[1])
-    if center is not None:
-        w = 0.25 * (hi - lo)
-        lo, hi = max(lo, to_u(center) - w), min(hi, to_u(center) + w)
-    grid = np.linspace(lo, hi, scan + (0 if center is not None else 1))
-    # the null and the scan are known ahead: one population run (Objective.prefetch), then
-    # evaluated in order as before
-    ahead = [value(u) for u in [to_u(knob.null), *grid]]
-    objective.prefetch([make(v) for v in dict.fromkeys(ahead) if v not in evals])
-    f(to_u(knob.null))
-    for u in grid:
-        f(u)
-    ulo, uhi = to_u(knob.bounds[0]), to_u(knob.bounds[1])
-    extended = False
-    for _ in range(6):  # a prior, not a wall: go on past the end the best sits on
-        us = sorted(to_u(v) for v in evals)
-        best = to_u(min(evals, key=lambda v: evals[v].sse.sum()))
-        if best >= us[-1] - 1e-12 and us[-1] < uhi - 1e-12:
-            ref = to_u(knob.null) if knob.null < to_v(best) and not knob.log else us[0]
-            nxt = min(uhi, best + max(best - ref, 0.25 * (hi - lo)))
-        elif best <= us[0] + 1e-12 and us[0] > ulo + 1e-12:
-            ref = to_u(knob.null) if knob.null > to_v(best) and not knob.log else us[-1]
-            nxt = max(ulo, best - max(ref - best, 0.25 * (hi - lo)))
-        else:
-            break
-        extended = extended or not (lo <= nxt <= hi)
-        f(nxt)
-    best_v, best, us, i, a, b = bracket()
-    if best_v == knob.null and 0 < i < len(us) - 1:
-        # the null won the scan: one run at the vertex of the parabola through it and its
-        # neighbours decides whether the data ask for the knob at all (the local search follows
-        # only if that run improves on the null)
-        uu = np.array(us[i - 1:i + 2])
-        c = np.polyfit(uu - uu[1], [f(u) for u in uu], 2)
-        improved = False
-        if c[0] > 0:
-            vertex = uu[1] - c[1] / (2 * c[0])
-            improved = a < vertex < b and f(vertex) < f(uu[1])
-        if not improved:
-            # a minimum narrower than the scan (a restitution 1 % off moves every rebound): look
-            # closer on both sides, a quarter and a sixteenth of the way to each neighbour
-            for nb in (a, b):
-                if any(f(best + (nb - best) / k) < f(best) for k in (4.0, 16.0)):
-                    break
-        best_v, best, us, i, a, b = bracket()
-    elif best_v == knob.null and len(us) > 1:
-        # the null won at an end of the range: look closer to it (a quarter, a sixteenth of the way
-        # to its neighbour) before deciding the data do not ask for the knob
-        nb = us[1] if i == 0 else us[-2]
-        for k in (4.0, 16.0):
-            if f(best + (nb - best) / k) < f(best):
-                break
-        best_v, best, us, i, a, b = bracket()
-    if b > a and max_evaluations > 0 and best_v != knob.null:
-        minimize_scalar(f, bounds=(a, b), method="bounded",
-                        options={"xatol": 1e-2 * (b - a), "maxiter": max_evaluations})
-    v = min(evals, key=lambda x: evals[x].sse.sum())
-    return ScalarFit(knob, v, evals[v], evals, extended)
-
-
-def _profile_sigma(fit: ScalarFit, n: int, k: int, per_track: int | None = None) -> float | None:
-    """Standard error of the knob from the curvature of the SSE near its best value (Delta chi^2
-    = 1 with the residual variance SSE_min / (n - k)); None where the curvature is not positive."""
-    xs = np.array(sorted(fit.evaluations))
-    sse = np.array([fit.evaluations[x].sse.sum() if per_track is None else fit.evaluations[x].sse[per_track]
-                    for x in xs])
-    if xs.size < 3:
-        return None
-    i = int(np.argmin(sse))
-    order = np.argsort(np.abs(xs - xs[i]))[:5]
-    if np.unique(xs[order]).size < 3:
-        return None
-    c = np.polyfit(xs[order] - xs[i], sse[order], 2)
-    if c[0] <= 0:
-        return None
-    s2 = sse[i] / max(n - k, 1)
-    return float(math.sqrt(s2 / c[0]))
-
-
-def _track_optima(fit: ScalarFit) -> list[float]:
-    """Each track's own best value of the knob, from the fit's runs (a parabola through the best
-    run and its neighbours, kept between them)."""
-    xs = np.array(sorted(fit.evaluations))
-    out = []
-    for t in range(fit.best.sse.size):
-        s = np.array([fit.evaluations[x].sse[t] for x in xs])
-        i = int(np.argmin(s))
-        v = xs[i]
-        if 0 < i < xs.size - 1:
-            c = np.polyfit(xs[i - 1:i + 2] - xs[i], s[i - 1:i + 2], 2)
-            if c[0] > 0:
-                v = float(np.clip(xs[i] - c[1] / (2 * c[0]), xs[i - 1], xs[i + 1]))
-        out.append(float(v))
-    return out
-
-
-def _larger(*values):
-    """The largest of the values that are known (None: none is)."""
-    known = [v for v in values if v is not None and math.isfinite(v)]
-    return max(known) if known else None
-
-
-def bic_delta(n: int, sse0: float, sse1: float, k: int) -> float:
-    """Change of the Bayesian information criterion from adding k parameters (negative is better)."""
-    return n * math.log(max(sse1, 1e-300) / max(sse0, 1e-300)) + k * math.log(n)
-
-
-# ------------------------------------------------------------------ evidence
-def phase_growth(phase_track, track, meas: Measurement, index: dict, offset: float,
-                 has_drapery: bool = False) -> dict[str, float]:
-    """Net growth [m] of the (smoothed) position error while the model of `phase_track` is in each
-    phase, summed over the tracks, for the model `track` at time offset `offset`."""
-    from tdem.app.comparison import _smooth
-
-    out = {p: 0.0 for p in PHASES}
-    for body, tr in meas.tracks.items():
-        b = index[body]
-        tm = tr.t + offset
-        err = np.linalg.norm(tr.position - model_at(track, b, tm), axis=1)
-        spacing = float(np.median(np.diff(tr.t)))
-        es = _smooth(err, max(1, int(round(0.1 / spacing))))
-        growth = np.diff(es)
-        ph = phases_at(phase_track, b, tm, has_drapery)[:-1]
-        for k, p in enumerate(PHASES):
-            out[p] += float(growth[ph == k].sum())
-    return out
-
-
-def rebound_error(track, meas: Measurement, index: dict, offset: float, gravity) -> float | None:
-    """Mean |model - measured| rebound speed ratio at each track's first impact (where the model
-    and the data still fly the same path; the measured one from parabolas of the data either side,
-    tdem.app.comparison.compare)."""
-    from tdem.app.comparison import compare
-
-    rep = compare(track, meas, index, offset, gravity)
-    errs = []
-    for b in rep["bodies"].values():
-        first = [i for i in b["impacts"] if i.get("measured_ratio") is not None]
-        if first:
-            errs.append(abs(first[0]["model_ratio_sampled"] - first[0]["measured_ratio"]))
-    return float(np.mean(errs)) if errs else None
-
-
-def residual_evidence(acts_in, base: Evaluation, fitted: Evaluation, meas, index, gravity,
-                      has_drapery=False) -> dict:
-    """Is the residual the effect removes in the phase where it acts? Growth of the error by phase
-    (the base model's phases) before and after; at impacts the rebound ratios. agrees: the phase
-    carries at least a fifth of the base error's growth and the effect removes half of it there
-    (impacts: a third of the rebound-ratio error)."""
-    g0 = phase_growth(base.track, base.track, meas, index, base.offset, has_drapery)
-    g1 = phase_growth(base.track, fitted.track, meas, index, fitted.offset, has_drapery)
-    pos = sum(max(0.0, v) for v in g0.values()) or 1.0
-    detail = {p: {"growth_before": g0[p], "growth_after": g1[p], "share_before": max(0.0, g0[p]) / pos}
-              for p in PHASES if p != "drapery_contact" or has_drapery}
-    checks = []
-    for p in acts_in:
-        if p == "impact":
-            e0 = rebound_error(base.track, meas, index, base.offset, gravity)
-            e1 = rebound_error(fitted.track, meas, index, fitted.offset, gravity)
-            detail["impact"]["rebound_ratio_error_before"], detail["impact"]["rebound_ratio_error_after"] = e0, e1
-            checks.append(e0 is not None and e1 is not None and e0 > 0.02 and e1 <= (1 - 1 / 3) * e0)
-        elif p in detail:
-            d = detail[p]
-            checks.append(d["share_before"] >= 0.2 and d["growth_after"] <= 0.5 * d["growth_before"])
-    return {"phases": detail, "agrees": bool(any(checks))}
-
-
-def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, radii: dict, gravity,
-               has_drapery=False, noise: float = 0.017) -> list[dict]:
-    """Model-free (or residual) signatures pointing to physics: in-flight deceleration against
-    speed squared and sideways acceleration (local parabolas of the data where the data alone fly:
-    a parabola to within twice the noise (3-D RMS `noise` [m]) falling at g within 30 %), the data
-    lagging the model while rolling, and rebound ratios falling with impact speed."""
-    g = np.asarray(gravity, float)
-    track, offset = base.track, base.offset
-    out = []
-    pooled = {"v2": [], "dec": [], "side": [], "cd_per": []}
-    for body, tr in meas.tracks.items():
-        b = index[body]
-        tm = tr.t + offset
-        t, p = tr.t, tr.position
-        step = max(5, int(round(0.5 / float(np.median(np.diff(t))))))
-        acc_along, v2, acc_side = [], [], []
-        for k in range(0, t.size - step, max(1, step // 2)):
-            sl = slice(k, k + step)
-            tt = t[sl] - t[sl].mean()
-            co = np.array([np.polyfit(tt, p[sl, c], 2) for c in range(3)])
-            fit = np.column_stack([np.polyval(co[c], tt) for c in range(3)])
-            a = 2 * co[:, 0] - g
-            # a free flight in the data alone: a parabola to the noise, falling at about g
-            if np.sqrt(np.mean((p[sl] - fit) ** 2)) > 2.0 * noise / math.sqrt(3) or \
-                    abs(2 * co[2, 0] - g[2]) > 0.3 * abs(g[2]):
-                continue
-            v = co[:, 1]
-            sp = np.linalg.norm(v)
-            if sp < 0.5:
-                continue
-            acc_along.append(-a.dot(v) / sp)
-            v2.append(sp * sp)
-            h = np.array([-v[1], v[0], 0.0])
-            if np.linalg.norm(h) > 1e-9:
-                acc_side.append(a.dot(h / np.linalg.norm(h)))
-        area_per_mass = 1.225 * math.pi * radii[body] ** 2 / (2 * masses[body])
-        if len(v2) >= 2:
-            v2a, da = np.array(v2), np.array(acc_along)
-            kfit = float(np.dot(v2a, da) / np.dot(v2a, v2a))
-            out.append({"body": body, "signature": "in-flight deceleration ~ speed^2", "value": kfit, "unit": "1/m",
-                        "implied_cd": kfit / area_per_mass, "points_to": None,
-                        "text": f"{body}: in flight the data decelerate by {kfit:.3g}·v² "
-                                f"(as air drag with cd ≈ {kfit / area_per_mass:.2g}; {len(v2)} windows)"})
-            pooled["v2"] += list(v2a * area_per_mass)
-            pooled["dec"] += list(da)
-        pooled["side"] += acc_side
-    if len(pooled["v2"]) >= 4:
-        x, y = np.array(pooled["v2"]), np.array(pooled["dec"])  # x: v^2 rho A / 2m, so y = cd x
-        cd = float(np.dot(x, y) / np.dot(x, x))
-        sigma = float(np.sqrt(np.sum((y - cd * x) ** 2) / max(x.size - 1, 1)))
-        se = sigma / float(np.sqrt(np.dot(x, x)))
-        strong = cd > 3 * se and cd * x.max() > 0.05
-        out.append({"body": None, "signature": "in-flight deceleration ~ speed^2 (all tracks)", "value": cd,
-                    "uncertainty": se, "unit": "-", "implied_cd": cd, "points_to": "air_drag" if strong else None,
-                    "text": f"all tracks: in flight the data decelerate as air drag with cd = {cd:.3g} ± {se:.2g} "
-                            f"({x.size} windows)"})
-    if len(pooled["side"]) >= 4:
-        a = np.array(pooled["side"])
-        a_side = float(a.mean())
-        se = float(a.std(ddof=1) / math.sqrt(a.size))
-        out.append({"body": None, "signature": "steady sideways acceleration in flight (all tracks)",
-                    "value": a_side, "uncertainty": se, "unit": "m/s^2",
-                    "points_to": "body_force" if abs(a_side) > max(3 * se, 0.03) else None,
-                    "text": f"all tracks: sideways acceleration in flight {a_side:+.3g} ± {se:.2g} m/s² "
-                            f"({a.size} windows)"})
-    for body, tr in meas.tracks.items():
-        b = index[body]
-        tm = tr.t + offset
-        ph = phases_at(track, b, tm, has_drapery)
-        res = tr.position - model_at(track, b, tm)
-        vel = model_at(track, b, tm, "velocity")
-        roll = ph == 2
-        if roll.sum() >= 10:
-            sp = np.linalg.norm(vel[roll], axis=1)
-            along = np.einsum("ij,ij->i", res[roll], vel[roll]) / np.maximum(sp, 1e-9)
-            tt = tm[roll] - tm[roll][0]
-            A = np.column_stack([np.ones_like(tt), tt, 0.5 * tt * tt])
-            coef = np.linalg.lstsq(A, along, rcond=None)[0]
-            out.append({"body": body, "signature": "rolling: data fall behind the model", "value": float(coef[2]),
-                        "unit": "m/s^2", "points_to": "rolling_resistance" if coef[2] < -0.05 else None,
-                        "text": f"{body}: while rolling the data lag the model by an extra "
-                                f"{-coef[2]:+.3g} m/s² along the motion"
-                                + (" (the model rolls too far)" if coef[2] < -0.05 else "")})
-    # rebound ratios (measured over model) against the impact speed, all tracks together
-    from tdem.app.comparison import compare
-
-    rep = compare(track, meas, index, offset, g)
-    speed, ratio = [], []
-    for b in rep["bodies"].values():
-        for im in b["impacts"]:
-            # impacts where the data still follow the model's path (within REBOUND_PATH_ERROR), the
-            # model's rebound taken by the same parabolas as the data's
-            if im.get("measured_ratio") and im["model_ratio_sampled"] > 0 and im["path_error"] <= REBOUND_PATH_ERROR:
-                speed.append(float(np.linalg.norm(im["model_v_in"])))
-                ratio.append(im["measured_ratio"] / im["model_ratio_sampled"])
-    if len(speed) >= 4 and np.ptp(np.log(speed)) > 0.3:
-        x, y = np.log(speed), np.log(ratio)
-        slope, icpt = np.polyfit(x, y, 1)
-        r = y - (slope * x + icpt)
-        se = float(np.sqrt(np.sum(r * r) / max(len(x) - 2, 1)) / max(np.sqrt(np.sum((x - x.mean()) ** 2)), 1e-9))
-        out.append({"body": None, "signature": "rebound ratio against impact speed", "value": float(slope),
-                    "unit": "-", "points_to": "velocity_restitution" if slope < -max(2.5 * se, 0.05) else None,
-                    "text": f"rebound ratios (measured / model) scale as impact speed^{slope:+.2f} "
-                            f"(± {se:.2f}, {len(x)} impacts)"})
-    return out
 
 
 # ------------------------------------------------------------------ fitting one candidate
@@ -593,7 +76,7 @@ def _fit_candidate(objective: Objective, trials, name: str, base: dict, start: E
     while remaining:
         trial = {}
         for kn in remaining:
-            f = fit_scalar(objective, kn, lambda v, kn=kn: _settings(base, baseline, {**kept, kn: v}),
+            f = fit_scalar(objective, kn, lambda v, kn=kn: knob_settings(base, baseline, {**kept, kn: v}),
                            null_eval=current, max_evaluations=max_evaluations)
             trial[kn] = f
         best = min(trial.values(), key=lambda f: f.best.sse.sum())
@@ -614,10 +97,10 @@ def _fit_candidate(objective: Objective, trials, name: str, base: dict, start: E
     values = dict(kept)
     fitted, unc, per_track = {}, {}, {}
     for kn, f in fits.items():
-        sig = _profile_sigma(f, n, k)
-        opt = _track_optima(f)
+        sig = profile_sigma(f, n, k)
+        opt = track_optima(f)
         across = float(np.std(opt, ddof=1) / math.sqrt(len(opt))) if len(opt) > 1 else None
-        unc[kn.label] = _larger(sig, across)
+        unc[kn.label] = larger(sig, across)
         fitted[kn.label] = values[kn]
         per_track[kn.label] = dict(zip(objective.bodies, opt))
     return {"effect": name, "knobs": knobs, "kept": kept, "fits": fits, "fitted": fitted, "uncertainty": unc,
@@ -646,7 +129,7 @@ def _fit_between(objective: Objective, trials, base_settings: dict, selected: li
     def f(t):
         t = float(min(max(t, 0.0), 1.0))
         if t not in evals:
-            evals[t] = objective(*_settings(base_settings, trials.baseline, point(t)))
+            evals[t] = objective(*knob_settings(base_settings, trials.baseline, point(t)))
         return float(evals[t].sse.sum())
 
     for t in (0.125, 0.25, 0.5, 1.0):
@@ -663,7 +146,7 @@ def _fit_between(objective: Objective, trials, base_settings: dict, selected: li
     fits = {}
     for kn in own:
         fixed = {k: v for k, v in vals.items() if k is not kn}
-        f_kn = fit_scalar(objective, kn, lambda x, kn=kn, fixed=fixed: _settings(base_settings, trials.baseline,
+        f_kn = fit_scalar(objective, kn, lambda x, kn=kn, fixed=fixed: knob_settings(base_settings, trials.baseline,
                                                                                 {**fixed, kn: x}),
                           scan=2, max_evaluations=4, center=vals[kn] if vals[kn] != kn.null else None)
         if f_kn.best.sse.sum() <= best.sse.sum():
@@ -673,10 +156,10 @@ def _fit_between(objective: Objective, trials, base_settings: dict, selected: li
     kept = {kn: vals[kn] for kn in own}
     unc, per_track = {}, {}
     for kn, f_kn in fits.items():
-        sig = _profile_sigma(f_kn, n, len(kept))
-        opt = _track_optima(f_kn)
+        sig = profile_sigma(f_kn, n, len(kept))
+        opt = track_optima(f_kn)
         across = float(np.std(opt, ddof=1) / math.sqrt(len(opt))) if len(opt) > 1 else None
-        unc[kn.label] = _larger(sig, across)
+        unc[kn.label] = larger(sig, across)
         per_track[kn.label] = dict(zip(objective.bodies, opt))
     return {"effect": solo["effect"], "knobs": solo["knobs"], "kept": kept, "fits": fits,
             "fitted": {kn.label: v for kn, v in kept.items()}, "uncertainty": unc, "per_track_values": per_track,
@@ -811,7 +294,7 @@ def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, star
                           (max(spec.minimum, -g), min(spec.maximum, g)), (-g, g, "gravity (known to 0.1 %)"),
                           "m/s^2"))
     def make(kn, values):
-        return lambda v: _settings(base_settings, trials.baseline, {**values, kn: v})
+        return lambda v: knob_settings(base_settings, trials.baseline, {**values, kn: v})
 
     # each knob alone from the scenario's values first; then a coordinate sweep in the order of what
     # each gained alone (greedy from the wrong end, a knob moved first, as a slightly better
@@ -833,15 +316,15 @@ def fit_parameter_misfit(objective: Objective, trials, base_settings: dict, star
     moved = [kn for kn in values if values[kn] != kn.null]
     unc = {}
     for kn in moved:
-        sig = _profile_sigma(fits[kn], n, len(moved))
-        opt = _track_optima(fits[kn])
+        sig = profile_sigma(fits[kn], n, len(moved))
+        opt = track_optima(fits[kn])
         across = float(np.std(opt, ddof=1) / math.sqrt(len(opt))) if len(opt) > 1 else None
-        unc[kn.label] = _larger(sig, across)
+        unc[kn.label] = larger(sig, across)
     fitted = {kn.label: values[kn] for kn in moved}
     nominal = {kn.label: kn.null for kn in knobs}
     ranges = {kn.label: _range_note(kn, values[kn], unc[kn.label] or 0.0) for kn in moved}
     score = bic_delta(n, start.sse.sum(), current.sse.sum(), max(len(moved), 1))
-    objective(*_settings(base_settings, trials.baseline, {}))  # back to the scenario's parameters
+    objective(*knob_settings(base_settings, trials.baseline, {}))  # back to the scenario's parameters
     return {"fitted": fitted, "nominal": nominal, "uncertainty": unc, "physical_range": ranges,
             "rmse_after": current.rmse, "score": score, "best": current,
             "evaluations": sum(len(f.evaluations) for f in {id(f): f for f in [*solo.values(), *fits.values()]}.values())}
@@ -971,12 +454,12 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
                 t["kept"][kn] = cand.get("others", {}).get(kn, t["kept"][kn])
         selected.append({"effect": pick["effect"], "fitted": pick["fitted"], "uncertainty": pick["uncertainty"],
                          "rmse_after": pick["rmse_after"], "kept": dict(cand["kept"])})
-        on = _settings(on, trials.baseline, cand["kept"])[0]
+        on = knob_settings(on, trials.baseline, cand["kept"])[0]
         current = cand["best"]
         remaining.remove(pick["effect"])
         if len(selected) > 1:  # all selected effects' values together, from where forward selection left them
             current = _polish(objective, trials, base_settings, selected, current)
-            on = _settings(base_settings, trials.baseline,
+            on = knob_settings(base_settings, trials.baseline,
                            {k: x for t in selected for k, x in t["kept"].items()})[0]
     final_rmse = current.rmse
     for s in selected:
@@ -1006,7 +489,7 @@ def _polish(objective, trials, base_settings, selected, current, max_evaluations
         vals = {}
         for (s, kn), v in zip(knobs, x):
             vals[kn] = float(min(max(v, kn.bounds[0]), kn.bounds[1]))
-        e = objective(*_settings(base_settings, trials.baseline, vals))
+        e = objective(*knob_settings(base_settings, trials.baseline, vals))
         if e.sse.sum() < best["e"].sse.sum():
             best["e"], best["x"] = e, np.array(list(vals.values()))
         return float(e.sse.sum())

@@ -10,7 +10,6 @@ tdem/app/cli.py: it joins dsl, the engine and viz).
 
 from __future__ import annotations
 
-import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -204,7 +203,7 @@ def compare_table(rep: dict) -> str:
 
 
 def cmd_compare(args) -> int:
-    from tdem.app.comparison import compare, estimate_offset
+    from tdem.app.comparison import compare
 
     setup = prepare(args.scenario, args.measured, args.set or (), crossings_path=args.crossings,
                     threads=args.threads)
@@ -250,7 +249,7 @@ def misfit_parameters(setup: Setup, overrides=()):
     use_parameters(values), which recompiles the scenario with them and gives its parameters to
     the trials' World (None: the scenario's own), and whose model_for(values) gives that Model
     for a population of trials (tdem.app.measure.models)."""
-    from tdem.app.diagnosis import BaseParameter
+    from tdem.app.fitting import BaseParameter
 
     out = []
     for pair, law in (setup.scenario.tree.get("contacts") or {}).items():
