@@ -1,6 +1,8 @@
 """The World: Taichi fields for one compiled Model and the explicit step.
 
-A step: contact forces per sphere (gathered, no float atomics, so runs are reproducible), rigid-body
+A step: contact forces per sphere (sphere pairs in tdem.pair_contacts, slope facets in
+tdem.facet_contacts, wires in tdem.wire_contacts and tdem.wire_slope_contacts; gathered, no float
+atomics, so runs are reproducible), rigid-body
 integration per body, sphere world positions rebuilt from the body pose, and the Verlet-list rebuild
 when a sphere has moved more than half the skin. A serial World runs many steps per kernel launch on
 one thread, a CPU team the same on several threads (each its share of every loop, meeting at a
