@@ -17,7 +17,6 @@ import taichi as ti
 from tdem import backend, fieldpool
 from tdem.broadphase import Broadphase, bodies_may_touch
 from tdem.facet_contacts import FacetContacts
-from tdem.pair_contacts import PairContacts
 from tdem.fieldio import FieldGroup, load_pairs
 from tdem.impacts import IMPACT_COLUMNS, ImpactLog, by_end_time
 from tdem.integrator import integrate_body
@@ -25,6 +24,7 @@ from tdem.launch import QuickLaunch
 from tdem.laws.base import Books, ContactLaws, law_names
 from tdem.math3d import quat_to_matrix, vec3
 from tdem.model import Model, fields_with, first_difference
+from tdem.pair_contacts import PairContacts
 from tdem.scan import fold_max
 from tdem.rotation import quat_to_matrix as quat_to_matrix_np
 from tdem.rooms import (BODY_FLOOR, EDGE_FLOOR, FACET_BIN_FLOOR, FACET_FLOOR, GROUP_FLOOR, SPHERE_FLOOR,
@@ -222,9 +222,9 @@ class World:
             self.impacts = ImpactLog(self.body_room)
             self.has_wires = model.wire_count > 0
             self.wires = Wires(model, body_room=self.body_room)
-            # wires against the slope's convex edges (tdem.wire_slope_contacts)
             self.pair_contacts = PairContacts(self)  # spheres against spheres
             self.facet_contacts = FacetContacts(self)  # spheres against the slope's facets
+            # wires against the slope's convex edges (tdem.wire_slope_contacts)
             self.wire_slope = WireSlopeContacts(self)
             self.has_wire_slope = self.wire_slope.active
             self.drapery_nodes = np.unique(model.wire_nodes)  # bodies at the ends of wires
