@@ -79,14 +79,17 @@ def pull(model, pulled_nodes, length: float, width: float, direction, speed: flo
     strain, disp, force, broken = [0.0], [0.0], [0.0], [0]
     stopped, peak = "max_strain", 0.0
 
+    clamp_speed = [None]  # the speed the clamps were last set to (they keep it until set again)
+
     def advance(n: int) -> None:
         """n steps; while ramping, the clamp speed is raised every 50 steps at most."""
         done = 0
         while done < n:
             k = min(n - done, 50) if w.time < ramp_time else n - done
             v = speed * min(1.0, (w.time + 0.5 * k * w.dt) / ramp_time) if ramp_time > 0 else speed
-            for body in pulled:
-                w.set_body_kinematic(int(body), v * unit)
+            if v != clamp_speed[0]:
+                w.set_body_kinematic(pulled, v * unit)
+                clamp_speed[0] = v
             w.step(k)
             done += k
 
@@ -95,7 +98,7 @@ def pull(model, pulled_nodes, length: float, width: float, direction, speed: flo
         d = float(w.body_state()["position"][pulled[0]] @ unit) - start
         # the mesh pulls the moving clamp back, against the pull
         f = -float(np.sum(w.body_loads()[pulled] @ unit))
-        state = w.wires.state()["broken"]
+        state = w.wires.broken_flags()
         n_broken = int(state.sum())
         strain.append(d / length)
         disp.append(d)

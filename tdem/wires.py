@@ -232,6 +232,10 @@ class Wires:
         self.rupture_count[None] = 0
         return rows[np.lexsort((rows[:, 0], rows[:, 1]))]
 
+    def broken_flags(self) -> np.ndarray:
+        """(W,) bool: the wires broken so far (one field read: what a pull checks every sample)."""
+        return self.broken.to_numpy()[:self.count].astype(bool)
+
     def state(self) -> dict[str, np.ndarray]:
         W = self.count
         return {

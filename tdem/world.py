@@ -1287,13 +1287,28 @@ class World:
         self.time, self.step_count, self._parity = float(state.time), int(state.step_count), int(state.parity)
         self.blew_up = bool(self.nonfinite[None])
 
-    def set_body_kinematic(self, body: int, velocity) -> None:
-        """Drive a body at a constant velocity [m/s], whatever the loads (a test clamp, a moving
-        boundary); set_body_fixed releases or holds it again."""
-        self.body_fixed[body] = 2
-        self.body_vel[body] = [float(v) for v in velocity]
-        self.body_angvel[body] = [0.0, 0.0, 0.0]
-        self.body_angmom[body] = [0.0, 0.0, 0.0]
+    def set_body_kinematic(self, body, velocity) -> None:
+        """Drive a body, or each of a sequence of bodies, at a constant velocity [m/s], whatever
+        the loads (a test clamp, a moving boundary); set_body_fixed releases or holds it again.
+        One kernel launch for all of them (a field entry written from Python is a launch of its
+        own: four per body, which was most of a panel pull's time, tdem.panel_test)."""
+        bodies = np.ascontiguousarray(np.atleast_1d(np.asarray(body, dtype=np.int32)))
+        v = [float(x) for x in velocity]
+        if len(v) != 3:
+            raise ValueError(f"a velocity has 3 components, got {len(v)}")
+        if bodies.size and not (0 <= bodies.min() and bodies.max() < self.B):
+            raise IndexError(f"body index out of range 0..{self.B - 1}: {bodies.tolist()}")
+        self._drive_kinematic(bodies, v[0], v[1], v[2])
+
+    @ti.kernel
+    def _drive_kinematic(self, bodies: ti.types.ndarray(dtype=ti.i32, ndim=1), vx: ti.f64, vy: ti.f64,
+                         vz: ti.f64):
+        for k in range(bodies.shape[0]):
+            b = bodies[k]
+            self.body_fixed[b] = 2
+            self.body_vel[b] = vec3(vx, vy, vz)
+            self.body_angvel[b] = vec3(0.0, 0.0, 0.0)
+            self.body_angmom[b] = vec3(0.0, 0.0, 0.0)
 
     def body_loads(self) -> np.ndarray:
         """(B,3) contact + wire force on each body at the last step [N], gravity excluded; for a
