@@ -166,6 +166,10 @@ def test_a_world_built_after_a_command_kept_one_of_its_layout_takes_its_fields()
     kept, _ = cache.get(c, classes)  # as a command keeps it
     ids = [id(f) for f in kept._pool_set.fields]
     owner = kept._pool_set.owner
+    # Worlds of this layout that other keepers hold (an earlier command of this process: the
+    # suite run in one process, -n 0) would be let go with this one and, older, taken first
+    for keeper in [k for k in fieldpool._keepers if k is not cache]:
+        keeper.let_go(owner)
     del kept
     gc.collect()
     assert len(cache) == 1
