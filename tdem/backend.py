@@ -121,7 +121,56 @@ def _plain_source_positions() -> None:
                 f"{self.src[node.lineno - 1]}\n")
 
     context.get_pos_info = get_pos_info
+    _cheap_declaration_sites(kernel_impl)
     context._tdem_plain = True
+
+
+def _cheap_declaration_sites(kernel_impl) -> None:
+    """Two more of Taichi 1.7's Python costs that grow with the caller, not with the work.
+
+    Every field and every dense SNode records where it was declared, as the whole Python stack
+    formatted with its source lines (0.8 ms a field at a test's depth of ~60 frames, 0.3 ms from
+    a script; a World declares a few hundred): it is cut to the innermost frames, those an error
+    about the field names. And every parse of a kernel or @ti.func source (one per call site)
+    runs each of its lines through textwrap.fill (17 us a line): the same lines give the same
+    text, so each distinct line is filled once per process."""
+    import textwrap
+    import traceback
+
+    from taichi.lang import impl, snode
+
+    def get_traceback(stacklevel=1):
+        frames = traceback.extract_stack(limit=stacklevel + 1 + DECLARATION_FRAMES)[: -1 - stacklevel]
+        return "".join(traceback.format_list(frames))
+
+    for module in (impl, snode):
+        if getattr(module, "get_traceback", None) is not None:
+            module.get_traceback = get_traceback
+
+    filled: dict = {}
+
+    class _FilledOnce:
+        """kernel_impl's textwrap, with fill(line, tabsize=4, width=9999) kept per line."""
+
+        dedent = staticmethod(textwrap.dedent)
+
+        @staticmethod
+        def fill(text, **kwargs):
+            key = (text, tuple(sorted(kwargs.items())))
+            out = filled.get(key)
+            if out is None:
+                out = filled[key] = textwrap.fill(text, **kwargs)
+            return out
+
+        def __getattr__(self, name):
+            return getattr(textwrap, name)
+
+    if getattr(kernel_impl, "textwrap", None) is textwrap:
+        kernel_impl.textwrap = _FilledOnce()
+
+
+DECLARATION_FRAMES = 6
+"""Frames of the stack a Taichi field keeps as the place it was declared (its error messages)."""
 
 
 def actual_arch() -> str:

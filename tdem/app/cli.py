@@ -22,6 +22,7 @@ with code 2 and a message naming dt and the critical dt, keeping what it had wri
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import time
@@ -382,7 +383,10 @@ def add_threads_option(parser) -> None:
     parser.add_argument("--threads", type=_count(1), default=None, metavar="N", help=THREADS_HELP)
 
 
+@functools.lru_cache(maxsize=1)
 def build_parser() -> argparse.ArgumentParser:
+    """The `tdem` command line, built once per process (10 ms of argparse; a sweep script or a test
+    that calls main() many times would build it each time). Parsing leaves the parser unchanged."""
     p = _Parser(prog="tdem", description="3-D DEM rockfall simulator (Thoeni et al. 2014 model) on Taichi")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="run a scenario: writes trajectory.csv, summary.json, recording.rrd")
