@@ -92,9 +92,10 @@ def _plain_source_positions() -> None:
     Taichi turns every kernel of every World into IR, also when its offline cache then holds
     the compiled kernel, and on the way (1) formats for every statement and expression a source
     excerpt with a caret line, run through textwrap, for error messages, and (2) reads each
-    @ti.func's source from its file again at every call site. Both were ~0.4 s of the 1.4 s a
-    highwall World takes to start with a warm cache. Kept: file, line, function and the source
-    line (what an error needs to say where); each function's source is read once per process.
+    @ti.func's source from its file again at every call site (and finds the file through
+    inspect.getmodule, a scan of sys.modules). Both were ~0.4 s of the 1.4 s a highwall World
+    takes to start with a warm cache. Kept: file, line, function and the source line (what an
+    error needs to say where); each function's source and file are looked up once per process.
     """
     from taichi.lang import kernel_impl
     from taichi.lang.ast import ast_transformer_utils as utils
@@ -114,6 +115,16 @@ def _plain_source_positions() -> None:
         return list(lines), first
 
     kernel_impl.getsourcelines = getsourcelines
+    find_file = getattr(kernel_impl, "getsourcefile", None)
+    if find_file is not None:
+        files: dict = {}
+
+        def getsourcefile(obj):
+            if obj not in files:
+                files[obj] = find_file(obj)
+            return files[obj]
+
+        kernel_impl.getsourcefile = getsourcefile
 
     def get_pos_info(self, node):
         line = node.lineno + self.lineno_offset
