@@ -180,7 +180,7 @@ def _cheap_declaration_sites(kernel_impl) -> None:
         kernel_impl.textwrap = _FilledOnce()
 
 
-DECLARATION_FRAMES = 6
+DECLARATION_FRAMES = 8
 """Frames of the stack a Taichi field keeps as the place it was declared (its error messages)."""
 
 

@@ -41,3 +41,28 @@ def test_torque_free_clump_conserves_energy_and_momentum():
     # it really tumbles: the angular velocity direction has moved
     w_end = w.body_state()["angular_velocity"][0]
     assert np.linalg.norm(np.cross(w_end / np.linalg.norm(w_end), np.array([2.0, 5.0, -3.0]) / np.sqrt(38))) > 0.05
+
+
+def test_a_kinematic_body_moves_at_its_set_velocity_whatever_gravity():
+    """World.set_body_kinematic drives the bodies it is given, a sequence of them in one kernel
+    launch (a panel pull's clamps, tdem.panel_test) or one, at their set velocity whatever the
+    loads; a body index outside the World or a velocity without three components is refused.
+    (One ball, the parabola's World's layout: it takes that World's fields and kernels.)"""
+    import pytest
+
+    b = ModelBuilder()
+    b.add_sphere("ball", radius=0.1, density=2650, position=[0, 0, 10], velocity=[3.0, -1.0, 5.0])
+    w = World(b.finalize(), dt=1e-4)
+    start = w.body_state()["position"][0].copy()
+    w.set_body_kinematic([0], [1.0, 0.0, -0.5])
+    w.step(1000)  # 0.1 s
+    assert np.allclose(w.body_state()["position"][0] - start, [0.1, 0.0, -0.05], rtol=0, atol=1e-12)
+    assert w.body_state()["velocity"][0].tolist() == [1.0, 0.0, -0.5]
+    w.set_body_kinematic(0, [0.0, 2.0, 0.0])  # one body, as an int
+    w.step(100)
+    assert w.body_state()["velocity"][0].tolist() == [0.0, 2.0, 0.0]
+    assert w.body_state()["angular_velocity"][0].tolist() == [0.0, 0.0, 0.0]
+    with pytest.raises(IndexError):
+        w.set_body_kinematic([1], [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError):
+        w.set_body_kinematic(0, [1.0, 0.0])
