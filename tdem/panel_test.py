@@ -79,17 +79,18 @@ def pull(model, pulled_nodes, length: float, width: float, direction, speed: flo
     strain, disp, force, broken = [0.0], [0.0], [0.0], [0]
     stopped, peak = "max_strain", 0.0
 
-    clamp_speed = [None]  # the speed the clamps were last set to (they keep it until set again)
+    clamp_speed = None  # the speed the clamps were last set to (they keep it until set again)
 
     def advance(n: int) -> None:
         """n steps; while ramping, the clamp speed is raised every 50 steps at most."""
+        nonlocal clamp_speed
         done = 0
         while done < n:
             k = min(n - done, 50) if w.time < ramp_time else n - done
             v = speed * min(1.0, (w.time + 0.5 * k * w.dt) / ramp_time) if ramp_time > 0 else speed
-            if v != clamp_speed[0]:
+            if v != clamp_speed:
                 w.set_body_kinematic(pulled, v * unit)
-                clamp_speed[0] = v
+                clamp_speed = v
             w.step(k)
             done += k
 

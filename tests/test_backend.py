@@ -33,14 +33,12 @@ def test_a_field_keeps_the_innermost_frames_of_where_it_was_declared():
     # about that field) to the innermost frames: the declaring line is among them, the deep rest is not
     import textwrap
 
-    from taichi.lang import impl, kernel_impl
+    from taichi.lang import impl, kernel_impl, util
 
     tdem.backend.init(tdem.backend.current_arch() or "cpu")
 
     def deep(n):
         return deep(n - 1) if n else impl.get_traceback(stacklevel=1)
-
-    from taichi.lang import util
 
     where, whole = deep(40), util.get_traceback(stacklevel=1)  # (util's own: the whole stack)
     # a frame is two lines (a repeated one is folded into one line)
