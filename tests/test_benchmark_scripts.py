@@ -46,6 +46,16 @@ def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
         assert abs(bare["contacts_end"] - row["contacts_end"]) <= 0.1 * row["contacts_end"], (bare, row)
         assert math.isfinite(bare["sphere_steps_per_s"]) and bare["sphere_steps_per_s"] > 0
     capsys.readouterr()
+    # the skins' trade (its World of the default skin: the same compiled kernels as above); it
+    # exits 1 unless every skin gave the widest's state bit for bit
+    skins = tmp_path / "skin.json"
+    assert _import("bench_skin").main(["--spheres", "64", "--skins", "0.2,0.05", "--fall", "600", "--steps", "100",
+                                       "--rounds", "1", "--json", str(skins)]) == 0
+    by_skin = {row["skin_over_radius"]: row for row in json.loads(skins.read_text())["skins"]}
+    assert by_skin[0.05]["fall_rebuilds"] > by_skin[0.2]["fall_rebuilds"]
+    assert by_skin[0.05]["listed_pairs"] <= by_skin[0.2]["listed_pairs"]
+    assert all(row["same_state"] and row["settled_ns_best"] > 0 for row in by_skin.values())
+    capsys.readouterr()
     assert _import("profile_pile").main(["--spheres", "64", "--warmup", "600", "--repeat", "2"]) == 0
     printed = capsys.readouterr().out
     for phase in ("step", "pair pass", "facets + gather", "place spheres", "rebuild"):

@@ -176,3 +176,25 @@ def test_a_pile_renumbered_by_cell_is_the_same_pile_with_nearer_partners(piles):
         assert np.abs(pos - ref).max() < 1e-12 and contacts == w.contact_count()
     # a listed pair's index distance, median: 67.5 shuffled, 6 sorted (when written)
     assert runs["sorted"][1] < 0.2 * runs["shuffled"][1]
+
+
+def test_the_skin_changes_the_rebuilds_and_not_one_bit_of_the_run(piles):
+    """A listed pair apart adds nothing, each touching pair is listed at any skin (a sphere moves
+    less than half of it between builds), rows are sorted and springs carried by partner: the
+    pile falling through a narrower skin (a quarter, loaded into the same fields:
+    Broadphase.load_geometry) is rebuilt more often and steps to the same state bit for bit
+    (benchmarks/bench_skin.py times the trade). The World is left as the fixture made it."""
+    w = piles[0]
+    grid = w.grid
+    wide = grid.skin
+    expected, rebuilds = _state(w), grid.stats()["rebuilds"]
+    runs = []
+    for skin in (0.25 * wide, wide):
+        grid.load_geometry(w.model, grid.cell_size, skin)
+        w.reset()
+        w.step(STEPS)
+        runs.append((_state(w), grid.stats()["rebuilds"], grid.stats()["pairs"]))
+    (narrow, narrow_rebuilds, narrow_pairs), (again, again_rebuilds, again_pairs) = runs
+    assert np.array_equal(again, expected) and again_rebuilds == rebuilds
+    assert np.array_equal(narrow, expected)
+    assert narrow_rebuilds > 2 * rebuilds and narrow_pairs < again_pairs
