@@ -7,10 +7,10 @@ settled, in one World, the skins alternating round after round.
 
 A wider skin lists more pairs that do not touch (each read and tested every step) and trips the
 displacement watch later (fewer rebuilds). The World is built once with the widest skin of
-``--skins`` (its cells and the facets' bins are made for it; without the widest above the
-default 0.2 r, the World of ``tdem.World(model)``); each narrower skin is loaded into the same
-fields (Broadphase.load_geometry) and the run started again from the same state, so the skins
-share the compiled kernels. Per skin and round: the fall from the loose lattice (pile_common's
+``--skins`` (its cells and the facets' bins are made for it; where the widest is the default,
+tdem.world.DEFAULT_SKIN, the World of ``tdem.World(model)``); each narrower skin is loaded into
+the same fields (Broadphase.load_geometry) and the run started again from the same state, so the
+skins share the compiled kernels. Per skin and round: the fall from the loose lattice (pile_common's
 warm-up, less 10 steps) and ``--steps`` steps of the settled pile from the state the widest
 skin's first fall left, in nanoseconds of wall time per sphere-step; the rebuilds of each, the
 pairs listed per sphere at the end, and whether the final state (positions, velocities, angular
@@ -33,8 +33,6 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 import bench_pile as bp  # noqa: E402
 import pile_common as pc  # noqa: E402
-
-DEFAULT_SKIN = 0.2  # tdem.World's skin over the smallest sphere radius
 
 
 def _state(world) -> np.ndarray:
@@ -64,6 +62,7 @@ def main(argv=None) -> int:
 
     import tdem
     from tdem import backend
+    from tdem.world import DEFAULT_SKIN
 
     # (called from a process that runs Taichi already, a test: its threads are kept)
     tdem.init("cpu", threads=None if backend.current_arch() else args.threads)
@@ -83,8 +82,7 @@ def main(argv=None) -> int:
         world.reset()
         world.step(10)
 
-    settled = None
-    reference = {}
+    settled = reference = None
     rows = {s: dict(skin_over_radius=s, fall_ns=[], settled_ns=[], same_state=True) for s in skins}
     order = sorted(skins, reverse=True)  # the widest first: its first fall gives the settled start
     for rnd in range(args.rounds):
@@ -110,8 +108,9 @@ def main(argv=None) -> int:
             row["settled_rebuilds"] = grid.stats()["rebuilds"] - r0
             row["listed_pairs"] = grid.stats()["pairs"] / world.S
             done = np.concatenate([fell, _state(world)])
-            reference.setdefault("state", done)
-            row["same_state"] = row["same_state"] and bool(np.array_equal(done, reference["state"]))
+            if reference is None:
+                reference = done
+            row["same_state"] = row["same_state"] and bool(np.array_equal(done, reference))
             print(f"# round {rnd + 1} skin {s:g} r: fall {row['fall_ns'][-1]:.1f} ns ({row['fall_rebuilds']} "
                   f"rebuilds), settled {row['settled_ns'][-1]:.1f} ns ({row['settled_rebuilds']} rebuilds)",
                   flush=True)

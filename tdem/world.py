@@ -97,12 +97,17 @@ class _SlopeFacets:
                       room(len(topo.vertex_facets), 3 * FACET_FLOOR))
 
 
+DEFAULT_SKIN = 0.2
+"""The Verlet skin a World takes when given none, over its smallest sphere radius (what it costs:
+benchmarks/bench_skin.py)."""
+
+
 @ti.data_oriented
 class World:
     """Mutable simulation state of a Model on Taichi fields.
 
     dt: fixed time step [s], or None for safety × the critical step (see tdem.timestep).
-    skin: Verlet skin [m] (default 0.2 × the smallest sphere radius).
+    skin: Verlet skin [m] (default DEFAULT_SKIN = 0.2 × the smallest sphere radius).
     neighbour_capacity: neighbours per sphere, on average, that the pair pool holds (one record
       per pair, S * neighbour_capacity / 2 of them; tdem.broadphase); facet_capacity /
       contact_capacity: per-sphere list sizes (facets within reach, facet contacts).
@@ -289,7 +294,7 @@ class World:
         S = model.sphere_count
         r_min = float(model.sphere_radius.min()) if S else 1.0
         r_max = float(model.sphere_radius.max()) if S else 1.0
-        skin = float(self._skin_given) if self._skin_given is not None else 0.2 * r_min
+        skin = float(self._skin_given) if self._skin_given is not None else DEFAULT_SKIN * r_min
         return max(2.0 * r_max, wire_cell_reach(model)) + skin, skin
 
     # ---------------------------------------------------------------- effects
