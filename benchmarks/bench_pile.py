@@ -137,11 +137,16 @@ def copy_bandwidth(mbytes: int = 256, repeat: int = 5) -> float:
 
 
 def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, threads: int | None,
-             save_state: Path | None = None, cell_sort: str | None = None) -> dict:
+             save_state: Path | None = None, cell_sort: str | None = None, batches=(),
+             gpu_path: bool = False) -> dict:
     """tdem's run; with `save_state`, the spheres' state after the warm-up is written there (.npz:
     position, velocity, angular_velocity), for YADE to start from (--yade-start tdem); with
     `cell_sort` (a curve of tdem.cell_order.CURVES), the Model's bodies renumbered in that order of
-    their cells first (tdem.cell_order.sorted_by_cell; the sort's time is in setup_s)."""
+    their cells first (tdem.cell_order.sorted_by_cell; the sort's time is in setup_s); with
+    `batches` and a World with parallel loops (one launch per step: a GPU), after the timed
+    repeats `repeat` more of each of those most steps per batch (World.max_steps_per_batch, one
+    read back per batch), alternating; with `gpu_path`, the World takes a GPU's code path on any
+    arch (tdem.backend.take_gpu_path)."""
     import taichi as ti
 
     import tdem
@@ -155,7 +160,12 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
         from tdem.cell_order import sorted_by_cell
 
         model = sorted_by_cell(model, curve=cell_sort).model
-    world = tdem.World(model, dt=case["dt"])
+    previous = backend.on_gpu_path()
+    backend.take_gpu_path(gpu_path or previous)
+    try:
+        world = tdem.World(model, dt=case["dt"])
+    finally:
+        backend.take_gpu_path(previous)
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     world.step(warmup)
@@ -177,6 +187,18 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
     world.check()
     c1 = world.contact_count()
     wall = min(walls)
+    by_batch = {}
+    if batches and not world.serial:
+        default = world.max_steps_per_batch
+        for _ in range(repeat):
+            for k in batches:
+                world.max_steps_per_batch = int(k)
+                t0 = time.perf_counter()
+                world.step(steps)
+                ti.sync()
+                by_batch.setdefault(str(k), []).append(time.perf_counter() - t0)
+        world.max_steps_per_batch = default
+        world.check()
     n = case["n"]
     traffic = traffic_per_sphere_step(world)
     return dict(
@@ -199,7 +221,9 @@ def run_tdem(case: dict, steps: int, warmup: int, repeat: int, arch: str, thread
         kinetic_energy=float(world.energy()["kinetic"]),
         serial=world.serial,
         team=world.team,  # threads sharing each many-steps launch (1: one thread; tdem.World cpu_team)
-        rebuilds_per_step=(world.grid.stats()["rebuilds"] - rebuilds) / (repeat * steps),
+        rebuilds_per_step=(world.grid.stats()["rebuilds"] - rebuilds) / ((1 + len(by_batch)) * repeat * steps),
+        # most steps per batch (a World with parallel loops) -> sphere-steps/s, the fastest repeat
+        by_batch={k: n * steps / min(v) for k, v in by_batch.items()},
         traffic=traffic,
         bytes_per_sphere_step=traffic["bytes"],
     )
@@ -304,6 +328,13 @@ def main(argv=None) -> int:
     ap.add_argument("--yade-settle", type=int, default=300,
                     help="YADE's steps from tdem's state before the timing (--yade-start tdem), in "
                          "which its contacts and their tangential springs form")
+    ap.add_argument("--batches", default="",
+                    help="comma-separated most steps per batch (tdem.World.max_steps_per_batch) to time "
+                         "as well, alternating, where tdem's World has parallel loops (a GPU): one read "
+                         "back per batch of launches; 1 reads after every step")
+    ap.add_argument("--gpu-path", action="store_true",
+                    help="tdem's World takes a GPU's code path on any arch (loops in parallel, one "
+                         "launch per step: tdem.backend.take_gpu_path), a rehearsal of --arch cuda on a CPU")
     ap.add_argument("--bare", action="store_true",
                     help="also time the pile's bare physics in one serial Taichi kernel (pile_bare.py: "
                          "not tdem, the floor of what one thread can give) on tdem's pile after its "
@@ -313,6 +344,12 @@ def main(argv=None) -> int:
                          "comma-separated sets, each a +-joined list, e.g. law,books,law+books+bodies+loops")
     args = ap.parse_args(argv)
     args.bare_features = [x for x in (args.bare_features or "").split(",") if x]
+    try:
+        args.batches = [int(x) for x in args.batches.split(",") if x.strip()]
+    except ValueError:
+        ap.error(f"--batches: comma-separated whole numbers, not {args.batches!r}")
+    if any(k < 1 for k in args.batches):
+        ap.error("--batches: each most steps per batch is at least 1")
     if args.bare_features and not args.bare:
         ap.error("--bare-features needs --bare")
     if args.bare and (args.engine == "yade" or args.threads != 1 or args.arch != "cpu"):
@@ -335,7 +372,8 @@ def main(argv=None) -> int:
             if args.engine in ("both", "tdem"):
                 row["tdem"] = run_tdem(case, args.steps, warmup, args.repeat, args.arch, args.threads or None,
                                        save_state=saved if (start or args.bare) else None,
-                                       cell_sort={"sorted": "rows", "sorted-z": "z"}.get(args.order))
+                                       cell_sort={"sorted": "rows", "sorted-z": "z"}.get(args.order),
+                                       batches=args.batches, gpu_path=args.gpu_path)
                 row["tdem"]["order"] = args.order
                 print(f"# tdem {n}: {json.dumps(row['tdem'])}", flush=True)
                 if args.bare:  # the bare kernel on the same pile, in this process (Taichi as tdem set it)
@@ -366,6 +404,11 @@ def main(argv=None) -> int:
                 t["bandwidth_fraction"] = t["sphere_steps_per_s"] / t["bandwidth_limit_sphere_steps_per_s"]
     print()
     print_table(rows)
+    for r in rows:
+        for k, rate in (r.get("tdem") or {}).get("by_batch", {}).items():
+            steps = "one step" if k == "1" else f"at most {k} steps"
+            print(f"# tdem, {r['tdem']['spheres']} spheres, batches of {steps}, each read back once: "
+                  f"{rate:.3g} sphere-steps/s")
     if any("bare" in r for r in rows):
         print()
         print_bare_table(rows)

@@ -87,8 +87,12 @@ STEPS=(--steps 1000 --repeat 2)
 [ -n "$QUICK" ] && SIZES=1000 && STEPS=(--steps 50 --repeat 1 --warmup 200)
 say "--- the dense pile on $ARCH ($SIZES spheres)"
 start=$SECONDS
+# (--batches: also the steps in batches of at most 1 and 64 launches, each batch read back once:
+# what not waiting for the device after every step gives; World.max_steps_per_batch)
+PILE_OPTS=(--batches 1,64)
+[ "$ARCH" = cpu ] && [ -n "${GPU_CHECK_GPU_PATH:-}" ] && PILE_OPTS+=(--gpu-path)
 timeout "${GPU_CHECK_PILE_S:-120}" python3 benchmarks/bench_pile.py --arch "$ARCH" --engine tdem --sizes "$SIZES" \
-    "${STEPS[@]}" --json "$OUT/pile_$ARCH.json" 2>&1 | grep -v "^\[Taichi\]" | tee -a "$SUMMARY"
+    "${STEPS[@]}" "${PILE_OPTS[@]}" --json "$OUT/pile_$ARCH.json" 2>&1 | grep -v "^\[Taichi\]" | tee -a "$SUMMARY"
 say "pile: $((SECONDS - start)) s"
 
 DURATION=8

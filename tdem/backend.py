@@ -236,6 +236,11 @@ def take_gpu_path(on: bool = True) -> None:
     _gpu_path = bool(on)
 
 
+def on_gpu_path() -> bool:
+    """Whether the Worlds built now take a GPU's code path on any arch (take_gpu_path)."""
+    return _gpu_path
+
+
 def parallel_threshold() -> int:
     """Spheres from which a World shares its loops among threads on the current arch (below it,
     one thread runs many steps per launch): on a GPU always, one launch per step (a serial loop

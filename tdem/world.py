@@ -60,6 +60,10 @@ short enough that the host sees progress and interrupts."""
 REBUILD_PENDING = 1 << 30
 """Added to the steps a many-steps launch reports when it stopped for the host to rebuild the
 lists (World.rebuild_apart)."""
+MAX_STEPS_PER_BATCH = 64
+"""Most steps a World with parallel loops (one launch per step: a GPU) launches in one batch
+without reading anything back (World._advance_host); the batch is half the steps the last Verlet
+lists lasted, within 1 and this, and the run is the same bit for bit whatever the batch."""
 TEAM_SLOT_STRIDE = 4096
 """Iterations of the team loop per member (see World._steps): each member's one working
 iteration falls in a block of Taichi's CPU range-for of its own."""
@@ -224,6 +228,15 @@ class World:
             self.team_passed = fieldpool.field(ti.i32, shape=team)
             self.team_flag = fieldpool.field(ti.i32, shape=())
             self.steps_done = fieldpool.field(ti.i32, shape=())
+            # a World with parallel loops steps in batches of launches that read nothing back
+            # (_step): open while the batch's steps go on; closed by a step that asks for a
+            # rebuild or leaves a non-finite state, after which the batch's steps do nothing
+            self.step_gate = fieldpool.field(ti.i32, shape=())
+            self.batch_steps = fieldpool.field(ti.i32, shape=())  # steps the open batch did
+            self.batch_flags = fieldpool.field(ti.i32, shape=())  # what closed it: 1 rebuild, 2 non-finite
+            self.max_steps_per_batch = MAX_STEPS_PER_BATCH  # (host: _step_batch)
+            self._lists_lasted = 16  # steps the last lists lasted (a guess before the first rebuild)
+            self._steps_since_rebuild = 0
             self.impacts = ImpactLog(self.body_room)
             self.has_wires = model.wire_count > 0
             self.wires = Wires(model, body_room=self.body_room)
@@ -257,6 +270,7 @@ class World:
             # the run loop's kernels, launched without Taichi's per-call Python (tdem.launch)
             self._launch_steps, self._launch_step = QuickLaunch(self._steps), QuickLaunch(self._step)
             self._launch_rebuild = QuickLaunch(self._rebuild)
+            self._launch_batch_result = QuickLaunch(self._batch_result)
             if pooled.reused:  # the fields hold what a World of this layout that is gone left
                 self.reset()  # (as a fresh World starts: state cleared, bodies loaded, lists built)
             else:
@@ -531,6 +545,8 @@ class World:
         if ti.static(self.team > 1):
             lo = n * member // self.team
             hi = n * (member + 1) // self.team
+        if ti.static(not self.serial):  # a closed batch's later steps do nothing (_step)
+            hi = n * self.step_gate[None]
         return lo, hi
 
     @ti.func
@@ -723,12 +739,31 @@ class World:
         self._relist()
 
     @ti.kernel
-    def _step(self, old: ti.i32, new: ti.i32, step: ti.i64) -> ti.i32:
-        """One step per launch (worlds whose loops run in parallel); the host rebuilds. Returns
-        1 (rebuild the lists) + 2 (a body's state is non-finite)."""
-        self.nonfinite[None] = 0
-        flags = self._advance(old, new, step, 0)
-        return flags + 2 * self.nonfinite[None]
+    def _step(self, old: ti.i32, new: ti.i32, step: ti.i64, first: ti.i32):
+        """One step per launch (worlds whose loops run in parallel: a GPU), in a batch that the
+        host launches without reading anything back, so that on a GPU the launches queue while
+        the device works; ``first`` opens the batch. A step that asks for a Verlet rebuild or
+        leaves a body's state non-finite closes it, and the batch's later steps do nothing (their
+        loops are empty: _share); the host reads what the batch did once (_batch_result), and
+        rebuilds the lists or stops there."""
+        if first == 1:
+            self.step_gate[None] = 1
+            self.batch_steps[None] = 0
+            self.batch_flags[None] = 0
+            self.nonfinite[None] = 0
+        flag = self._advance(old, new, step, 0)
+        if self.step_gate[None] == 1:
+            self.batch_steps[None] += 1
+            flags = flag + 2 * self.nonfinite[None]
+            if flags != 0:
+                self.batch_flags[None] = flags
+                self.step_gate[None] = 0
+
+    @ti.kernel
+    def _batch_result(self) -> ti.i32:
+        """What the last batch of _step launches did: 4 x its steps + 1 (the lists are to be
+        rebuilt) + 2 (a body's state is non-finite)."""
+        return 4 * self.batch_steps[None] + self.batch_flags[None]
 
     @ti.kernel
     def _steps(self, n: ti.i32, step: ti.i64, mode: ti.i32,
@@ -883,8 +918,8 @@ class World:
         non-finite (the run blew up: ``blew_up`` is then set and stepping stops there).
 
         Serial worlds run up to MAX_STEPS_PER_LAUNCH steps in one kernel launch, the Verlet lists
-        rebuilt on the device; parallel ones launch once per step. Both give the same state bit
-        for bit."""
+        rebuilt on the device; parallel ones launch once per step, in batches read back once
+        (_step_batch). Both give the same state bit for bit."""
         return self._advance_host(int(n), None)[0]
 
     def step_and_snapshot(self, n: int) -> tuple[int, dict]:
@@ -1004,11 +1039,7 @@ class World:
                 packed = pack and not pending
                 blew_up = did < chunk and not pending
             else:
-                old = d["_parity"]
-                flags = int(d["_launch_step"](old, 1 - old, d["step_count"]))
-                if flags & 1:
-                    self._rebuild_lists()
-                did, blew_up = 1, bool(flags & 2)
+                did, blew_up = self._step_batch(n - done)
             done += did
             d["step_count"] += did
             d["_parity"] = (d["_parity"] + did) % 2
@@ -1019,6 +1050,28 @@ class World:
                 d["blew_up"] = True
                 break
         return done, packed
+
+    def _step_batch(self, n: int) -> tuple[int, bool]:
+        """Up to n steps of a World with parallel loops, in one batch of launches with one read
+        after the last (_step): the steps done and whether a body's state became non-finite.
+        The lists are rebuilt where a step asked for it. A batch is half the steps that the last
+        lists lasted or that these have lasted, whichever is more (within 1 and
+        max_steps_per_batch): a batch closed early spends its later launches, a long one saves
+        reads."""
+        d = self.__dict__
+        k = min(n, max(1, min(d["max_steps_per_batch"], max(d["_lists_lasted"], d["_steps_since_rebuild"]) // 2)))
+        launch, step, parity = d["_launch_step"], d["step_count"], d["_parity"]
+        for s in range(k):
+            old = (parity + s) % 2
+            launch(old, 1 - old, step + s, int(s == 0))
+        result = int(d["_launch_batch_result"]())
+        did, flags = result >> 2, result & 3
+        d["_steps_since_rebuild"] += did
+        if flags & 1:
+            self._rebuild_lists()
+            d["_lists_lasted"] = d["_steps_since_rebuild"]
+            d["_steps_since_rebuild"] = 0
+        return did, bool(flags & 2)
 
     def _rebuild_lists(self) -> None:
         if self.serial and not self.rebuild_apart:  # the stepping kernel holds the rebuild

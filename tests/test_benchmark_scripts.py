@@ -29,7 +29,8 @@ def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
     # the pile shuffled, then renumbered by tdem.cell_order (--order sorted): the sort's path runs too
     assert _import("bench_pile").main(["--sizes", "64", *yade, "--steps", "50", "--repeat", "1", "--order", "sorted",
                                        "--warmup", "6000", "--bare", "--bare-features",
-                                       "law+books+bodies+loops+orientation+watch", "--json", str(out)]) == 0
+                                       "law+books+bodies+loops+orientation+watch", "--batches", "1,64",
+                                       "--json", str(out)]) == 0
     result = json.loads(out.read_text())[0]
     row = result["tdem"]
     if shutil.which("yade"):
@@ -39,6 +40,8 @@ def test_bench_pile_and_profile_pile_run_on_a_small_pile(tmp_path, capsys):
     assert row["spheres"] == 64 and row["steps"] == 50 and row["contacts_end"] > 0 and row["order"] == "sorted"
     assert math.isfinite(row["sphere_steps_per_s"]) and row["sphere_steps_per_s"] > 0
     assert 0 < row["bandwidth_fraction"] and row["bytes_per_sphere_step"] > 100
+    # batches of launches read back once are a World with parallel loops' (a GPU; --gpu-path)
+    assert sorted(row["by_batch"]) == ([] if row["serial"] else ["1", "64"])
     # the bare kernel (pile_bare.py, a code of its own) on tdem's settled pile: about as many
     # contacts (its walls are planes, its law leaner), a finite rate; and so with tdem's features
     assert [b["features"] for b in result["bare"]] == [[], ["law", "books", "bodies", "loops", "orientation", "watch"]]
@@ -97,7 +100,9 @@ def test_gpu_check_names_what_exists():
         accepted = set(re.findall(r"add_argument\(\s*\"(--[\w-]+)\"", (root / path).read_text()))
         passed = set(re.findall(r"(?<![\w-])(--[a-z][\w-]*)", args))
         assert passed and passed <= accepted, (path, passed - accepted)
-    for opts in re.findall(r"STEPS=\(([^)]*)\)", script):  # the options kept in an array
+    arrays = re.findall(r"(?:STEPS|PILE_OPTS)\+?=\(([^)]*)\)", script)  # the options kept in arrays
+    assert any("--batches" in opts for opts in arrays) and any("--gpu-path" in opts for opts in arrays)
+    for opts in arrays:
         assert set(re.findall(r"--[a-z][\w-]*", opts)) <= set(
             re.findall(r"add_argument\(\s*\"(--[\w-]+)\"", (BENCH / "bench_pile.py").read_text()))
     pinned = re.search(r'"taichi==([\d.]+)"', (root / "pyproject.toml").read_text()).group(1)

@@ -75,7 +75,7 @@ def test_launch_size_does_not_change_the_run(serial_world):
 
 
 @pytest.mark.parametrize("cpu_team", [False, True], ids=["parallel loops", "team"])
-def test_parallel_world_steps_like_the_serial_one(serial_world, cpu_team):
+def test_parallel_world_steps_like_the_serial_one(serial_world, cpu_team, request):
     """The same Model run with parallel loops (one launch per step, the lists rebuilt by the host,
     as on a GPU), or by a team of CPU threads sharing each many-steps launch (each thread steps
     its share of every loop, the threads meet at a barrier after each loop), gives the serial
@@ -86,7 +86,11 @@ def test_parallel_world_steps_like_the_serial_one(serial_world, cpu_team):
     w = serial_world
     w.reset()
     w.step(STEPS)
-    par = tdem.World(_bouncing_clumps(), dt=5e-5, parallel_threshold=0, cpu_team=cpu_team)
+    if cpu_team:
+        par = tdem.World(_bouncing_clumps(), dt=5e-5, parallel_threshold=0, cpu_team=True)
+    else:
+        par = request.getfixturevalue("parallel_world")
+        par.reset()
     if cpu_team:
         if cpu_team_size() < 2:
             pytest.skip("no team to step with (one CPU core here, or the GPU's path)")
@@ -98,6 +102,42 @@ def test_parallel_world_steps_like_the_serial_one(serial_world, cpu_team):
     assert np.array_equal(par.impacts.drain(), w.impacts.drain())
     assert par.energy() == w.energy()  # the energy sums run in blocks of a fixed order
     assert par.grid.stats()["rebuilds"] == w.grid.stats()["rebuilds"]
+
+
+@pytest.fixture(scope="module")
+def parallel_world():
+    """The bouncing clumps with parallel loops, one launch per step (a GPU's path)."""
+    import tdem
+
+    return tdem.World(_bouncing_clumps(), dt=5e-5, parallel_threshold=0, cpu_team=False)
+
+
+def test_parallel_world_reads_back_once_per_batch_and_not_one_bit_changes(parallel_world):
+    """A World with parallel loops launches its steps in batches and reads back once after each
+    (on a GPU the launches queue, and the host does not wait for every step): the run with
+    batches of up to 64 steps gives the run of one step per read bit for bit, rebuilds included
+    (the steps after one that asks for a rebuild, within its batch, do nothing), with fewer
+    reads than steps; the batches grow with the lists' lifetime."""
+    par = parallel_world
+    runs = []
+    for most in (1, 64):
+        par.reset()
+        par.max_steps_per_batch = most
+        reads = []
+        read = par._launch_batch_result
+        par._launch_batch_result = lambda: reads.append(1) or read()
+        try:
+            assert par.step(STEPS) == STEPS and par.step_count == STEPS
+        finally:
+            par._launch_batch_result = read
+        runs.append((_state(par), par.impacts.drain(), par.grid.stats()["rebuilds"], par.contact_count(), len(reads)))
+    one, batched = runs
+    assert one[4] == STEPS  # one read per step
+    assert one[2] > 5  # the run rebuilt its lists (inside batches, in the batched run)
+    assert np.array_equal(batched[0], one[0]) and np.array_equal(batched[1], one[1])
+    assert batched[2:4] == one[2:4]
+    assert batched[4] < STEPS / 4  # (the lists last tens of steps here: batches of ten and more)
+    par.max_steps_per_batch = 64
 
 
 def test_quick_launch_gives_taichis_launch(serial_world):
