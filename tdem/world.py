@@ -736,6 +736,12 @@ class World:
     def _rebuild(self):
         """The Verlet rebuild alone: at the kernel's top level each of its loops is a task of
         its own (parallel, or serial in a serial World), compiled as a function of its own."""
+        if ti.static(not self.serial):
+            # the last batch of steps read (_step_batch): its gate and counts as a fresh World
+            # has them, so that a World on a gone World's fields, once reset, is a fresh one
+            self.step_gate[None] = 0
+            self.batch_steps[None] = 0
+            self.batch_flags[None] = 0
         self._relist()
 
     @ti.kernel
