@@ -62,8 +62,9 @@ REBUILD_PENDING = 1 << 30
 lists (World.rebuild_apart)."""
 MAX_STEPS_PER_BATCH = 64
 """Most steps a World with parallel loops (one launch per step: a GPU) launches in one batch
-without reading anything back (World._advance_host); the batch is half the steps the last Verlet
-lists lasted, within 1 and this, and the run is the same bit for bit whatever the batch."""
+without reading anything back, by default (World.max_steps_per_batch; World._step_batch chooses
+each batch from the lists' lifetime, within 1 and that); the run is the same bit for bit whatever
+the batch."""
 TEAM_SLOT_STRIDE = 4096
 """Iterations of the team loop per member (see World._steps): each member's one working
 iteration falls in a block of Taichi's CPU range-for of its own."""
@@ -1065,7 +1066,8 @@ class World:
         max_steps_per_batch): a batch closed early spends its later launches, a long one saves
         reads."""
         d = self.__dict__
-        k = min(n, max(1, min(d["max_steps_per_batch"], max(d["_lists_lasted"], d["_steps_since_rebuild"]) // 2)))
+        most = min(d["max_steps_per_batch"], MAX_STEPS_PER_LAUNCH)  # (4 x the steps fit the i32 read)
+        k = min(n, max(1, min(most, max(d["_lists_lasted"], d["_steps_since_rebuild"]) // 2)))
         launch, step, parity = d["_launch_step"], d["step_count"], d["_parity"]
         for s in range(k):
             old = (parity + s) % 2
