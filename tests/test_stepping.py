@@ -115,12 +115,14 @@ def parallel_world():
 def test_parallel_world_reads_back_once_per_batch_and_not_one_bit_changes(parallel_world):
     """A World with parallel loops launches its steps in batches and reads back once after each
     (on a GPU the launches queue, and the host does not wait for every step): the run with
-    batches of up to 64 steps gives the run of one step per read bit for bit, rebuilds included
+    batches of up to MAX_STEPS_PER_BATCH steps gives the run of one step per read bit for bit, rebuilds included
     (the steps after one that asks for a rebuild, within its batch, do nothing), with fewer
     reads than steps; the batches grow with the lists' lifetime."""
+    from tdem.world import MAX_STEPS_PER_BATCH
+
     par = parallel_world
     runs = []
-    for most in (1, 64):
+    for most in (1, MAX_STEPS_PER_BATCH):
         par.reset()
         par.max_steps_per_batch = most
         reads = []
@@ -137,7 +139,7 @@ def test_parallel_world_reads_back_once_per_batch_and_not_one_bit_changes(parall
     assert np.array_equal(batched[0], one[0]) and np.array_equal(batched[1], one[1])
     assert batched[2:4] == one[2:4]
     assert batched[4] < STEPS / 4  # (the lists last tens of steps here: batches of ten and more)
-    par.max_steps_per_batch = 64
+    par.max_steps_per_batch = MAX_STEPS_PER_BATCH
 
 
 def test_quick_launch_gives_taichis_launch(serial_world):
