@@ -230,10 +230,9 @@ class World:
             self.team_flag = fieldpool.field(ti.i32, shape=())
             self.steps_done = fieldpool.field(ti.i32, shape=())
             # a World with parallel loops steps in batches of launches that read nothing back
-            # (_step): open while the batch's steps go on; closed by a step that asks for a
-            # rebuild or leaves a non-finite state, after which the batch's steps do nothing
-            self.step_gate = fieldpool.field(ti.i32, shape=())
-            self.batch_steps = fieldpool.field(ti.i32, shape=())  # steps the open batch did
+            # (_step): a batch is open while it has no flags; a step that asks for a rebuild or
+            # leaves a non-finite state sets them, and the batch's later steps do nothing
+            self.batch_steps = fieldpool.field(ti.i32, shape=())  # steps the batch did
             self.batch_flags = fieldpool.field(ti.i32, shape=())  # what closed it: 1 rebuild, 2 non-finite
             self.max_steps_per_batch = MAX_STEPS_PER_BATCH  # (host: _step_batch)
             self._lists_lasted = 16  # steps the last lists lasted (a guess before the first rebuild)
@@ -547,7 +546,7 @@ class World:
             lo = n * member // self.team
             hi = n * (member + 1) // self.team
         if ti.static(not self.serial):  # a closed batch's later steps do nothing (_step)
-            hi = n * self.step_gate[None]
+            hi = n * ti.cast(self.batch_flags[None] == 0, ti.i32)
         return lo, hi
 
     @ti.func
@@ -738,9 +737,8 @@ class World:
         """The Verlet rebuild alone: at the kernel's top level each of its loops is a task of
         its own (parallel, or serial in a serial World), compiled as a function of its own."""
         if ti.static(not self.serial):
-            # the last batch of steps read (_step_batch): its gate and counts as a fresh World
-            # has them, so that a World on a gone World's fields, once reset, is a fresh one
-            self.step_gate[None] = 0
+            # the last batch of steps read (_step_batch): its counts as a fresh World has them,
+            # so that a World on a gone World's fields, once reset, is a fresh one
             self.batch_steps[None] = 0
             self.batch_flags[None] = 0
         self._relist()
@@ -750,21 +748,17 @@ class World:
         """One step per launch (worlds whose loops run in parallel: a GPU), in a batch that the
         host launches without reading anything back, so that on a GPU the launches queue while
         the device works; ``first`` opens the batch. A step that asks for a Verlet rebuild or
-        leaves a body's state non-finite closes it, and the batch's later steps do nothing (their
-        loops are empty: _share); the host reads what the batch did once (_batch_result), and
+        leaves a body's state non-finite closes it (sets batch_flags), and the batch's later steps
+        do nothing (their loops are empty: _share); the host reads what the batch did once (_batch_result), and
         rebuilds the lists or stops there."""
         if first == 1:
-            self.step_gate[None] = 1
             self.batch_steps[None] = 0
             self.batch_flags[None] = 0
             self.nonfinite[None] = 0
         flag = self._advance(old, new, step, 0)
-        if self.step_gate[None] == 1:
+        if self.batch_flags[None] == 0:
             self.batch_steps[None] += 1
-            flags = flag + 2 * self.nonfinite[None]
-            if flags != 0:
-                self.batch_flags[None] = flags
-                self.step_gate[None] = 0
+            self.batch_flags[None] = flag + 2 * self.nonfinite[None]
 
     @ti.kernel
     def _batch_result(self) -> ti.i32:

@@ -132,6 +132,7 @@ def test_parallel_world_reads_back_once_per_batch_and_not_one_bit_changes(parall
             assert par.step(STEPS) == STEPS and par.step_count == STEPS
         finally:
             par._launch_batch_result = read
+            par.max_steps_per_batch = MAX_STEPS_PER_BATCH
         runs.append((_state(par), par.impacts.drain(), par.grid.stats()["rebuilds"], par.contact_count(), len(reads)))
     one, batched = runs
     assert one[4] == STEPS  # one read per step
@@ -139,7 +140,6 @@ def test_parallel_world_reads_back_once_per_batch_and_not_one_bit_changes(parall
     assert np.array_equal(batched[0], one[0]) and np.array_equal(batched[1], one[1])
     assert batched[2:4] == one[2:4]
     assert batched[4] < STEPS / 4  # (the lists last tens of steps here: batches of ten and more)
-    par.max_steps_per_batch = MAX_STEPS_PER_BATCH
 
 
 def test_quick_launch_gives_taichis_launch(serial_world):
