@@ -49,6 +49,7 @@ def apply_overrides(data: Any, source: SourceMap, overrides: Iterable[str]) -> A
         if not isinstance(data, dict):
             raise ScenarioError("the scenario is not a mapping", file=OVERRIDE_FILE, key=key)
         cur: Any = data
+        created = None  # the shortest part of the path this override adds (its keys are --set's)
         for depth, part in enumerate(path):
             last = depth == len(path) - 1
             here = format_key(path[:depth]) or "the top level"
@@ -75,10 +76,14 @@ def apply_overrides(data: Any, source: SourceMap, overrides: Iterable[str]) -> A
                 else:
                     if cur.get(name) is None:
                         cur[name] = {}
+                        if created is None:
+                            created = path[:depth + 1]
                     cur = cur[name]
             else:
                 raise ScenarioError(f"'{here}' is a single value, it has no key '{part}'",
                                     file=OVERRIDE_FILE, key=key)
-        source.replace(tuple(str(p) if not isinstance(p, int) else p for p in path),
+        # a section the override made is --set's too: a misspelt key on the way (blocks.0.relase.
+        # velocity) is the command line's, not the line of the file's nearest section
+        source.replace(tuple(str(p) if not isinstance(p, int) else p for p in (created or path)),
                        OVERRIDE_FILE, None)
     return data

@@ -142,7 +142,8 @@ def _section(node: Section, data: Any, path: tuple, source: SourceMap,
         if len(present) > 1:
             raise source.error(path + (present[1],), "give only one of "
                                + " or ".join(f"'{k}'" for k in group)
-                               + f", not both '{present[0]}' and '{present[1]}'")
+                               + f", not both '{present[0]}' and '{present[1]}'"
+                               + _set_beside_file(source, path, present))
         if present:
             chosen.add(present[0])
         elif gi in node.one_of_default:
@@ -161,6 +162,21 @@ def _section(node: Section, data: Any, path: tuple, source: SourceMap,
             if value is not MISSING:
                 out[key] = value
     return out
+
+
+def _set_beside_file(source: SourceMap, path: tuple, present: list[str]) -> str:
+    """The hint for two exclusive keys of which --set gave one and the file the other: a --set of
+    one key adds it beside the file's keys, a --set of the section replaces them."""
+    from .errors import format_key
+    from .overrides import OVERRIDE_FILE
+
+    given = [source.where(path + (k,))[0] == OVERRIDE_FILE for k in present[:2]]
+    if given[0] == given[1]:
+        return ""
+    mine, theirs = (present[1], present[0]) if given[1] else (present[0], present[1])
+    section = format_key(path)
+    return (f"; --set {section}.{mine}=... adds '{mine}' beside the file's '{theirs}': to replace it, set the "
+            f"whole section, --set '{section}={{{mine}: ...}}'")
 
 
 def _tagged(node: Tagged, data: Any, path: tuple, source: SourceMap) -> dict:

@@ -199,6 +199,35 @@ def test_override_errors_name_set():
     assert (e.file, e.line) == ("case.yaml", 15)
 
 
+def test_a_section_that_set_made_is_sets_not_the_files():
+    """A misspelt key on the way to a --set value makes a section the file does not have: its
+    error is the command line's, not the line of the nearest section the file does have."""
+    for path in ("blocks.0.relase.velocity", "blocks[0].relase.velocity"):
+        e = error_of(BASE, overrides=[f"{path}=[2, 0, 0]"])
+        assert (e.file, e.line, e.key) == ("--set", None, "blocks[0].relase"), str(e)
+        assert "did you mean 'release'" in e.message
+    # the file's own sections keep their lines when --set adds a key inside them
+    e = error_of(BASE, overrides=["blocks.0.shape.radus=0.2"])
+    assert (e.file, e.key) == ("--set", "blocks[0].shape.radus")
+    e = error_of(BASE.replace("radius: 0.1", "radius: -1"), overrides=["blocks.0.release.velocity=[1, 0, 0]"])
+    assert (e.file, e.line) == ("case.yaml", 15)
+
+
+def test_set_of_one_exclusive_key_beside_the_files_other_says_how_to_replace_it():
+    """timestep.safety in the file and --set timestep.dt: the section has both, and the error
+    says that a --set of the whole section replaces it."""
+    text = BASE + "timestep: {safety: 0.2}\n"
+    e = error_of(text, overrides=["timestep.dt=-1e-4"])
+    assert (e.file, e.key) == ("--set", "timestep.dt")
+    assert "not both 'safety' and 'dt'" in e.message and "--set 'timestep={dt: ...}'" in e.message
+    # both in the file: no hint about --set
+    e = error_of(BASE + "timestep: {safety: 0.2, dt: 1.0e-4}\n")
+    assert e.file == "case.yaml" and "--set" not in e.message
+    # the section replaced from the command line: its own value is checked
+    e = error_of(text, overrides=["timestep={dt: -1e-4}"])
+    assert (e.file, e.key) == ("--set", "timestep.dt") and "minimum" in e.message
+
+
 def test_error_pickles():
     import pickle
     e = ScenarioError("bad", file="f.yaml", line=3, key="a.b")
