@@ -51,6 +51,10 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
             raise BackendInUse(f"Taichi already runs in this process with {running}; --threads {threads} "
                                "needs a new process (Taichi starts once per process)")
         return _current
+    chosen_log = os.environ.get("TDEM_TAICHI_LOG")
+    # Taichi warns twice where a device arch has no driver (a library not found, "falling back to
+    # CPU") before the one error below says so: quiet while it starts on a device, WARN once it did
+    quiet_start = arch != "cpu" and not chosen_log
     kwargs = dict(
         arch=getattr(ti, _ARCHS[arch]),
         default_fp=ti.f64,
@@ -68,7 +72,7 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
         # of CPU for the highwall block), steps as fast, and gives the same state bit for bit.
         advanced_optimization=False,
         debug=debug,
-        log_level=ti.WARN if not os.environ.get("TDEM_TAICHI_LOG") else os.environ["TDEM_TAICHI_LOG"],
+        log_level=chosen_log or (ti.ERROR if quiet_start else ti.WARN),
     )
     if threads:
         kwargs["cpu_max_num_threads"] = int(threads)
@@ -82,6 +86,8 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
         raise BackendUnavailable(f"--arch {arch}: Taichi found no {arch} device on this machine (it "
                                  "would run on the CPU instead); run with --arch cpu, or on a "
                                  f"machine with a working {arch} driver")
+    if quiet_start:
+        ti.set_logging_level(ti.WARN)
     _current = arch
     return arch
 

@@ -161,7 +161,21 @@ def test_arch_cuda_without_a_gpu_exits_2(tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
     assert "--arch cuda" in proc.stderr and "no cuda device" in proc.stderr
+    # and only that: not Taichi's own warnings first, one of which reads as if it ran on the CPU
+    assert "falling back" not in proc.stdout + proc.stderr and "[W " not in proc.stdout + proc.stderr
     assert not out.exists()
+
+
+def test_output_into_a_closed_pipe_ends_quietly():
+    """`tdem schema | head`: the reader goes away before the output is written. The command
+    stops without a traceback, with 141 (128 + SIGPIPE) as a shell reports a tool SIGPIPE
+    stopped, not with the BrokenPipeError twice (once more while its error was handled)."""
+    proc = subprocess.Popen([sys.executable, "-m", "tdem", "schema"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    proc.stdout.close()  # (before the command writes: the write fails whatever the output's size)
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err and "Error" not in err, err
 
 
 # --- validate and sweep agree ------------------------------------------------------------------

@@ -6,11 +6,8 @@ command, which runs as a subprocess exactly as the README writes it.
 
 import csv
 import json
-import math
-import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +36,8 @@ def test_quick_start_rockfall_writes_the_output_contract(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert sorted(p.name for p in out.iterdir()) == ["events.csv", "recording.rrd", "summary.json",
                                                     "trajectory.csv"]
+    # and it says so: every file it wrote
+    assert f"wrote {out}/trajectory.csv, events.csv, recording.rrd, summary.json" in proc.stderr, proc.stderr
     t, bodies, data = read_trajectory(out / "trajectory.csv")
     assert set(bodies) == {"b1"} and t[0] == 0.0 and abs(t[-1] - 8.0) < 0.011
     assert np.all(np.diff(t) > 0)

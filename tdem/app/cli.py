@@ -33,6 +33,9 @@ from tdem.app.progress import SimulatedTime
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+EXIT_BROKEN_PIPE = 141
+"""The reader of the output went away (`tdem schema | head`): 128 + SIGPIPE, as a shell reports
+a tool that SIGPIPE stopped."""
 
 
 @dataclass
@@ -196,9 +199,9 @@ def _cmd_run(args) -> int:
         _print_error(outcome.message)
         return outcome.exit_code
     s = outcome.summary
+    written = [n for n in OUTPUT_NAMES if (outcome.out_dir / n).exists()]  # (what is there, said so)
     sys.stderr.write(f"tdem: {s['steps']} steps, {s['simulated_time']:.3f} s simulated in "
-                     f"{s['wall_time']:.1f} s; wrote {outcome.out_dir}/trajectory.csv, summary.json"
-                     f"{', recording.rrd' if not args.no_recording else ''}\n")
+                     f"{s['wall_time']:.1f} s; wrote {outcome.out_dir}/{', '.join(written)}\n")
     for name, b in s["blocks"].items():
         run_out = "left the model" if b["run_out"] is None else f"{b['run_out']:.2f} m"
         sys.stderr.write(f"  {name}: final position [{', '.join(f'{v:.2f}' for v in b['final_position'])}] m, "
@@ -267,14 +270,17 @@ def _cmd_sweep_compare(args) -> int:
         _print_error(f"cannot compare {args.with_dir} with {args.without_dir}: {exc}")
         return EXIT_BAD_INPUT
     out = args.out or args.with_dir
+
+    def f(x):
+        return "n/a" if x is None else f"{x:.3g}"
+
     for g, e in eff["gauges"].items():
         r = e["kinetic_energy"]["p95"]["reduction"]
         sys.stderr.write(f"  gauge {g}: P95 kinetic energy reduced by "
                          f"{'n/a' if r is None else f'{r * 100:.0f} %'}, crossing probability "
-                         f"{e['probability']['without']} -> {e['probability']['with']}\n")
+                         f"{f(e['probability']['without'])} -> {f(e['probability']['with'])}\n")
         v, z = e.get("speed", {}).get("mean"), e.get("crossing_zone", {}).get("y_extent")
         if v and z:
-            f = lambda x: "n/a" if x is None else f"{x:.3g}"  # noqa: E731
             sys.stderr.write(f"    mean speed {f(v['without'])} -> {f(v['with'])} m/s; crossing zone "
                              f"P5-P95 width in y {f(z['without'])} -> {f(z['with'])} m\n")
     sys.stderr.write(f"tdem sweep-compare: wrote {out}/efficiency.json\n")
@@ -459,7 +465,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # (here, so that a closed pipe is caught below, not at the exit's flush)
+        return code
+    except BrokenPipeError:
+        # nothing more to say to a reader that is gone; stdout goes to devnull so that the
+        # interpreter's own flush at exit does not raise again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except _bad_input_errors() as exc:
         _print_error(str(exc))
         return EXIT_BAD_INPUT
