@@ -121,6 +121,39 @@ def test_rolling_resistance_alone_in_the_final_verdict(setup):
     assert not any(r["explains"] for r in later), [(r["effect"], r["notes"]) for r in later]
 
 
+BLIND = ROOT / "tests" / "data" / "yade_blind"
+BLIND_META = json.loads((BLIND / "truth.json").read_text())
+
+
+@pytest.mark.parametrize("case, expected", [
+    ("restitution_weak", {"velocity_restitution": {"exponent": "exponent"}}),
+    ("side_and_restitution", {"body_force": {"acceleration": "a_side"}, "velocity_restitution": {"exponent": "exponent"}}),
+])
+def test_tracks_made_with_other_values_than_the_corpus(setup, case, expected):
+    """Two cases of benchmarks/blind_corpus.py (YADE, other values than the corpus's, which
+    nothing was tuned on). The weak restitution exponent (0.12) was called a parameter misfit: the
+    rebound evidence read the roll-off track's first contact, where the block leaves the crest
+    edge faster than it came (a speed ratio of 5, against real rebounds of 0.3-0.7); it now reads
+    rebounds only (tdem.app.evidence.is_rebound). Beside a side force the restitution (0.2) did
+    not explain alone, so it was never fitted beside the force; every remaining candidate now is,
+    and the rebound signature, which three tracks parting at their first rebound cannot form, no
+    longer counts against it."""
+    truth = BLIND_META["cases"][case]
+    setup.meas = load(BLIND / f"{case}.csv", bodies=list(setup.compiled.block_names))
+    params, use = setup.misfit
+    d = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
+                 setup.compiled.model.gravity, parameters=params, use_parameters=use)
+    print(table(d))
+    got = {s["effect"]: s["fitted"] for s in d["selected"]}
+    assert set(got) == set(expected), d["verdict"]
+    for effect, labels in expected.items():
+        for label, key in labels.items():
+            value = got[effect][label][1] if label == "acceleration" else got[effect][label]
+            assert abs(value - truth["hidden"][key]) <= 0.15 * truth["hidden"][key], (effect, got[effect])
+    assert d["rmse_final"] <= 0.1 * d["rmse_base"]
+    assert abs(d["time_offset"] - truth["time_offset"]) < 0.005
+
+
 def test_the_control_claims_nothing(setup):
     d = _diagnosis(setup, "control")
     print(table(d))

@@ -407,7 +407,9 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
                 cand = _fit_between(objective, trials, base_settings, selected, alone[name][0], current,
                                     max_evaluations)
             else:
-                continue
+                # it did not explain alone, which a larger effect can hide (a side force's drift
+                # swamps a speed-dependent restitution's): fitted anew beside the selected ones
+                cand = _fit_candidate(objective, trials, name, on, current, max_evaluations)
             acts = tuple(getattr(trials.world.effect(name), "acts_in", ()) or PHASES[:3])
             row = _row(objective, cand, current, current.rmse, rival_rmse if not selected else None, meas, index,
                        gravity, acts, has_drapery)
@@ -425,13 +427,16 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
                          "tracks that agree": row["tracks_agree"],
                          "other tracks no worse": row["without_best_track"]["holds"],
                          f"the residual in {'/'.join(acts)}": row["residual_agrees"],
-                         "a signature": row["signature_agrees"] or name not in SIGNED}
+                         "a signature": (row["signature_agrees"] or name not in SIGNED
+                                         or not any(s.get("reads") == name for s in sig_now))}
                 row["explains"] = all(needs.values())
+                row["lacks"] = [k for k, ok in needs.items() if not ok]
                 if not row["explains"] and row["rmse_cut"] >= EXPLAINS_CUT_NEXT:
                     row["notes"].append("not taken as a further effect: it lacks "
                                         + ", ".join(k for k, ok in needs.items() if not ok))
             elif row["explains"] and not (row["residual_agrees"] or row["signature_agrees"]):
                 row["explains"] = False
+                row["lacks"] = [f"the residual in {'/'.join(acts)}", "a signature"]
                 row["notes"].append(f"neither the residual in {'/'.join(acts)} nor a signature bears it out")
             rows.append(row)
             cands[name] = cand
@@ -465,7 +470,7 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
     for s in selected:
         s["kept"] = {kn.label: v for kn, v in s["kept"].items()}
     ranking = rounds[0]["ranking"] if rounds else []
-    verdict = _verdict(selected, ranking, rival, rmse0, final_rmse, floor)
+    verdict = _verdict(selected, ranking, rival, rmse0, final_rmse, floor, rounds)
     return {"time_offset": start.offset, "time_offset_source": offset_source,
             "time_offset_window": list(window) if isinstance(window, tuple) else window,
             "rmse_base": rmse0, "noise_floor": floor, "samples": int(objective.n // 3),
@@ -521,23 +526,52 @@ def _choose(rows):
     return best
 
 
-def _verdict(selected, ranking, rival, rmse0, final, floor) -> str:
+def _unsettled(rows, beyond_floor: bool) -> dict | None:
+    """The first row that the fit statistics bear out (a cut of EXPLAINS_CUT, or that far beyond the
+    rival's RMSE, a significant value, tracks that agree, the other tracks no worse) but that was
+    not taken: its residual or signature did not bear it out."""
+    for r in rows:
+        if (not r["explains"] and r.get("lacks") and r["significant"] and r["tracks_agree"]
+                and r["without_best_track"]["holds"] and r["score"] < -BIC_MIN and r["rmse_cut"] >= EXPLAINS_CUT
+                and (not beyond_floor or r["cut_beyond_floor"] >= EXPLAINS_CUT)):
+            return r
+    return None
+
+
+def _values(row) -> str:
+    return ", ".join(f"{p} = {_fmt(v)}" for p, v in row["fitted"].items())
+
+
+def _verdict(selected, ranking, rival, rmse0, final, floor, rounds=()) -> str:
     if selected:
-        parts = []
-        for s in selected:
-            vals = ", ".join(f"{p} = {_fmt(v)}" for p, v in s["fitted"].items())
-            parts.append(f"{s['effect']} ({vals})")
+        parts = [f"{s['effect']} ({_values(s)})" for s in selected]
         text = (" and ".join(parts) + f" explain{'s' if len(selected) == 1 else ''} the residual: RMSE "
                 f"{rmse0:.3g} -> {final:.3g} m ({1 - final / rmse0:.0%} less)")
         if rival is not None:
             text += f"; wrong parameters alone reach {rival['rmse_after']:.3g} m"
+        last = rounds[-1] if rounds else None
+        further = _unsettled(last["ranking"], False) if last and len(last["with"]) == len(selected) else None
+        if further is not None:
+            # what is left, and a further effect that would take it but lacks the evidence
+            text += (f"; {final:.3g} m is left ({final / floor:.3g} x the noise floor): {further['effect']} "
+                     f"({_values(further)}) would cut it by {further['rmse_cut']:.0%}, but it lacks "
+                     f"{' and '.join(further['lacks'])} (not taken)")
         return text
     best = ranking[0] if ranking else None
     text = (f"no candidate effect explains the residual (best cut {(best['rmse_cut'] if best else 0):.0%}); "
             f"RMSE {rmse0:.3g} m against a noise floor of {floor:.3g} m")
     if rival is not None:
         text += (f"; the base model with its own parameters free reaches {rival['rmse_after']:.3g} m "
-                 f"({rival['rmse_cut']:.0%} less)" + (": wrong parameters explain it" if rival["explains"] else ""))
+                 f"({rival['rmse_cut']:.0%} less)")
+        # a candidate that fits well beyond what wrong parameters reach, held back only for want of
+        # evidence in its phase: the data cannot tell the two apart, so the verdict takes no side
+        u = _unsettled(ranking, True)
+        if u is not None:
+            text += (f", but {u['effect']} ({_values(u)}) reaches {u['rmse_after']:.3g} m, "
+                     f"{u['cut_beyond_floor']:.0%} beyond that, with neither its residual nor a signature "
+                     "bearing it out: the data cannot tell the two apart (more tracks through its phase would)")
+        elif rival["explains"]:
+            text += ": wrong parameters explain it"
     return text
 
 

@@ -25,7 +25,10 @@ REBOUND_PATH_ERROR = 0.1
 path (farther, the data's impact is not the model's)."""
 
 SIGNED = ("air_drag", "body_force", "rolling_resistance", "velocity_restitution")
-"""the effects a signature (signatures()) can point to; body_force only by its sideways part."""
+"""the effects a signature (signatures()) can point to; body_force only by its sideways part. Each
+signature names the effect it reads ("reads") whether or not it points to it ("points_to"): one
+that could not be formed (too few flights, rolls or rebounds that the data and the model share)
+says nothing either way."""
 
 
 def phase_growth(phase_track, track, meas: Measurement, index: dict, offset: float,
@@ -48,8 +51,25 @@ def phase_growth(phase_track, track, meas: Measurement, index: dict, offset: flo
     return out
 
 
+REBOUND_WINDOW_ERROR = 0.1
+"""the largest relative difference between the model's rebound ratio taken by the parabolas of the
+data's windows and its own (exact) one for which the windows are taken to see a rebound"""
+
+
+def is_rebound(impact: dict) -> bool:
+    """An impact the data's parabolas see as a rebound: the block left slower than it came (the
+    model's own speeds), and the parabolas through the model's positions in the windows the data
+    are read in give the model's own ratio back (within REBOUND_WINDOW_ERROR). Where a block rolls
+    off a crest edge, the window before it is not a flight: the parabolas gave 4.2 for the model's
+    exact 1.0 there (5.2 measured), and that one ratio outweighed a track's real rebounds in the
+    evidence."""
+    exact, sampled = impact.get("model_ratio"), impact.get("model_ratio_sampled")
+    return (exact is not None and sampled is not None and 0.0 < exact < 1.0
+            and abs(sampled - exact) <= REBOUND_WINDOW_ERROR * exact)
+
+
 def rebound_error(track, meas: Measurement, index: dict, offset: float, gravity) -> float | None:
-    """Mean |model - measured| rebound speed ratio at each track's first impact (where the model
+    """Mean |model - measured| rebound speed ratio at each track's first rebound (where the model
     and the data still fly the same path; the measured one from parabolas of the data either side,
     tdem.app.comparison.compare)."""
     from tdem.app.comparison import compare
@@ -57,7 +77,7 @@ def rebound_error(track, meas: Measurement, index: dict, offset: float, gravity)
     rep = compare(track, meas, index, offset, gravity)
     errs = []
     for b in rep["bodies"].values():
-        first = [i for i in b["impacts"] if i.get("measured_ratio") is not None]
+        first = [i for i in b["impacts"] if i.get("measured_ratio") is not None and is_rebound(i)]
         if first:
             errs.append(abs(first[0]["model_ratio_sampled"] - first[0]["measured_ratio"]))
     return float(np.mean(errs)) if errs else None
@@ -127,7 +147,7 @@ def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, r
             v2a, da = np.array(v2), np.array(acc_along)
             kfit = float(np.dot(v2a, da) / np.dot(v2a, v2a))
             out.append({"body": body, "signature": "in-flight deceleration ~ speed^2", "value": kfit, "unit": "1/m",
-                        "implied_cd": kfit / area_per_mass, "points_to": None,
+                        "implied_cd": kfit / area_per_mass, "points_to": None, "reads": "air_drag",
                         "text": f"{body}: in flight the data decelerate by {kfit:.3g}·v² "
                                 f"(as air drag with cd ≈ {kfit / area_per_mass:.2g}; {len(v2)} windows)"})
             pooled["v2"] += list(v2a * area_per_mass)
@@ -141,6 +161,7 @@ def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, r
         strong = cd > 3 * se and cd * x.max() > 0.05
         out.append({"body": None, "signature": "in-flight deceleration ~ speed^2 (all tracks)", "value": cd,
                     "uncertainty": se, "unit": "-", "implied_cd": cd, "points_to": "air_drag" if strong else None,
+                    "reads": "air_drag",
                     "text": f"all tracks: in flight the data decelerate as air drag with cd = {cd:.3g} ± {se:.2g} "
                             f"({x.size} windows)"})
     if len(pooled["side"]) >= 4:
@@ -150,6 +171,7 @@ def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, r
         out.append({"body": None, "signature": "steady sideways acceleration in flight (all tracks)",
                     "value": a_side, "uncertainty": se, "unit": "m/s^2",
                     "points_to": "body_force" if abs(a_side) > max(3 * se, 0.03) else None,
+                    "reads": "body_force",
                     "text": f"all tracks: sideways acceleration in flight {a_side:+.3g} ± {se:.2g} m/s² "
                             f"({a.size} windows)"})
     for body, tr in meas.tracks.items():
@@ -167,6 +189,7 @@ def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, r
             coef = np.linalg.lstsq(A, along, rcond=None)[0]
             out.append({"body": body, "signature": "rolling: data fall behind the model", "value": float(coef[2]),
                         "unit": "m/s^2", "points_to": "rolling_resistance" if coef[2] < -0.05 else None,
+                        "reads": "rolling_resistance",
                         "text": f"{body}: while rolling the data lag the model by an extra "
                                 f"{-coef[2]:+.3g} m/s² along the motion"
                                 + (" (the model rolls too far)" if coef[2] < -0.05 else "")})
@@ -179,7 +202,8 @@ def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, r
         for im in b["impacts"]:
             # impacts where the data still follow the model's path (within REBOUND_PATH_ERROR), the
             # model's rebound taken by the same parabolas as the data's
-            if im.get("measured_ratio") and im["model_ratio_sampled"] > 0 and im["path_error"] <= REBOUND_PATH_ERROR:
+            if (im.get("measured_ratio") and im["model_ratio_sampled"] > 0 and im["path_error"] <= REBOUND_PATH_ERROR
+                    and is_rebound(im)):
                 speed.append(float(np.linalg.norm(im["model_v_in"])))
                 ratio.append(im["measured_ratio"] / im["model_ratio_sampled"])
     if len(speed) >= 4 and np.ptp(np.log(speed)) > 0.3:
@@ -189,6 +213,7 @@ def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, r
         se = float(np.sqrt(np.sum(r * r) / max(len(x) - 2, 1)) / max(np.sqrt(np.sum((x - x.mean()) ** 2)), 1e-9))
         out.append({"body": None, "signature": "rebound ratio against impact speed", "value": float(slope),
                     "unit": "-", "points_to": "velocity_restitution" if slope < -max(2.5 * se, 0.05) else None,
+                    "reads": "velocity_restitution",
                     "text": f"rebound ratios (measured / model) scale as impact speed^{slope:+.2f} "
                             f"(± {se:.2f}, {len(x)} impacts)"})
     return out

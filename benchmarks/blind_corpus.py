@@ -1,0 +1,122 @@
+"""Diagnose on YADE tracks that the test corpus does not hold: the same slope, sphere and releases
+(tests/data/yade_corpus/highwall.yaml) with other hidden values, most of them weaker, and two
+effects at once where one hides the other. Nothing in tdem was tuned on these.
+
+    python benchmarks/blind_corpus.py               # needs `yade` (Debian package yade); ~4 min
+    python benchmarks/blind_corpus.py --keep DIR    # and keep the tracks (DIR/<case>.csv, truth.json)
+
+The tracks are made as tests/data/yade_corpus/make_corpus.py makes the corpus (its YADE script,
+its 50 Hz, 1 cm noise, a clock started 0.05-0.35 s before the release), from seed 77. Each case is
+diagnosed as `tdem diagnose` does (four candidates, the parameter-misfit rival, forward selection),
+all on one World, and the table gives the truth beside what was selected and the verdict.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CORPUS = ROOT / "tests" / "data" / "yade_corpus"
+sys.path.insert(0, str(ROOT))  # measure this checkout, not an installed tdem
+sys.path.insert(0, str(CORPUS))
+
+SEED = 77
+CASES = {
+    "drag_weak": {"cd": 3.0},
+    "rolling_weak": {"mu_r": 0.02},
+    "side_weak": {"a_side": 0.1},
+    "restitution_weak": {"exponent": 0.12, "reference_speed": 1.0},
+    "side_and_restitution": {"a_side": 0.2, "exponent": 0.2, "reference_speed": 1.0},
+    "control": {},
+}
+"""case -> the hidden values (make_corpus.py's names: cd, mu_r, a_side, exponent)"""
+
+
+def make_tracks(folder: Path) -> dict:
+    """Each case's tracks as <case>.csv in folder; returns the truth (hidden values, clock offset)."""
+    import numpy as np
+
+    import make_corpus as mc
+
+    geo = mc.read_scenario()
+    names = [r["name"] for r in geo["releases"]]
+    rng = np.random.default_rng(SEED)
+    release = np.array([r["position"] for r in geo["releases"]], float)
+    truth = {}
+    for case, hidden in CASES.items():
+        offset_steps = int(rng.integers(int(0.05 / geo["dt"]), int(0.35 / geo["dt"])))
+        c = offset_steps * geo["dt"]
+        raw = mc.run_case(geo, hidden, offset_steps, mc.T_MEASURED - c + 1e-9)
+        t_model = raw[:, 0]
+        pos = raw[:, 1:].reshape(t_model.size, len(names), 3)
+        t_meas = np.round((t_model + c) * mc.RATE) / mc.RATE
+        t_before = np.arange(0.0, t_meas[0] - 0.5 / mc.RATE, 1.0 / mc.RATE)  # at rest at the release
+        t_all = np.concatenate([t_before, t_meas])
+        p_all = np.concatenate([np.repeat(release[None], t_before.size, axis=0), pos])
+        p_all = p_all + rng.normal(0.0, mc.NOISE, p_all.shape)
+        mc.write_csv(folder / f"{case}.csv", names, t_all, p_all)
+        truth[case] = {"hidden": hidden, "time_offset": -c}
+        print(f"made {case}: hidden {hidden or 'nothing'}, clock offset {-c:+.4f} s", flush=True)
+    (folder / "truth.json").write_text(json.dumps(truth, indent=1) + "\n")
+    return truth
+
+
+def diagnose_all(folder: Path, truth: dict) -> list[dict]:
+    from tdem.app.diagnosis import diagnose
+    from tdem.app.measure.cli import misfit_parameters, prepare
+    from tdem.app.measurement import load
+
+    setup = prepare(CORPUS / "highwall.yaml", folder / f"{next(iter(truth))}.csv", candidates=True)
+    params, use = misfit_parameters(setup)
+    rows = []
+    for case, t in truth.items():
+        setup.meas = load(folder / f"{case}.csv", bodies=list(setup.compiled.block_names))
+        t0 = time.perf_counter()
+        d = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
+                     setup.compiled.model.gravity, parameters=params, use_parameters=use)
+        wall = time.perf_counter() - t0
+        selected = "; ".join(f"{s['effect']} " + ", ".join(f"{k} {_fmt(v)}" for k, v in s["fitted"].items())
+                             for s in d["selected"]) or "none"
+        rows.append(dict(case=case, hidden=t["hidden"], selected=selected, verdict=d["verdict"], seconds=wall,
+                         offset_true=t["time_offset"], offset_found=d["time_offset"]))
+        print(f"\n{case}: hidden {t['hidden'] or 'nothing'}; selected: {selected} ({wall:.1f} s)\n  verdict: "
+              f"{d['verdict']}", flush=True)
+    return rows
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
+    return f"{v:.3g}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--keep", metavar="DIR", default=None, help="write the tracks to DIR and keep them")
+    ap.add_argument("--json", default=None, help="also write the rows to this file")
+    a = ap.parse_args(argv)
+    if shutil.which("yade") is None:
+        print("blind_corpus.py needs YADE (apt-get install -y yade)", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory(prefix="tdem-blind-") as tmp:
+        folder = Path(a.keep) if a.keep else Path(tmp)
+        folder.mkdir(parents=True, exist_ok=True)
+        truth = make_tracks(folder)
+        rows = diagnose_all(folder, truth)
+    print("\n| case | hidden in YADE | selected by tdem diagnose | diagnose [s] |\n|---|---|---|---|")
+    for r in rows:
+        hidden = ", ".join(f"{k} {v:g}" for k, v in r["hidden"].items() if k != "reference_speed") or "none"
+        print(f"| {r['case']} | {hidden} | {r['selected']} | {r['seconds']:.1f} |")
+    if a.json:
+        Path(a.json).write_text(json.dumps(rows, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""The verdict's words where the evidence is split (tdem.app.diagnosis._verdict), on rows as
+diagnose makes them: a candidate that fits far better than wrong parameters but that neither its
+residual nor a signature bears out is not called a parameter misfit, and a further effect held
+back so is named beside what is left. (First seen on YADE tracks made with other values than the
+test corpus's, `benchmarks/blind_corpus.py`: a restitution exponent of 0.12 alone, and 0.2 beside a
+side force of 0.2 m/s^2, both now selected, tests/test_yade_corpus.py; the rows here are theirs
+as they were, with their evidence missing.)"""
+
+from tdem.app.diagnosis import _verdict
+
+
+def row(effect, fitted, rmse_after, cut, beyond, explains=False, significant=True, agree=True, holds=True,
+        lacks=("the residual in impact", "a signature")):
+    return {"effect": effect, "fitted": fitted, "rmse_after": rmse_after, "rmse_cut": cut, "score": -1000.0,
+            "cut_beyond_floor": beyond, "explains": explains, "significant": significant,
+            "tracks_agree": agree, "without_best_track": {"holds": holds}, "lacks": [] if explains else list(lacks)}
+
+
+RIVAL = {"rmse_after": 0.0758, "rmse_cut": 0.91, "explains": True}
+
+
+def test_a_candidate_far_beyond_the_rival_is_not_called_a_misfit():
+    ranking = [row("velocity_restitution", {"exponent": 0.1184}, 0.049, 0.94, 0.35)]
+    text = _verdict([], ranking, RIVAL, 0.865, 0.865, 0.0159)
+    assert "no candidate effect explains" in text
+    assert "wrong parameters explain it" not in text
+    assert "velocity_restitution (exponent = 0.1184) reaches 0.049 m, 35% beyond that" in text
+    assert "cannot tell the two apart" in text
+
+
+def test_a_candidate_no_better_than_the_rival_leaves_the_verdict_to_it():
+    # the YADE control: a tiny exponent fits nearly as well as the restitution YADE's step gives
+    for r in (row("velocity_restitution", {"exponent": 0.0066}, 0.025, 0.64, -0.13),
+              row("velocity_restitution", {"exponent": 0.1}, 0.049, 0.94, 0.35, agree=False),
+              row("velocity_restitution", {"exponent": 0.1}, 0.049, 0.94, 0.35, holds=False),
+              row("velocity_restitution", {"exponent": 0.1}, 0.049, 0.94, 0.35, significant=False)):
+        text = _verdict([], [r], {"rmse_after": 0.0221, "rmse_cut": 0.68, "explains": True}, 0.0696, 0.0696, 0.016)
+        assert text.endswith(": wrong parameters explain it"), text
+
+
+def test_a_further_effect_held_back_is_named_beside_what_is_left():
+    selected = [{"effect": "body_force", "fitted": {"acceleration": (0.0, 0.204, 0.0)}}]
+    first = [row("body_force", {"acceleration": (0.0, 0.204, 0.0)}, 0.945, 0.57, 0.52, explains=True)]
+    beside = [row("velocity_restitution", {"exponent": 0.2}, 0.0753, 0.92, 0.92, lacks=["a signature"]),
+              row("air_drag", {"cd": 0.07}, 0.94, 0.0, 0.0, significant=False)]
+    rounds = [{"with": [], "ranking": first}, {"with": ["body_force"], "ranking": beside}]
+    text = _verdict(selected, first, {"rmse_after": 1.97, "rmse_cut": 0.1, "explains": False}, 2.18, 0.945,
+                    0.0146, rounds)
+    assert text.startswith("body_force (acceleration = [0, 0.204, 0]) explains the residual")
+    assert ("0.945 m is left (64.7 x the noise floor): velocity_restitution (exponent = 0.2) would cut it by 92%, "
+            "but it lacks a signature (not taken)") in text
+    # nothing beside it that the statistics bear out: nothing said
+    rounds[1]["ranking"] = beside[1:]
+    assert "is left" not in _verdict(selected, first, None, 2.18, 0.945, 0.0146, rounds)
+    # the selection ended at its limit (no round beside the last effect): nothing said either
+    assert "is left" not in _verdict(selected, first, None, 2.18, 0.945, 0.0146, rounds[:1])
