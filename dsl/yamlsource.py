@@ -138,7 +138,8 @@ def parse_yaml(text: str, file: str = "<string>") -> tuple[Any, SourceMap]:
         if exc.context_mark is not None and exc.problem_mark is not None and \
                 exc.context_mark.line != exc.problem_mark.line:
             problem += f" (the construct started on line {exc.context_mark.line + 1})"
-        raise ScenarioError(f"malformed YAML: {problem}", file=file, line=line) from None
+        where = f" at column {mark.column + 1}" if mark is not None else ""  # (a tab's column, say)
+        raise ScenarioError(f"malformed YAML{where}: {problem}", file=file, line=line) from None
     except yaml.reader.ReaderError as exc:  # a character YAML does not allow: locate it
         line = text.count("\n", 0, exc.position) + 1
         what = f"character #x{exc.character:04x}" if isinstance(exc.character, int) else \

@@ -177,6 +177,11 @@ def test_malformed_yaml_and_missing_file(tmp_path):
     assert e.file == "case.yaml" and e.line is not None and "malformed YAML" in e.message
     e = error_of("a: 1\n  b: 2\n")
     assert e.line == 2
+    # a tab that breaks the indentation: its line and column
+    e = error_of("scenario: x\nduration: 1\n\tmaterials: {}\n")
+    assert e.line == 3 and e.message.startswith("malformed YAML at column 1:") and "tab" in e.message, e.message
+    e = error_of("scenario: x\nduration: 1\nmaterials: {a: 1}}\n")
+    assert e.line == 3 and e.message.startswith("malformed YAML at column 18:"), e.message
     e = error_of(BASE.replace("  rock: {density: 2650}", "  rock: {density: 2650}\n  rock: {density: 1}"))
     assert e.key == "materials.rock" and e.line == 5 and "duplicate" in e.message
     with pytest.raises(ScenarioError) as info:
