@@ -11,8 +11,9 @@ import math
 import re
 from typing import Any
 
-from .errors import did_you_mean
+from .errors import did_you_mean, format_key
 from .limits import largest_magnitude, smallest_positive
+from .overrides import OVERRIDE_FILE
 from .schema import MISSING, SCENARIO, ListOf, MapOf, Node, Section, Tagged, Value
 from .yamlsource import SourceMap
 
@@ -167,9 +168,6 @@ def _section(node: Section, data: Any, path: tuple, source: SourceMap,
 def _set_beside_file(source: SourceMap, path: tuple, present: list[str]) -> str:
     """The hint for two exclusive keys of which --set gave one and the file the other: a --set of
     one key adds it beside the file's keys, a --set of the section replaces them."""
-    from .errors import format_key
-    from .overrides import OVERRIDE_FILE
-
     given = [source.where(path + (k,))[0] == OVERRIDE_FILE for k in present[:2]]
     if given[0] == given[1]:
         return ""

@@ -37,7 +37,7 @@ import math
 import numpy as np
 
 from tdem.app.comparison import PHASES, noise_floor
-from tdem.app.evidence import SIGNED, residual_evidence, signatures
+from tdem.app.evidence import residual_evidence, signatures
 from tdem.app.fitting import (BaseParameter, Evaluation, Knob, Objective, ScalarFit, bic_delta, effect_knobs,
                               fit_scalar, knob_settings, larger, profile_sigma, release_offset, track_optima)
 from tdem.app.measurement import Measurement
@@ -48,8 +48,9 @@ BIC by BIC_MIN, and beats the parameter-misfit rival)."""
 EXPLAINS_CUT_NEXT = 0.1
 """the cut a further effect needs beside those selected (what is left may be mostly the model's
 structure), with every piece of evidence bearing it out: a value clear of no effect, tracks that
-agree, the other tracks no worse for the gain of its best one, the residual in its phase and, for
-the effects a signature can name (SIGNED), that signature."""
+agree, the other tracks no worse for the gain of its best one, the residual in its phase and,
+where the data form a signature that reads the effect (tdem.app.evidence.signatures), that
+signature."""
 BIC_MIN = 10.0
 """a parameter, a vector component or an effect is kept only when it lowers the BIC by this much."""
 OFFSET_WINDOW = 1.0
@@ -427,13 +428,13 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
                          "tracks that agree": row["tracks_agree"],
                          "other tracks no worse": row["without_best_track"]["holds"],
                          f"the residual in {'/'.join(acts)}": row["residual_agrees"],
-                         "a signature": (row["signature_agrees"] or name not in SIGNED
+                         # (none formed that reads it: too few shared flights, rolls or rebounds)
+                         "a signature": (row["signature_agrees"]
                                          or not any(s.get("reads") == name for s in sig_now))}
                 row["explains"] = all(needs.values())
                 row["lacks"] = [k for k, ok in needs.items() if not ok]
                 if not row["explains"] and row["rmse_cut"] >= EXPLAINS_CUT_NEXT:
-                    row["notes"].append("not taken as a further effect: it lacks "
-                                        + ", ".join(k for k, ok in needs.items() if not ok))
+                    row["notes"].append("not taken as a further effect: it lacks " + ", ".join(row["lacks"]))
             elif row["explains"] and not (row["residual_agrees"] or row["signature_agrees"]):
                 row["explains"] = False
                 row["lacks"] = [f"the residual in {'/'.join(acts)}", "a signature"]

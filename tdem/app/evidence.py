@@ -24,13 +24,6 @@ REBOUND_PATH_ERROR = 0.1
 """[m] the rebound-ratio signature uses the impacts where the data are within this of the model's
 path (farther, the data's impact is not the model's)."""
 
-SIGNED = ("air_drag", "body_force", "rolling_resistance", "velocity_restitution")
-"""the effects a signature (signatures()) can point to; body_force only by its sideways part. Each
-signature names the effect it reads ("reads") whether or not it points to it ("points_to"): one
-that could not be formed (too few flights, rolls or rebounds that the data and the model share)
-says nothing either way."""
-
-
 def phase_growth(phase_track, track, meas: Measurement, index: dict, offset: float,
                  has_drapery: bool = False) -> dict[str, float]:
     """Net growth [m] of the (smoothed) position error while the model of `phase_track` is in each
@@ -112,7 +105,10 @@ def signatures(base: Evaluation, meas: Measurement, index: dict, masses: dict, r
     """Model-free (or residual) signatures pointing to physics: in-flight deceleration against
     speed squared and sideways acceleration (local parabolas of the data where the data alone fly:
     a parabola to within twice the noise (3-D RMS `noise` [m]) falling at g within 30 %), the data
-    lagging the model while rolling, and rebound ratios falling with impact speed."""
+    lagging the model while rolling, and rebound ratios falling with impact speed. Each names the
+    effect it reads ("reads": air_drag, body_force by its sideways part, rolling_resistance,
+    velocity_restitution) whether or not it points to it ("points_to"); one the data cannot form
+    (too few flights, rolls or rebounds that the data and the model share) is left out."""
     g = np.asarray(gravity, float)
     track, offset = base.track, base.offset
     out = []
