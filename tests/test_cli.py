@@ -38,6 +38,7 @@ def test_quick_start_rockfall_writes_the_output_contract(tmp_path):
                                                     "trajectory.csv"]
     # and it says so: every file it wrote
     assert f"wrote {out}/trajectory.csv, events.csv, recording.rrd, summary.json" in proc.stderr, proc.stderr
+    assert "[Taichi] version" not in proc.stdout + proc.stderr  # Taichi's banner is not tdem's to print
     t, bodies, data = read_trajectory(out / "trajectory.csv")
     assert set(bodies) == {"b1"} and t[0] == 0.0 and abs(t[-1] - 8.0) < 0.011
     assert np.all(np.diff(t) > 0)
@@ -58,6 +59,19 @@ def test_quick_start_rockfall_writes_the_output_contract(tmp_path):
     sampled = np.max(np.linalg.norm(data[:, 3:6], axis=1))
     assert sampled <= b["peak_speed"] <= sampled + 9.81 * 0.01
     assert (out / "recording.rrd").stat().st_size > 1000
+
+
+def test_validate_prints_its_verdict_alone_and_version_names_taichi():
+    """stdout carries only tdem's own line, so that a script can read it (Taichi prints a banner
+    at its import unless told not to); `tdem --version` names the Taichi it runs on instead."""
+    proc = subprocess.run([shutil.which("tdem") or "tdem", "validate", str(SCEN / "highwall_rockfall.yaml")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{SCEN / 'highwall_rockfall.yaml'}: ok — "), proc.stdout
+    version = subprocess.run([shutil.which("tdem") or "tdem", "--version"], capture_output=True, text=True,
+                             timeout=60)
+    assert version.returncode == 0 and version.stdout.startswith("tdem ") and "taichi 1." in version.stdout
 
 
 def test_normal_impact_scenario_restitution(tmp_path):

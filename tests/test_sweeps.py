@@ -308,9 +308,11 @@ def test_drapery_runs_reuse_one_world_and_the_settled_mesh(drapery_sweep):
     assert again["world_reused"] and _physics(again) == _physics(r0)
 
 
-def test_drapery_efficiency_from_the_cli_end_to_end(drapery_sweep, tmp_path):
+def test_drapery_efficiency_from_the_cli_end_to_end(drapery_sweep, tmp_path, capsys):
     bare = tmp_path / "bare"
     assert main(["sweep", str(DATA / "drapery_sweep_bare.yaml"), "--out", str(bare), "--workers", "0"]) == 0
+    # its plan names the base file, which has a drapery, and that its set removes it
+    assert "drapery_small.yaml without its drapery (set: ...=null)" in capsys.readouterr().err
     assert (pd.read_parquet(bare / "results.parquet")["broken_wires"] == -1).all()  # no drapery
     out = tmp_path / "eff"
     assert main(["sweep-compare", str(drapery_sweep), str(bare), "--out", str(out)]) == 0

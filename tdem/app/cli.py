@@ -390,10 +390,25 @@ def add_threads_option(parser) -> None:
 
 
 @functools.lru_cache(maxsize=1)
+def versions() -> str:
+    """tdem's version and the Taichi it runs on (read from the installed packages' metadata, so
+    without importing Taichi)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    import tdem
+
+    try:
+        taichi = version("taichi")
+    except PackageNotFoundError:
+        taichi = "not installed"
+    return f"tdem {tdem.__version__} (taichi {taichi})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The `tdem` command line, built once per process (10 ms of argparse; a sweep script or a test
     that calls main() many times would build it each time). Parsing leaves the parser unchanged."""
     p = _Parser(prog="tdem", description="3-D DEM rockfall simulator (Thoeni et al. 2014 model) on Taichi")
+    p.add_argument("--version", action="version", version=versions())
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="run a scenario: writes trajectory.csv, summary.json, recording.rrd")
     r.add_argument("scenario", help="scenario YAML file")
@@ -463,6 +478,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    # stdout carries tdem's own output (a schema, a validation line, a sweep table), which Taichi's
+    # banner at its import would precede; `tdem --version` names the Taichi version instead
+    os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
     args = build_parser().parse_args(argv)
     try:
         code = int(args.func(args))

@@ -182,6 +182,15 @@ def _check_effects(sweep) -> None:
         effect_classes(load(sweep.scenario_path, sweep.runs[0].overrides)[1])
 
 
+def _removed_note(sweep) -> str:
+    """What the sweep's `set:` removes from its base scenario (`drapery=null`: its runs have no
+    drapery though the base file has one), for the plan's line; empty when it removes nothing."""
+    from dsl.overrides import format_key, parse_override
+
+    removed = [format_key(path) for path, value in map(parse_override, sweep.tree["set"]) if value is None]
+    return f" without its {', '.join(removed)} (set: ...=null)" if removed else ""
+
+
 def run(sweep_path, out, workers: int | None = None, scheduler: str | None = None,
         batch: int | None = None, arch: str = "cpu", csv: bool | None = None,
         plots: bool | None = None, quiet: bool = True, max_runs: int | None = None):
@@ -225,7 +234,7 @@ def run(sweep_path, out, workers: int | None = None, scheduler: str | None = Non
                              "--out folder")
         _log(quiet, f"continuing {the_plan['sweep']} in {out}")
     else:
-        _log(quiet, f"planned {len(sweep.runs)} runs of {sweep.scenario_path}")
+        _log(quiet, f"planned {len(sweep.runs)} runs of {sweep.scenario_path.resolve()}{_removed_note(sweep)}")
         write_json_atomic(plan_path, the_plan)
     store = _Store(out)
     done = load_records(out)
