@@ -1,9 +1,13 @@
 """Diagnose on YADE tracks that the test corpus does not hold: the same slope, sphere and releases
-(tests/data/yade_corpus/highwall.yaml) with other hidden values, most of them weaker, and two
-effects at once where one hides the other. Nothing in tdem was tuned on these.
+(tests/data/yade_corpus/highwall.yaml) with other hidden values, most of them weaker, two
+effects at once where one hides the other, base values other than the scenario's (which the
+parameter-misfit rival should claim), and YADE's own local damping, which is no candidate effect
+(it is a base parameter of the model: the rival should find it). Nothing in tdem was tuned on
+the first six; the damping was added to the rival after a drag had been claimed for it.
 
-    python benchmarks/blind_corpus.py               # needs `yade` (Debian package yade); ~4 min
+    python benchmarks/blind_corpus.py               # needs `yade` (Debian package yade); ~6 min
     python benchmarks/blind_corpus.py --keep DIR    # and keep the tracks (DIR/<case>.csv, truth.json)
+    python benchmarks/blind_corpus.py --tracks DIR  # diagnose the kept tracks again (no YADE)
 
 The tracks are made as tests/data/yade_corpus/make_corpus.py makes the corpus (its YADE script,
 its 50 Hz, 1 cm noise, a clock started 0.05-0.35 s before the release), from seed 77. Each case is
@@ -34,8 +38,15 @@ CASES = {
     "restitution_weak": {"exponent": 0.12, "reference_speed": 1.0},
     "side_and_restitution": {"a_side": 0.2, "exponent": 0.2, "reference_speed": 1.0},
     "control": {},
+    # (after the control, so that the cases above keep their clock offsets and noise from the seed)
+    "friction_36": {"friction_deg": 36.0},
+    "restitution_03": {"restitution": 0.3},
+    "local_damping_005": {"local_damping": 0.05},
+    "local_damping_02": {"local_damping": 0.2},
 }
-"""case -> the hidden values (make_corpus.py's names: cd, mu_r, a_side, exponent)"""
+"""case -> the hidden values (make_corpus.py's names: cd, mu_r, a_side, exponent; friction_deg and
+restitution: YADE's base values other than the scenario's, a parameter misfit; local_damping:
+YADE's NewtonIntegrator damping, which no candidate effect holds)"""
 
 
 def make_tracks(folder: Path) -> dict:
@@ -83,6 +94,10 @@ def diagnose_all(folder: Path, truth: dict) -> list[dict]:
         wall = time.perf_counter() - t0
         selected = "; ".join(f"{s['effect']} " + ", ".join(f"{k} {_fmt(v)}" for k, v in s["fitted"].items())
                              for s in d["selected"]) or "none"
+        if not d["selected"] and "wrong parameters explain it" in d["verdict"]:
+            # which base values the rival moved (the last part of each key: its name)
+            selected += " (wrong parameters: " + ", ".join(
+                f"{k.rsplit('.', 1)[-1]} {_fmt(v)}" for k, v in d["parameter_misfit"]["fitted"].items()) + ")"
         rows.append(dict(case=case, hidden=t["hidden"], selected=selected, verdict=d["verdict"], seconds=wall,
                          offset_true=t["time_offset"], offset_found=d["time_offset"]))
         print(f"\n{case}: hidden {t['hidden'] or 'nothing'}; selected: {selected} ({wall:.1f} s)\n  verdict: "
@@ -99,16 +114,23 @@ def _fmt(v) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--keep", metavar="DIR", default=None, help="write the tracks to DIR and keep them")
+    ap.add_argument("--tracks", metavar="DIR", default=None,
+                    help="diagnose the tracks an earlier --keep DIR wrote (no YADE run)")
     ap.add_argument("--json", default=None, help="also write the rows to this file")
     a = ap.parse_args(argv)
-    if shutil.which("yade") is None:
+    if a.tracks:
+        folder = Path(a.tracks)
+        truth = json.loads((folder / "truth.json").read_text())
+        rows = diagnose_all(folder, {c: truth[c] for c in CASES if c in truth})
+    elif shutil.which("yade") is None:
         print("blind_corpus.py needs YADE (apt-get install -y yade)", file=sys.stderr)
         return 2
-    with tempfile.TemporaryDirectory(prefix="tdem-blind-") as tmp:
-        folder = Path(a.keep) if a.keep else Path(tmp)
-        folder.mkdir(parents=True, exist_ok=True)
-        truth = make_tracks(folder)
-        rows = diagnose_all(folder, truth)
+    else:
+        with tempfile.TemporaryDirectory(prefix="tdem-blind-") as tmp:
+            folder = Path(a.keep) if a.keep else Path(tmp)
+            folder.mkdir(parents=True, exist_ok=True)
+            truth = make_tracks(folder)
+            rows = diagnose_all(folder, truth)
     print("\n| case | hidden in YADE | selected by tdem diagnose | diagnose [s] |\n|---|---|---|---|")
     for r in rows:
         hidden = ", ".join(f"{k} {v:g}" for k, v in r["hidden"].items() if k != "reference_speed") or "none"

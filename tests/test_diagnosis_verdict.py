@@ -46,11 +46,44 @@ def test_a_further_effect_held_back_is_named_beside_what_is_left():
     rounds = [{"with": [], "ranking": first}, {"with": ["body_force"], "ranking": beside}]
     text = _verdict(selected, first, {"rmse_after": 1.97, "rmse_cut": 0.1, "explains": False}, 2.18, 0.945,
                     0.0146, rounds)
-    assert text.startswith("body_force (acceleration = [0, 0.204, 0]) explains the residual")
+    assert text.startswith("body_force (acceleration = [0, 0.204, 0]) explains part of the residual")
     assert ("0.945 m is left (64.7 x the noise floor): velocity_restitution (exponent = 0.2) would cut it by 92%, "
             "but it lacks a signature (not taken)") in text
-    # nothing beside it that the statistics bear out: nothing said
+    # nothing beside it that the statistics bear out, or the selection ended at its limit (no round
+    # beside the last effect): what is left is still far above the noise, and no candidate is named
     rounds[1]["ranking"] = beside[1:]
-    assert "is left" not in _verdict(selected, first, None, 2.18, 0.945, 0.0146, rounds)
-    # the selection ended at its limit (no round beside the last effect): nothing said either
-    assert "is left" not in _verdict(selected, first, None, 2.18, 0.945, 0.0146, rounds[:1])
+    for r in (rounds, rounds[:1]):
+        text = _verdict(selected, first, None, 2.18, 0.945, 0.0146, r)
+        assert text.endswith("0.945 m is left (64.7 x the noise floor) and no other candidate takes it: what makes "
+                             "it is not among them (an effect they lack, or the model's own geometry), and the "
+                             "fitted value may stand in for it"), text
+        assert "velocity_restitution" not in text
+
+
+def test_an_effect_that_leaves_little_explains_the_residual():
+    """What the found effect leaves within LEFT_OVER noise floors (the corpus's air drag: 0.063 m
+    at a floor of 0.0158 m, the two codes' own difference) is not called unexplained."""
+    selected = [{"effect": "air_drag", "fitted": {"cd": 9.92}}]
+    first = [row("air_drag", {"cd": 9.92}, 0.063, 0.97, 0.96, explains=True)]
+    rounds = [{"with": [], "ranking": first}, {"with": ["air_drag"], "ranking": []}]
+    text = _verdict(selected, first, {"rmse_after": 1.58, "rmse_cut": 0.16, "explains": False}, 1.88, 0.063,
+                    0.0158, rounds)
+    assert text == "air_drag (cd = 9.92) explains the residual: RMSE 1.88 -> 0.063 m (97% less); wrong " \
+                   "parameters alone reach 1.58 m"
+    # the same effect leaving 43 noise floors (YADE's local damping 0.05 taken for a drag of cd 7.1)
+    text = _verdict([{"effect": "air_drag", "fitted": {"cd": 7.09}}], first, None, 1.51, 0.686, 0.0159, rounds)
+    assert text.startswith("air_drag (cd = 7.09) explains part of the residual: RMSE 1.51 -> 0.686 m")
+    assert "0.686 m is left (43.1 x the noise floor) and no other candidate takes it" in text
+
+
+def test_a_parameter_misfit_names_the_values_it_moved():
+    """Each value the rival moved, in the order it took them, with its uncertainty and the
+    scenario's value (YADE's local damping 0.05, benchmarks/blind_corpus.py)."""
+    rival = {"rmse_after": 0.0519, "rmse_cut": 0.97, "explains": True,
+             "fitted": {"groups.block.local_damping": 0.05077, "contacts.block-slope.kn": 1.044e8},
+             "nominal": {"groups.block.local_damping": 0.0, "contacts.block-slope.kn": 1.0e8},
+             "uncertainty": {"groups.block.local_damping": 0.0023, "contacts.block-slope.kn": 5.8e6}}
+    ranking = [row("air_drag", {"cd": 7.09}, 0.686, 0.55, -12.0, explains=False)]
+    text = _verdict([], ranking, rival, 1.51, 1.51, 0.0152)
+    assert text.endswith(": wrong parameters explain it (groups.block.local_damping 0.05077 ± 0.0023, was 0; "
+                         "contacts.block-slope.kn 1.044e+08 ± 5.8e+06, was 1e+08)"), text

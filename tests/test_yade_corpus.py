@@ -154,6 +154,24 @@ def test_tracks_made_with_other_values_than_the_corpus(setup, case, expected):
     assert abs(d["time_offset"] - truth["time_offset"]) < 0.005
 
 
+def test_local_damping_in_yade_is_a_parameter_misfit(setup):
+    """YADE's NewtonIntegrator damping of 0.2 (its scripts' habit; benchmarks/blind_corpus.py) is no
+    candidate effect, and rolling resistance had been claimed for it ("explains the residual",
+    2.48 m left, 160 noise floors). The blocks' local damping is now among the rival's base
+    parameters: it finds YADE's value, and no effect is claimed."""
+    truth = BLIND_META["cases"]["local_damping_02"]
+    setup.meas = load(BLIND / "local_damping_02.csv", bodies=list(setup.compiled.block_names))
+    params, use = setup.misfit
+    d = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
+                 setup.compiled.model.gravity, parameters=params, use_parameters=use)
+    print(table(d))
+    assert not d["selected"], d["verdict"]
+    damping = d["parameter_misfit"]["fitted"]["groups.block.local_damping"]
+    assert abs(damping - truth["hidden"]["local_damping"]) <= 0.15 * truth["hidden"]["local_damping"], damping
+    assert "wrong parameters explain it (groups.block.local_damping " in d["verdict"], d["verdict"]
+    assert d["structural_floor"] <= 0.1 * d["rmse_base"]
+
+
 def test_the_control_claims_nothing(setup):
     d = _diagnosis(setup, "control")
     print(table(d))

@@ -13,10 +13,10 @@ every trial (no run: the model is only interpolated again), in a window taken fr
 the measured tracks start at rest there.
 
 Beside the effects stands their rival, "parameter misfit": the base model's own uncertain
-parameters (restitution or damping, friction, stiffness, gravity; a coordinate search) fitted
-without any effect. Its RMSE is the structural floor, the best the base model reaches with its
-parameters free; an effect explains the residual only when it cuts the RMSE by EXPLAINS_CUT,
-lowers the BIC by BIC_MIN and beats that rival. The evidence is checked: the residual removed by an
+parameters (restitution or damping, friction, stiffness, the blocks' local damping, gravity; a
+coordinate search) fitted without any effect. Its RMSE is the structural floor, the best the base
+model reaches with its parameters free; an effect explains the residual only when it cuts the RMSE
+by EXPLAINS_CUT, lowers the BIC by BIC_MIN and beats that rival. The evidence is checked: the residual removed by an
 effect must be in the phase where the effect acts (growth of the error by phase, rebound ratios at
 impacts), the model-free signatures read from the data are set beside it, every track's own
 optimum (from the same runs) must agree with the joint fit, the gain of the track that gains most
@@ -53,6 +53,11 @@ where the data form a signature that reads the effect (tdem.app.evidence.signatu
 signature."""
 BIC_MIN = 10.0
 """a parameter, a vector component or an effect is kept only when it lowers the BIC by this much."""
+LEFT_OVER = 10.0
+"""what the selected effects leave, in noise floors, beyond which the verdict says they explain only
+part of the residual: the effects the corpus hides leave 1.6-4.5 noise floors once found (the two
+codes' own difference), and an effect outside the candidates (YADE's local damping, taken for a
+drag) left 43."""
 OFFSET_WINDOW = 1.0
 """[s] half-width of the time-offset search when the tracks do not start at their release."""
 
@@ -546,8 +551,10 @@ def _values(row) -> str:
 def _verdict(selected, ranking, rival, rmse0, final, floor, rounds=()) -> str:
     if selected:
         parts = [f"{s['effect']} ({_values(s)})" for s in selected]
-        text = (" and ".join(parts) + f" explain{'s' if len(selected) == 1 else ''} the residual: RMSE "
-                f"{rmse0:.3g} -> {final:.3g} m ({1 - final / rmse0:.0%} less)")
+        partly = final > LEFT_OVER * floor
+        text = (" and ".join(parts) + f" explain{'s' if len(selected) == 1 else ''} "
+                f"{'part of ' if partly else ''}the residual: RMSE {rmse0:.3g} -> {final:.3g} m "
+                f"({1 - final / rmse0:.0%} less)")
         if rival is not None:
             text += f"; wrong parameters alone reach {rival['rmse_after']:.3g} m"
         last = rounds[-1] if rounds else None
@@ -557,6 +564,14 @@ def _verdict(selected, ranking, rival, rmse0, final, floor, rounds=()) -> str:
             text += (f"; {final:.3g} m is left ({final / floor:.3g} x the noise floor): {further['effect']} "
                      f"({_values(further)}) would cut it by {further['rmse_cut']:.0%}, but it lacks "
                      f"{' and '.join(further['lacks'])} (not taken)")
+        elif partly:
+            # no candidate takes the rest: what made it is not among them (or the model's geometry,
+            # which no effect mends), so the fitted values stand in for it and are not to be trusted
+            text += (f"; {final:.3g} m is left ({final / floor:.3g} x the noise floor) and no other candidate "
+                     "takes it: what makes it is not among them (an effect they lack, or the model's own "
+                     "geometry), and the fitted "
+                     f"value{'s' if len(selected) > 1 or len(selected[0]['fitted']) > 1 else ''} may stand in "
+                     "for it")
         return text
     best = ranking[0] if ranking else None
     text = (f"no candidate effect explains the residual (best cut {(best['rmse_cut'] if best else 0):.0%}); "
@@ -572,8 +587,20 @@ def _verdict(selected, ranking, rival, rmse0, final, floor, rounds=()) -> str:
                      f"{u['cut_beyond_floor']:.0%} beyond that, with neither its residual nor a signature "
                      "bearing it out: the data cannot tell the two apart (more tracks through its phase would)")
         elif rival["explains"]:
-            text += ": wrong parameters explain it"
+            text += ": wrong parameters explain it" + _moved(rival)
     return text
+
+
+def _moved(rival) -> str:
+    """The values the rival moved from the scenario's, in the order it took them (the largest gain
+    alone first), each with its uncertainty: the verdict's note of which parameters are wrong ("" when
+    it moved none)."""
+    moved = []
+    for key, value in (rival.get("fitted") or {}).items():
+        was, sigma = (rival.get("nominal") or {}).get(key), (rival.get("uncertainty") or {}).get(key)
+        moved.append(f"{key} {_fmt(value)}" + (f" ± {sigma:.2g}" if sigma else "")
+                     + (f", was {_fmt(was)}" if was is not None else ""))
+    return f" ({'; '.join(moved)})" if moved else ""
 
 
 def _fmt(v):

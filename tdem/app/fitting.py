@@ -294,7 +294,7 @@ def fit_scalar(objective: Objective, knob: Knob, make, null_eval: Evaluation | N
         # neighbours decides whether the data ask for the knob at all (the local search follows
         # only if that run improves on the null)
         uu = np.array(us[i - 1:i + 2])
-        c = np.polyfit(uu - uu[1], [f(u) for u in uu], 2)
+        c = _parabola(uu, [f(u) for u in uu])
         improved = False
         if c[0] > 0:
             vertex = uu[1] - c[1] / (2 * c[0])
@@ -350,11 +350,21 @@ def track_optima(fit: ScalarFit) -> list[float]:
         i = int(np.argmin(s))
         v = xs[i]
         if 0 < i < xs.size - 1:
-            c = np.polyfit(xs[i - 1:i + 2] - xs[i], s[i - 1:i + 2], 2)
+            c = _parabola(xs[i - 1:i + 2], s[i - 1:i + 2])
             if c[0] > 0:
                 v = float(np.clip(xs[i] - c[1] / (2 * c[0]), xs[i - 1], xs[i + 1]))
         out.append(float(v))
     return out
+
+
+def _parabola(x, y) -> tuple[float, float]:
+    """(a, b) of the parabola y(x1) + b (x - x1) + a (x - x1)^2 through three points (x0 < x1 < x2),
+    by divided differences: exact, where a least-squares fit warned of its conditioning when the
+    points were close against their magnitude (a stiffness near 1e8)."""
+    (x0, x1, x2), (y0, y1, y2) = x, y
+    left, right = (y1 - y0) / (x1 - x0), (y2 - y1) / (x2 - x1)
+    a = (right - left) / (x2 - x0)
+    return float(a), float(left + a * (x1 - x0))
 
 
 def larger(*values):

@@ -245,10 +245,10 @@ def _offset(args, track, setup) -> float:
 def misfit_parameters(setup: Setup, overrides=()):
     """The base model's own uncertain parameters for diagnose's parameter-misfit rival: per
     contact law of a block with the slope (not the drapery), its restitution (or damping ratio),
-    friction angle and normal stiffness, with search ranges about the scenario's values; and
-    use_parameters(values), which recompiles the scenario with them and gives its parameters to
-    the trials' World (None: the scenario's own), and whose model_for(values) gives that Model
-    for a population of trials (tdem.app.measure.models)."""
+    friction angle and normal stiffness, and the local damping of each block group, with search
+    ranges about the scenario's values; and use_parameters(values), which recompiles the scenario
+    with them and gives its parameters to the trials' World (None: the scenario's own), and whose
+    model_for(values) gives that Model for a population of trials (tdem.app.measure.models)."""
     from tdem.app.fitting import BaseParameter
 
     out = []
@@ -271,6 +271,14 @@ def misfit_parameters(setup: Setup, overrides=()):
         if "kn" in law:
             k = float(law["kn"])
             out.append(BaseParameter(f"{key}.kn", k, k / 4.0, k * 4.0, None, "N/m", log=True))
+    # the blocks' Cundall local damping: none on a falling rock in the paper, but a code the data
+    # came from may have had it on (YADE's NewtonIntegrator: 0.2 in many of its scripts), and it
+    # slows a flight's fall as no effect here does (it scales only what loads the body)
+    tree_groups = setup.scenario.tree.get("groups") or {}
+    for name in dict.fromkeys(b.get("group", "block") for b in setup.scenario.tree.get("blocks") or []):
+        d = float((tree_groups.get(name) or {}).get("local_damping", 0.0))
+        out.append(BaseParameter(f"groups.{name}.local_damping", d, 0.0, min(0.9, d + 0.3),
+                                 (0.0, 0.2, "Cundall local damping of a block (none in the paper)")))
     use_parameters = BaseParameters(ScenarioModels(setup, overrides))
     return out, use_parameters
 

@@ -33,6 +33,11 @@ integrator (forces and torques added to YADE's force container):
 - ``drag_rolling``: air drag and rolling resistance together;
 - ``control``: none.
 
+``run_case`` also takes what no corpus case uses and benchmarks/blind_corpus.py does: base values
+other than the scenario's (``friction_deg``, ``restitution``: a parameter misfit, not an effect)
+and ``local_damping``, YADE's NewtonIntegrator (Cundall) damping of every force and torque
+component.
+
 Each case writes ``<case>.csv`` (t,body,x,y,z: 50 Hz, 0-8 s of the measuring clock, 1 cm Gaussian
 noise per coordinate) and the truth into ``corpus.json``: the hidden values and the clock offset
 (model time = measured time + offset; the measuring clock starts before the release and each block
@@ -129,6 +134,8 @@ def yade_main(spec_path: str, out_path: str) -> None:
 
     spec = json.loads(Path(spec_path).read_text())
     geo, hidden = spec["geometry"], spec["hidden"]
+    # a base value other than the scenario's (a parameter misfit, not a missing effect)
+    geo = {**geo, **{k: float(hidden[k]) for k in ("friction_deg", "restitution") if k in hidden}}
     m, r, dt = geo["mass"], geo["radius"], geo["dt"]
     # Kn = 4/3 E R and Ks = nu Kn for a sphere of radius R on a facet (both materials alike)
     mat = FrictViscoMat(young=0.75 * geo["kn"] / r, poisson=geo["kt"] / geo["kn"], betan=damping_ratio(geo["restitution"]),
@@ -179,7 +186,8 @@ def yade_main(spec_path: str, out_path: str) -> None:
         InteractionLoop([Ig2_Facet_Sphere_ScGeom()], [Ip2_FrictViscoMat_FrictViscoMat_FrictViscoPhys()],
                         [Law2_ScGeom_FrictViscoPhys_CundallStrackVisco()]),
         PyRunner(command="hidden_effects()", iterPeriod=1),
-        NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),
+        # Cundall's local damping, YADE's default habit, is an effect tdem's candidates do not have
+        NewtonIntegrator(damping=float(hidden.get("local_damping", 0.0)), gravity=(0, 0, -9.81)),
     ]
     builtins.hidden_effects = hidden_effects  # PyRunner evaluates its command in yade's namespace
 
