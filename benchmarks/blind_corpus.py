@@ -1,11 +1,13 @@
 """Diagnose on YADE tracks that the test corpus does not hold: the same slope, sphere and releases
 (tests/data/yade_corpus/highwall.yaml) with other hidden values, most of them weaker, two
 effects at once where one hides the other, base values other than the scenario's (which the
-parameter-misfit rival should claim), and YADE's own local damping, which is no candidate effect
-(it is a base parameter of the model: the rival should find it). Nothing in tdem was tuned on
-the first six; the damping was added to the rival after a drag had been claimed for it.
+parameter-misfit rival should claim), YADE's own local damping, which is no candidate effect
+(it is a base parameter of the model: the rival should find it), and two effects that neither a
+candidate nor a base parameter holds (a wind, a softer toe floor), where the verdict should say
+that what is left is not among them. Nothing in tdem was tuned on the first six; the damping was
+added to the rival after a drag had been claimed for it.
 
-    python benchmarks/blind_corpus.py               # needs `yade` (Debian package yade); ~6 min
+    python benchmarks/blind_corpus.py               # needs `yade` (Debian package yade); ~10 min
     python benchmarks/blind_corpus.py --keep DIR    # and keep the tracks (DIR/<case>.csv, truth.json)
     python benchmarks/blind_corpus.py --tracks DIR  # diagnose the kept tracks again (no YADE)
 
@@ -43,10 +45,16 @@ CASES = {
     "restitution_03": {"restitution": 0.3},
     "local_damping_005": {"local_damping": 0.05},
     "local_damping_02": {"local_damping": 0.2},
+    # effects outside both the candidates and the base parameters, which the verdict should say so
+    "wind": {"cd": 5.0, "wind": [0.0, 4.0, 0.0]},
+    "soft_toe_floor": {"facet_restitution": {"facets": [8, 9], "restitution": 0.2}},
 }
 """case -> the hidden values (make_corpus.py's names: cd, mu_r, a_side, exponent; friction_deg and
 restitution: YADE's base values other than the scenario's, a parameter misfit; local_damping:
-YADE's NewtonIntegrator damping, which no candidate effect holds)"""
+YADE's NewtonIntegrator damping, which no candidate effect holds; wind: the air moving at that
+velocity [m/s], which the drag of cd acts against and no candidate fits; facet_restitution: the toe
+floor's two facets (YADE ids 8, 9) rebounding at 0.2 where the rest does at 0.4, which neither a
+candidate nor the one block-slope restitution can be)"""
 
 
 def make_tracks(folder: Path) -> dict:
@@ -133,7 +141,8 @@ def main(argv=None) -> int:
             rows = diagnose_all(folder, truth)
     print("\n| case | hidden in YADE | selected by tdem diagnose | diagnose [s] |\n|---|---|---|---|")
     for r in rows:
-        hidden = ", ".join(f"{k} {v:g}" for k, v in r["hidden"].items() if k != "reference_speed") or "none"
+        hidden = ", ".join(f"{k} {_fmt(v) if not isinstance(v, dict) else v}" for k, v in r["hidden"].items()
+                           if k != "reference_speed") or "none"
         print(f"| {r['case']} | {hidden} | {r['selected']} | {r['seconds']:.1f} |")
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=1) + "\n")

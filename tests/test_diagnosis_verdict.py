@@ -87,3 +87,22 @@ def test_a_parameter_misfit_names_the_values_it_moved():
     text = _verdict([], ranking, rival, 1.51, 1.51, 0.0152)
     assert text.endswith(": wrong parameters explain it (groups.block.local_damping 0.05077 ± 0.0023, was 0; "
                          "contacts.block-slope.kn 1.044e+08 ± 5.8e+06, was 1e+08)"), text
+
+    # what they leave far above the noise: only part of it (a rival reaching 0.5 m at a 1.5 cm floor)
+    text = _verdict([], ranking, {**rival, "rmse_after": 0.5}, 1.51, 1.51, 0.0152)
+    assert ": wrong parameters explain part of it (groups.block.local_damping 0.05077" in text, text
+    assert text.endswith("; 0.5 m is left (32.9 x the noise floor), which neither they nor a candidate take: what "
+                         "makes it is not among them"), text
+
+
+def test_a_residual_nothing_takes_is_said_to_lie_outside_the_model():
+    """YADE's toe floor rebounding at 0.2 where the rest does at 0.4 (a soft floor): no candidate
+    and no base value takes it (best cut 8 %, the rival 9 %), and the verdict says where to look."""
+    ranking = [row("velocity_restitution", {"exponent": 0.02}, 0.70, 0.08, 0.0, explains=False)]
+    rival = {"rmse_after": 0.694, "rmse_cut": 0.09, "explains": False, "fitted": {}, "nominal": {}}
+    text = _verdict([], ranking, rival, 0.764, 0.764, 0.0155)
+    assert text.endswith("(9% less): neither a candidate nor the base model's own parameters take it, so what makes "
+                         "it is not among them (`tdem compare` shows where along the tracks the error grows)"), text
+    # the data within the noise: nothing to say beyond the figures
+    text = _verdict([], ranking, rival, 0.05, 0.05, 0.0155)
+    assert "neither a candidate" not in text

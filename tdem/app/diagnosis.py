@@ -54,10 +54,11 @@ signature."""
 BIC_MIN = 10.0
 """a parameter, a vector component or an effect is kept only when it lowers the BIC by this much."""
 LEFT_OVER = 10.0
-"""what the selected effects leave, in noise floors, beyond which the verdict says they explain only
-part of the residual: the effects the corpus hides leave 1.6-4.5 noise floors once found (the two
-codes' own difference), and an effect outside the candidates (YADE's local damping, taken for a
-drag) left 43."""
+"""what the selected effects (or, where none is, wrong parameters) leave, in noise floors, beyond
+which the verdict says they explain only part of the residual and that what makes the rest is not
+among the candidates: the effects the corpus hides leave 1.6-4.5 noise floors once found (the two
+codes' own difference), and effects outside the candidates left 30-160 (YADE's local damping taken
+for a drag or a rolling resistance, a wind for a body force; benchmarks/blind_corpus.py)."""
 OFFSET_WINDOW = 1.0
 """[s] half-width of the time-offset search when the tracks do not start at their release."""
 
@@ -586,8 +587,16 @@ def _verdict(selected, ranking, rival, rmse0, final, floor, rounds=()) -> str:
             text += (f", but {u['effect']} ({_values(u)}) reaches {u['rmse_after']:.3g} m, "
                      f"{u['cut_beyond_floor']:.0%} beyond that, with neither its residual nor a signature "
                      "bearing it out: the data cannot tell the two apart (more tracks through its phase would)")
+        elif rival["explains"] and rival["rmse_after"] > LEFT_OVER * floor:
+            # as for an effect: wrong values take much of it, but what is left is not noise
+            text += (": wrong parameters explain part of it" + _moved(rival)
+                     + f"; {rival['rmse_after']:.3g} m is left ({rival['rmse_after'] / floor:.3g} x the noise "
+                     "floor), which neither they nor a candidate take: what makes it is not among them")
         elif rival["explains"]:
             text += ": wrong parameters explain it" + _moved(rival)
+        elif rmse0 > LEFT_OVER * floor:
+            text += (": neither a candidate nor the base model's own parameters take it, so what makes it is "
+                     "not among them (`tdem compare` shows where along the tracks the error grows)")
     return text
 
 

@@ -34,9 +34,11 @@ integrator (forces and torques added to YADE's force container):
 - ``control``: none.
 
 ``run_case`` also takes what no corpus case uses and benchmarks/blind_corpus.py does: base values
-other than the scenario's (``friction_deg``, ``restitution``: a parameter misfit, not an effect)
-and ``local_damping``, YADE's NewtonIntegrator (Cundall) damping of every force and torque
-component.
+other than the scenario's (``friction_deg``, ``restitution``: a parameter misfit, not an effect),
+``local_damping``, YADE's NewtonIntegrator (Cundall) damping of every force and torque
+component, ``wind`` (the air's velocity [m/s], which the drag of ``cd`` acts against) and
+``facet_restitution`` (``{facets: [YADE ids], restitution: e}``: those facets' contacts rebound
+at e, set as the exponent's are).
 
 Each case writes ``<case>.csv`` (t,body,x,y,z: 50 Hz, 0-8 s of the measuring clock, 1 cm Gaussian
 noise per coordinate) and the truth into ``corpus.json``: the hidden values and the clock offset
@@ -161,7 +163,8 @@ def yade_main(spec_path: str, out_path: str) -> None:
             v = body.state.vel
             if "cd" in hidden:
                 k = 0.5 * AIR_DENSITY * hidden["cd"] * math.pi * r * r
-                O.forces.addF(b, -k * v.norm() * v)
+                rel = v - Vector3(*hidden.get("wind", (0.0, 0.0, 0.0)))  # against the air, which may move
+                O.forces.addF(b, -k * rel.norm() * rel)
             if "a_side" in hidden:
                 O.forces.addF(b, Vector3(0.0, m * hidden["a_side"], 0.0))
             for i in O.interactions.withBody(b):
@@ -173,6 +176,12 @@ def yade_main(spec_path: str, out_path: str) -> None:
                     speed = abs(v.dot(n))
                     e = geo["restitution"] * (max(speed, hidden["reference_speed"]) / hidden["reference_speed"]) \
                         ** (-hidden["exponent"])
+                    i.phys.cn = 2.0 * damping_ratio(e) * math.sqrt(i.phys.kn * m)
+                if "facet_restitution" in hidden and i.id1 in hidden["facet_restitution"]["facets"] \
+                        and (i.id1, i.id2) not in seen:
+                    # some facets (a soft toe floor) rebound otherwise than the rest
+                    seen.add((i.id1, i.id2))
+                    e = hidden["facet_restitution"]["restitution"]
                     i.phys.cn = 2.0 * damping_ratio(e) * math.sqrt(i.phys.kn * m)
                 if "mu_r" in hidden:
                     O.forces.addT(b, rolling_resistance_torque(i, body, hidden["mu_r"], r, m, dt))
