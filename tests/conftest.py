@@ -19,19 +19,20 @@ G = 9.81
 
 
 # The modules that take the most time, longest first (per-module sums of `--durations=0`, a
-# cold-cache run of the suite at 8e9c6c9, session 25; a family below comes where its first member
-# does, and counts as its members together): with parallel workers (pytest-xdist, `-n` in
-# pyproject.toml, one module per worker at a time) they are handed out first, so that no long
-# module starts last and runs alone at the end (test_kernel_reuse.py, 30 s, was not listed and
-# came late). xdist itself would hand out the modules with the most tests first (its default
-# reorder, switched off in pyproject.toml for this order). Only the order changes, never what runs.
-LONGEST_FIRST = ["test_sweeps.py", "test_yade_corpus.py", "test_missing_physics.py", "test_drapery_on_rock.py",
-                 "test_kernel_reuse.py", "test_drapery_contact.py", "test_benchmark_scripts.py", "test_drapery_mesh.py",
-                 "test_bad_input_fuzz.py", "test_bad_input_cli.py", "test_wire_slope_contact.py", "test_broadphase.py",
-                 "test_stepping.py", "test_rockfall_runs.py", "test_dsl_scenarios.py", "test_physics_hertz.py",
-                 "test_cli.py", "test_mesh_test.py", "test_physics_energy.py", "test_yade_net_tensile.py",
-                 "test_physics_impact.py", "test_physics_slope.py", "test_viz_cli.py", "test_rockfall_dsl.py",
-                 "test_drapery_wire.py"]
+# cold-cache run of the suite at b9ce1db, session 36, with test_drapery_on_rock.py then cut from
+# 40 s to 13 s; a family below comes where its first member does, and counts as its members
+# together): with parallel workers (pytest-xdist, `-n` in pyproject.toml, one module per worker at
+# a time) they are handed out first, so that no long module starts last and runs alone at the end
+# (test_kernel_reuse.py, 30 s, was not listed and came late). xdist itself would hand out the
+# modules with the most tests first (its default reorder, switched off in pyproject.toml for this
+# order). Only the order changes, never what runs.
+LONGEST_FIRST = ["test_sweeps.py", "test_yade_corpus.py", "test_missing_physics.py", "test_drapery_contact.py",
+                 "test_stepping.py", "test_drapery_mesh.py", "test_bad_input_fuzz.py", "test_benchmark_scripts.py",
+                 "test_kernel_reuse.py", "test_drapery_on_rock.py", "test_broadphase.py", "test_bad_input_cli.py",
+                 "test_wire_slope_contact.py", "test_rockfall_runs.py", "test_cli.py", "test_physics_hertz.py",
+                 "test_dsl_scenarios.py", "test_mesh_test.py", "test_yade_net_tensile.py", "test_physics_energy.py",
+                 "test_rockfall_dsl.py", "test_physics_flight.py", "test_physics_impact.py", "test_physics_slope.py",
+                 "test_viz_cli.py", "test_drapery_wire.py"]
 # Modules whose Worlds have one layout run on one worker, one after the other (one xdist work unit,
 # FamilyScheduling below), so that the later ones take the first one's fields and compiled
 # kernels (tdem.fieldpool) or its kept Worlds (tdem.app WorldCache) instead of compiling their

@@ -64,7 +64,9 @@ def test_every_path_the_docs_name_exists(doc, path):
 def test_every_command_in_the_docs_parses_and_its_input_loads(doc, argv):
     try:
         args = build_parser().parse_args(argv)
-    except SystemExit:
+    except SystemExit as exc:
+        if argv == ["--version"] and exc.code == 0:
+            return  # it prints the versions and exits, as it should
         pytest.fail(f"{doc}: `tdem {' '.join(argv)}` does not parse")
     target = getattr(args, "scenario", None) or getattr(args, "sweep", None)
     if target is None or not PATH.fullmatch(target):

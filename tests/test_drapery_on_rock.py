@@ -1,12 +1,15 @@
 """The installed mesh of the main job lies on the rock, not in it.
 
 scenarios/highwall_drapery.yaml is compiled and its drapery installed as `tdem run` installs it
-(settled under gravity until its kinetic energy is below the scenario's threshold, the block held).
-Every wire is sampled at 21 points along its axis; a point's depth is its distance to the slope's
-profile (the generated highwall's corner points, exact) where it lies below it. Without wire-slope
-contacts 27 of its wires cut into the rock at the crest edge and the bench lip, up to 6.9 cm
-(issue 15); with them (tdem.wire_slope_contacts) no wire is inside the rock deeper than the node
-radius.
+(settled under gravity until its kinetic energy is below the scenario's threshold, the block held),
+as a 3 m strip of its 12 m cover (`drapery.cover.width=3`: the same slope, mesh, anchors and block,
+560 nodes instead of 2170, installed in 7 s instead of 23). Every wire is sampled at 21 points
+along its axis; a point's depth is its distance to the slope's profile (the generated highwall's
+corner points, exact) where it lies below it. Without wire-slope contacts 27 of the whole cover's
+wires cut into the rock at the crest edge and the bench lip, up to 6.9 cm (issue 15), and 12 of
+the strip's, up to 9.6 cm (session 36, the contacts switched off in a scratch run); with them
+(tdem.wire_slope_contacts) no wire is inside the rock deeper than the node radius, in the strip
+and in the whole cover (0 wires below the profile at all, measured the same session).
 """
 
 from pathlib import Path
@@ -19,6 +22,9 @@ from tdem import World
 from tdem.installation import install
 
 SCEN = Path(__file__).resolve().parents[1] / "scenarios" / "highwall_drapery.yaml"
+STRIP = ["drapery.cover.width=3.0"]
+"""the main job's drapery over a strip of the slope: what cuts into the rock does so at the
+crest edge and the bench lip along the whole width, so a strip shows it as the whole cover does"""
 
 
 def depth_below_profile(points: np.ndarray, profile: np.ndarray) -> np.ndarray:
@@ -35,7 +41,7 @@ def depth_below_profile(points: np.ndarray, profile: np.ndarray) -> np.ndarray:
 
 
 def test_installed_main_job_mesh_has_no_wire_in_the_rock():
-    scenario = dsl.load(SCEN)
+    scenario = dsl.load(SCEN, overrides=STRIP)
     c = dsl.compile(scenario)
     d, m = c.drapery, c.model
     gen = scenario.tree["slope"]["generate"]
