@@ -172,6 +172,26 @@ def test_local_damping_in_yade_is_a_parameter_misfit(setup):
     assert d["structural_floor"] <= 0.1 * d["rmse_base"]
 
 
+def test_calibrate_finds_a_drag_against_a_wind(tmp_path):
+    """Two parameters that act only together: YADE's drag of cd 5 against air moving at 4 m/s
+    along y (benchmarks/blind_corpus.py), calibrated as air_drag's cd and wind[1]. Powell alone,
+    from the scenario's values, stopped at 0.944 m (cd 5, no wind: a wind is nothing while the
+    drag is off, so its line searches never left the first valley); sweeps of a scan and Brent
+    over each parameter, then Powell, reach the two codes' own difference (cd 5.27, wind 3.71,
+    0.068 m at a noise floor of 0.015 m)."""
+    from tdem.app.cli import main
+
+    truth = BLIND_META["cases"]["wind"]["hidden"]
+    assert main(["calibrate", str(CORPUS / "highwall.yaml"), str(BLIND / "wind.csv"), "--params",
+                 "effects.air_drag.cd,effects.air_drag.wind.1", "--bounds", "effects.air_drag.wind.1=-10:10",
+                 "--out", str(tmp_path), "--no-recording"]) == 0
+    cal = json.loads((tmp_path / "calibration.json").read_text())
+    assert cal["rmse_after"] < 0.1 and cal["rmse_cut"] > 0.9, cal["fitted"]
+    assert abs(cal["fitted"]["effects.air_drag.cd"] - truth["cd"]) <= 0.15 * truth["cd"], cal["fitted"]
+    assert abs(cal["fitted"]["effects.air_drag.wind.1"] - truth["wind"][1]) <= 0.15 * truth["wind"][1], cal["fitted"]
+    assert len(cal["iterations"]) <= 60  # its default budget, 30 runs per parameter
+
+
 def test_the_control_claims_nothing(setup):
     d = _diagnosis(setup, "control")
     print(table(d))

@@ -401,8 +401,6 @@ class Calibration:
 
 
 def cmd_calibrate(args) -> int:
-    from scipy.optimize import minimize, minimize_scalar
-
     import dsl
     from tdem.app.comparison import estimate_offset, residuals, rmse
 
@@ -423,7 +421,8 @@ def cmd_calibrate(args) -> int:
 
     from tdem.app.progress import Count
 
-    bar = Count("calibrating", args.max_evaluations, "trial")
+    budget = args.max_evaluations or 30 * len(keys)
+    bar = Count("calibrating", budget, "trial")
 
     def cost(x):
         x = np.clip(np.atleast_1d(x), lo, hi)
@@ -443,29 +442,23 @@ def cmd_calibrate(args) -> int:
                   + f"  RMSE {e:.4f} m  (best {best:.4f})")
         return e
 
+    def ahead(points):
+        """The trials at points run as one population (Trials.run_population), a scenario key's
+        each on its own Model, so that cost() then finds them done."""
+        try:
+            models = [cal.model_for(x) for x in points]
+        except dsl.ScenarioError:  # (a value refused: cost reports it, one by one)
+            return
+        setup.trials.run_population([cal.settings(x) for x in points], models)
+
     with bar:
         if len(keys) == 1:
             # a scan of five points over the bounds first, then Brent in the bracket of the best:
             # Brent alone over the whole range stopped at a local minimum (cd 36.7 where the data
             # of the YADE corpus need 9.9, benchmarks/bench_diagnose.py)
-            grid = np.linspace(lo[0], hi[0], 5)
-            # the scan's five trials as one population (Trials.run_population), a scenario key's
-            # each on its own Model
-            try:
-                models = [cal.model_for([v]) for v in grid]
-            except dsl.ScenarioError:  # (a value refused: cost reports it, one by one)
-                models = None
-            if models is not None:
-                setup.trials.run_population([cal.settings([v]) for v in grid], models)
-            scanned = [cost([v]) for v in grid]
-            k = int(np.argmin(scanned))
-            a, b = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-            minimize_scalar(lambda v: cost([v]), bounds=(a, b), method="bounded",
-                            options={"xatol": 1e-3 * (hi[0] - lo[0]),
-                                     "maxiter": max(args.max_evaluations - grid.size, 3)})
+            scan_then_brent(cost, ahead, np.array(x_start, float), 0, lo, hi, max(budget - SCAN_POINTS, 3))
         else:
-            minimize(cost, x_start, method="Powell", bounds=list(zip(lo, hi)),
-                     options={"maxfev": args.max_evaluations, "xtol": 1e-3, "ftol": 1e-5})
+            several(cost, ahead, x_start, lo, hi, budget)
     best_x, best_e = min(history, key=lambda h: h[1])
     fitted = {k.text: float(v) for k, v in zip(keys, best_x)}
     report = {"scenario": str(args.scenario), "measurement": str(args.measured), "time_offset": offset,
@@ -487,6 +480,78 @@ def cmd_calibrate(args) -> int:
           f"{out}/calibration.json, calibration.png, calibrated.yaml"
           + ("" if args.no_recording else ", recording.rrd"))
     return EXIT_OK
+
+
+SCAN_POINTS = 5
+"""points of the scan across a parameter's bounds before Brent searches the bracket of the best"""
+
+
+def scan_then_brent(cost, ahead, x, k: int, lo, hi, brent_steps: int, span=None) -> tuple[np.ndarray, float]:
+    """Parameter k of x alone, the others held: SCAN_POINTS evenly over [lo[k], hi[k]] (or over
+    `span`, a part of it), run ahead as one population, then Brent in the bracket of the best
+    scan point. Returns x with parameter k at the best value tried, and its cost (cost: x ->
+    RMSE)."""
+    from scipy.optimize import minimize_scalar
+
+    a0, b0 = span if span is not None else (lo[k], hi[k])
+    grid = np.linspace(a0, b0, SCAN_POINTS)
+
+    def at(v):
+        y = np.array(x, float)
+        y[k] = v
+        return y
+
+    ahead([at(v) for v in grid])
+    tried = {float(v): cost(at(v)) for v in grid}
+    i = int(np.argmin([tried[float(v)] for v in grid]))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+
+    def f(v):
+        tried[float(v)] = cost(at(v))
+        return tried[float(v)]
+
+    minimize_scalar(f, bounds=(a, b), method="bounded",
+                    options={"xatol": 1e-3 * (hi[k] - lo[k]), "maxiter": brent_steps})
+    v = min(tried, key=tried.get)
+    return at(v), tried[v]
+
+
+def several(cost, ahead, x_start, lo, hi, budget: int) -> None:
+    """Several parameters: sweeps of scan_then_brent over each in turn (the first over each
+    whole range, later ones over a quarter of it about the value found), until a sweep gains
+    under 1 % or the budget is spent, then Powell from the best with what is left. (Powell
+    alone, from the scenario's values, stopped at 0.94 m on YADE tracks of a drag of cd 5
+    against a wind of 4 m/s, where cd and the wind together reach 0.02 m: a wind is nothing
+    until there is a drag, and its line searches never left the first valley.)"""
+    from scipy.optimize import minimize
+
+    calls = {"n": 0}
+
+    def counted(x):
+        calls["n"] += 1
+        return cost(x)
+
+    x = np.clip(np.array(x_start, float), lo, hi)
+    best = counted(x)
+    per = SCAN_POINTS + 5
+    sweep = 0
+    while budget - calls["n"] >= per * len(x):
+        before = best
+        for k in range(len(x)):
+            span = None
+            if sweep:
+                half = 0.125 * (hi[k] - lo[k])
+                span = (max(lo[k], x[k] - half), min(hi[k], x[k] + half))
+            y, e = scan_then_brent(counted, ahead, x, k, lo, hi, per - SCAN_POINTS, span)
+            if e < best:
+                x, best = y, e
+        sweep += 1
+        if best > 0.99 * before:
+            break
+    left = budget - calls["n"]
+    if left >= 2 * len(x):
+        minimize(counted, x, method="Powell", bounds=list(zip(lo, hi)),
+                 options={"maxfev": left, "xtol": 1e-3, "ftol": 1e-5})
 
 
 def _plot(history, rmse0, path: Path, labels) -> None:
@@ -579,9 +644,9 @@ def add_parsers(sub) -> None:
                        help="model time = measured time + offset [s]; 'auto' (default) estimates it")
         if name != "compare":
             p.add_argument("--plugin", action="append", metavar="FILE", help="an effect plugin file to try too")
-            p.add_argument("--max-evaluations", type=int, default=6 if name == "diagnose" else 30,
+            p.add_argument("--max-evaluations", type=int, default=6 if name == "diagnose" else None,
                            help="Brent steps per fitted parameter after its scan (diagnose) or model runs in "
-                                "all (calibrate)")
+                                "all (calibrate; default 30 per parameter)")
         if name == "calibrate":
             p.add_argument("--params", required=True,
                            help="comma-separated keys to fit: effects.<effect>.<parameter>[.<component>] "
