@@ -173,12 +173,15 @@ def compare_table(rep: dict) -> str:
             out.append(f"  {name:16s} {p['time']:7.2f} {p['rmse']:8.4f} {p['error_growth']:+9.4f} "
                        f"{p['growth_share']:6.0%}")
         if b["impacts"]:
-            out.append(f"  {'impact at t':>12} {'model e':>8} {'measured e':>10} {'direction':>9}")
+            # where each impact is (the model's contact point): a surface that rebounds otherwise
+            # than the rest shows as the impacts there whose measured e parts from the model's
+            out.append(f"  {'impact at t':>12} {'at x, y, z m':>20} {'model e':>8} {'measured e':>10} {'direction':>9}")
             for im in b["impacts"]:
                 me = im.get("measured_ratio")
                 meas_e = "         -" if me is None else f"{me:10.3f}"
                 direction = "        -" if me is None else f"{im['direction_error_deg']:8.1f}°"
-                out.append(f"  {im['t_start']:12.3f} {im['model_ratio'] or 0:8.3f} {meas_e} {direction}")
+                at = ", ".join(f"{c:.1f}" for c in im["position"])
+                out.append(f"  {im['t_start']:12.3f} {at:>20} {im['model_ratio'] or 0:8.3f} {meas_e} {direction}")
         if b.get("gauges"):
             out.append(f"  {'gauge':10s} {'#':>2} {'t meas s':>8} {'t model s':>9} {'dt s':>7} "
                        f"{'v meas':>7} {'v model':>7} {'dv m/s':>7} {'KE meas J':>10} {'KE model J':>10} "
