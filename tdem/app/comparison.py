@@ -582,13 +582,20 @@ def compare(track: ModelTrack, meas: Measurement, index: dict[str, int], offset:
     return report
 
 
+NOISE_WINDOW_SAMPLES = 6
+"""the fewest samples in a window of noise_floor's local quadratic fits: three leave a quadratic
+no residual at all (25 Hz data in 0.12 s windows gave a noise floor of 4e-15 m for 5 cm of
+noise), six leave it three degrees of freedom"""
+
+
 def noise_floor(meas: Measurement, window: float = 0.12) -> float:
     """Measurement noise (per-sample position scatter, 3-D RMS [m]) from local quadratic fits of
-    the data alone."""
+    the data alone, over windows of `window` [s] or NOISE_WINDOW_SAMPLES samples, whichever is
+    longer (the median over the windows keeps those that hold a contact out)."""
     scat = []
     for tr in meas.tracks.values():
         t, p = tr.t, tr.position
-        step = max(3, int(round(window / float(np.median(np.diff(t))))))
+        step = max(NOISE_WINDOW_SAMPLES, int(round(window / float(np.median(np.diff(t))))))
         for k in range(0, t.size - step, step):
             tt = t[k:k + step] - t[k]
             for c in range(3):
