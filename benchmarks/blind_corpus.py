@@ -10,6 +10,7 @@ added to the rival after a drag had been claimed for it.
     python benchmarks/blind_corpus.py               # needs `yade` (Debian package yade); ~10 min
     python benchmarks/blind_corpus.py --keep DIR    # and keep the tracks (DIR/<case>.csv, truth.json)
     python benchmarks/blind_corpus.py --tracks DIR  # diagnose the kept tracks again (no YADE)
+    python benchmarks/blind_corpus.py --tracks DIR --degrade 25:0.05   # at 25 Hz, 5 cm more noise
 
 The tracks are made as tests/data/yade_corpus/make_corpus.py makes the corpus (its YADE script,
 its 50 Hz, 1 cm noise, a clock started 0.05-0.35 s before the release), from seed 77. Each case is
@@ -86,6 +87,30 @@ def make_tracks(folder: Path) -> dict:
     return truth
 
 
+def degrade(src: Path, dst: Path, truth: dict, rate: float, noise: float) -> None:
+    """The tracks of src at `rate` [Hz] (every k-th sample of the 50 Hz ones) with Gaussian noise of
+    `noise` [m] per coordinate added to their own 1 cm, written to dst (the rates and scatter of
+    field data: video at 25 Hz, a drone at 10 Hz)."""
+    import numpy as np
+
+    import make_corpus as mc
+
+    every = max(1, int(round(mc.RATE / rate)))
+    rng = np.random.default_rng(SEED + 1)
+    dst.mkdir(parents=True, exist_ok=True)
+    for case in truth:
+        lines = (src / f"{case}.csv").read_text().splitlines()
+        times = sorted({line.split(",", 1)[0] for line in lines[1:]}, key=float)[::every]
+        keep = set(times)
+        out = [lines[0]]
+        for line in lines[1:]:
+            t, body, *xyz = line.split(",")
+            if t in keep:
+                x, y, z = (float(v) + rng.normal(0.0, noise) for v in xyz)
+                out.append(f"{t},{body},{x:.4f},{y:.4f},{z:.4f}")
+        (dst / f"{case}.csv").write_text("\n".join(out) + "\n")
+
+
 def diagnose_all(folder: Path, truth: dict) -> list[dict]:
     from tdem.app.diagnosis import diagnose
     from tdem.app.measure.cli import misfit_parameters, prepare
@@ -124,12 +149,24 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", metavar="DIR", default=None, help="write the tracks to DIR and keep them")
     ap.add_argument("--tracks", metavar="DIR", default=None,
                     help="diagnose the tracks an earlier --keep DIR wrote (no YADE run)")
+    ap.add_argument("--degrade", metavar="RATE:NOISE", default=None,
+                    help="diagnose the tracks at RATE Hz with NOISE m more noise per coordinate (e.g. 25:0.05)")
+    ap.add_argument("--cases", default=None, help="comma-separated cases to diagnose (default all)")
     ap.add_argument("--json", default=None, help="also write the rows to this file")
     a = ap.parse_args(argv)
+
+    def run(folder: Path, truth: dict) -> list[dict]:
+        truth = {c: truth[c] for c in (a.cases.split(",") if a.cases else CASES) if c in truth}
+        if not a.degrade:
+            return diagnose_all(folder, truth)
+        rate, noise = (float(v) for v in a.degrade.split(":"))
+        with tempfile.TemporaryDirectory(prefix="tdem-blind-degraded-") as tmp:
+            degrade(folder, Path(tmp), truth, rate, noise)
+            return diagnose_all(Path(tmp), truth)
+
     if a.tracks:
         folder = Path(a.tracks)
-        truth = json.loads((folder / "truth.json").read_text())
-        rows = diagnose_all(folder, {c: truth[c] for c in CASES if c in truth})
+        rows = run(folder, json.loads((folder / "truth.json").read_text()))
     elif shutil.which("yade") is None:
         print("blind_corpus.py needs YADE (apt-get install -y yade)", file=sys.stderr)
         return 2
@@ -137,8 +174,7 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory(prefix="tdem-blind-") as tmp:
             folder = Path(a.keep) if a.keep else Path(tmp)
             folder.mkdir(parents=True, exist_ok=True)
-            truth = make_tracks(folder)
-            rows = diagnose_all(folder, truth)
+            rows = run(folder, make_tracks(folder))
     print("\n| case | hidden in YADE | selected by tdem diagnose | diagnose [s] |\n|---|---|---|---|")
     for r in rows:
         hidden = ", ".join(f"{k} {_fmt(v) if not isinstance(v, dict) else v}" for k, v in r["hidden"].items()

@@ -106,3 +106,17 @@ def test_a_residual_nothing_takes_is_said_to_lie_outside_the_model():
     # the data within the noise: nothing to say beyond the figures
     text = _verdict([], ranking, rival, 0.05, 0.05, 0.0155)
     assert "neither a candidate" not in text
+
+
+def test_a_block_off_its_path_is_more_than_noise_whatever_the_noise():
+    """On 25 Hz tracks with 5 cm more noise the wind's body force left 0.46 m at a floor of
+    0.08 m: 5.7 floors, within LEFT_OVER, but a systematic 0.45 m against a 0.25 m sphere."""
+    selected = [{"effect": "body_force", "fitted": {"acceleration": (-0.121, 0.103, 0.0)}}]
+    first = [row("body_force", {"acceleration": (-0.121, 0.103, 0.0)}, 0.46, 0.67, 0.55, explains=True)]
+    rounds = [{"with": [], "ranking": first}, {"with": ["body_force"], "ranking": []}]
+    assert "explains the residual" in _verdict(selected, first, None, 1.41, 0.46, 0.0802, rounds)
+    text = _verdict(selected, first, None, 1.41, 0.46, 0.0802, rounds, scale=0.25)
+    assert "explains part of the residual" in text and "no other candidate takes it" in text, text
+    # the corpus's air drag: 0.063 m left at 0.0158 m, a systematic 0.061 m against 0.25 m
+    air = [{"effect": "air_drag", "fitted": {"cd": 9.92}}]
+    assert "explains the residual" in _verdict(air, first, None, 1.88, 0.063, 0.0158, rounds, scale=0.25)

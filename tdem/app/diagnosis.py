@@ -58,7 +58,9 @@ LEFT_OVER = 10.0
 which the verdict says they explain only part of the residual and that what makes the rest is not
 among the candidates: the effects the corpus hides leave 1.6-4.5 noise floors once found (the two
 codes' own difference), and effects outside the candidates left 30-160 (YADE's local damping taken
-for a drag or a rolling resistance, a wind for a body force; benchmarks/blind_corpus.py)."""
+for a drag or a rolling resistance, a wind for a body force; benchmarks/blind_corpus.py). Also
+beyond it: a systematic part, sqrt(RMSE^2 - floor^2), larger than the blocks' mean radius (on data
+five times noisier the wind's 0.46 m was 5.7 noise floors, and the path still a block off)."""
 OFFSET_WINDOW = 1.0
 """[s] half-width of the time-offset search when the tracks do not start at their release."""
 
@@ -477,7 +479,8 @@ def _diagnose(trials, candidates, meas, index, masses, radii, gravity, has_drape
     for s in selected:
         s["kept"] = {kn.label: v for kn, v in s["kept"].items()}
     ranking = rounds[0]["ranking"] if rounds else []
-    verdict = _verdict(selected, ranking, rival, rmse0, final_rmse, floor, rounds)
+    scale = float(np.mean([radii[b] for b in meas.tracks])) if radii else None
+    verdict = _verdict(selected, ranking, rival, rmse0, final_rmse, floor, rounds, scale)
     return {"time_offset": start.offset, "time_offset_source": offset_source,
             "time_offset_window": list(window) if isinstance(window, tuple) else window,
             "rmse_base": rmse0, "noise_floor": floor, "samples": int(objective.n // 3),
@@ -549,10 +552,17 @@ def _values(row) -> str:
     return ", ".join(f"{p} = {_fmt(v)}" for p, v in row["fitted"].items())
 
 
-def _verdict(selected, ranking, rival, rmse0, final, floor, rounds=()) -> str:
+def _left_large(rmse: float, floor: float, scale: float | None) -> bool:
+    """Is an RMSE [m] more than the noise explains: over LEFT_OVER noise floors, or a systematic
+    part over `scale` (the blocks' mean radius [m])?"""
+    return rmse > LEFT_OVER * floor or (scale is not None and math.sqrt(max(0.0, rmse ** 2 - floor ** 2)) > scale)
+
+
+def _verdict(selected, ranking, rival, rmse0, final, floor, rounds=(), scale=None) -> str:
+    """The diagnosis in one sentence; scale: the blocks' mean radius [m] (see LEFT_OVER)."""
     if selected:
         parts = [f"{s['effect']} ({_values(s)})" for s in selected]
-        partly = final > LEFT_OVER * floor
+        partly = _left_large(final, floor, scale)
         text = (" and ".join(parts) + f" explain{'s' if len(selected) == 1 else ''} "
                 f"{'part of ' if partly else ''}the residual: RMSE {rmse0:.3g} -> {final:.3g} m "
                 f"({1 - final / rmse0:.0%} less)")
@@ -587,14 +597,14 @@ def _verdict(selected, ranking, rival, rmse0, final, floor, rounds=()) -> str:
             text += (f", but {u['effect']} ({_values(u)}) reaches {u['rmse_after']:.3g} m, "
                      f"{u['cut_beyond_floor']:.0%} beyond that, with neither its residual nor a signature "
                      "bearing it out: the data cannot tell the two apart (more tracks through its phase would)")
-        elif rival["explains"] and rival["rmse_after"] > LEFT_OVER * floor:
+        elif rival["explains"] and _left_large(rival["rmse_after"], floor, scale):
             # as for an effect: wrong values take much of it, but what is left is not noise
             text += (": wrong parameters explain part of it" + _moved(rival)
                      + f"; {rival['rmse_after']:.3g} m is left ({rival['rmse_after'] / floor:.3g} x the noise "
                      "floor), which neither they nor a candidate take: what makes it is not among them")
         elif rival["explains"]:
             text += ": wrong parameters explain it" + _moved(rival)
-        elif rmse0 > LEFT_OVER * floor:
+        elif _left_large(rmse0, floor, scale):
             text += (": neither a candidate nor the base model's own parameters take it, so what makes it is "
                      "not among them (`tdem compare` shows where along the tracks the error grows)")
     return text
