@@ -96,9 +96,10 @@ def degrade(src: Path, dst: Path, truth: dict, rate: float, noise: float) -> Non
     import make_corpus as mc
 
     every = max(1, int(round(mc.RATE / rate)))
-    rng = np.random.default_rng(SEED + 1)
     dst.mkdir(parents=True, exist_ok=True)
     for case in truth:
+        # each case's noise from a seed of its own, so that --cases gives the same tracks as a whole run
+        rng = np.random.default_rng([SEED + 1, list(CASES).index(case)])
         lines = (src / f"{case}.csv").read_text().splitlines()
         times = sorted({line.split(",", 1)[0] for line in lines[1:]}, key=float)[::every]
         keep = set(times)

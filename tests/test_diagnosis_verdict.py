@@ -120,3 +120,15 @@ def test_a_block_off_its_path_is_more_than_noise_whatever_the_noise():
     # the corpus's air drag: 0.063 m left at 0.0158 m, a systematic 0.061 m against 0.25 m
     air = [{"effect": "air_drag", "fitted": {"cd": 9.92}}]
     assert "explains the residual" in _verdict(air, first, None, 1.88, 0.063, 0.0158, rounds, scale=0.25)
+
+
+def test_a_candidate_that_takes_much_but_lacks_evidence_is_named_not_dismissed():
+    """10 Hz tracks with 10 cm more noise of a side force and an exponent: the body force cut 56 %
+    but was not taken; the verdict names it rather than calling the residual outside the model."""
+    ranking = [row("body_force", {"acceleration": (0.0, 0.2, 0.0)}, 0.97, 0.56, 0.51, explains=False,
+                   agree=False, lacks=["tracks that agree"])]
+    rival = {"rmse_after": 1.98, "rmse_cut": 0.1, "explains": False, "fitted": {}, "nominal": {}}
+    text = _verdict([], ranking, rival, 2.2, 2.2, 0.153, scale=0.25)
+    assert text.endswith(": body_force (acceleration = [0, 0.2, 0]) would take 56% of it, but the evidence does "
+                         "not bear it out (it lacks tracks that agree); see its row"), text
+    assert "not among them" not in text

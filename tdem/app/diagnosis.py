@@ -604,6 +604,11 @@ def _verdict(selected, ranking, rival, rmse0, final, floor, rounds=(), scale=Non
                      "floor), which neither they nor a candidate take: what makes it is not among them")
         elif rival["explains"]:
             text += ": wrong parameters explain it" + _moved(rival)
+        elif _left_large(rmse0, floor, scale) and best is not None and best["rmse_cut"] >= EXPLAINS_CUT:
+            # a candidate takes much of it, but its evidence did not bear it out
+            lacks = f" (it lacks {' and '.join(best['lacks'])})" if best.get("lacks") else ""
+            text += (f": {best['effect']} ({_values(best)}) would take {best['rmse_cut']:.0%} of it, but the "
+                     f"evidence does not bear it out{lacks}; see its row")
         elif _left_large(rmse0, floor, scale):
             text += (": neither a candidate nor the base model's own parameters take it, so what makes it is "
                      "not among them (`tdem compare` shows where along the tracks the error grows)")
