@@ -524,8 +524,8 @@ def several(cost, ahead, x_start, lo, hi, budget: int) -> None:
     whole range, later ones over a quarter of it about the value found), until a sweep gains
     under 1 % or the budget is spent, then Powell from the best with what is left. (Powell
     alone, from the scenario's values, stopped at 0.94 m on YADE tracks of a drag of cd 5
-    against a wind of 4 m/s, where cd and the wind together reach 0.02 m: a wind is nothing
-    until there is a drag, and its line searches never left the first valley.)"""
+    against a wind of 4 m/s, where these sweeps reach 0.068 m with cd 5.27 and a wind of 3.71:
+    a wind is nothing until there is a drag, and its line searches never left the first valley.)"""
     from scipy.optimize import minimize
 
     calls = {"n": 0}
