@@ -125,6 +125,16 @@ BLIND = ROOT / "tests" / "data" / "yade_blind"
 BLIND_META = json.loads((BLIND / "truth.json").read_text())
 
 
+def _blind(setup, case, rival=True):
+    """diagnose of a blind case's tracks, as `tdem diagnose` runs it (rival: with the rival)."""
+    setup.meas = load(BLIND / f"{case}.csv", bodies=list(setup.compiled.block_names))
+    params, use = setup.misfit
+    d = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
+                 setup.compiled.model.gravity, parameters=params, use_parameters=use, rival=rival)
+    print(table(d))
+    return d
+
+
 @pytest.mark.parametrize("case, expected", [
     ("restitution_weak", {"velocity_restitution": {"exponent": "exponent"}}),
     ("side_and_restitution", {"body_force": {"acceleration": "a_side"}, "velocity_restitution": {"exponent": "exponent"}}),
@@ -139,15 +149,10 @@ def test_tracks_made_with_other_values_than_the_corpus(setup, case, expected):
     and the rebound signature, which three tracks parting at their first rebound cannot form, no
     longer counts against it."""
     truth = BLIND_META["cases"][case]
-    setup.meas = load(BLIND / f"{case}.csv", bodies=list(setup.compiled.block_names))
-    params, use = setup.misfit
     # the rival decided the weak exponent's case (it was preferred to it); beside the side force it
     # reaches 10 % and decides nothing, so that case runs without it (as the corpus's cases not in
     # RIVAL do), saving its ~120 runs
-    d = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
-                 setup.compiled.model.gravity, parameters=params, use_parameters=use,
-                 rival=case != "side_and_restitution")
-    print(table(d))
+    d = _blind(setup, case, rival=case != "side_and_restitution")
     got = {s["effect"]: s["fitted"] for s in d["selected"]}
     assert set(got) == set(expected), d["verdict"]
     for effect, labels in expected.items():
@@ -164,11 +169,7 @@ def test_local_damping_in_yade_is_a_parameter_misfit(setup):
     2.48 m left, 160 noise floors). The blocks' local damping is now among the rival's base
     parameters: it finds YADE's value, and no effect is claimed."""
     truth = BLIND_META["cases"]["local_damping_02"]
-    setup.meas = load(BLIND / "local_damping_02.csv", bodies=list(setup.compiled.block_names))
-    params, use = setup.misfit
-    d = diagnose(setup.trials, setup.candidates, setup.meas, setup.index, setup.masses, setup.radii,
-                 setup.compiled.model.gravity, parameters=params, use_parameters=use)
-    print(table(d))
+    d = _blind(setup, "local_damping_02")
     assert not d["selected"], d["verdict"]
     damping = d["parameter_misfit"]["fitted"]["groups.block.local_damping"]
     assert abs(damping - truth["hidden"]["local_damping"]) <= 0.15 * truth["hidden"]["local_damping"], damping

@@ -389,7 +389,6 @@ def add_threads_option(parser) -> None:
     parser.add_argument("--threads", type=_count(1), default=None, metavar="N", help=THREADS_HELP)
 
 
-@functools.lru_cache(maxsize=1)
 def versions() -> str:
     """tdem's version and the Taichi it runs on (read from the installed packages' metadata, so
     without importing Taichi)."""
@@ -404,6 +403,7 @@ def versions() -> str:
     return f"tdem {tdem.__version__} (taichi {taichi})"
 
 
+@functools.lru_cache(maxsize=1)
 def build_parser() -> argparse.ArgumentParser:
     """The `tdem` command line, built once per process (10 ms of argparse; a sweep script or a test
     that calls main() many times would build it each time). Parsing leaves the parser unchanged."""

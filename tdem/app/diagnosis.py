@@ -16,13 +16,13 @@ Beside the effects stands their rival, "parameter misfit": the base model's own 
 parameters (restitution or damping, friction, stiffness, the blocks' local damping, gravity; a
 coordinate search) fitted without any effect. Its RMSE is the structural floor, the best the base
 model reaches with its parameters free; an effect explains the residual only when it cuts the RMSE
-by EXPLAINS_CUT, lowers the BIC by BIC_MIN and beats that rival. The evidence is checked: the residual removed by an
-effect must be in the phase where the effect acts (growth of the error by phase, rebound ratios at
-impacts), the model-free signatures read from the data are set beside it, every track's own
-optimum (from the same runs) must agree with the joint fit, the gain of the track that gains most
-must not come at the other tracks' expense (one track's near miss of an edge is no evidence), and
-each fitted value carries an uncertainty (the larger of the profile curvature and the spread
-across tracks). Once an effect is accepted, the others are fitted again with it on (forward
+by EXPLAINS_CUT, lowers the BIC by BIC_MIN and beats that rival. The evidence is checked: the
+residual removed by an effect must be in the phase where the effect acts (growth of the error by
+phase, rebound ratios at impacts), the model-free signatures read from the data are set beside it,
+every track's own optimum (from the same runs) must agree with the joint fit, the gain of the track
+that gains most must not come at the other tracks' expense (one track's near miss of an edge is no
+evidence), and each fitted value carries an uncertainty (the larger of the profile curvature and
+the spread across tracks). Once an effect is accepted, the others are fitted again with it on (forward
 selection), so two effects at once are found too; a further effect is taken only when all of its
 evidence agrees (EXPLAINS_CUT_NEXT).
 
@@ -604,14 +604,15 @@ def _verdict(selected, ranking, rival, rmse0, final, floor, rounds=(), scale=Non
                      "floor), which neither they nor a candidate take: what makes it is not among them")
         elif rival["explains"]:
             text += ": wrong parameters explain it" + _moved(rival)
-        elif _left_large(rmse0, floor, scale) and best is not None and best["rmse_cut"] >= EXPLAINS_CUT:
-            # a candidate takes much of it, but its evidence did not bear it out
-            lacks = f" (it lacks {' and '.join(best['lacks'])})" if best.get("lacks") else ""
-            text += (f": {best['effect']} ({_values(best)}) would take {best['rmse_cut']:.0%} of it, but the "
-                     f"evidence does not bear it out{lacks}; see its row")
         elif _left_large(rmse0, floor, scale):
-            text += (": neither a candidate nor the base model's own parameters take it, so what makes it is "
-                     "not among them (`tdem compare` shows where along the tracks the error grows)")
+            if best is not None and best["rmse_cut"] >= EXPLAINS_CUT:
+                # a candidate takes much of it, but its evidence did not bear it out
+                lacks = f" (it lacks {' and '.join(best['lacks'])})" if best.get("lacks") else ""
+                text += (f": {best['effect']} ({_values(best)}) would take {best['rmse_cut']:.0%} of it, but "
+                         f"the evidence does not bear it out{lacks}; see its row")
+            else:
+                text += (": neither a candidate nor the base model's own parameters take it, so what makes it "
+                         "is not among them (`tdem compare` shows where along the tracks the error grows)")
     return text
 
 

@@ -277,10 +277,10 @@ def misfit_parameters(setup: Setup, overrides=()):
     # the blocks' Cundall local damping: none on a falling rock in the paper, but a code the data
     # came from may have had it on (YADE's NewtonIntegrator: 0.2 in many of its scripts), and it
     # slows a flight's fall as no effect here does (it scales only what loads the body)
-    tree_groups = setup.scenario.tree.get("groups") or {}
-    for name in dict.fromkeys(b.get("group", "block") for b in setup.scenario.tree.get("blocks") or []):
-        d = float((tree_groups.get(name) or {}).get("local_damping", 0.0))
-        out.append(BaseParameter(f"groups.{name}.local_damping", d, 0.0, min(0.9, d + 0.3),
+    m = setup.compiled.model
+    for g in dict.fromkeys(int(m.body_group[m.body_names.index(n)]) for n in setup.compiled.block_names):
+        d = float(m.group_local_damping[g])
+        out.append(BaseParameter(f"groups.{m.group_names[g]}.local_damping", d, 0.0, min(0.9, d + 0.3),
                                  (0.0, 0.2, "Cundall local damping of a block (none in the paper)")))
     use_parameters = BaseParameters(ScenarioModels(setup, overrides))
     return out, use_parameters
